@@ -1,0 +1,1 @@
+"""Terrain estimators that read the walker's sensor stream (the estimators issue builds them)."""

@@ -1,0 +1,304 @@
+"""The shared dataset: many walks, split by walk into train/val/test, written as parquet files.
+
+A dataset folder holds ``manifest.json`` and ``train.parquet``, ``val.parquet``, ``test.parquet``.
+A parquet row is one 30 Hz sample: ``episode``, ``t``, the 45 features, the 2 labels and the meta
+columns ``hip_x``, ``segment``, ``boundary_dist``, ``fsm_state``. The same config and seed give the
+same content ``hash`` whatever the number of jobs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import cache
+from .config import PROFILES, DatasetConfig, SimConfig, from_dict
+from .errors import ConfigError, DatasetError
+from .sensors import LABELS, META, feature_schema
+from .version import code_version
+
+SPLITS = ("train", "val", "test")
+MANIFEST = "manifest.json"
+FORMAT = 1  # dataset folder layout version
+
+
+def make_config(profile: str = "quick", *, episodes: int | None = None, seconds: float | None = None,
+                seed: int = 0, slope_max: float | None = None,
+                stiffness: tuple[float, float] | None = None) -> DatasetConfig:
+    """A dataset config from a named profile with optional overrides, validated."""
+    if profile not in PROFILES:
+        raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
+    values = dict(PROFILES[profile])
+    if episodes is not None:
+        values["episodes"] = episodes
+    if seconds is not None:
+        values["seconds"] = seconds
+    sim = SimConfig()
+    terrain = sim.terrain
+    if slope_max is not None:
+        terrain = dataclasses.replace(terrain, slope_max=float(slope_max))
+    if stiffness is not None:
+        terrain = dataclasses.replace(terrain, stiffness=(float(stiffness[0]), float(stiffness[1])))
+    config = DatasetConfig(seed=int(seed), sim=dataclasses.replace(sim, terrain=terrain), **values)
+    validate_config(config)
+    return config
+
+
+def validate_config(config: DatasetConfig) -> None:
+    """Raise ``ConfigError`` for values no walk can be made from."""
+    if not isinstance(config.episodes, int) or config.episodes < 1:
+        raise ConfigError(f"episodes must be a positive whole number, got {config.episodes}")
+    if config.episodes < 3:
+        raise ConfigError(f"episodes must be at least 3 (one walk each for train, val and test), got {config.episodes}")
+    if not math.isfinite(config.seconds) or config.seconds <= 0:
+        raise ConfigError(f"seconds must be positive, got {config.seconds}")
+    terrain = config.sim.terrain
+    if not 0 <= terrain.slope_max < 45:
+        raise ConfigError(f"slope-max must be in [0, 45) degrees, got {terrain.slope_max}")
+    lo, hi = terrain.stiffness
+    if not (0 < lo <= hi):
+        raise ConfigError(f"stiffness must be LO HI with 0 < LO <= HI (N/m), got {lo} {hi}")
+    if len(config.split_fractions) != 3 or abs(sum(config.split_fractions) - 1) > 1e-9:
+        raise ConfigError(f"split fractions must be three numbers summing to 1, got {config.split_fractions}")
+
+
+def split_sizes(config: DatasetConfig) -> dict[str, int]:
+    """Walks per split: val and test get their fraction (at least one), train the rest."""
+    n = config.episodes
+    val = max(1, round(config.split_fractions[1] * n))
+    test = max(1, round(config.split_fractions[2] * n))
+    return {"train": n - val - test, "val": val, "test": test}
+
+
+def config_key(config: DatasetConfig) -> str:
+    """Hash of everything that produced the data (config and code version): the cache key."""
+    text = json.dumps({"config": config.to_dict(), "code": code_version()}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_episode(sim_dict: dict, seconds: float, seed: int, episode: int) -> dict:
+    """Simulate walk ``episode`` of a dataset; a plain function so that any worker can run it."""
+    from .episode import simulate
+    from .terrain import Terrain
+
+    sim = from_dict(SimConfig, sim_dict)
+    rng = np.random.default_rng([seed, episode])
+    # Room for a fast walker: 3 m/s for the whole walk, plus a margin.
+    terrain = Terrain.generate(sim.terrain, 3.0 * seconds + 20.0, rng)
+    walk = simulate(sim, terrain, seconds)
+    return {"episode": episode, "features": walk.features.astype(np.float32), "labels": walk.labels,
+            "t": walk.t, "hip_x": walk.hip_x, "segment": walk.segment, "boundary_dist": walk.boundary_dist,
+            "fsm_state": walk.fsm_state, "fell": walk.fell, "fall_time": walk.fall_time,
+            "distance": walk.distance, "sim_seconds": walk.sim_seconds}
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="walk", leave=False)
+
+
+def _simulate_all(config: DatasetConfig, jobs: int, backend: str, address: str | None, progress: bool) -> list[dict]:
+    sim_dict = dataclasses.asdict(config.sim)
+    args = [(sim_dict, config.seconds, config.seed, e) for e in range(config.episodes)]
+    results = []
+    with _progress(len(args), progress, "walks") as bar:
+        if backend == "dask":
+            for result in _dask_map(args, jobs, address):
+                results.append(result)
+                bar.update()
+        elif backend == "loky":
+            if jobs == 1:
+                iterator = (run_episode(*a) for a in args)
+            else:
+                from joblib import Parallel, delayed
+
+                iterator = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
+                    delayed(run_episode)(*a) for a in args)
+            for result in iterator:
+                results.append(result)
+                bar.update()
+        else:
+            raise ConfigError(f"unknown backend {backend!r}; known: loky, dask")
+    return sorted(results, key=lambda r: r["episode"])
+
+
+def _dask_map(args, jobs: int, address: str | None):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - dask is a dependency
+        raise ConfigError("--backend dask needs the 'distributed' package") from exc
+    cluster = None
+    if address:
+        client = Client(address)
+    else:
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=40)
+        client = Client(cluster)
+    try:
+        futures = [client.submit(run_episode, *a, pure=False) for a in args]
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _frame(results: list[dict], episodes: list[int], schema: list[dict]):
+    import pandas as pd
+
+    by_id = {r["episode"]: r for r in results}
+    parts = [by_id[e] for e in episodes]
+    columns: dict[str, np.ndarray] = {}
+    columns["episode"] = np.concatenate([np.full(len(r["t"]), r["episode"], np.int64) for r in parts])
+    columns["t"] = np.concatenate([r["t"] for r in parts])
+    features = np.concatenate([r["features"] for r in parts]).reshape(-1, len(schema))
+    for k, f in enumerate(schema):
+        columns[f["name"]] = features[:, k]
+    labels = np.concatenate([r["labels"] for r in parts]).reshape(-1, len(LABELS))
+    for k, label in enumerate(LABELS):
+        columns[label["name"]] = labels[:, k]
+    for name in META[2:]:
+        columns[name] = np.concatenate([r[name] for r in parts])
+    return pd.DataFrame(columns)
+
+
+def content_hash(frames: dict) -> str:
+    """sha256 over every split's column names and values, in a fixed order."""
+    digest = hashlib.sha256()
+    for split in SPLITS:
+        frame = frames[split]
+        digest.update(split.encode())
+        for name in frame.columns:
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(frame[name].to_numpy()).tobytes())
+    return digest.hexdigest()
+
+
+def generate(config: DatasetConfig, out: str | os.PathLike | None = None, *, jobs: int = 1,
+             backend: str = "loky", address: str | None = None, progress: bool = False) -> Path:
+    """Make (or reuse) the dataset for ``config`` and return its folder.
+
+    With ``out`` None the folder is ``<cache>/datasets/<config key>``; an existing complete folder
+    there is checked and reused. The folder is written under a temporary name and renamed at the
+    end, so an interrupted run never leaves a folder that looks complete.
+    """
+    validate_config(config)
+    if not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs must be a positive whole number, got {jobs}")
+    if backend not in ("loky", "dask"):
+        raise ConfigError(f"unknown backend {backend!r}; known: loky, dask")
+    key = config_key(config)
+    target = Path(out) if out is not None else cache.dataset_cache() / key
+    if target.exists() and not target.is_dir():
+        raise ConfigError(f"--out {target} is a file, not a folder")
+    if target.is_dir() and any(target.iterdir()):
+        manifest = load_manifest(target)
+        if manifest.get("key") != key:
+            raise ConfigError(f"{target} already holds a different dataset; choose another --out or remove it")
+        verify(target)
+        return target
+    results = _simulate_all(config, jobs, backend, address, progress)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+    try:
+        _write(config, key, results, staging)
+        if target.is_dir():
+            target.rmdir()  # empty: checked above
+        os.replace(staging, target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return target
+
+
+def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -> None:
+    schema = feature_schema(config.sim.body.n_sole_vertices, config.sim.sensors.force_block)
+    sizes = split_sizes(config)
+    order = np.random.default_rng([config.seed, 2**31]).permutation(config.episodes).tolist()
+    assignment, start = {}, 0
+    for split in SPLITS:
+        assignment[split] = sorted(order[start:start + sizes[split]])
+        start += sizes[split]
+    frames = {split: _frame(results, assignment[split], schema) for split in SPLITS}
+    for split, frame in frames.items():
+        frame.to_parquet(folder / f"{split}.parquet", index=False)
+    split_of = {e: s for s, ids in assignment.items() for e in ids}
+    walks = [{"episode": r["episode"], "split": split_of[r["episode"]], "samples": int(len(r["t"])),
+              "fell": bool(r["fell"]), "fall_time": r["fall_time"], "distance_m": round(float(r["distance"]), 4),
+              "mean_speed": round(float(r["distance"]) / r["sim_seconds"], 4) if r["sim_seconds"] else 0.0}
+             for r in results]
+    fallen = [w["episode"] for w in walks if w["fell"]]
+    body = config.sim.body
+    manifest = {
+        "format": FORMAT,
+        "key": key,
+        "code_version": code_version(),
+        "config": config.to_dict(),
+        "seed": config.seed,
+        "hash": content_hash(frames),
+        "features": schema,
+        "labels": list(LABELS),
+        "meta": list(META),
+        "splits": {s: {"episodes": assignment[s], "samples": int(len(frames[s])),
+                       "seconds": round(len(frames[s]) / config.sim.sensors.rate_hz, 2)} for s in SPLITS},
+        "falls": {"count": len(fallen), "episodes": fallen,
+                  "rate": round(len(fallen) / config.episodes, 4)},
+        "walks": walks,
+        "physics": {"gravity": body.gravity, "dt": body.dt, "rate_hz": config.sim.sensors.rate_hz,
+                    "total_mass": body.torso_mass + 2 * (body.upper_leg_mass + body.lower_leg_mass + body.foot_mass),
+                    "sole_vertices": body.n_sole_vertices, "kd_ratio": config.sim.contact.kd_ratio,
+                    "mu": config.sim.contact.mu},
+    }
+    # The manifest is written last: a folder without one is never taken for a dataset.
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=1))
+
+
+def load_manifest(folder: str | os.PathLike) -> dict:
+    """Read and check a dataset's manifest; ``DatasetError`` if it is missing or malformed."""
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        raise DatasetError(f"{folder} is not a dataset folder (no {MANIFEST})")
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path} is corrupt ({exc.__class__.__name__}); remove it or run `bench cache clear`") from None
+    required = ("format", "key", "config", "seed", "hash", "features", "labels", "splits", "falls")
+    missing = [k for k in required if not isinstance(manifest, dict) or k not in manifest]
+    if missing:
+        raise DatasetError(f"{path} is incomplete (no {', '.join(missing)}); remove it or run `bench cache clear`")
+    return manifest
+
+
+def load_split(folder: str | os.PathLike, split: str):
+    """One split as a pandas DataFrame."""
+    import pandas as pd
+
+    if split not in SPLITS:
+        raise DatasetError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
+    path = Path(folder) / f"{split}.parquet"
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # pyarrow raises several types for truncated or foreign files
+        raise DatasetError(f"{path} cannot be read ({exc.__class__.__name__}); remove the folder or run `bench cache clear`") from None
+
+
+def verify(folder: str | os.PathLike) -> dict:
+    """Check that a dataset folder is complete and unchanged (sizes and content hash); return its manifest."""
+    manifest = load_manifest(folder)
+    frames = {split: load_split(folder, split) for split in SPLITS}
+    for split, frame in frames.items():
+        expected = manifest["splits"].get(split, {}).get("samples")
+        if expected != len(frame):
+            raise DatasetError(f"{folder}/{split}.parquet has {len(frame)} samples, the manifest says {expected}")
+    if content_hash(frames) != manifest["hash"]:
+        raise DatasetError(f"{folder} does not match its manifest hash; remove it or run `bench cache clear`")
+    return manifest

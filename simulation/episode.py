@@ -1,0 +1,150 @@
+"""One walk: the physics loop that ties biped, controller, contact, terrain and sensors together."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .biped import Biped, skeleton
+from .config import SimConfig
+from .contact import ContactModel, sole_vertices
+from .controller import Simbicon
+from .sensors import force_features, state_features
+from .terrain import Terrain
+
+
+@dataclass
+class Walk:
+    """The samples of one walk and how it ended.
+
+    ``features`` (n, 45); ``labels`` (n, 2) slope (deg) and stiffness (N/m) under the hip;
+    ``t`` (n,) s; ``hip_x``, ``boundary_dist`` (n,) m; ``segment``, ``fsm_state`` (n,) int.
+    ``fell`` and ``fall_time`` say whether and when it fell; samples in the last
+    ``falls.drop_seconds`` before a fall are already removed.
+    """
+
+    features: np.ndarray
+    labels: np.ndarray
+    t: np.ndarray
+    hip_x: np.ndarray
+    segment: np.ndarray
+    boundary_dist: np.ndarray
+    fsm_state: np.ndarray
+    fell: bool
+    fall_time: float | None
+    distance: float  # m walked forward (hip x at the end minus at the start)
+    sim_seconds: float  # simulated time actually run
+
+
+def initial_pose(config: SimConfig):
+    """Joint positions and velocities at t = 0: right stance, left leg behind, moving forward."""
+    q = [0.0] * 9
+    qd = [0.0] * 9
+    q[3], q[4], q[5] = -0.10, 0.14, -0.04  # right: stance, knee slightly bent, foot flat
+    q[6], q[7], q[8] = 0.25, 0.30, -0.55  # left: behind, heel lifting
+    qd[0] = config.gait.start_speed
+    return q, qd
+
+
+def _sole_offset(q, body) -> float:
+    """Height (m) of the lowest sole point relative to the hip for a pose."""
+    points = skeleton(q, body)
+    return min(points[side]["sole"][:, 1].min() for side in ("r", "l")) - q[1]
+
+
+def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -> Walk:
+    """Walk for ``seconds`` of simulated time over ``terrain`` and return its 30 Hz samples.
+
+    ``record``, when given, is called at every sample with the biped and the contact model (used
+    to draw the walker); it must not change either.
+    """
+    body = config.body
+    dt = body.dt
+    biped = Biped(body)
+    try:
+        controller = Simbicon(config.gait, config.gains, body)
+        sole = sole_vertices(body.foot_length, body.heel_behind_ankle, body.foot_height, body.n_sole_vertices)
+        contact = ContactModel(terrain, sole, config.contact.kd_ratio, config.contact.mu)
+        q, qd = initial_pose(config)
+        q[1] = float(terrain.height(0.0)) - _sole_offset(q, body) + 0.001
+        biped.reset(q, qd)
+        return _run(config, terrain, seconds, biped, controller, contact, record)
+    finally:
+        biped.close()
+
+
+def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
+    body, falls = config.body, config.falls
+    dt = body.dt
+    n_steps = int(round(seconds / dt))
+    steps_per_second = 1.0 / dt
+    rate = config.sensors.rate_hz
+    block = config.sensors.force_block
+    com = np.zeros((2, 2))
+    pitch = np.zeros(2)
+    vel = np.zeros((2, 2))
+    omega = np.zeros(2)
+    force_sum = np.zeros_like(contact.vertex_force)
+    steps_since_sample = 0
+    next_sample = 1
+    next_sample_step = int(round(next_sample * steps_per_second / rate))
+    rows_f, rows_l, rows_meta = [], [], []
+    min_hip = falls.min_hip_height
+    max_tilt = math.radians(falls.max_torso_tilt)
+    fell, fall_time = False, None
+    x_start = 0.0
+    p, bid, cid = biped.p, biped.id, biped.client
+    foot_links = biped.foot_links
+    world = p.WORLD_FRAME
+    q, qd = biped.joint_states()
+    x_start = q[0]
+    step = 0
+    for step in range(1, n_steps + 1):
+        biped.feet(com, pitch, vel, omega)
+        totals = contact.step(com, pitch, vel, omega)
+        force_sum += contact.vertex_force
+        steps_since_sample += 1
+        for f in range(2):
+            if totals[f, 3] > 0.0:
+                p.applyExternalForce(bid, foot_links[f], (totals[f, 0], 0.0, totals[f, 1]),
+                                     (com[f, 0], 0.0, com[f, 1]), world, physicsClientId=cid)
+                p.applyExternalTorque(bid, foot_links[f], (0.0, totals[f, 2], 0.0), world,
+                                      physicsClientId=cid)
+        controller.advance(dt, totals[controller.swing, 3])
+        biped.set_torques(controller.torques(q, qd))
+        biped.step()
+        q, qd = biped.joint_states()
+        if step == next_sample_step:
+            t = step * dt
+            hip_x, hip_z = q[0], q[1]
+            body_com, body_pitch, body_vel, body_omega = biped.bodies()
+            features = np.concatenate([
+                state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
+                force_features(force_sum, steps_since_sample, block)])
+            segment = int(terrain.segment(hip_x))
+            rows_f.append(features)
+            rows_l.append((math.degrees(terrain.slope[segment]), terrain.kp[segment]))
+            rows_meta.append((t, hip_x, segment, float(terrain.boundary_distance(hip_x)),
+                              controller.fsm_state()))
+            if record is not None:
+                record(t, biped, contact, controller)
+            force_sum[:] = 0.0
+            steps_since_sample = 0
+            next_sample += 1
+            next_sample_step = int(round(next_sample * steps_per_second / rate))
+            height = hip_z - float(terrain.height(hip_x))
+            if height < min_hip or abs(q[2]) > max_tilt or not np.all(np.isfinite(features)):
+                fell, fall_time = True, t
+                break
+    keep = len(rows_meta)
+    if fell:
+        keep = sum(1 for m in rows_meta if m[0] <= fall_time - falls.drop_seconds)
+    meta = np.array(rows_meta[:keep], dtype=np.float64).reshape(-1, 5)
+    n_features = len(rows_f[0]) if rows_f else 45
+    return Walk(
+        features=np.array(rows_f[:keep], dtype=np.float64).reshape(-1, n_features),
+        labels=np.array(rows_l[:keep], dtype=np.float64).reshape(-1, 2),
+        t=meta[:, 0], hip_x=meta[:, 1], segment=meta[:, 2].astype(np.int64),
+        boundary_dist=meta[:, 3], fsm_state=meta[:, 4].astype(np.int64),
+        fell=fell, fall_time=fall_time, distance=q[0] - x_start, sim_seconds=step * dt)

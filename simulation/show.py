@@ -1,0 +1,127 @@
+"""``bench data show``: pictures of a dataset, like the thesis's Fig. 1.1 and Fig. 1.2, and a GIF.
+
+Fig. 1.1 is drawn from the stored samples. The walker pictures (Fig. 1.2 and the GIF) need body
+poses, which the dataset does not store: the walk is simulated again from the manifest's config
+and seed, which reproduces it exactly (the same samples, checked against the stored ones).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .config import DatasetConfig, from_dict
+from .dataset import load_manifest, load_split
+from .errors import DatasetError
+
+FEATURES_SHOWN = ("torso_vx", "torso_angle", "r_upper_leg_angvel", "r_foot_force5", "l_foot_force5")
+
+
+def _replay(manifest: dict, episode: int, seconds: float):
+    """Simulate one walk of a dataset again, recording poses and foot forces at every sample."""
+    from .biped import skeleton
+    from .episode import simulate
+    from .terrain import Terrain
+
+    config = from_dict(DatasetConfig, manifest["config"])
+    rng = np.random.default_rng([config.seed, episode])
+    terrain = Terrain.generate(config.sim.terrain, 3.0 * config.seconds + 20.0, rng)
+    frames = []
+
+    def record(t, biped, contact, controller):
+        q, _ = biped.joint_states()
+        frames.append({"t": t, "points": skeleton(q, config.sim.body),
+                       "forces": contact.vertex_force.copy(), "state": controller.fsm_state()})
+
+    walk = simulate(config.sim, terrain, min(seconds, config.seconds), record=record)
+    return terrain, frames, walk
+
+
+def _draw_walker(ax, terrain, frame, x_window=2.0, force_scale=0.004):
+    points = frame["points"]
+    hip = points["hip"]
+    xs = np.linspace(hip[0] - x_window, hip[0] + x_window, 200)
+    ax.plot(xs, terrain.height(xs), color="saddlebrown", lw=2)
+    ax.plot(*np.stack([hip, points["neck"]]).T, color="black", lw=5)
+    for side, color in (("r", "tab:red"), ("l", "tab:blue")):
+        leg = points[side]
+        chain = np.stack([hip, leg["knee"], leg["ankle"], leg["sole"][-1], leg["sole"][0], leg["ankle"]])
+        ax.plot(*chain.T, color=color, lw=3)
+        forces = frame["forces"][0 if side == "r" else 1]
+        for (x, z), (fx, fz) in zip(leg["sole"], forces):
+            if fx or fz:
+                ax.plot([x, x + force_scale * fx], [z, z + force_scale * fz], color="deepskyblue", lw=1)
+    ax.set_xlim(hip[0] - 0.9, hip[0] + 0.9)
+    ax.set_ylim(hip[1] - 1.1, hip[1] + 0.7)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> list[Path]:
+    """Write ``features.png``, ``walker.png`` and ``walk.gif`` for the first walk of ``split``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    folder = Path(folder)
+    manifest = load_manifest(folder)
+    frame = load_split(folder, split)
+    if frame.empty:
+        raise DatasetError(f"{folder}/{split}.parquet has no samples")
+    out = Path(out) if out is not None else folder / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    episode = int(frame["episode"].iloc[0])
+    walk = frame[frame["episode"] == episode]
+    units = {f["name"]: f["unit"] for f in manifest["features"]}
+    written = []
+
+    # Fig. 1.1: chosen features against time, with the labels.
+    fig, axes = plt.subplots(len(FEATURES_SHOWN) + 2, 1, figsize=(9, 11), sharex=True)
+    for ax, name in zip(axes, FEATURES_SHOWN):
+        ax.plot(walk["t"], walk[name], lw=0.8)
+        ax.set_ylabel(f"{name}\n[{units[name]}]", fontsize=8)
+    axes[-2].plot(walk["t"], walk["slope"], color="tab:red")
+    axes[-2].set_ylabel("slope [deg]", fontsize=8)
+    axes[-1].plot(walk["t"], walk["compliance"], color="tab:green")
+    axes[-1].set_ylabel("stiffness kp\n[N/m]", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(f"Features and labels of walk {episode} ({split})")
+    fig.tight_layout()
+    written.append(out / "features.png")
+    fig.savefig(written[-1], dpi=90)
+    plt.close(fig)
+
+    # Fig. 1.2: the walker at several instants, foot forces drawn; and the GIF.
+    terrain, frames, replay = _replay(manifest, episode, gif_seconds)
+    stored = walk[walk["t"] <= replay.t[-1] + 1e-9]
+    if len(replay.t) >= len(stored) and not np.allclose(replay.features[: len(stored)],
+                                                        stored[[f["name"] for f in manifest["features"]]].to_numpy(),
+                                                        rtol=1e-5, atol=1e-4):
+        raise DatasetError(f"walk {episode} does not replay to the stored samples (made by other code?)")
+    picks = np.linspace(0, len(frames) - 1, 6).astype(int)
+    fig, axes = plt.subplots(2, 3, figsize=(10, 6.5))
+    for ax, k in zip(axes.ravel(), picks):
+        _draw_walker(ax, terrain, frames[k])
+        ax.set_title(f"t = {frames[k]['t']:.2f} s, state {frames[k]['state']}", fontsize=9)
+    fig.suptitle(f"Walk {episode}: the walker and its foot forces (blue)")
+    fig.tight_layout()
+    written.append(out / "walker.png")
+    fig.savefig(written[-1], dpi=90)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    step = 2  # 15 frames a second
+
+    def draw(k):
+        ax.clear()
+        _draw_walker(ax, terrain, frames[k])
+        ax.set_title(f"walk {episode}, t = {frames[k]['t']:.2f} s", fontsize=9)
+
+    animation = FuncAnimation(fig, draw, frames=range(0, len(frames), step))
+    written.append(out / "walk.gif")
+    animation.save(written[-1], writer=PillowWriter(fps=15), dpi=60)
+    plt.close(fig)
+    return written

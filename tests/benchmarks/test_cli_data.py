@@ -1,0 +1,85 @@
+"""`bench data` and `bench cache` from the command line, bad input included."""
+import subprocess
+import sys
+
+import pytest
+
+from benchmarks.cli import main
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
+    monkeypatch.setenv("WALKBENCH_CACHE", str(tmp_path / "cache"))
+    args = ("data", "generate", "--profile", "quick", "--episodes", "3", "--seconds", "2", "--jobs", "1")
+    code, out, _ = _run(capsys, *args)
+    assert code == 0 and "train" in out and "falls 0" in out
+    code, again, _ = _run(capsys, *args)
+    assert code == 0 and again.splitlines()[0] == out.splitlines()[0]
+    code, listing, _ = _run(capsys, "cache", "list")
+    assert code == 0 and "datasets" in listing
+    code, cleared, _ = _run(capsys, "cache", "clear")
+    assert code == 0 and "removed 1" in cleared
+    assert not list((tmp_path / "cache" / "datasets").iterdir())
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--profile", "huge"], "unknown profile"),
+    (["--episodes", "0"], "episodes"),
+    (["--episodes", "-2"], "episodes"),
+    (["--seconds", "0"], "seconds"),
+    (["--seconds", "-5"], "seconds"),
+    (["--stiffness", "3000", "1000"], "stiffness"),
+    (["--backend", "spark"], "backend"),
+    (["--jobs", "0"], "jobs"),
+    (["--episodes", "three"], "invalid int"),
+])
+def test_bad_generate_input_is_one_line_and_exit_2(capsys, argv, needle):
+    code, out, err = _run(capsys, "data", "generate", "--out", "/nonexistent/never-written", *argv)
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_out_that_is_a_file(capsys, tmp_path):
+    target = tmp_path / "file.txt"
+    target.write_text("not a folder")
+    code, _, err = _run(capsys, "data", "generate", "--profile", "quick", "--out", str(target))
+    assert code == 2 and "is a file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_corrupt_cache_from_the_console_script(tmp_path):
+    """The installed `bench` script: a truncated cached manifest is one line and exit code 2."""
+    env = {"WALKBENCH_CACHE": str(tmp_path / "cache"), "PATH": __import__("os").environ["PATH"]}
+    args = [sys.executable, "-m", "benchmarks.cli", "data", "generate", "--profile", "quick",
+            "--episodes", "3", "--seconds", "1", "--jobs", "1"]
+    first = subprocess.run(args, capture_output=True, text=True, env=env)
+    assert first.returncode == 0, first.stderr
+    manifest = next((tmp_path / "cache" / "datasets").iterdir()) / "manifest.json"
+    manifest.write_text(manifest.read_text()[:100])
+    second = subprocess.run(args, capture_output=True, text=True, env=env)
+    assert second.returncode == 2
+    assert "corrupt" in second.stderr and "Traceback" not in second.stderr
+    assert len(second.stderr.strip().splitlines()) == 1
+    assert second.stdout == ""
+
+
+def test_show_of_a_missing_folder_is_an_error(capsys, tmp_path):
+    code, _, err = _run(capsys, "data", "show", str(tmp_path / "nothing"))
+    assert code == 2 and "not a dataset folder" in err
+
+
+def test_show_draws_features_walker_and_an_animation(capsys, tiny_dataset, tmp_path):
+    from PIL import Image
+
+    code, out, err = _run(capsys, "data", "show", str(tiny_dataset), "--out", str(tmp_path), "--gif-seconds", "2")
+    assert code == 0, err
+    assert {p.name for p in tmp_path.iterdir()} == {"features.png", "walker.png", "walk.gif"}
+    with Image.open(tmp_path / "walker.png") as png:
+        assert png.size[0] > 400
+    with Image.open(tmp_path / "walk.gif") as gif:
+        assert gif.n_frames >= 20  # 2 s at 15 frames a second
