@@ -20,8 +20,7 @@ from numba import njit
 
 
 @njit(cache=True)
-def contact_forces(com, pitch, vel, omega, sole, anchor, touching,
-                   seg_x0, seg_h0, seg_slope, seg_kp, seg_length, kd_ratio, mu,
+def contact_forces(com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu,
                    vertex_force, totals):
     """Compute and sum the vertex forces of every foot for one physics step.
 
@@ -29,12 +28,14 @@ def contact_forces(com, pitch, vel, omega, sole, anchor, touching,
     com (F, 2) foot centre of mass (x, z) in m; pitch (F,) rad; vel (F, 2) m/s; omega (F,) rad/s;
     sole (V, 2) vertex offsets from the centre of mass in the foot frame (m);
     anchor (F, V, 2) contact points Cp, updated in place; touching (F, V) bool, updated in place;
-    seg_* (S,) the terrain (start x, start height, slope in rad, stiffness in N/m).
+    ground (6, S) the terrain's segments, as ``ground_rows`` lays them out.
     Outputs, overwritten: vertex_force (F, V, 2) world-frame (fx, fz) in N;
     totals (F, 4): summed fx, fz (N), torque about the centre of mass (N*m, about +y), normal force (N).
     """
     n_feet = com.shape[0]
     n_vertices = sole.shape[0]
+    seg_x0, seg_h0, seg_kp = ground[0], ground[1], ground[2]
+    seg_cos, seg_sin, seg_tan = ground[3], ground[4], ground[5]
     n_segments = seg_x0.shape[0]
     for f in range(n_feet):
         c = math.cos(pitch[f])
@@ -56,11 +57,10 @@ def contact_forces(com, pitch, vel, omega, sole, anchor, touching,
                 i = 0
             elif i >= n_segments:
                 i = n_segments - 1
-            theta = seg_slope[i]
-            ct = math.cos(theta)
-            st = math.sin(theta)
-            ground = seg_h0[i] + (px - seg_x0[i]) * math.tan(theta)
-            depth = ct * (pz - ground)  # signed distance along the ground normal n = (-st, ct)
+            ct = seg_cos[i]
+            st = seg_sin[i]
+            height = seg_h0[i] + (px - seg_x0[i]) * seg_tan[i]
+            depth = ct * (pz - height)  # signed distance along the ground normal n = (-st, ct)
             if depth >= 0.0:
                 touching[f, v] = False
                 vertex_force[f, v, 0] = 0.0
@@ -102,6 +102,12 @@ def contact_forces(com, pitch, vel, omega, sole, anchor, touching,
         totals[f, 3] = normal_sum
 
 
+def ground_rows(terrain) -> np.ndarray:
+    """The terrain as the kernel reads it, (6, S): start x, start height, kp, cos, sin, tan of the slope."""
+    return np.ascontiguousarray(np.stack([terrain.x0, terrain.h0, terrain.kp, np.cos(terrain.slope),
+                                          np.sin(terrain.slope), np.tan(terrain.slope)]))
+
+
 def sole_vertices(foot_length: float, heel_behind_ankle: float, foot_height: float, n: int):
     """Evenly spaced sole points, heel to toe, as offsets from the foot's centre of mass, (n, 2)."""
     x = np.linspace(-heel_behind_ankle, foot_length - heel_behind_ankle, n)
@@ -114,6 +120,7 @@ class ContactModel:
 
     def __init__(self, terrain, sole: np.ndarray, kd_ratio: float, mu: float, n_feet: int = 2):
         self.terrain = terrain
+        self.ground = ground_rows(terrain)
         self.sole = np.ascontiguousarray(sole, dtype=np.float64)
         self.kd_ratio = float(kd_ratio)
         self.mu = float(mu)
@@ -125,8 +132,6 @@ class ContactModel:
 
     def step(self, com, pitch, vel, omega) -> np.ndarray:
         """Forces for the current foot states; returns ``totals`` (F, 4), see ``contact_forces``."""
-        t = self.terrain
-        contact_forces(com, pitch, vel, omega, self.sole, self.anchor, self.touching,
-                       t.x0, t.h0, t.slope, t.kp, t.length, self.kd_ratio, self.mu,
-                       self.vertex_force, self.totals)
+        contact_forces(com, pitch, vel, omega, self.sole, self.anchor, self.touching, self.ground,
+                       self.terrain.length, self.kd_ratio, self.mu, self.vertex_force, self.totals)
         return self.totals

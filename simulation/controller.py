@@ -8,41 +8,112 @@ Each joint follows tau = kp * (theta_d - theta) + kd * (dtheta_d - dtheta) with 
 swing hip tracks a world-frame target with the balance feedback theta_d = theta_d0 + cd * d + cv * v
 (d: hip x minus stance-ankle x, v: hip horizontal velocity; both horizontal, also on slopes). The
 torso is held at its world-frame target by a virtual torque that the stance hip realises:
-tau_stance_hip = -(tau_torso + tau_swing_hip).
+tau_stance_hip = -(tau_torso + tau_swing_hip). Every torque is clipped to the 300 N*m limit.
+
+The per-step maths is compiled (numba) and reads its numbers from one flat array; ``Simbicon`` packs
+that array from the typed configs and holds the FSM state.
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from .config import BodyConfig, GainsConfig, GaitConfig
 
-# Joint-vector positions (see ``simulation.biped.JOINTS``).
-HIP_X, HIP_Z, PITCH = 0, 1, 2
-LEG = ((3, 4, 5), (6, 7, 8))  # (hip, knee, ankle) of the right and the left leg
+# Layout of the parameter array. Pairs are (states 1/3, states 2/4); angles in rad.
+(DT, DURATION, CONTACT_FORCE, MAX_WAIT, CD, CV,
+ TORSO, SWING_HIP, SWING_KNEE, SWING_ANKLE, STANCE_KNEE, STANCE_ANKLE) = (0, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16)
+(TORSO_KP, TORSO_KD, HIP_KP, HIP_KD, KNEE_KP, KNEE_KD, ANKLE_KP, ANKLE_KD,
+ LIMIT, UPPER_LEG, LOWER_LEG) = range(18, 29)
+N_PARAMS = 29
+# FSM array: current state (0-3) and the time spent in it (s).
+STATE, TIME = 0, 1
+
+
+def controller_params(gait: GaitConfig, gains: GainsConfig, body: BodyConfig) -> np.ndarray:
+    """The flat parameter array the kernels read, converted to radians in this one place."""
+    params = np.zeros(N_PARAMS)
+    params[DT] = body.dt
+    params[DURATION] = gait.state_duration
+    params[CONTACT_FORCE] = gait.contact_force
+    params[MAX_WAIT] = gait.max_contact_wait
+    params[CD] = gait.cd
+    params[CV] = gait.cv
+    for index, name in ((TORSO, "torso"), (SWING_HIP, "swing_hip"), (SWING_KNEE, "swing_knee"),
+                        (SWING_ANKLE, "swing_ankle"), (STANCE_KNEE, "stance_knee"),
+                        (STANCE_ANKLE, "stance_ankle")):
+        params[index:index + 2] = gait.rad(name)
+    params[TORSO_KP:ANKLE_KD + 1] = (gains.torso_kp, gains.torso_kd, gains.hip_kp, gains.hip_kd,
+                                     gains.knee_kp, gains.knee_kd, gains.ankle_kp, gains.ankle_kd)
+    params[LIMIT] = body.torque_limit
+    params[UPPER_LEG] = body.upper_leg_length
+    params[LOWER_LEG] = body.lower_leg_length
+    return params
+
+
+@njit(cache=True)
+def advance_fsm(fsm, params, swing_normal_force):
+    """Move the FSM forward one physics step (in place)."""
+    fsm[TIME] += params[DT]
+    state = int(fsm[STATE])
+    if state % 2 == 0:
+        if fsm[TIME] >= params[DURATION]:
+            fsm[STATE] = state + 1
+            fsm[TIME] = 0.0
+    elif swing_normal_force > params[CONTACT_FORCE] or fsm[TIME] >= params[MAX_WAIT]:
+        fsm[STATE] = (state + 1) % 4
+        fsm[TIME] = 0.0
+
+
+@njit(cache=True)
+def _clip(value, limit):
+    return min(limit, max(-limit, value))
+
+
+@njit(cache=True)
+def simbicon_torques(js, fsm, params, torques):
+    """Fill ``torques`` (6,): right hip, knee, ankle, then left, from the joint state ``js`` (18,)."""
+    state = int(fsm[STATE])
+    phase = state % 2
+    stance = 0 if state < 2 else 1
+    swing = 1 - stance
+    limit = params[LIMIT]
+    pitch, pitch_rate = js[2], js[11]
+    st_hip, st_knee, st_ankle = 3 + 3 * stance, 4 + 3 * stance, 5 + 3 * stance
+    sw_hip, sw_knee, sw_ankle = 3 + 3 * swing, 4 + 3 * swing, 5 + 3 * swing
+
+    # Balance feedback: d from the stance ankle to the hip, v the hip's horizontal velocity.
+    thigh = pitch + js[st_hip]
+    shin = thigh + js[st_knee]
+    d = params[UPPER_LEG] * math.sin(thigh) + params[LOWER_LEG] * math.sin(shin)  # m
+    v = js[9]  # m/s
+    theta_d = params[SWING_HIP + phase] + params[CD] * d + params[CV] * v  # rad, forward, world frame
+    hip_target = -theta_d - pitch  # the world-frame forward angle -(pitch + hip) as a hip angle
+    tau_swing = _clip(params[HIP_KP] * (hip_target - js[sw_hip])
+                      - params[HIP_KD] * (js[9 + sw_hip] + pitch_rate), limit)
+    tau_torso = params[TORSO_KP] * (params[TORSO + phase] - pitch) - params[TORSO_KD] * pitch_rate
+    torques[sw_hip - 3] = tau_swing
+    torques[st_hip - 3] = _clip(-(tau_torso + tau_swing), limit)
+    for joint, target, kp, kd in ((sw_knee, params[SWING_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
+                                  (st_knee, params[STANCE_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
+                                  (sw_ankle, params[SWING_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD]),
+                                  (st_ankle, params[STANCE_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD])):
+        torques[joint - 3] = _clip(kp * (target - js[joint]) - kd * js[9 + joint], limit)
 
 
 class Simbicon:
-    """The walking controller; ``torques`` is called once a physics step."""
+    """The walking controller's parameters and FSM state, for the compiled physics loop."""
 
     def __init__(self, gait: GaitConfig, gains: GainsConfig, body: BodyConfig):
-        self.gait = gait
-        self.gains = gains
-        self.body = body
-        self.limit = body.torque_limit
-        # Targets in radians, converted once: each a (states 1/3, states 2/4) pair.
-        self.torso_d = gait.rad("torso")
-        self.swing_hip_d = gait.rad("swing_hip")
-        self.swing_knee_d = gait.rad("swing_knee")
-        self.swing_ankle_d = gait.rad("swing_ankle")
-        self.stance_knee_d = gait.rad("stance_knee")
-        self.stance_ankle_d = gait.rad("stance_ankle")
-        self.state = 0
-        self.time_in_state = 0.0
+        self.params = controller_params(gait, gains, body)
+        self.fsm = np.zeros(2)
 
     @property
     def stance(self) -> int:
         """0 for the right leg, 1 for the left."""
-        return 0 if self.state < 2 else 1
+        return 0 if self.fsm[STATE] < 2 else 1
 
     @property
     def swing(self) -> int:
@@ -50,60 +121,12 @@ class Simbicon:
 
     def fsm_state(self) -> int:
         """The thesis's state number, 1-4."""
-        return self.state + 1
+        return int(self.fsm[STATE]) + 1
 
-    def advance(self, dt: float, swing_normal_force: float) -> None:
-        """Move the FSM forward one physics step."""
-        self.time_in_state += dt
-        if self.state % 2 == 0:
-            if self.time_in_state >= self.gait.state_duration:
-                self.state += 1
-                self.time_in_state = 0.0
-        elif swing_normal_force > self.gait.contact_force or self.time_in_state >= self.gait.max_contact_wait:
-            self.state = (self.state + 1) % 4
-            self.time_in_state = 0.0
+    def advance(self, swing_normal_force: float) -> None:
+        advance_fsm(self.fsm, self.params, swing_normal_force)
 
-    def stance_ankle_x(self, q) -> float:
-        """Horizontal position (m) of the stance ankle, from the joint angles."""
-        hip, knee, _ = LEG[self.stance]
-        thigh = q[PITCH] + q[hip]
-        shin = thigh + q[knee]
-        return (q[HIP_X] - self.body.upper_leg_length * math.sin(thigh)
-                - self.body.lower_leg_length * math.sin(shin))
-
-    def torques(self, q, qd) -> list[float]:
-        """Joint torques (N*m) for the 6 actuated joints, right hip/knee/ankle then left."""
-        g = self.gains
-        phase = self.state % 2
-        limit = self.limit
-        pitch, pitch_rate = q[PITCH], qd[PITCH]
-        out = [0.0] * 6
-        stance_hip, stance_knee, stance_ankle = LEG[self.stance]
-        swing_hip, swing_knee, swing_ankle = LEG[self.swing]
-
-        # Swing hip: world-frame forward angle -(pitch + hip), with the balance feedback.
-        d = q[HIP_X] - self.stance_ankle_x(q)  # m
-        v = qd[HIP_X]  # m/s
-        theta_d = self.swing_hip_d[phase] + self.gait.cd * d + self.gait.cv * v  # rad, forward
-        hip_target = -theta_d - pitch  # the same angle as a hip-joint angle
-        tau_swing = g.hip_kp * (hip_target - q[swing_hip]) - g.hip_kd * (qd[swing_hip] + pitch_rate)
-        tau_swing = min(limit, max(-limit, tau_swing))
-        # Torso: virtual world-frame PD, realised through the stance hip.
-        tau_torso = g.torso_kp * (self.torso_d[phase] - pitch) - g.torso_kd * pitch_rate
-        tau_stance = min(limit, max(-limit, -(tau_torso + tau_swing)))
-
-        def pd(joint, target, kp, kd):
-            tau = kp * (target - q[joint]) - kd * qd[joint]
-            return min(limit, max(-limit, tau))
-
-        first = ACTUATED_OFFSET
-        out[swing_hip - first] = tau_swing
-        out[stance_hip - first] = tau_stance
-        out[swing_knee - first] = pd(swing_knee, self.swing_knee_d[phase], g.knee_kp, g.knee_kd)
-        out[stance_knee - first] = pd(stance_knee, self.stance_knee_d[phase], g.knee_kp, g.knee_kd)
-        out[swing_ankle - first] = pd(swing_ankle, self.swing_ankle_d[phase], g.ankle_kp, g.ankle_kd)
-        out[stance_ankle - first] = pd(stance_ankle, self.stance_ankle_d[phase], g.ankle_kp, g.ankle_kd)
+    def torques(self, js) -> np.ndarray:
+        out = np.zeros(6)
+        simbicon_torques(np.asarray(js, dtype=np.float64), self.fsm, self.params, out)
         return out
-
-
-ACTUATED_OFFSET = 3  # joint index of the first actuated joint

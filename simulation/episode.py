@@ -6,10 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .biped import Biped, skeleton
+from numba import njit
+
+from .biped import ACTUATED, Biped, skeleton
 from .config import SimConfig
-from .contact import ContactModel, sole_vertices
-from .controller import Simbicon
+from .contact import ContactModel, contact_forces, sole_vertices
+from .controller import Simbicon, advance_fsm, simbicon_torques
+from .kinematics import foot_geometry, foot_states
 from .sensors import force_features, state_features
 from .terrain import Terrain
 
@@ -74,6 +77,39 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
         biped.close()
 
 
+@njit(cache=True)
+def physics_step(js, fsm, control, geometry, sole, ground, seg_length, kd_ratio, mu,
+                 anchor, touching, vertex_force, force_sum, feet, totals, torques):
+    """Everything between two pybullet steps that is our own maths, in one compiled call.
+
+    Reads the joint state ``js`` (18,); fills ``feet`` (2, 6) with each foot's COM x, z, pitch,
+    vx, vz, rate, ``totals`` (2, 4) with the contact force sums (see ``contact_forces``) and
+    ``torques`` (6,); adds this step's vertex forces to ``force_sum``; advances the FSM.
+    ``feet[:, 0:2]`` then holds the point where each foot's total force acts: one world-frame force
+    there equals the vertex forces (same sum, same moment about the COM; NOTES, pitfall 5).
+    """
+    com = np.empty((2, 2))
+    pitch = np.empty(2)
+    vel = np.empty((2, 2))
+    omega = np.empty(2)
+    foot_states(js, geometry, com, pitch, vel, omega)
+    contact_forces(com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu,
+                   vertex_force, totals)
+    force_sum += vertex_force
+    for f in range(2):
+        fx, fz, moment = totals[f, 0], totals[f, 1], totals[f, 2]
+        norm2 = fx * fx + fz * fz
+        # r = moment / |F|^2 * (-fz, fx) gives r_z fx - r_x fz = moment. |F| >= the summed normal
+        # force whenever a vertex touches, so r stays within about a foot length.
+        scale = moment / norm2 if norm2 > 0.0 else 0.0
+        feet[f, 0] = com[f, 0] - scale * fz
+        feet[f, 1] = com[f, 1] + scale * fx
+        feet[f, 2], feet[f, 3], feet[f, 4], feet[f, 5] = pitch[f], vel[f, 0], vel[f, 1], omega[f]
+    swing = 1 if fsm[0] < 2 else 0
+    advance_fsm(fsm, control, totals[swing, 3])
+    simbicon_torques(js, fsm, control, torques)
+
+
 def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     body, falls = config.body, config.falls
     dt = body.dt
@@ -81,11 +117,13 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     steps_per_second = 1.0 / dt
     rate = config.sensors.rate_hz
     block = config.sensors.force_block
-    com = np.zeros((2, 2))
-    pitch = np.zeros(2)
-    vel = np.zeros((2, 2))
-    omega = np.zeros(2)
+    geometry = foot_geometry(body)
+    js = np.zeros(18)
+    feet = np.zeros((2, 6))
+    torques = np.zeros(6)
+    totals = contact.totals
     force_sum = np.zeros_like(contact.vertex_force)
+    control, fsm = controller.params, controller.fsm
     steps_since_sample = 0
     next_sample = 1
     next_sample_step = int(round(next_sample * steps_per_second / rate))
@@ -93,31 +131,32 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     min_hip = falls.min_hip_height
     max_tilt = math.radians(falls.max_torso_tilt)
     fell, fall_time = False, None
-    x_start = 0.0
     p, bid, cid = biped.p, biped.id, biped.client
-    foot_links = biped.foot_links
-    world = p.WORLD_FRAME
-    q, qd = biped.joint_states()
-    x_start = q[0]
+    joint_ids, actuated, foot_links = biped.joint_ids, list(ACTUATED), biped.foot_links
+    world, torque_mode = p.WORLD_FRAME, p.TORQUE_CONTROL
+    get_states, set_torques, step_sim = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
+    apply_force = p.applyExternalForce
+    args = (controller.params, geometry, contact.sole, contact.ground, terrain.length, contact.kd_ratio,
+            contact.mu, contact.anchor, contact.touching, contact.vertex_force, force_sum, feet, totals, torques)
+    states = get_states(bid, joint_ids, physicsClientId=cid)
+    x_start = states[0][0]
     step = 0
     for step in range(1, n_steps + 1):
-        biped.feet(com, pitch, vel, omega)
-        totals = contact.step(com, pitch, vel, omega)
-        force_sum += contact.vertex_force
-        steps_since_sample += 1
+        for j in range(9):
+            js[j] = states[j][0]
+            js[9 + j] = states[j][1]
+        physics_step(js, fsm, *args)
         for f in range(2):
             if totals[f, 3] > 0.0:
-                p.applyExternalForce(bid, foot_links[f], (totals[f, 0], 0.0, totals[f, 1]),
-                                     (com[f, 0], 0.0, com[f, 1]), world, physicsClientId=cid)
-                p.applyExternalTorque(bid, foot_links[f], (0.0, totals[f, 2], 0.0), world,
-                                      physicsClientId=cid)
-        controller.advance(dt, totals[controller.swing, 3])
-        biped.set_torques(controller.torques(q, qd))
-        biped.step()
-        q, qd = biped.joint_states()
+                apply_force(bid, foot_links[f], (totals[f, 0], 0.0, totals[f, 1]),
+                            (feet[f, 0], 0.0, feet[f, 1]), world, physicsClientId=cid)
+        set_torques(bid, actuated, torque_mode, forces=torques.tolist(), physicsClientId=cid)
+        step_sim(physicsClientId=cid)
+        states = get_states(bid, joint_ids, physicsClientId=cid)
+        steps_since_sample += 1
         if step == next_sample_step:
             t = step * dt
-            hip_x, hip_z = q[0], q[1]
+            hip_x, hip_z, torso_pitch = states[0][0], states[1][0], states[2][0]
             body_com, body_pitch, body_vel, body_omega = biped.bodies()
             features = np.concatenate([
                 state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
@@ -134,7 +173,7 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
             next_sample += 1
             next_sample_step = int(round(next_sample * steps_per_second / rate))
             height = hip_z - float(terrain.height(hip_x))
-            if height < min_hip or abs(q[2]) > max_tilt or not np.all(np.isfinite(features)):
+            if height < min_hip or abs(torso_pitch) > max_tilt or not np.all(np.isfinite(features)):
                 fell, fall_time = True, t
                 break
     keep = len(rows_meta)
@@ -147,4 +186,4 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
         labels=np.array(rows_l[:keep], dtype=np.float64).reshape(-1, 2),
         t=meta[:, 0], hip_x=meta[:, 1], segment=meta[:, 2].astype(np.int64),
         boundary_dist=meta[:, 3], fsm_state=meta[:, 4].astype(np.int64),
-        fell=fell, fall_time=fall_time, distance=q[0] - x_start, sim_seconds=step * dt)
+        fell=fell, fall_time=fall_time, distance=states[0][0] - x_start, sim_seconds=step * dt)

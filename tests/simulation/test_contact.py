@@ -6,7 +6,7 @@ import pytest
 
 from simulation.biped import foot_urdf, import_pybullet, load_model
 from simulation.config import BodyConfig, TerrainConfig
-from simulation.contact import ContactModel, contact_forces, sole_vertices
+from simulation.contact import ContactModel, contact_forces, ground_rows, sole_vertices
 from simulation.terrain import Terrain
 
 BODY = BodyConfig()
@@ -103,8 +103,7 @@ def test_sliding_vertex_is_resisted_and_its_anchor_trails():
     for k in range(20):
         com = np.array([[0.0005 * k, -0.01]])
         contact_forces(com, np.zeros(1), np.array([[1.0, 0.0]]), np.zeros(1), sole, anchor, touching,
-                       terrain.x0, terrain.h0, terrain.slope, terrain.kp, terrain.length, 0.1, 0.5,
-                       force, totals)
+                       ground_rows(terrain), terrain.length, 0.1, 0.5, force, totals)
     assert force[0, 0, 1] == pytest.approx(2000.0 * 0.01)  # kp * depth
     assert force[0, 0, 0] == pytest.approx(-0.5 * force[0, 0, 1])
     assert anchor[0, 0, 0] < com[0, 0]
