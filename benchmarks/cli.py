@@ -104,9 +104,142 @@ def _cache_clear(args) -> int:
     return 0
 
 
+def _add_run(sub) -> None:
+    run = sub.add_parser("run", help="train and test one estimator (the thesis protocol)")
+    run.add_argument("--estimator", required=True, help="a name from `bench list`")
+    run.add_argument("--window", type=int, default=30, help="samples a window (default 30)")
+    run.add_argument("--width", type=int, default=128, help="units a layer, for the networks (default 128)")
+    run.add_argument("--features", default="all", help="all, state or forces (default all)")
+    run.add_argument("--targets", default="both", help="both (shared model), slope or compliance")
+    run.add_argument("--trials", type=int, default=3)
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--epochs", type=int, help="at most this many epochs (default: 40 on paper)")
+    run.add_argument("--patience", type=int, help="early-stopping patience (default: 10 on paper)")
+    run.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                     help="any other hyperparameter, e.g. lr=5e-4 or C=3 (repeatable)")
+    run.add_argument("--profile", default="paper", help="quick or paper (default paper)")
+    run.add_argument("--data", help="a dataset folder (default: the profile's dataset, made or reused)")
+    run.add_argument("--threads", type=int, help="torch threads (default: all cores)")
+    run.add_argument("--out", help="the run folder (default: in the cache)")
+    run.set_defaults(func=_run)
+    ev = sub.add_parser("eval", help="test a run's saved model on another dataset")
+    ev.add_argument("run", help="a run folder written by `bench run`")
+    ev.add_argument("--data", required=True, help="a dataset folder")
+    ev.set_defaults(func=_eval)
+    sub.add_parser("list", help="list the registered estimators").set_defaults(func=_list)
+    chk = sub.add_parser("check-estimator", help="run the conformance suite on an estimator")
+    chk.add_argument("name")
+    chk.set_defaults(func=_check)
+
+
+def _run(args) -> int:
+    from .runner import run, summary_table
+    from .spec import RunSpec, parse_param
+
+    spec = RunSpec(estimator=args.estimator, window=args.window, width=args.width, features=args.features,
+                   targets=args.targets, trials=args.trials, seed=args.seed, epochs=args.epochs,
+                   patience=args.patience, params=dict(parse_param(p) for p in args.param),
+                   profile=args.profile, data=args.data, threads=args.threads, out=args.out)
+    print(f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
+          f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}")
+    folder = run(spec, progress=sys.stderr.isatty())
+    import json
+
+    document = json.loads((folder / "metrics.json").read_text())
+    print(summary_table(document))
+    print(f"run folder {folder}")
+    return 0
+
+
+def _eval(args) -> int:
+    from .runner import evaluate
+
+    result = evaluate(args.run, args.data)
+    for target, m in result["test"].items():
+        print(f"{target:<11} mean {m['mean']:8.4f}  std {m['std']:7.4f}  std (phys) {m['std_phys']:9.3f}  "
+              f"far {m['std_far']:.4f}  near {m['std_near']:.4f}")
+    print(f"{result['n_test']} test windows of {result['data']}")
+    return 0
+
+
+def _list(args) -> int:
+    from estimators import registry
+
+    for name, target in registry.available().items():
+        origin = "built-in" if registry.is_builtin(name) else "plugin"
+        print(f"{name:<12} {origin:<9} {target}")
+    return 0
+
+
+def _check(args) -> int:
+    from .check import check
+
+    passed = check(args.name)
+    for name in passed:
+        print(f"  ok  {name}")
+    print(f"{args.name}: {len(passed)} checks passed")
+    return 0
+
+
+def _add_suite(sub) -> None:
+    suite = sub.add_parser("suite", help="run a suite of cells (cached, resumable) and write its report")
+    suite.add_argument("suite", help="thesis, compare, regress, or a suite .toml file")
+    suite.add_argument("--profile", default="paper", help="quick or paper (default paper)")
+    suite.add_argument("--jobs", type=int, default=1, help="cells in parallel (each gets cores/jobs torch threads)")
+    suite.add_argument("--backend", default="loky", help="loky (default) or dask")
+    suite.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
+    suite.add_argument("--out", help="the suite folder (default: in the cache)")
+    suite.add_argument("--force", action="store_true", help="rerun cells that are cached")
+    suite.set_defaults(func=_suite)
+    report = sub.add_parser("report", help="write report.md and report.html for a suite")
+    report.add_argument("suite", help="a suite folder, or a suite name (its folder in the cache)")
+    report.add_argument("--profile", default="paper", help="with a suite name: which profile's folder")
+    report.set_defaults(func=_report)
+    reg = sub.add_parser("regress", help="compare a quick suite's accuracy with the committed baseline")
+    reg.add_argument("--baseline", default="results/baseline/quick.json")
+    reg.add_argument("--update", action="store_true", help="rewrite the baseline, showing the diff")
+    reg.add_argument("--out", help="the regress suite's folder (default: in the cache)")
+    reg.set_defaults(func=_regress)
+
+
+def _suite(args) -> int:
+    from .report import write_report
+    from .suite_runner import run_suite
+
+    folder = run_suite(args.suite, profile=args.profile, jobs=args.jobs, backend=args.backend,
+                       address=args.address, out=args.out, force=args.force, progress=sys.stderr.isatty())
+    md, html = write_report(folder)
+    print(f"suite folder {folder}\nreport {md}\nreport {html}")
+    return 0
+
+
+def _report(args) -> int:
+    from pathlib import Path
+
+    from simulation import cache
+
+    from .report import write_report
+    from .suite import load
+
+    folder = Path(args.suite)
+    if not folder.is_dir():
+        folder = cache.cache_root() / "suites" / f"{load(args.suite).name}-{args.profile}"
+    md, html = write_report(folder)
+    print(f"report {md}\nreport {html}")
+    return 0
+
+
+def _regress(args) -> int:
+    from .regress import regress
+
+    return regress(args.baseline, update=args.update, out=args.out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_run(sub)
+    _add_suite(sub)
     _add_data(sub)
     _add_cache(sub)
     return parser
@@ -119,9 +252,14 @@ def main(argv=None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     try:
         return args.func(args)
+    except AssertionError as exc:  # a conformance check failed
+        print(f"bench: check failed: {exc}", file=sys.stderr)
+        return 1
     except WalkbenchError as exc:
+        from .runner import EstimatorFailed
+
         print(f"bench: error: {exc}", file=sys.stderr)
-        return 2
+        return 1 if isinstance(exc, EstimatorFailed) else 2
     except KeyboardInterrupt:
         print("bench: interrupted", file=sys.stderr)
         return 130

@@ -291,9 +291,30 @@ def load_split(folder: str | os.PathLike, split: str):
         raise DatasetError(f"{path} cannot be read ({exc.__class__.__name__}); remove the folder or run `bench cache clear`") from None
 
 
+VERIFIED = ".verified"  # file fingerprints at the last full check
+
+
+def _fingerprint(folder: Path, manifest: dict) -> str:
+    parts = [manifest["hash"]]
+    for split in SPLITS:
+        path = folder / f"{split}.parquet"
+        stat = path.stat() if path.is_file() else None
+        parts.append(f"{split}:{stat.st_size}:{stat.st_mtime_ns}" if stat else f"{split}:missing")
+    return "|".join(parts)
+
+
 def verify(folder: str | os.PathLike) -> dict:
-    """Check that a dataset folder is complete and unchanged (sizes and content hash); return its manifest."""
+    """Check that a dataset folder is complete and unchanged (sizes and content hash); return its manifest.
+
+    A full check reads every split and recomputes the hash; it is skipped when the files' sizes and
+    modification times still match those recorded at the last full check.
+    """
+    folder = Path(folder)
     manifest = load_manifest(folder)
+    marker = folder / VERIFIED
+    fingerprint = _fingerprint(folder, manifest)
+    if marker.is_file() and marker.read_text() == fingerprint:
+        return manifest
     frames = {split: load_split(folder, split) for split in SPLITS}
     for split, frame in frames.items():
         expected = manifest["splits"].get(split, {}).get("samples")
@@ -301,4 +322,8 @@ def verify(folder: str | os.PathLike) -> dict:
             raise DatasetError(f"{folder}/{split}.parquet has {len(frame)} samples, the manifest says {expected}")
     if content_hash(frames) != manifest["hash"]:
         raise DatasetError(f"{folder} does not match its manifest hash; remove it or run `bench cache clear`")
+    try:
+        marker.write_text(fingerprint)
+    except OSError:  # a read-only dataset is checked in full every time
+        pass
     return manifest

@@ -1,0 +1,40 @@
+"""``bench check-estimator`` and the pytest helper: the conformance suite on a tiny real dataset."""
+from __future__ import annotations
+
+import functools
+
+from estimators.conformance import CHECKS, check_estimator
+from simulation.dataset import generate, make_config
+
+from .data import load_splits
+from .runner import resolve_estimator
+
+
+@functools.lru_cache(maxsize=None)
+def tiny_dataset() -> str:
+    """Three 4-second walks in the cache: enough windows to exercise an estimator, made once."""
+    return str(generate(make_config("quick", episodes=3, seconds=4.0, seed=5), jobs=1))
+
+
+def make_data(window: int, width: int = 8, features: str = "all", targets: str = "both"):
+    splits = _splits(tiny_dataset(), window, features, targets)
+    return splits.train, splits.val
+
+
+@functools.lru_cache(maxsize=32)
+def _splits(folder: str, window: int, features: str, targets: str):
+    return load_splits(folder, window=window, features=features, targets=targets)
+
+
+def check(name: str) -> list[str]:
+    """Run every conformance check on the estimator registered as ``name``."""
+    return check_estimator(resolve_estimator(name), make_data)
+
+
+def assert_conforms(name_or_class) -> list[str]:
+    """The pytest helper: ``assert_conforms("my-estimator")`` or ``assert_conforms(MyEstimator)``."""
+    cls = resolve_estimator(name_or_class) if isinstance(name_or_class, str) else name_or_class
+    return check_estimator(cls, make_data)
+
+
+__all__ = ["CHECKS", "assert_conforms", "check", "make_data", "tiny_dataset"]

@@ -1,0 +1,94 @@
+"""From a dataset folder to the window sets estimators see: feature and target selection, z-scoring.
+
+The harness, not the estimator, picks the feature group (``all``, ``state``, ``forces``) and the
+targets (``both``, ``slope``, ``compliance``), reading groups from the manifest's schema, never
+index ranges. Features and targets are z-scored with training statistics (section 4.3.2); a
+constant column (two of the state values are) keeps its mean and gets a standard deviation of 1.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimators.windows import WindowSet
+from simulation.dataset import SPLITS, load_manifest, load_split
+from simulation.errors import ConfigError
+
+FEATURE_GROUPS = ("all", "state", "forces")
+TARGETS = {"both": ("slope", "compliance"), "slope": ("slope",), "compliance": ("compliance",)}
+META_COLUMNS = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+
+
+def select_features(manifest: dict, group: str) -> list[dict]:
+    """The schema entries of a feature group."""
+    if group not in FEATURE_GROUPS:
+        raise ConfigError(f"unknown feature group {group!r}; known: {', '.join(FEATURE_GROUPS)}")
+    schema = manifest["features"]
+    return list(schema) if group == "all" else [f for f in schema if f["group"] == group]
+
+
+def select_targets(targets: str) -> list[str]:
+    if targets not in TARGETS:
+        raise ConfigError(f"unknown targets {targets!r}; known: {', '.join(TARGETS)}")
+    return list(TARGETS[targets])
+
+
+@dataclass
+class Splits:
+    """The three window sets of one dataset for one feature/target selection."""
+
+    train: WindowSet
+    val: WindowSet
+    test: WindowSet
+    manifest: dict
+
+    def __getitem__(self, split: str) -> WindowSet:
+        return getattr(self, split)
+
+
+def _standardise(values: np.ndarray):
+    mean = values.mean(axis=0, dtype=np.float64)
+    std = values.std(axis=0, dtype=np.float64)
+    std = np.where(std < 1e-8, 1.0, std)  # constant columns: centre them, do not divide by ~0
+    return mean, std
+
+
+def load_splits(folder, *, window: int, features: str = "all", targets: str = "both",
+                frames: dict | None = None, stats: dict | None = None) -> Splits:
+    """Window sets for train/val/test. ``stats`` (from another dataset's training split) overrides
+    the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks."""
+    if not isinstance(window, int) or window < 1:
+        raise ConfigError(f"window must be a whole number >= 1, got {window}")
+    manifest = load_manifest(folder)
+    schema = select_features(manifest, features)
+    target_names = select_targets(targets)
+    names = [f["name"] for f in schema]
+    frames = frames or {split: load_split(folder, split) for split in SPLITS}
+    if stats is None:
+        train = frames["train"]
+        f_mean, f_std = _standardise(train[names].to_numpy(np.float64))
+        t_mean, t_std = _standardise(train[target_names].to_numpy(np.float64))
+    else:
+        f_mean, f_std, t_mean, t_std = (np.asarray(stats[k]) for k in ("feature_mean", "feature_std",
+                                                                        "target_mean", "target_std"))
+    sets = {}
+    for split in SPLITS:
+        frame = frames[split]
+        episode = frame["episode"].to_numpy()
+        change = np.flatnonzero(np.diff(episode)) + 1
+        walk_starts = np.concatenate([[0], change, [len(frame)]]).astype(np.int64)
+        sets[split] = WindowSet(
+            features=((frame[names].to_numpy(np.float64) - f_mean) / f_std).astype(np.float32),
+            targets=((frame[target_names].to_numpy(np.float64) - t_mean) / t_std).astype(np.float32),
+            walk_starts=walk_starts, window=window, schema=schema, target_names=target_names,
+            feature_mean=f_mean, feature_std=f_std, target_mean=t_mean, target_std=t_std,
+            manifest=manifest, meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame})
+    return Splits(sets["train"], sets["val"], sets["test"], manifest)
+
+
+def stats_of(window_set: WindowSet) -> dict:
+    """The z-scoring statistics of a window set, JSON-able (saved with a run for ``bench eval``)."""
+    return {"feature_mean": window_set.feature_mean.tolist(), "feature_std": window_set.feature_std.tolist(),
+            "target_mean": window_set.target_mean.tolist(), "target_std": window_set.target_std.tolist(),
+            "features": [f["name"] for f in window_set.schema], "targets": list(window_set.target_names)}

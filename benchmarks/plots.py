@@ -1,0 +1,195 @@
+"""Figures. Plotting never computes: every number drawn comes from a metrics document or a frame."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+UNITS = {"slope": "deg", "compliance": "N/m"}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def validation_curves(ax, trials: list[dict], title: str = "") -> None:
+    """Validation loss per epoch per trial, each minimum marked (Fig. 5.3a)."""
+    for k, trial in enumerate(trials):
+        losses = trial.get("history", {}).get("val_loss") or []
+        if not losses:
+            ax.axhline(trial["best_val_loss"], color=f"C{k}", ls="--", label=f"trial {k + 1} (no epochs)")
+            continue
+        epochs = np.arange(1, len(losses) + 1)
+        ax.plot(epochs, losses, color=f"C{k}", label=f"trial {k + 1}")
+        best = int(np.argmin(losses))
+        ax.annotate(f"{losses[best]:.4f}", (epochs[best], losses[best]), xytext=(0, 18), textcoords="offset points",
+                    ha="center", fontsize=7, arrowprops={"arrowstyle": "->", "color": f"C{k}"})
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("validation loss")
+    ax.set_title(title or "validation loss per trial", fontsize=9)
+    ax.legend(fontsize=7)
+
+
+def run_figures(folder: Path, document: dict, frame, targets: list[str], stretch: int = 150) -> list[Path]:
+    """The three figures of a run (Fig. 5.3 a-c): validation loss, a stretch of predictions, histograms."""
+    plt = _pyplot()
+    name = document["spec"]["estimator"]
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    validation_curves(ax, document["trials"], f"{name}: validation loss per trial")
+    fig.tight_layout()
+    paths.append(folder / "validation_loss.png")
+    fig.savefig(paths[-1], dpi=90)
+    plt.close(fig)
+
+    part = frame.iloc[:stretch]
+    fig, axes = plt.subplots(len(targets), 1, figsize=(9, 2.8 * len(targets)), squeeze=False)
+    for ax, target in zip(axes[:, 0], targets):
+        x = np.arange(len(part))
+        truth, prediction = part[f"{target}_true"].to_numpy(), part[f"{target}_pred"].to_numpy()
+        ax.vlines(x, truth, prediction, color="black", lw=0.6)
+        ax.plot(x, truth, "o", color="tab:red", ms=3, label="actual")
+        ax.plot(x, prediction, "o", color="tab:blue", ms=3, label="estimate")
+        ax.set_ylabel(f"{target} (normalised)")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("test window")
+    fig.suptitle(f"{name}: test predictions", fontsize=10)
+    fig.tight_layout()
+    paths.append(folder / "test_predictions.png")
+    fig.savefig(paths[-1], dpi=90)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, len(targets), figsize=(5 * len(targets), 3.6), squeeze=False)
+    for ax, target in zip(axes[0], targets):
+        error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
+        stats = document["test"][target]
+        ax.hist(error, bins=80, color="tab:blue", alpha=0.8)
+        ax.set_title(f"{target}: mu = {stats['mean']:.3f}, sigma = {stats['std']:.3f}", fontsize=9)
+        ax.set_xlabel("error (normalised)")
+    fig.tight_layout()
+    paths.append(folder / "error_histograms.png")
+    fig.savefig(paths[-1], dpi=90)
+    plt.close(fig)
+    return paths
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def _interval(row: dict, target: str) -> tuple[float, float, float]:
+    t = row[target]
+    lo, hi = t["std_ci"]
+    return t["std"], t["std"] - min(lo, t["std"]), max(hi, t["std"]) - t["std"]
+
+
+def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) -> list[tuple[Path, str]]:
+    """Every figure of a suite report; ``boundary`` maps target -> {cell: (bin centres, sigma)}."""
+    plt = _pyplot()
+    ok = [r for r in rows if r["status"] == "ok"]
+    out = []
+    if not ok:
+        return out
+    n = len(ok)
+    cols = min(3, n)
+    nrows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.0 * nrows), squeeze=False)
+    for ax, row in zip(axes.ravel(), ok):
+        validation_curves(ax, docs[row["cell"]]["metrics"]["trials"], row["cell"])
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    out.append((_save(fig, folder / "validation_curves.png"), "Validation loss per epoch per cell; arrows mark each trial's minimum."))
+
+    for target in ("slope", "compliance"):
+        cells = [r for r in ok if r.get(target)]
+        if not cells:
+            continue
+        cols = min(3, len(cells))
+        nrows = int(np.ceil(len(cells) / cols))
+        fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 2.8 * nrows), squeeze=False)
+        for ax, row in zip(axes.ravel(), cells):
+            frame = docs[row["cell"]]["predictions"]
+            error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
+            ax.hist(error, bins=60, color="tab:blue", alpha=0.8)
+            ax.set_title(f"{row['cell']}: μ {row[target]['mean']:.3f}, σ {row[target]['std']:.3f}", fontsize=8)
+        for ax in axes.ravel()[len(cells):]:
+            ax.axis("off")
+        out.append((_save(fig, folder / f"histograms_{target}.png"), f"Test error histograms for {target} (normalised)."))
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, target in zip(axes, ("slope", "compliance")):
+        for k, (cell, (centres, sigma)) in enumerate(boundary.get(target, {}).items()):
+            ax.plot(centres, sigma, marker="o", ms=3, color=f"C{k % 10}", label=cell)
+        ax.axvline(0, color="gray", lw=0.8)
+        ax.set_xlabel("hip distance to the nearest segment boundary (m; negative before it)")
+        ax.set_ylabel(f"{target} error σ (normalised)")
+        ax.set_title(f"Where the {target} error lives", fontsize=9)
+        ax.legend(fontsize=6)
+    out.append((_save(fig, folder / "error_vs_boundary.png"),
+                "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins)."))
+
+    by_estimator: dict[str, list] = {}
+    for row in ok:
+        if row["features"] == "all" and row["targets"] == "both" and row["width"] in (128, None):
+            by_estimator.setdefault(row["estimator"], []).append(row)
+    if any(len({r["window"] for r in v}) > 1 for v in by_estimator.values()):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+        for ax, target in zip(axes, ("slope", "compliance")):
+            for k, (estimator, cells) in enumerate(sorted(by_estimator.items())):
+                cells = sorted((c for c in cells if c.get(target)), key=lambda c: c["window"])
+                if len(cells) < 2:
+                    continue
+                values = [_interval(c, target) for c in cells]
+                ax.errorbar([c["window"] for c in cells], [v[0] for v in values],
+                            yerr=[[v[1] for v in values], [v[2] for v in values]], marker="o", capsize=3,
+                            color=f"C{k}", label=estimator)
+            ax.set_xlabel("window (samples)")
+            ax.set_ylabel(f"{target} error σ")
+            ax.set_title(f"{target}: σ against window (95 % interval over trials)", fontsize=9)
+            ax.legend(fontsize=7)
+        out.append((_save(fig, folder / "sigma_vs_window.png"), "Test error σ against window size per target."))
+
+    ablation = {r["features"]: r for r in ok if r["estimator"] == "lstm" and r["window"] == 30
+                and r["targets"] == "both" and r["width"] == 128}
+    if len(ablation) > 1:
+        fig, ax = plt.subplots(figsize=(6, 3.8))
+        groups = [g for g in ("all", "state", "forces") if g in ablation]
+        x = np.arange(len(groups))
+        for k, target in enumerate(("slope", "compliance")):
+            values = [_interval(ablation[g], target) for g in groups]
+            ax.bar(x + (k - 0.5) * 0.38, [v[0] for v in values], width=0.38, label=target,
+                   yerr=[[v[1] for v in values], [v[2] for v in values]], capsize=3)
+        ax.set_xticks(x, [f"{g} features" for g in groups])
+        ax.set_ylabel("test error σ (normalised)")
+        ax.set_title("Feature ablation (LSTM, window 30)", fontsize=9)
+        ax.legend(fontsize=7)
+        out.append((_save(fig, folder / "feature_ablation.png"), "Which sensors carry which target: σ per feature group."))
+
+    at30 = {r["estimator"]: r for r in ok if r["window"] == 30 and r["features"] == "all" and r["targets"] == "both"
+            and r["width"] == 128}
+    if len(at30) > 1:
+        fig, ax = plt.subplots(figsize=(7, 3.8))
+        names = sorted(at30, key=lambda e: at30[e]["slope"]["std"] if at30[e].get("slope") else np.inf)
+        x = np.arange(len(names))
+        for k, target in enumerate(("slope", "compliance")):
+            values = [_interval(at30[e], target) for e in names]
+            ax.bar(x + (k - 0.5) * 0.38, [v[0] for v in values], width=0.38, label=target,
+                   yerr=[[v[1] for v in values], [v[2] for v in values]], capsize=3)
+        ax.set_xticks(x, names)
+        ax.set_ylabel("test error σ (normalised)")
+        ax.set_title("σ per target per estimator (window 30; 95 % interval over trials)", fontsize=9)
+        ax.legend(fontsize=7)
+        out.append((_save(fig, folder / "sigma_per_estimator.png"), "Test error σ per target per estimator."))
+    return out

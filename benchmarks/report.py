@@ -1,0 +1,283 @@
+"""``bench report``: ``report.md`` and a self-contained ``report.html`` for a suite's folder.
+
+Everything here is read from the suite's results (``results.parquet``, the cells' run folders);
+the findings are computed from those numbers, never written by hand. The thesis's own figures
+(``thesis_reference``) are printed beside ours, labelled as the thesis's.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from simulation.errors import ConfigError
+
+from . import metrics, plots
+from .suite_runner import RESULTS
+from .thesis_reference import MEAN_BASELINE_VAL_LOSS, THESIS
+
+TARGETS = ("slope", "compliance")
+
+
+def _cell_documents(folder: Path, suite_doc: dict) -> dict:
+    docs = {}
+    for cell in suite_doc["cells"]:
+        if cell["status"] == "ok":
+            run = folder / "cells" / cell["key"] / "run"
+            docs[cell["name"]] = {"metrics": json.loads((run / "metrics.json").read_text()),
+                                  "predictions": pd.read_parquet(run / "predictions.parquet")}
+    return docs
+
+
+def cell_rows(results: pd.DataFrame, suite_doc: dict) -> list[dict]:
+    """One summary row per cell, from the long-form results."""
+    rows = []
+    for cell in suite_doc["cells"]:
+        part = results[results["cell"] == cell["name"]]
+        row = {"cell": cell["name"], "status": cell["status"], "note": cell.get("reason") or cell.get("error") or ""}
+        if not part.empty:
+            first = part.iloc[0]
+            row.update({k: first[k] for k in ("estimator", "window", "width", "features", "targets")})
+        if cell["status"] == "ok":
+            val = part[part["metric"] == "best_val_loss"].sort_values("trial")["value"].to_numpy()
+            row["val_trials"] = val.tolist()
+            row["val_min"] = float(np.min(val))
+            row["val_mean"] = float(np.mean(val))
+            row["val_ci"] = metrics.bootstrap_ci(val)
+            selected = part[part["selected"] == True]  # noqa: E712 - pandas boolean mask
+            row["n_params"] = selected.loc[selected["metric"] == "n_params", "value"].iloc[0]
+            row["train_seconds"] = float(part.loc[part["metric"] == "train_seconds", "value"].mean())
+            for target in TARGETS:
+                target_rows = selected[selected["target"] == target]
+                if target_rows.empty:
+                    continue
+                values = dict(zip(target_rows["metric"], target_rows["value"]))
+                trials = part[(part["target"] == target) & (part["metric"] == "std")]["value"].to_numpy()
+                row[target] = {**values, "std_trials": trials.tolist(), "std_ci": metrics.bootstrap_ci(trials)}
+        rows.append(row)
+    return rows
+
+
+BOUNDARY_EDGES = np.arange(-2.0, 2.0001, 0.25)
+
+
+def boundary_series(rows: list[dict], docs: dict) -> dict:
+    """target -> {cell: (bin centres, error sigma)} over the hip-to-boundary distance."""
+    centres = (BOUNDARY_EDGES[:-1] + BOUNDARY_EDGES[1:]) / 2
+    out = {t: {} for t in TARGETS}
+    for row in rows:
+        if row["status"] != "ok":
+            continue
+        frame = docs[row["cell"]]["predictions"]
+        for target in TARGETS:
+            if f"{target}_pred" in frame:
+                error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
+                out[target][row["cell"]] = (centres, metrics.binned_std(error, frame["boundary_dist"].to_numpy(),
+                                                                        BOUNDARY_EDGES))
+    return out
+
+
+def _fmt(value, digits=4):
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "–"
+    if isinstance(value, (int, np.integer)) or (isinstance(value, float) and value.is_integer() and abs(value) > 100):
+        return f"{int(value):,}"
+    return f"{value:.{digits}f}"
+
+
+def _cells_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
+    header = ["cell", "estimator", "window", "width", "features", "targets", "val loss min", "val loss mean [95% CI]",
+              "slope μ", "slope σ", "slope σ (deg)", "compliance μ", "compliance σ", "compliance σ (N/m)",
+              "params", "train s/trial", "status"]
+    body = []
+    for r in rows:
+        if r["status"] != "ok":
+            body.append([r["cell"], str(r.get("estimator", "")), str(r.get("window", "")), str(r.get("width", "")),
+                         str(r.get("features", "")), str(r.get("targets", "")), "–", "–", "–", "–", "–", "–", "–", "–",
+                         "–", "–", f"{r['status']}: {r['note']}"])
+            continue
+        lo, hi = r["val_ci"]
+        cells = [r["cell"], r["estimator"], str(r["window"]), str(r["width"]), r["features"], r["targets"],
+                 _fmt(r["val_min"]), f"{_fmt(r['val_mean'])} [{_fmt(lo)}, {_fmt(hi)}]"]
+        for target in TARGETS:
+            t = r.get(target)
+            cells += [_fmt(t["mean"]), _fmt(t["std"]), _fmt(t["std_phys"], 3 if target == "slope" else 1)] if t else ["–"] * 3
+        cells += [_fmt(r["n_params"]), _fmt(r["train_seconds"], 1), "ok"]
+        body.append(cells)
+    return header, body
+
+
+def _thesis_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    by_name = {r["cell"]: r for r in rows if r["status"] == "ok"}
+    present = [name for name in THESIS if name in by_name]
+    if not present:
+        return None
+    header = ["cell (thesis figure)", "val loss ours", "thesis", "ratio", "slope σ ours", "thesis", "ratio",
+              "compliance σ ours", "thesis", "ratio"]
+    body = []
+    for name in present:
+        ours, ref = by_name[name], THESIS[name]
+        line = [f"{name} (Fig. {ref['figure']})", _fmt(ours["val_min"]), _fmt(ref["val_loss"]),
+                _fmt(ours["val_min"] / ref["val_loss"], 2)]
+        for target in TARGETS:
+            if target in ref and ours.get(target):
+                line += [_fmt(ours[target]["std"]), _fmt(ref[target]["sigma"]),
+                         _fmt(ours[target]["std"] / ref[target]["sigma"], 2)]
+            else:
+                line += ["–", "–", "–"]
+        body.append(line)
+    return header, body
+
+
+def _table_5_1(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    by_name = {r["cell"]: r for r in rows if r["status"] == "ok"}
+    names = {"Slope": "separate_slope", "Compliance": "separate_compliance", "Shared": "shared"}
+    if not all(n in by_name for n in names.values()):
+        return None
+    trials = max(len(by_name[n]["val_trials"]) for n in names.values())
+    header = ["test"] + [f"trial {k + 1}" for k in range(trials)] + ["thesis trials"]
+    body = []
+    for label, name in names.items():
+        values = by_name[name]["val_trials"]
+        body.append([label] + [_fmt(v) for v in values] + ["–"] * (trials - len(values))
+                    + [", ".join(_fmt(v) for v in THESIS[name]["val_trials"])])
+    summed = [a + b for a, b in zip(by_name["separate_slope"]["val_trials"], by_name["separate_compliance"]["val_trials"])]
+    body.append(["Slope + Compliance"] + [_fmt(v) for v in summed] + ["–"] * (trials - len(summed))
+                + [", ".join(_fmt(a + b) for a, b in zip(THESIS["separate_slope"]["val_trials"],
+                                                       THESIS["separate_compliance"]["val_trials"]))])
+    return header, body
+
+
+def findings(rows: list[dict]) -> list[str]:
+    """The thesis's conclusions, each checked against our numbers (section 5.7)."""
+    ok = {r["cell"]: r for r in rows if r["status"] == "ok"}
+    out = []
+
+    def sigma(name, target):
+        return ok[name][target]["std"] if name in ok and ok[name].get(target) else None
+
+    def verdict(holds):
+        return "holds" if holds else "does not hold"
+
+    windows = sorted((r["window"], r) for r in ok.values()
+                     if r["estimator"] == "lstm" and r["features"] == "all" and r["targets"] == "both"
+                     and r["width"] == 128)
+    if len({w for w, _ in windows}) >= 2:
+        for target in TARGETS:
+            series = [(w, r[target]["std"]) for w, r in windows if r.get(target)]
+            monotone = all(b[1] <= a[1] for a, b in zip(series, series[1:]))
+            out.append(f"Longer windows estimate {target} better: {verdict(monotone)} "
+                       f"(σ by window: {', '.join(f'{w}: {s:.3f}' for w, s in series)}).")
+    if "shared" in ok and "half_width" in ok:
+        worse = all((sigma("half_width", t) or 0) >= (sigma("shared", t) or 0) for t in TARGETS)
+        out.append(f"Half width is worse: {verdict(worse)} (σ slope {sigma('half_width', 'slope'):.3f} vs "
+                   f"{sigma('shared', 'slope'):.3f}, compliance {sigma('half_width', 'compliance'):.3f} vs "
+                   f"{sigma('shared', 'compliance'):.3f}; val loss {ok['half_width']['val_min']:.4f} vs "
+                   f"{ok['shared']['val_min']:.4f}).")
+    if "state_only" in ok and "forces_only" in ok:
+        s_state, s_forces = sigma("state_only", "slope"), sigma("forces_only", "slope")
+        c_state, c_forces = sigma("state_only", "compliance"), sigma("forces_only", "compliance")
+        out.append(f"State features carry slope better than foot forces: {verdict(s_state < s_forces)} "
+                   f"(slope σ {s_state:.3f} from state vs {s_forces:.3f} from forces).")
+        out.append(f"Foot forces carry compliance better than state: {verdict(c_forces < c_state)} "
+                   f"(compliance σ {c_forces:.3f} from forces vs {c_state:.3f} from state).")
+        if "shared" in ok:
+            better = all(sigma("shared", t) < min(sigma("state_only", t), sigma("forces_only", t)) for t in TARGETS)
+            out.append(f"All features beat either group alone: {verdict(better)} (slope σ {sigma('shared', 'slope'):.3f}, "
+                       f"compliance σ {sigma('shared', 'compliance'):.3f} with all features).")
+    if all(n in ok for n in ("shared", "separate_slope", "separate_compliance")):
+        ratios = [sigma("shared", t) / sigma(f"separate_{t}", t) for t in TARGETS]
+        about = all(r <= 1.15 for r in ratios)
+        out.append(f"A shared network does about as well as separate ones (within 15 %): {verdict(about)} "
+                   f"(σ shared / separate: slope {ratios[0]:.2f}, compliance {ratios[1]:.2f}).")
+    return out
+
+
+def _markdown_table(header, body) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def _html_table(header, body) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    rows = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in body)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+
+
+def write_report(folder) -> tuple[Path, Path]:
+    """Write ``report.md``, ``report.html`` and ``figures/`` into a suite folder."""
+    folder = Path(folder)
+    suite_path = folder / "suite.json"
+    if not suite_path.is_file() or not (folder / RESULTS).is_file():
+        raise ConfigError(f"{folder} is not a finished suite folder (no suite.json / {RESULTS})")
+    suite_doc = json.loads(suite_path.read_text())
+    md_path, html_path = folder / "report.md", folder / "report.html"
+    stamp_path = folder / ".report-inputs"
+    inputs = _inputs_digest(folder, suite_doc)
+    if md_path.is_file() and html_path.is_file() and stamp_path.is_file() and stamp_path.read_text() == inputs:
+        return md_path, html_path  # nothing changed since the report was written
+    results = pd.read_parquet(folder / RESULTS)
+    rows = cell_rows(results, suite_doc)
+    docs = _cell_documents(folder, suite_doc)
+    figures = plots.suite_figures(folder / "figures", rows, docs, boundary_series(rows, docs))
+    sections = [("Cells", _cells_table(rows), "Validation loss: lowest over trials, and the mean over trials with a "
+                 "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
+                 f"{next(iter(docs.values()))['metrics']['n_test'] if docs else 0} test windows, normalised by the "
+                 "training labels' σ, and σ in physical units.")]
+    table_5_1 = _table_5_1(rows)
+    if table_5_1:
+        sections.append(("Table 5.1 on our data: validation losses per trial, shared against separate", table_5_1,
+                         "The last column is the thesis's own Table 5.1."))
+    thesis = _thesis_table(rows)
+    if thesis:
+        sections.append(("Beside the thesis's published figures", thesis,
+                         "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
+                         f"(normalised units). The thesis's mean-label validation loss was {MEAN_BASELINE_VAL_LOSS}."))
+    found = findings(rows)
+    stamp = (f"Suite `{suite_doc['suite']}` on the `{suite_doc['profile']}` profile, dataset {suite_doc['dataset_hash'][:16]}, "
+             f"code {suite_doc['code_version']}; produced by `bench suite {suite_doc['suite']} --profile "
+             f"{suite_doc['profile']} --jobs {suite_doc['jobs']}` ({suite_doc['wall_seconds']:.0f} s wall for the "
+             f"{suite_doc['cells_run']} cells it ran; {suite_doc['cell_seconds']:.0f} s in cells in all).")
+    md = [f"# Report: {suite_doc['suite']}", "", stamp, ""]
+    html_parts = [f"<h1>Report: {html.escape(suite_doc['suite'])}</h1>", f"<p>{html.escape(stamp)}</p>"]
+    for title, (header, body), note in sections:
+        md += [f"## {title}", "", note, "", _markdown_table(header, body), ""]
+        html_parts += [f"<h2>{html.escape(title)}</h2>", f"<p>{html.escape(note)}</p>", _html_table(header, body)]
+    md += ["## Findings (computed from the numbers above)", ""] + [f"- {f}" for f in found] + [""]
+    html_parts += ["<h2>Findings (computed from the numbers above)</h2>", "<ul>"
+                   + "".join(f"<li>{html.escape(f)}</li>" for f in found) + "</ul>"]
+    if suite_doc.get("stale_cells"):
+        note = f"{len(suite_doc['stale_cells'])} cell folder(s) from another code version or spec are not included."
+        md += [note, ""]
+        html_parts.append(f"<p>{html.escape(note)}</p>")
+    md += ["## Figures", ""]
+    html_parts.append("<h2>Figures</h2>")
+    for path, caption in figures:
+        md += [f"![{caption}](figures/{path.name})", "", f"*{caption}*", ""]
+        data = base64.b64encode(path.read_bytes()).decode()
+        html_parts.append(f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
+                          f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+    md_path.write_text("\n".join(md))
+    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:12px}"
+             "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}")
+    html_path.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(suite_doc['suite'])}"
+                         f"</title><style>{style}</style></head><body>{''.join(html_parts)}</body></html>")
+    stamp_path.write_text(inputs)
+    return md_path, html_path
+
+
+def _inputs_digest(folder: Path, suite_doc: dict) -> str:
+    """What a report is made from: the results table, the suite document and this module's code."""
+    import hashlib
+
+    digest = hashlib.sha256((folder / RESULTS).read_bytes())
+    cells = [{k: c.get(k) for k in ("name", "key", "status", "reason", "error")} for c in suite_doc["cells"]]
+    digest.update(json.dumps([cells, suite_doc["code_version"], suite_doc["dataset_hash"]], sort_keys=True).encode())
+    for module in (Path(__file__), Path(plots.__file__)):
+        digest.update(module.read_bytes())
+    return digest.hexdigest()

@@ -1,0 +1,287 @@
+"""``bench run``: train ``trials`` models of one estimator on the shared dataset, test them, write a run folder.
+
+The thesis protocol (section 5.1): every trial is tested on 2,000 test windows evenly spaced over
+the test walks; the run's result is the trial with the lowest validation loss; every trial's test
+metrics are kept for intervals. The folder holds ``metrics.json``, ``predictions.parquet``, the
+selected trial's model (``model/``) and three figures as in Fig. 5.3.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from estimators import registry
+from simulation import cache
+from simulation.dataset import generate, make_config, verify
+from simulation.errors import ConfigError, WalkbenchError
+
+from . import metrics
+from .data import load_splits, stats_of
+from .spec import RunSpec
+
+TEST_WINDOWS = 2000
+VAL_WINDOWS = 4000
+SPEC_FLAGS = ("window", "width", "features", "targets", "epochs", "patience")
+
+
+class Skipped(ConfigError):
+    """The estimator declines this combination (its reason reaches the output)."""
+
+
+class EstimatorFailed(WalkbenchError):
+    """An estimator raised inside fit or predict (exit code 1: not the user's input)."""
+
+
+def resolve_estimator(name: str):
+    try:
+        return registry.load(name)
+    except registry.UnknownEstimator as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def estimator_params(cls, spec: RunSpec) -> tuple[dict, list[str]]:
+    """The hyperparameters a trial gets, and the spec flags that do not apply to this estimator."""
+    names = set(cls._param_names())
+    unknown = sorted(set(spec.params) - names)
+    if unknown:
+        raise ConfigError(f"unknown --param {', '.join(unknown)} for {spec.estimator}; "
+                          f"it takes: {', '.join(sorted(names - {'seed'}))}")
+    params = dict(cls.quick_params()) if spec.profile == "quick" else {}
+    not_applicable = []
+    for flag in ("width", "epochs", "patience"):
+        value = getattr(spec, flag)
+        if flag in names and flag not in cls.ignores:
+            if value is not None:
+                params[flag] = value
+        elif flag == "width" or value is not None:
+            not_applicable.append(flag)
+    not_applicable += [flag for flag in ("window", "features") if flag in cls.ignores]
+    params.update(spec.params)
+    return {k: v for k, v in params.items() if k in names}, not_applicable
+
+
+def dataset_for(spec: RunSpec, progress: bool = False) -> Path:
+    if spec.data is not None:
+        folder = Path(spec.data)
+        verify(folder)
+        return folder
+    jobs = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    return generate(make_config(spec.profile), jobs=jobs, progress=progress)
+
+
+def _spec_key(spec: RunSpec, dataset_hash: str) -> str:
+    text = json.dumps({"spec": {k: v for k, v in spec.to_dict().items() if k != "out"}, "data": dataset_hash},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _label(cls) -> str:
+    name = cls.name
+    target = f"{cls.__module__}:{cls.__qualname__}"
+    return name if registry.is_builtin(name) else f"plugin estimator '{name}' ({target})"
+
+
+def _streaming_us(estimator, X, n: int = 100) -> float:
+    """Median microseconds to predict one window at a time, as a streaming user calls it."""
+    one = [np.asarray(X[k % len(X)])[None] for k in range(n)]
+    estimator.predict(one[0])
+    times = []
+    for window in one:
+        start = time.perf_counter()
+        estimator.predict(window)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) * 1e6
+
+
+def run(spec: RunSpec, *, progress: bool = False, log=print) -> Path:
+    """Run ``spec`` and return its run folder."""
+    spec.validate()
+    cls = resolve_estimator(spec.estimator)
+    params, not_applicable = estimator_params(cls, spec)
+    skipped, reason = cls(**params).skip(spec.to_dict())
+    if skipped:
+        raise Skipped(f"{spec.estimator} skips this combination: {reason}")
+    if spec.threads is not None:
+        import torch
+
+        torch.set_num_threads(spec.threads)
+    folder = dataset_for(spec, progress)
+    splits = load_splits(folder, window=spec.window, features=spec.features, targets=spec.targets)
+    manifest = splits.manifest
+    out = Path(spec.out) if spec.out else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, manifest['hash'])}"
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
+    test = splits.test.evenly_spaced(TEST_WINDOWS)
+    val_check = splits.val.evenly_spaced(VAL_WINDOWS)
+    trials, models = [], []
+    label = _label(cls)
+    for k in range(spec.trials):
+        estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls._param_names() else {})})
+        start = time.perf_counter()
+        try:
+            fit_kwargs = {"progress": progress} if "progress" in cls.fit.__code__.co_varnames else {}
+            estimator.fit(splits.train, splits.val, **fit_kwargs)
+            train_seconds = time.perf_counter() - start
+            prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
+            val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
+        except WalkbenchError:
+            raise
+        except Exception as exc:
+            raise EstimatorFailed(f"{label} failed in trial {k + 1}: {type(exc).__name__}: {exc}") from exc
+        if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
+            raise EstimatorFailed(f"{label} predicted shape {prediction.shape} (want {test.y.shape}) or non-finite values")
+        history = getattr(estimator, "history_", None) or {}
+        val_last = metrics.last_step_loss(val_prediction, val_check.y)
+        best_val = getattr(estimator, "best_val_loss_", None)
+        trial = {
+            "seed": spec.seed + k,
+            "epochs": len(history.get("val_loss", [])) if cls.trains_in_epochs else None,
+            "best_epoch": history.get("best_epoch"),
+            "best_val_loss": float(best_val) if best_val is not None else val_last,
+            "val_loss_last_step": val_last,
+            "train_seconds": round(train_seconds, 3),
+            "epoch_train_seconds": history.get("train_seconds"),
+            "history": {k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
+            "test": _test_metrics(prediction, test),
+        }
+        trials.append(trial)
+        models.append((estimator, prediction))
+        log(f"  trial {k + 1}/{spec.trials}: seed {trial['seed']}, val loss {trial['best_val_loss']:.4f}, "
+            f"{train_seconds:.1f} s")
+    best = metrics.select_trial([t["best_val_loss"] for t in trials])
+    estimator, prediction = models[best]
+    document = {
+        "spec": {**spec.to_dict(), "dataset_hash": manifest["hash"], "dataset": str(folder)},
+        "estimator": {"name": spec.estimator, "class": f"{cls.__module__}:{cls.__qualname__}",
+                      "params": {**estimator.get_params()}, "not_applicable": not_applicable},
+        "n_params": estimator.n_params_,
+        "n_params_counting": "PyTorch (LSTM/GRU keep two bias vectors a gate)" if estimator.n_params_ else None,
+        "trials": trials,
+        "selected_trial": best,
+        "test": trials[best]["test"],
+        "n_test": len(test),
+        "predict_us_per_window": round(_streaming_us(estimator, test.X), 1),
+        "scaling": stats_of(splits.train),
+        "code_version": code_version(cls),
+    }
+    _write_run(out, document, estimator, prediction, test, trials)
+    return out
+
+
+def _test_metrics(prediction: np.ndarray, test) -> dict:
+    boundary = test.meta["boundary_dist"][test.ends]
+    return {name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary)
+            for k, name in enumerate(test.target_names)}
+
+
+#: The harness files whose code shapes a run's numbers (reports and the CLI do not).
+RESULT_CODE = ("runner.py", "data.py", "metrics.py", "spec.py")
+
+
+def code_version(cls=None) -> str:
+    """Version of the code behind a run: package version, the simulation, the estimators, the
+    harness files that compute results, and the estimator's own module when it is a plugin."""
+    import hashlib
+    import inspect
+
+    from simulation.version import package_version, source_digest
+
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256(source_digest(str(root / "estimators")).encode())
+    for name in RESULT_CODE:
+        digest.update((Path(__file__).parent / name).read_bytes())
+    if cls is not None:
+        source = inspect.getsourcefile(cls)
+        if source and not Path(source).resolve().is_relative_to(root / "estimators"):
+            digest.update(Path(source).read_bytes())
+    return f"{package_version()}+sim.{source_digest(str(root / 'simulation'))}+est.{digest.hexdigest()[:12]}"
+
+
+def predictions_frame(prediction: np.ndarray, test):
+    import pandas as pd
+
+    columns = {"episode": test.meta["episode"][test.ends], "t": test.meta["t"][test.ends],
+               "boundary_dist": test.meta["boundary_dist"][test.ends]}
+    for k, name in enumerate(test.target_names):
+        scale, offset = float(test.target_std[k]), float(test.target_mean[k])
+        columns[f"{name}_true"] = test.y[:, k].astype(np.float64)
+        columns[f"{name}_pred"] = prediction[:, k]
+        columns[f"{name}_true_phys"] = test.y[:, k] * scale + offset
+        columns[f"{name}_pred_phys"] = prediction[:, k] * scale + offset
+    return pd.DataFrame(columns)
+
+
+def _write_run(out: Path, document: dict, estimator, prediction, test, trials) -> None:
+    """Write into a staging folder and rename: a failed run leaves nothing that looks complete."""
+    from . import plots
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        estimator.save(staging / "model")
+        frame = predictions_frame(prediction, test)
+        frame.to_parquet(staging / "predictions.parquet", index=False)
+        plots.run_figures(staging, document, frame, test.target_names)
+        (staging / "metrics.json").write_text(json.dumps(document, indent=1, default=_json_default))
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON: {type(value)}")
+
+
+def evaluate(run_folder, data, *, log=print) -> dict:
+    """``bench eval``: test a run's saved model on another dataset's test split."""
+    run_folder = Path(run_folder)
+    path = run_folder / "metrics.json"
+    if not path.is_file():
+        raise ConfigError(f"{run_folder} is not a run folder (no metrics.json)")
+    document = json.loads(path.read_text())
+    spec = document["spec"]
+    cls = resolve_estimator(document["estimator"]["name"])
+    estimator = cls.load(run_folder / "model")
+    verify(data)
+    splits = load_splits(data, window=spec["window"], features=spec["features"], targets=spec["targets"],
+                         stats=document["scaling"])
+    test = splits.test.evenly_spaced(TEST_WINDOWS)
+    prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
+    result = {"run": str(run_folder), "data": str(data), "dataset_hash": splits.manifest["hash"],
+              "n_test": len(test), "test": _test_metrics(prediction, test)}
+    (run_folder / f"eval-{splits.manifest['hash'][:12]}.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def summary_table(document: dict) -> str:
+    """A short plain-text table of a run's selected trial."""
+    rows = [f"{'target':<11} {'mean':>8} {'std':>7} {'std_far':>8} {'std_near':>9} {'std (phys)':>12}"]
+    for target, m in document["test"].items():
+        unit = "deg" if target == "slope" else "N/m"
+        rows.append(f"{target:<11} {m['mean']:8.4f} {m['std']:7.4f} {m['std_far']:8.4f} {m['std_near']:9.4f} "
+                    f"{m['std_phys']:8.3f} {unit}")
+    trial = document["trials"][document["selected_trial"]]
+    rows.append(f"selected trial {document['selected_trial'] + 1} of {len(document['trials'])}: "
+                f"val loss {trial['best_val_loss']:.4f}; n_params {document['n_params']}; "
+                f"{document['n_test']} test windows; predict {document['predict_us_per_window']:.0f} us/window")
+    return "\n".join(rows)
+
+
+def progress_enabled() -> bool:
+    return sys.stderr.isatty()

@@ -1,0 +1,145 @@
+"""Suites: TOML files whose keys are ``bench run``'s flags. A list expands to a grid; named cells
+(``[cells.NAME]`` tables) override keys of the top level. Every cell is one ``bench run``.
+
+    estimator = "lstm"          # any RunSpec field: window, width, features, targets, trials,
+    trials = 3                  # seed, epochs, patience, and param.KEY for hyperparameters
+    [cells.shared]
+    [cells.windows]
+    window = [15, 7, 3]         # three cells: windows[window=15], ...
+    epochs = 20
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from simulation.errors import ConfigError
+
+from .spec import RunSpec
+
+SUITES_DIR = Path(__file__).parent / "suites"
+#: Suite keys and the types they take: RunSpec's flags less those the suite command sets itself.
+KEYS = {"estimator": str, "window": int, "width": int, "features": str, "targets": str, "trials": int,
+        "seed": int, "epochs": int, "patience": int}
+META_KEYS = {"name", "description", "cells", "param"}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of a suite: its name and the run it stands for."""
+
+    name: str
+    spec: RunSpec
+
+
+@dataclass(frozen=True)
+class Suite:
+    name: str
+    description: str
+    path: Path
+    cells: tuple[Cell, ...]
+
+
+def known_suites() -> list[str]:
+    return sorted(p.stem for p in SUITES_DIR.glob("*.toml"))
+
+
+def resolve(name_or_file: str) -> Path:
+    """A shipped suite by name, or a suite file by path."""
+    path = Path(name_or_file)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"suite file {path} does not exist")
+        return path
+    shipped = SUITES_DIR / f"{name_or_file}.toml"
+    if not shipped.is_file():
+        raise ConfigError(f"unknown suite {name_or_file!r}; known: {', '.join(known_suites())} (or a .toml file)")
+    return shipped
+
+
+def _check_value(path: Path, where: str, key: str, value):
+    expected = KEYS[key]
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise ConfigError(f"{path}: {where}{key}: an empty list expands to no cell")
+    for v in values:
+        if expected is int and (isinstance(v, bool) or not isinstance(v, int)):
+            raise ConfigError(f"{path}: {where}{key} = {v!r}: expected a whole number")
+        if expected is str and not isinstance(v, str):
+            raise ConfigError(f"{path}: {where}{key} = {v!r}: expected a string")
+    return values
+
+
+def _check_table(path: Path, table: dict, where: str) -> dict:
+    """Validate one table's keys; return {key: [values]} with ``param.KEY`` entries flattened."""
+    out = {}
+    for key, value in table.items():
+        if key == "param":
+            if not isinstance(value, dict):
+                raise ConfigError(f"{path}: {where}param must be a table of hyperparameters (param.KEY = VALUE)")
+            for pkey, pvalue in value.items():
+                out[f"param.{pkey}"] = pvalue if isinstance(pvalue, list) else [pvalue]
+            continue
+        if key in ("name", "description", "cells") and not where:
+            continue
+        if key not in KEYS:
+            raise ConfigError(f"{path}: {where}unknown key {key!r}; expected one of "
+                              f"{', '.join([*KEYS, 'param.KEY'])}")
+        out[key] = _check_value(path, where, key, value)
+    return out
+
+
+def _expand(base: dict, name: str) -> list[tuple[str, dict]]:
+    varying = [k for k, v in base.items() if len(v) > 1]
+    cells = []
+    for combo in itertools.product(*base.values()):
+        values = dict(zip(base.keys(), combo))
+        suffix = ",".join(f"{k}={values[k]}" for k in varying)
+        cells.append((f"{name}[{suffix}]" if suffix else name, values))
+    return cells
+
+
+def _to_spec(path: Path, name: str, values: dict) -> RunSpec:
+    if "estimator" not in values:
+        raise ConfigError(f"{path}: cell {name!r} names no estimator")
+    params = {k[len("param."):]: v for k, v in values.items() if k.startswith("param.")}
+    fields = {k: v for k, v in values.items() if not k.startswith("param.")}
+    try:
+        return RunSpec(params=params, **fields).validate()
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: cell {name!r}: {exc}") from None
+
+
+def load(name_or_file: str) -> Suite:
+    """Read, validate and expand a suite into its cells."""
+    path = resolve(name_or_file)
+    try:
+        document = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    base = _check_table(path, document, "")
+    cells_table = document.get("cells", {})
+    if not isinstance(cells_table, dict):
+        raise ConfigError(f"{path}: cells must be tables: [cells.NAME]")
+    expanded = []
+    if cells_table:
+        for cell_name, overrides in cells_table.items():
+            if not isinstance(overrides, dict):
+                raise ConfigError(f"{path}: cells.{cell_name} must be a table")
+            merged = {**base, **_check_table(path, overrides, f"cells.{cell_name}.")}
+            expanded += _expand(merged, cell_name)
+    else:
+        expanded = _expand(base, document.get("name", path.stem))
+    cells = tuple(Cell(name, _to_spec(path, name, values)) for name, values in expanded)
+    names = [c.name for c in cells]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{path}: two cells share a name")
+    return Suite(name=str(document.get("name", path.stem)), description=str(document.get("description", "")),
+                 path=path, cells=cells)
+
+
+def cell_spec(cell: Cell, **changes) -> RunSpec:
+    return dataclasses.replace(cell.spec, **changes)

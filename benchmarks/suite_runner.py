@@ -1,0 +1,217 @@
+"""``bench suite``: run every cell of a suite, cached, resumable, in parallel; one long-form results table.
+
+Each cell is cached under a hash of its spec, the dataset's hash and the code version: a rerun
+skips finished cells, an interrupted suite resumes where it stopped, ``--force`` reruns. A cell
+that fails is recorded with its error and the suite goes on; a skipped combination is recorded
+with its reason. Cells from another code version stay in their folders and are listed, never mixed
+into the results.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from simulation import cache
+from simulation.dataset import generate, load_manifest, make_config
+from simulation.errors import ConfigError
+
+from . import suite as suite_module
+from .runner import Skipped, code_version, resolve_estimator, run
+
+RESULTS = "results.parquet"
+CELL_DOC = "cell.json"
+
+
+def cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def cell_key(spec, dataset_hash: str, version: str) -> str:
+    core = {k: v for k, v in spec.to_dict().items() if k not in ("out", "threads", "data")}
+    text = json.dumps({"spec": core, "data": dataset_hash, "code": version}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_cell(name: str, spec, folder: str) -> dict:
+    """Run one cell into ``folder``; never raises: the outcome is in the returned record."""
+    folder = Path(folder)
+    start = time.perf_counter()
+    record = {"name": name, "spec": spec.to_dict(), "key": folder.name}
+    try:
+        run(spec.replace(out=str(folder / "run")), log=lambda *a, **k: None)
+        record.update(status="ok")
+    except Skipped as exc:
+        record.update(status="skipped", reason=str(exc))
+    except Exception as exc:  # noqa: BLE001 - a failed cell is recorded, the suite goes on
+        record.update(status="failed", error=f"{type(exc).__name__}: {exc}",
+                      traceback=traceback.format_exc(limit=6))
+    record["seconds"] = round(time.perf_counter() - start, 2)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / CELL_DOC).write_text(json.dumps(record, indent=1, default=str))
+    return record
+
+
+def _finished(folder: Path) -> dict | None:
+    path = folder / CELL_DOC
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    if record.get("status") == "ok" and not (folder / "run" / "metrics.json").is_file():
+        return None
+    return record if record.get("status") in ("ok", "skipped") else None
+
+
+def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backend: str = "loky",
+              address: str | None = None, out=None, force: bool = False, progress: bool = False,
+              data: str | None = None, log=print) -> Path:
+    """Run a suite; return its folder (``results.parquet``, ``cells/``, then the report)."""
+    suite = suite_module.load(name_or_file)
+    if profile not in ("quick", "paper"):
+        raise ConfigError(f"unknown profile {profile!r}; known: quick, paper")
+    if not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs must be a whole number >= 1, got {jobs}")
+    if backend not in ("loky", "dask"):
+        raise ConfigError(f"unknown backend {backend!r}; known: loky, dask")
+    folder = Path(out) if out else cache.cache_root() / "suites" / f"{suite.name}-{profile}"
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"--out {folder} is a file, not a folder")
+    dataset = Path(data) if data else generate(make_config(profile), jobs=cores(), progress=progress)
+    dataset_hash = load_manifest(dataset)["hash"]
+    version = code_version()
+    threads = max(1, cores() // jobs)
+    todo, records = [], {}
+    for cell in suite.cells:
+        spec = cell.spec.replace(profile=profile, data=str(dataset), threads=threads)
+        try:
+            cell_version = code_version(resolve_estimator(spec.estimator))
+        except ConfigError:
+            cell_version = version  # an unknown estimator: the cell will record the error
+        cell_folder = folder / "cells" / cell_key(spec, dataset_hash, cell_version)
+        done = None if force else _finished(cell_folder)
+        if done is not None:
+            records[cell.name] = done
+        else:
+            if cell_folder.exists():
+                shutil.rmtree(cell_folder)
+            todo.append((cell.name, spec, str(cell_folder)))
+    log(f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
+        f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)")
+    start = time.perf_counter()
+    for record in _execute(todo, jobs, backend, address, progress):
+        records[record["name"]] = record
+        if record["status"] == "failed":
+            log(f"  cell {record['name']} failed: {record['error']}")
+    wall = time.perf_counter() - start
+    ordered = [records[c.name] for c in suite.cells]
+    stale = _stale_cells(folder, {r["key"] for r in ordered})
+    previous = _previous_run(folder)
+    last_run = {"jobs": jobs, "threads": threads, "wall_seconds": round(wall, 2), "cells_run": len(todo)}
+    if not todo and previous:
+        last_run = previous  # nothing ran: keep the figures of the run that made these results
+    suite_doc = {"suite": suite.name, "file": str(suite.path), "profile": profile, "dataset": str(dataset),
+                 "dataset_hash": dataset_hash, "code_version": version, **last_run,
+                 "cell_seconds": round(sum(r.get("seconds") or 0 for r in ordered), 1), "stale_cells": stale,
+                 "cells": [{k: r.get(k) for k in ("name", "key", "status", "reason", "error", "seconds")}
+                           for r in ordered]}
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "suite.json").write_text(json.dumps(suite_doc, indent=1))
+    results_table(folder, ordered).to_parquet(folder / RESULTS, index=False)
+    if stale:
+        log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
+    return folder
+
+
+def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool):
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(todo), desc="cells", unit="cell", disable=not progress, leave=False)
+    try:
+        if not todo:
+            return
+        if backend == "dask":
+            from distributed import Client, LocalCluster, as_completed
+
+            cluster = None if address else LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                                        dashboard_address=None, silence_logs=40)
+            client = Client(address or cluster)
+            try:
+                futures = [client.submit(run_cell, *item, pure=False) for item in todo]
+                for future in as_completed(futures):
+                    bar.update()
+                    yield future.result()
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+        elif jobs == 1:
+            for item in todo:
+                record = run_cell(*item)
+                bar.update()
+                yield record
+        else:
+            from joblib import Parallel, delayed
+
+            for record in Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
+                    delayed(run_cell)(*item) for item in todo):
+                bar.update()
+                yield record
+    finally:
+        bar.close()
+
+
+def _previous_run(folder: Path) -> dict | None:
+    try:
+        doc = json.loads((folder / "suite.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    keys = ("jobs", "threads", "wall_seconds", "cells_run")
+    return {k: doc[k] for k in keys} if all(k in doc for k in keys) else None
+
+
+def _stale_cells(folder: Path, current: set[str]) -> list[str]:
+    cells = folder / "cells"
+    if not cells.is_dir():
+        return []
+    return sorted(p.name for p in cells.iterdir() if p.is_dir() and p.name not in current)
+
+
+def results_table(folder: Path, records: list[dict]):
+    """One row per cell x trial x target x metric, with the spec as columns (long form)."""
+    import pandas as pd
+
+    rows = []
+    for record in records:
+        spec = {k: v for k, v in record["spec"].items() if k not in ("params", "out", "data", "threads")}
+        spec["params"] = json.dumps(record["spec"].get("params", {}), sort_keys=True)
+        base = {"cell": record["name"], "status": record["status"], **spec}
+        if record["status"] != "ok":
+            rows.append({**base, "trial": -1, "target": None, "metric": None, "value": np.nan})
+            continue
+        document = json.loads((folder / "cells" / record["key"] / "run" / "metrics.json").read_text())
+        selected = document["selected_trial"]
+        for k, trial in enumerate(document["trials"]):
+            common = {**base, "trial": k, "selected": k == selected, "seed": trial["seed"]}
+            for metric in ("best_val_loss", "val_loss_last_step", "train_seconds", "epochs"):
+                rows.append({**common, "target": None, "metric": metric,
+                             "value": np.nan if trial.get(metric) is None else float(trial[metric])})
+            rows.append({**common, "target": None, "metric": "n_params",
+                         "value": np.nan if document["n_params"] is None else float(document["n_params"])})
+            for target, values in trial["test"].items():
+                for metric, value in values.items():
+                    rows.append({**common, "target": target, "metric": metric, "value": float(value)})
+    return pd.DataFrame(rows)
+
+
+def progress_enabled() -> bool:
+    return sys.stderr.isatty()

@@ -1,0 +1,206 @@
+"""What the neural estimators share: their torch modules, one training loop, saving and predicting.
+
+Training follows the thesis (sections 4.3.2, 5.1): MSE summed over the targets, RMSprop (Keras
+defaults: learning rate 1e-3, rho 0.9, eps 1e-7), batches of 32 windows drawn uniformly from the
+training walks, 530 batches an epoch, early stopping with a patience of 10 epochs on the
+validation loss, at most 40 epochs, and the weights with the lowest validation loss kept.
+Recurrent nets train many-to-many (the loss over every step of the window) and are tested
+many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
+evenly spaced validation windows (all of them if fewer), summed over the targets.
+"""
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+import torch
+from torch import nn
+
+from .base import BaseEstimator
+from .windows import iter_windows
+
+
+class RecurrentNet(nn.Module):
+    """Two recurrent layers of ``width`` units, then one Dense(width, ReLU) -> linear head per target."""
+
+    def __init__(self, cell: str, n_features: int, width: int, n_targets: int, dropout: float):
+        super().__init__()
+        rnn = {"lstm": nn.LSTM, "gru": nn.GRU}[cell]
+        self.input_dropout = nn.Dropout(dropout)
+        self.rnn = rnn(n_features, width, num_layers=2, batch_first=True, dropout=dropout)
+        self.heads = nn.ModuleList(
+            nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 1)) for _ in range(n_targets))
+
+    def forward(self, x):
+        """(batch, window, features) -> (batch, window, targets)."""
+        hidden, _ = self.rnn(self.input_dropout(x))
+        return torch.cat([head(hidden) for head in self.heads], dim=-1)
+
+
+class WindowMLP(nn.Module):
+    """A feed-forward net on the flattened window: two hidden layers of ``width`` ReLU units."""
+
+    def __init__(self, window: int, n_features: int, width: int, n_targets: int, dropout: float):
+        super().__init__()
+        self.body = nn.Sequential(nn.Flatten(), nn.Linear(window * n_features, width), nn.ReLU(),
+                                  nn.Dropout(dropout), nn.Linear(width, width), nn.ReLU(), nn.Dropout(dropout))
+        self.heads = nn.ModuleList(nn.Linear(width, 1) for _ in range(n_targets))
+
+    def forward(self, x):
+        """(batch, window, features) -> (batch, targets): the last step only."""
+        hidden = self.body(x)
+        return torch.cat([head(hidden) for head in self.heads], dim=-1)
+
+
+def count_parameters(module: nn.Module) -> int:
+    """Trainable parameters as PyTorch counts them (its LSTM and GRU keep two bias vectors a gate)."""
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)
+
+
+def _loss(prediction, target):
+    """MSE over batch (and steps), summed over targets."""
+    error = (prediction - target) ** 2
+    return error.reshape(-1, error.shape[-1]).mean(dim=0).sum()
+
+
+def fit_module(module: nn.Module, train, val, *, many_to_many: bool, epochs: int, patience: int,
+               batches_per_epoch: int, batch_size: int, lr: float, seed: int, val_windows: int,
+               progress: bool = False, label: str = "") -> dict:
+    """Train ``module`` in place; load the best-validation weights; return the history."""
+    rng = np.random.default_rng(seed)
+    optimizer = torch.optim.RMSprop(module.parameters(), lr=lr, alpha=0.9, eps=1e-7)
+    val_set = val.evenly_spaced(val_windows)
+    val_x = torch.from_numpy(np.asarray(val_set.X))
+    val_y = torch.from_numpy(np.asarray(val_set.y_seq) if many_to_many else val_set.y)
+    history = {"train_loss": [], "val_loss": [], "train_seconds": [], "val_seconds": []}
+    best, best_state, since_best = float("inf"), None, 0
+    from tqdm.auto import tqdm
+
+    bar = tqdm(range(epochs), desc=label or "epochs", unit="epoch", disable=not progress, leave=False)
+    for _ in bar:
+        start = time.perf_counter()
+        module.train()
+        total = 0.0
+        for _ in range(batches_per_epoch):
+            index = train.sample(rng, batch_size)
+            x = torch.from_numpy(train.X[index])
+            y = torch.from_numpy(train.y_seq[index] if many_to_many else train.y[index])
+            optimizer.zero_grad(set_to_none=True)
+            loss = _loss(module(x), y)
+            loss.backward()
+            optimizer.step()
+            total += loss.item()
+        trained = time.perf_counter()
+        val_loss = evaluate(module, val_x, val_y)
+        history["train_loss"].append(total / batches_per_epoch)
+        history["val_loss"].append(val_loss)
+        history["train_seconds"].append(trained - start)
+        history["val_seconds"].append(time.perf_counter() - trained)
+        bar.set_postfix(val=f"{val_loss:.4f}")
+        if val_loss < best:
+            best, best_state, since_best = val_loss, copy.deepcopy(module.state_dict()), 0
+        else:
+            since_best += 1
+            if since_best >= patience:
+                break
+    bar.close()
+    if best_state is not None:
+        module.load_state_dict(best_state)
+    module.eval()
+    history["best_epoch"] = int(np.argmin(history["val_loss"])) + 1
+    history["best_val_loss"] = float(best)
+    return history
+
+
+def evaluate(module: nn.Module, x, y, chunk: int = 2048) -> float:
+    """The loss over all of ``x`` (in chunks), in eval mode."""
+    module.eval()
+    sums = None
+    with torch.inference_mode():
+        for start in range(0, len(x), chunk):
+            error = (module(x[start:start + chunk]) - y[start:start + chunk]) ** 2
+            part = error.reshape(-1, error.shape[-1]).sum(dim=0)
+            sums = part if sums is None else sums + part
+    steps = y[..., 0].numel()
+    return float((sums / steps).sum())
+
+
+class TorchEstimator(BaseEstimator):
+    """Shared fit / predict / save for the neural estimators; subclasses build the module."""
+
+    trains_in_epochs = True
+    many_to_many = True
+
+    def __init__(self, *, width: int = 128, dropout: float = 0.2, lr: float = 1e-3, batch_size: int = 32,
+                 batches_per_epoch: int = 530, epochs: int = 40, patience: int = 10, val_windows: int = 4000,
+                 seed: int = 0):
+        self.width = width
+        self.dropout = dropout
+        self.lr = lr
+        self.batch_size = batch_size
+        self.batches_per_epoch = batches_per_epoch
+        self.epochs = epochs
+        self.patience = patience
+        self.val_windows = val_windows
+        self.seed = seed
+
+    def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
+        raise NotImplementedError
+
+    @classmethod
+    def test_params(cls) -> dict:
+        return {"width": 8, "epochs": 2, "patience": 2, "batches_per_epoch": 4, "val_windows": 64}
+
+    @classmethod
+    def quick_params(cls) -> dict:
+        return {"epochs": 3, "patience": 3, "batches_per_epoch": 40, "val_windows": 500}
+
+    def skip(self, spec):
+        width = spec.get("width") if hasattr(spec, "get") else getattr(spec, "width", None)
+        if width is not None and width < 1:
+            return True, f"width must be at least 1, got {width}"
+        return False, None
+
+    def fit(self, train, val, progress: bool = False) -> "TorchEstimator":
+        self.shape_ = (train.window, train.n_features, train.n_targets)
+        # Initial weights and dropout masks come from torch's global generator: seed a private
+        # fork of it, so the same seed gives the same model and the caller's state is untouched.
+        with torch.random.fork_rng():
+            torch.manual_seed(self.seed)
+            self.module_ = self._build(*self.shape_)
+            self.history_ = fit_module(
+                self.module_, train, val, many_to_many=self.many_to_many, epochs=self.epochs,
+                patience=self.patience, batches_per_epoch=self.batches_per_epoch, batch_size=self.batch_size,
+                lr=self.lr, seed=self.seed, val_windows=self.val_windows, progress=progress, label=self.name)
+        self.best_val_loss_ = self.history_["best_val_loss"]
+        self.fitted_ = True
+        return self
+
+    @property
+    def n_params_(self) -> int | None:
+        module = getattr(self, "module_", None)
+        return None if module is None else count_parameters(module)
+
+    def predict(self, X, return_std: bool = False):
+        self._check_fitted()
+        if return_std:
+            raise NotImplementedError(f"{type(self).__name__} has no predictive sigma")
+        outputs = []
+        with torch.inference_mode():
+            for chunk in iter_windows(X):
+                out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)))
+                outputs.append((out[:, -1, :] if out.ndim == 3 else out).numpy())
+        return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self.shape_[2]))
+
+    def _save_state(self, folder):
+        torch.save(self.module_.state_dict(), folder / "weights.pt")
+        return {"shape": list(self.shape_), "history": self.history_}
+
+    def _load_state(self, folder, state):
+        self.shape_ = tuple(state["shape"])
+        self.history_ = state.get("history", {})
+        self.best_val_loss_ = self.history_.get("best_val_loss")
+        self.module_ = self._build(*self.shape_)
+        self.module_.load_state_dict(torch.load(folder / "weights.pt", weights_only=True))
+        self.module_.eval()

@@ -1,0 +1,142 @@
+"""The estimator interface, in the spirit of scikit-learn's ``BaseEstimator``.
+
+An estimator keeps its hyperparameters as keyword-only ``__init__`` arguments, stored as given;
+``fit(train, val)`` does the work and returns ``self``; learned state ends in ``_``.
+``predict(X)`` returns ``(n, n_targets)`` for the last step of each window, in normalised units;
+``predict(X, return_std=True)`` also returns a predictive sigma where the estimator has one.
+
+What the harness hands an estimator is described by ``spec``: a mapping with at least ``window``,
+``width``, ``features`` (``all``, ``state``, ``forces``) and ``targets`` (``both``, ``slope``,
+``compliance``). ``skip(spec)`` declines a combination the estimator cannot do, with a reason.
+A flag that does not concern an estimator (``width`` for an SVM) is listed in ``ignores``.
+"""
+from __future__ import annotations
+
+import inspect
+import json
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+class NotFittedError(RuntimeError):
+    """``predict`` or ``save`` was called before ``fit``."""
+
+
+class BaseEstimator:
+    """Shared plumbing: parameters, the fitted check, saving and loading."""
+
+    #: The registry name (``bench run --estimator NAME``).
+    name: ClassVar[str] = ""
+    #: Spec flags that do not concern this estimator; recorded as not applicable, never skipped.
+    ignores: ClassVar[tuple[str, ...]] = ()
+    #: Whether it trains in epochs (then ``history_`` holds per-epoch losses).
+    trains_in_epochs: ClassVar[bool] = False
+
+    # -- parameters -------------------------------------------------------------------------
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        signature = inspect.signature(cls.__init__)
+        names = []
+        for p in signature.parameters.values():
+            if p.name == "self":
+                continue
+            if p.kind is not p.KEYWORD_ONLY:
+                raise TypeError(f"{cls.__name__}.__init__ takes its hyperparameters keyword-only; {p.name!r} is not")
+            names.append(p.name)
+        return sorted(names)
+
+    def get_params(self) -> dict[str, Any]:
+        """Every hyperparameter, as given to ``__init__``."""
+        return {name: getattr(self, name) for name in self._param_names()}
+
+    def set_params(self, **params) -> "BaseEstimator":
+        valid = set(self._param_names())
+        for key, value in params.items():
+            if key not in valid:
+                raise ValueError(f"{type(self).__name__} has no parameter {key!r}; it has: {', '.join(sorted(valid))}")
+            setattr(self, key, value)
+        return self
+
+    @classmethod
+    def test_params(cls) -> dict[str, Any]:
+        """Hyperparameters for a tiny, fast run (the conformance suite and the tests use them)."""
+        return {}
+
+    @classmethod
+    def quick_params(cls) -> dict[str, Any]:
+        """Hyperparameters the ``quick`` profile uses: a first look in seconds, not a result."""
+        return cls.test_params()
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    # -- the contract -----------------------------------------------------------------------
+    def skip(self, spec) -> tuple[bool, str | None]:
+        """Whether to decline ``spec`` (and why). By default every combination is taken."""
+        return False, None
+
+    def fit(self, train, val) -> "BaseEstimator":
+        raise NotImplementedError
+
+    def predict(self, X, return_std: bool = False):
+        raise NotImplementedError
+
+    @property
+    def n_params_(self) -> int | None:
+        """Trainable parameter count; ``None`` where the notion means nothing."""
+        return None
+
+    def _check_fitted(self) -> None:
+        if not getattr(self, "fitted_", False):
+            raise NotFittedError(f"this {type(self).__name__} is not fitted yet: call fit(train, val) first")
+
+    # -- persistence (JSON + npz / torch state_dict; never a pickle) -------------------------
+    def save(self, folder) -> Path:
+        """Write the fitted model into ``folder``: ``estimator.json`` and the arrays it needs."""
+        self._check_fitted()
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        state = self._save_state(folder)
+        doc = {"name": self.name, "class": f"{type(self).__module__}:{type(self).__qualname__}",
+               "params": _jsonable(self.get_params()), "state": _jsonable(state)}
+        (folder / "estimator.json").write_text(json.dumps(doc, indent=1))
+        return folder
+
+    @classmethod
+    def load(cls, folder) -> "BaseEstimator":
+        folder = Path(folder)
+        doc = json.loads((folder / "estimator.json").read_text())
+        params = {k: tuple(v) if isinstance(v, list) else v for k, v in doc["params"].items()}
+        estimator = cls(**params)
+        estimator._load_state(folder, doc.get("state", {}))
+        estimator.fitted_ = True
+        return estimator
+
+    def _save_state(self, folder: Path) -> dict:
+        """Write learned arrays into ``folder``; return small JSON-able state."""
+        raise NotImplementedError
+
+    def _load_state(self, folder: Path, state: dict) -> None:
+        raise NotImplementedError
+
+
+def save_arrays(path: Path, **arrays) -> None:
+    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+
+
+def load_arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

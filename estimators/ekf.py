@@ -1,0 +1,327 @@
+"""A system-identification extended Kalman filter on the walker's own contact physics.
+
+The state is x = (slope [rad], ln kp [ln N/m], h [m]): the ground's slope and stiffness under the
+hip, and the hip's height above that ground. The ground is one line through the point below the
+hip, so both feet, at every step of the window, press into the same line; that shared geometry is
+what makes slope (and the sinkage that, against the force, gives kp) observable.
+
+Process (section 4.1.2: slope and kp are constant on each segment): slope and ln kp are random
+walks whose variance is that of a segment switch times the chance of one, dx_hip / segment length;
+h follows the hip over the ground, h' = h + dz_hip - tan(slope) * dx_hip, the hip's displacement
+integrated (trapezoid) from its velocity, hip_v = torso_v - c * omega * (cos theta, -sin theta).
+
+Measurement (section 3.2): the force blocks, each the sum of (fx + fz) over its sole vertices
+averaged over the interval since the previous sample. The kinematics (thigh, shin and foot pitch
+and rates) place every sole vertex relative to the hip; a cubic Hermite curve through the two
+samples' positions and velocities places it inside the interval. A vertex at depth d below the
+line pushes back F_n = kp * (d + kd_ratio * dd/dt) when touching (d > 0), clipped >= 0, and a block
+reads (cos - sin)(slope) * F_n summed over its vertices. Both switches are smoothed over a few mm
+(``smooth``): with hard ones a vertex the model puts just above the ground has no gradient, so the
+filter only ever hears "less force" at the contact's edges and drifts to soft ground. Friction is
+not modelled (its anchors are history the features do not hold); it is measurement noise.
+
+Fitted on the training split (labels are never read at predict time): one scale calibration of
+the measurement model, kp_model = scale * kp, by a fixed-point iteration that makes the free
+filter's ln kp unbiased on ``fit_windows`` training windows on one segment (at 30 Hz the model
+misses force the true kp makes; the scale comes out near 0.8; without kp labels it stays 1).
+The windows are drawn (``seed``) from 4 * fit_windows random ones; three filter runs over them
+take ~5 s whatever the size of the split.
+R = r_inflation * (a + b F^2) a block, a = (40 N)^2, b = 0.1: the model's residuals at the true
+state on a simulated walk (R fitted per block with slope and kp held at their labels made kp
+worse: the free h absorbs part of the mismatch). Prior and Q come from the manifest's terrain
+(slopes U[-m, m] in chunks m, 0, -m; kp U[lo, hi]); a Gaussian sum of ``n_models`` EKFs, weighted
+by their innovation likelihoods, spans the kp range. The posterior sigma is read from P.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+from threadpoolctl import threadpool_limits
+
+from .base import BaseEstimator, load_arrays, save_arrays
+from .windows import iter_windows
+
+# simulation.config's defaults, for a manifest that lacks them (never imported: STYLE.md).
+DEFAULT_PHYSICS = {"rate_hz": 30.0, "sole_vertices": 22, "kd_ratio": 0.1}
+DEFAULT_BODY = {"torso_length": 0.48, "upper_leg_length": 0.45, "lower_leg_length": 0.45,
+                "foot_length": 0.25, "foot_height": 0.05, "heel_behind_ankle": 0.06}
+DEFAULT_TERRAIN = {"segment_length": 4.0, "slope_max": 5.0, "stiffness": (1000.0, 3000.0)}
+FEET = ("r", "l")
+SLOPE, LOG_KP, HEIGHT = range(3)
+R_FLOOR, R_RELATIVE = 40.0 ** 2, 0.1  # N^2, -: a block's model error, R = a + b F^2
+BOUNDS = np.array([[-0.35, math.log(50.0), 0.2], [0.35, math.log(1e6), 1.5]])  # a guard, not a prior
+
+
+def model_constants(manifest: dict) -> dict:
+    """What the model needs from the manifest: geometry (m), kd_ratio (s), dt (s), terrain prior."""
+    physics = {**DEFAULT_PHYSICS, **manifest.get("physics", {})}
+    sim = manifest.get("config", {}).get("sim", {})
+    body = {**DEFAULT_BODY, **sim.get("body", {})}
+    terrain = {**DEFAULT_TERRAIN, **sim.get("terrain", {})}
+    slope_max = math.radians(terrain["slope_max"])
+    ln_mean, ln_var = ln_uniform_moments(*terrain["stiffness"])
+    heel, length = body["heel_behind_ankle"], body["foot_length"]
+    return {"dt": 1.0 / physics["rate_hz"], "kd_ratio": float(physics["kd_ratio"]),
+            "torso_com": body["torso_length"] / 2.0, "thigh": body["upper_leg_length"],
+            "shin": body["lower_leg_length"], "sole_z": -body["foot_height"],
+            "sole_x": np.linspace(-heel, length - heel, int(physics["sole_vertices"])).tolist(),
+            "segment_length": float(terrain["segment_length"]), "kp_range": list(terrain["stiffness"]),
+            # Slopes m, 0, -m with m ~ U[-s, s]: E[slope^2] = 2/9 s^2; a switch changes the slope by
+            # m, m or m + m', E[change^2] = 4/9 s^2. kp ~ U[lo, hi] afresh on every segment.
+            "prior_mean": [0.0, ln_mean], "prior_var": [2 / 9 * slope_max ** 2 + 1e-8, ln_var],
+            "switch_var": [4 / 9 * slope_max ** 2 + 1e-8, 2 * ln_var]}
+
+
+def ln_uniform_moments(lo: float, hi: float) -> tuple[float, float]:
+    """Mean and variance of ln kp for kp ~ U[lo, hi] (a floor keeps one fixed kp well posed)."""
+    if hi - lo < 1e-6 * lo:
+        return math.log(lo), 1e-6
+    antiderivative_ln = lambda k: k * math.log(k) - k
+    antiderivative_ln2 = lambda k: k * (math.log(k) ** 2 - 2 * math.log(k) + 2)
+    mean = (antiderivative_ln(hi) - antiderivative_ln(lo)) / (hi - lo)
+    second = (antiderivative_ln2(hi) - antiderivative_ln2(lo)) / (hi - lo)
+    return mean, max(second - mean ** 2, 1e-6)
+
+
+def sole_kinematics(phys: np.ndarray, col: dict, const: dict, n_sub: int) -> dict:
+    """Every sole vertex through each sample interval, relative to the hip at the interval's end.
+
+    ``phys`` (n, window, c) features in physical units. Returns X, Z (n, window, n_sub, 2V) in m,
+    VX, VZ the same in m/s (world frame), ``hip`` (n, window, 2) the hip's displacement over each
+    interval (m; the first one extrapolated backwards) and ``blocks`` (n, window, 2B): the sum of
+    fx + fz (N) over each block's vertices.
+    """
+    get = lambda name: phys[..., col[name]]
+    dt, theta, omega = const["dt"], get("torso_angle"), get("torso_angvel")
+    hip_v = np.stack([get("torso_vx") - const["torso_com"] * omega * np.cos(theta),
+                      get("torso_vz") + const["torso_com"] * omega * np.sin(theta)], axis=-1)
+    x, z = np.asarray(const["sole_x"]), const["sole_z"]
+    rel, vel = [], []
+    for foot in FEET:
+        a1, w1 = get(f"{foot}_upper_leg_angle")[..., None], get(f"{foot}_upper_leg_angvel")[..., None]
+        a2, w2 = get(f"{foot}_lower_leg_angle")[..., None], get(f"{foot}_lower_leg_angvel")[..., None]
+        a3, w3 = get(f"{foot}_foot_angle")[..., None], get(f"{foot}_foot_angvel")[..., None]
+        s3, c3 = np.sin(a3), np.cos(a3)
+        ankle_x = -const["thigh"] * np.sin(a1) - const["shin"] * np.sin(a2)
+        ankle_z = -const["thigh"] * np.cos(a1) - const["shin"] * np.cos(a2)
+        ankle_vx = -const["thigh"] * np.cos(a1) * w1 - const["shin"] * np.cos(a2) * w2
+        ankle_vz = const["thigh"] * np.sin(a1) * w1 + const["shin"] * np.sin(a2) * w2
+        rel.append(np.stack([ankle_x + x * c3 + z * s3, ankle_z - x * s3 + z * c3], axis=-1))
+        vel.append(np.stack([ankle_vx + w3 * (-x * s3 + z * c3), ankle_vz + w3 * (-x * c3 - z * s3)], axis=-1))
+    rel = np.concatenate(rel, axis=-2)  # (n, window, 2V, 2)
+    vel = np.concatenate(vel, axis=-2) + hip_v[..., None, :]
+    hip = np.concatenate([hip_v[:, :1], (hip_v[:, 1:] + hip_v[:, :-1]) / 2], axis=1) * dt
+    start = np.concatenate([rel[:, :1] - vel[:, :1] * dt, rel[:, :-1] - hip[:, 1:, None]], axis=1)
+    start_v = np.concatenate([vel[:, :1], vel[:, :-1]], axis=1)
+    start, start_v, rel, vel = (a[:, :, None] for a in (start, start_v, rel, vel))
+    u = ((np.arange(n_sub) + 0.5) / n_sub)[:, None, None]  # Hermite parameter, (n_sub, 1, 1)
+    pos = ((2 * u ** 3 - 3 * u ** 2 + 1) * start + (u ** 3 - 2 * u ** 2 + u) * dt * start_v
+           + (3 * u ** 2 - 2 * u ** 3) * rel + (u ** 3 - u ** 2) * dt * vel)
+    rate = (6 * (u - u ** 2) * (rel - start) / dt + (3 * u ** 2 - 4 * u + 1) * start_v
+            + (3 * u ** 2 - 2 * u) * vel)
+    n_blocks = sum(1 for name in col if name.startswith("r_foot_force"))
+    forces = np.stack([get(f"{f}_foot_force{k}") for f in FEET for k in range(n_blocks)], axis=-1)
+    per_block = 2 * len(x) // n_blocks  # force components a block averages
+    return {"X": pos[..., 0], "Z": pos[..., 1], "VX": rate[..., 0], "VZ": rate[..., 1], "hip": hip,
+            "blocks": forces * per_block}
+
+
+def contact_model(states, X, Z, VX, VZ, kd_ratio: float, n_blocks: int, smooth: float):
+    """Predicted block forces (M, 2B) in N and their Jacobians (M, 2B, 3), for M states (M, 3).
+
+    X, Z, VX, VZ (n_sub, 2V): the sole vertices relative to the hip (m) and their velocities (m/s).
+    The contact's two switches (touching: depth > 0; pushing: F_n > 0) are smoothed over ``smooth``
+    metres, so a vertex just off the ground still tells the filter which way to move.
+    """
+    slope, ln_kp, h = (states[:, j, None, None] for j in range(3))
+    c, s = np.cos(slope), np.sin(slope)
+    depth = s * X - c * (h + Z)  # m below the ground line z = -h + tan(slope) * x
+    load = depth + kd_ratio * (s * VX - c * VZ)  # m: F_n / kp
+    tanh_depth = np.tanh(depth / (2 * smooth))
+    touching = 0.5 * (1 + tanh_depth)  # logistic(depth / smooth)
+    d_touching = (1 - tanh_depth ** 2) / (4 * smooth)
+    pushing = np.logaddexp(0.0, load / smooth) * smooth  # softplus: max(0, load), smoothed
+    d_pushing = touching * 0.5 * (1 + np.tanh(load / (2 * smooth)))
+    d_depth_slope = s * (h + Z) + c * X
+    d_load_slope = d_depth_slope + kd_ratio * (c * VX + s * VZ)
+    # F_n / kp per vertex and its derivatives in slope and h, averaged over the interval, per block.
+    parts = np.stack([touching * pushing, d_touching * pushing * d_depth_slope + d_pushing * d_load_slope,
+                      -c * (d_touching * pushing + d_pushing)])
+    per_block = X.shape[-1] // n_blocks
+    parts = parts.reshape(3, len(states), -1, n_blocks, per_block).sum(axis=(2, 4)) / X.shape[0]
+    total, d_total_slope, d_total_height = parts
+    c, s, kp = c[:, 0], s[:, 0], np.exp(ln_kp[:, 0])
+    lean = c - s  # fx + fz per newton of normal force
+    hx = kp * lean * total
+    return hx, np.stack([kp * (lean * d_total_slope - (s + c) * total), hx, kp * lean * d_total_height], axis=2)
+
+
+class GroundEKF(ExtendedKalmanFilter):
+    """filterpy's EKF with the nonlinear process h' = h + dz - tan(slope) * dx; u = (dx, dz) in m."""
+
+    def predict_x(self, u=0):
+        dx, dz = u
+        self.F[HEIGHT, SLOPE] = -dx / math.cos(self.x[SLOPE]) ** 2
+        self.x[HEIGHT] += dz - math.tan(self.x[SLOPE]) * dx
+
+
+class EKF(BaseEstimator):
+    """Slope and stiffness from the soles' force against their sinkage into one ground line."""
+
+    name = "ekf"
+    ignores = ("width",)
+    trains_in_epochs = False
+
+    def __init__(self, *, n_sub: int = 4, smooth: float = 5e-3, n_models: int = 3, fit_windows: int = 200,
+                 q_height: float = 1e-3, h_sigma: float = 0.03, r_inflation: float = 2.0, seed: int = 0):
+        self.n_sub = n_sub  # Hermite points a sample interval
+        self.smooth = smooth  # m: width of the smoothed contact switches
+        self.n_models = n_models  # EKFs in the Gaussian sum over kp
+        self.fit_windows = fit_windows  # training windows the stiffness scale is fitted on
+        self.q_height = q_height  # m a sample: drift of the integrated hip height
+        self.h_sigma = h_sigma  # m: prior sigma of the hip's height above the ground
+        self.r_inflation = r_inflation  # R times this: residuals correlate over time and blocks
+        self.seed = seed
+
+    @classmethod
+    def test_params(cls) -> dict:
+        return {"fit_windows": 12, "n_models": 1}
+
+    def skip(self, spec):
+        if spec["features"] != "all":
+            return True, "the EKF needs both feature groups: state (kinematics) and forces"
+        return False, None
+
+    # -- fitting ------------------------------------------------------------------------------
+    def fit(self, train, val=None) -> "EKF":
+        names = train.feature_names
+        needed = ["torso_vx", "torso_vz", "torso_angle", "torso_angvel"]
+        needed += [f"{f}_{b}_{q}" for f in FEET for b in ("upper_leg", "lower_leg", "foot")
+                   for q in ("angle", "angvel")]
+        forces = [n for n in names if n.startswith(("r_foot_force", "l_foot_force"))]
+        missing = [n for n in needed if n not in names] + ([] if forces else ["r_foot_force*", "l_foot_force*"])
+        if missing:
+            raise ValueError(f"the EKF needs the state and force features; missing: {', '.join(missing)}")
+        self.column_names_ = needed + forces
+        self.columns_ = np.array([names.index(n) for n in self.column_names_])
+        self.feature_mean_ = np.asarray(train.feature_mean, dtype=np.float64)[self.columns_]
+        self.feature_std_ = np.asarray(train.feature_std, dtype=np.float64)[self.columns_]
+        self.const_ = model_constants(train.manifest)
+        self.target_names_ = list(train.target_names)
+        self.target_mean_ = np.asarray(train.target_mean, dtype=np.float64)
+        self.target_std_ = np.asarray(train.target_std, dtype=np.float64)
+        self.n_blocks_ = len(forces)
+        self.stiffness_scale_ = 1.0  # without kp labels (targets "slope") it stays 1
+        pick, labels = self._one_segment_windows(train, np.random.default_rng(self.seed))
+        if len(pick) and not np.isnan(labels[:, LOG_KP]).all():
+            windows = train.X[pick]
+            with threadpool_limits(1):
+                for _ in range(3):  # fixed point: scale *= exp(bias of the filter's ln kp)
+                    bias = np.mean(self._run(windows)[0][:, LOG_KP] - labels[:, LOG_KP])
+                    self.stiffness_scale_ = float(np.clip(self.stiffness_scale_ * np.exp(bias), 0.2, 5.0))
+        self.fitted_ = True
+        return self
+
+    def _one_segment_windows(self, train, rng):
+        """Up to ``fit_windows`` training windows on one segment and their labels (n, 2), NaN if absent."""
+        pick = rng.permutation(len(train))[:4 * self.fit_windows]
+        seq = train.y_seq[pick].astype(np.float64)
+        steady = np.all(np.abs(seq - seq[:, -1:]) < 1e-6, axis=(1, 2))
+        pick = np.sort(pick[steady][:self.fit_windows] if steady.any() else pick[:self.fit_windows])
+        phys = train.y[pick].astype(np.float64) * self.target_std_ + self.target_mean_
+        labels = np.full((len(pick), 2), np.nan)
+        for j, name in enumerate(self.target_names_):
+            labels[:, SLOPE if name == "slope" else LOG_KP] = (
+                np.radians(phys[:, j]) if name == "slope" else np.log(np.maximum(phys[:, j], 1.0)))
+        return pick, labels
+
+    # -- the filter ---------------------------------------------------------------------------
+    def _run(self, X):
+        """Filter every window of X; posterior means and variances of (slope, ln kp), (n, 2) each."""
+        const, col = self.const_, {name: i for i, name in enumerate(self.column_names_)}
+        n_blocks = self.n_blocks_
+        switch = np.asarray(const["switch_var"]) / const["segment_length"]  # rad^2 or ln^2 per m
+        to_model = np.array([0.0, math.log(self.stiffness_scale_), 0.0])  # state -> model's ln kp
+        bank_mean, bank_var = self._bank()
+        means, variances = [], []
+        for chunk in iter_windows(X, size=256):
+            phys = chunk[..., self.columns_].astype(np.float64) * self.feature_std_ + self.feature_mean_
+            kin = sole_kinematics(phys, col, const, self.n_sub)
+            for i in range(len(chunk)):
+                bank = []
+                for start, var in zip(bank_mean, bank_var):
+                    ekf = GroundEKF(dim_x=3, dim_z=n_blocks)
+                    ekf.x = np.append(start, -kin["Z"][i, 0].min() - 0.01)  # m: the lowest vertex, 1 cm in
+                    ekf.P = np.diag(np.append(var, self.h_sigma ** 2))
+                    bank.append(ekf)
+                log_weight = np.zeros(len(bank))
+                for k in range(chunk.shape[1]):
+                    if k:
+                        dx, dz = kin["hip"][i, k]
+                        Q = np.diag(np.append(switch * abs(dx), self.q_height ** 2))
+                        for ekf in bank:
+                            ekf.Q = Q
+                            ekf.predict(u=(dx, dz))
+                    states = np.array([e.x for e in bank]) + to_model
+                    hxs, Hs = contact_model(states, kin["X"][i, k], kin["Z"][i, k], kin["VX"][i, k],
+                                            kin["VZ"][i, k], const["kd_ratio"], n_blocks, self.smooth)
+                    z = kin["blocks"][i, k]
+                    r_diag = self.r_inflation * (R_FLOOR + R_RELATIVE * hxs ** 2)
+                    for ekf, hx, H, r in zip(bank, hxs, Hs, r_diag):
+                        ekf.update(z, lambda _x, H=H: H, lambda _x, hx=hx: hx, R=np.diag(r))
+                        ekf.x = np.clip(ekf.x, BOUNDS[0], BOUNDS[1])
+                    if len(bank) > 1:  # each EKF's innovation log-likelihood
+                        y, SI = np.array([e.y for e in bank]), np.array([e.SI for e in bank])
+                        log_weight -= 0.5 * (np.einsum("mi,mij,mj->m", y, SI, y) - np.linalg.slogdet(SI)[1])
+                weight = np.exp(log_weight - log_weight.max())
+                weight /= weight.sum()
+                x = np.array([e.x[:2] for e in bank])
+                mean = weight @ x
+                means.append(mean)
+                variances.append(weight @ (np.array([np.diag(e.P)[:2] for e in bank]) + (x - mean) ** 2))
+        return np.array(means).reshape(-1, 2), np.array(variances).reshape(-1, 2)
+
+    def _bank(self):
+        """Start means (M, 2) and variances (M, 2) of the Gaussian sum: M slices of the kp range."""
+        const, models = self.const_, self.n_models
+        if models == 1:
+            return np.array([const["prior_mean"]]), np.array([const["prior_var"]])
+        edges = np.linspace(*np.log(const["kp_range"]), models + 1)
+        mean = np.stack([np.full(models, const["prior_mean"][0]), (edges[1:] + edges[:-1]) / 2], axis=1)
+        var = np.stack([np.full(models, const["prior_var"][0]), np.diff(edges) ** 2 / 3 + 1e-6], axis=1)
+        return mean, var
+
+    # -- prediction ---------------------------------------------------------------------------
+    def predict(self, X, return_std: bool = False):
+        self._check_fitted()
+        with threadpool_limits(1):  # a threaded inverse of the 22 x 22 S costs ~1 ms a step
+            state, var = self._run(X)
+        slope_deg, slope_sd = np.degrees(state[:, SLOPE]), np.degrees(np.sqrt(var[:, SLOPE]))
+        # ln kp ~ N(m, v): kp has mean exp(m + v/2) and sd mean * sqrt(exp(v) - 1).
+        kp = np.exp(state[:, LOG_KP] + var[:, LOG_KP] / 2)
+        kp_sd = kp * np.sqrt(np.expm1(var[:, LOG_KP]))
+        phys = {"slope": (slope_deg, slope_sd), "compliance": (kp, kp_sd)}
+        scaled = zip(self.target_names_, self.target_mean_, self.target_std_)
+        mean = np.stack([(phys[n][0] - m) / s for n, m, s in scaled], axis=1)
+        if not return_std:
+            return mean
+        return mean, np.stack([phys[n][1] / s for n, s in zip(self.target_names_, self.target_std_)], axis=1)
+
+    # -- persistence --------------------------------------------------------------------------
+    def _save_state(self, folder):
+        save_arrays(folder / "state.npz", columns=self.columns_, feature_mean=self.feature_mean_,
+                    feature_std=self.feature_std_, target_mean=self.target_mean_,
+                    target_std=self.target_std_)
+        return {"const": self.const_, "column_names": self.column_names_, "target_names": self.target_names_,
+                "stiffness_scale": self.stiffness_scale_, "n_blocks": self.n_blocks_}
+
+    def _load_state(self, folder, state):
+        arrays = load_arrays(folder / "state.npz")
+        self.columns_, self.n_blocks_ = arrays["columns"], int(state["n_blocks"])
+        self.feature_mean_, self.feature_std_ = arrays["feature_mean"], arrays["feature_std"]
+        self.target_mean_, self.target_std_ = arrays["target_mean"], arrays["target_std"]
+        self.const_, self.column_names_ = state["const"], list(state["column_names"])
+        self.target_names_, self.stiffness_scale_ = list(state["target_names"]), float(state["stiffness_scale"])
+

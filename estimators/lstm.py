@@ -1,0 +1,17 @@
+"""The thesis's estimator (sections 4.2, 5.2.1): two LSTM layers and one head per target."""
+from __future__ import annotations
+
+from ._torch import RecurrentNet, TorchEstimator
+
+
+class LSTM(TorchEstimator):
+    """LSTM(width) -> LSTM(width) -> per target Dense(width, ReLU) -> linear; dropout on the LSTM inputs.
+
+    At width 128 with both targets PyTorch counts 254,978 parameters; the thesis (Keras, one bias
+    vector a gate) counts 253,954 -- PyTorch keeps a second bias vector, 4 * width more a layer.
+    """
+
+    name = "lstm"
+
+    def _build(self, window, n_features, n_targets):
+        return RecurrentNet("lstm", n_features, self.width, n_targets, self.dropout)

@@ -1,0 +1,179 @@
+"""Window sets: what ``fit`` receives. Overlapping windows as views into whole walks.
+
+The paper train split holds about 540,000 samples; every overlapping 30-sample window at once
+would be ~3 GB. So a ``WindowSet`` keeps the walks' samples once, contiguous, and a window is just
+the index of its last sample: ``X[i]`` gathers ``(window, n_features)`` on demand. No window
+crosses two walks. Features and targets are already selected and z-scored by the harness.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class WindowView:
+    """Lazily indexable ``(n, window, width)`` windows over one sample array."""
+
+    def __init__(self, samples: np.ndarray, ends: np.ndarray, window: int):
+        self._samples = samples
+        self._ends = ends
+        self._offsets = np.arange(-window + 1, 1)
+        self.window = window
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (len(self._ends), self.window, self._samples.shape[1])
+
+    @property
+    def dtype(self):
+        return self._samples.dtype
+
+    def __len__(self) -> int:
+        return len(self._ends)
+
+    def __getitem__(self, index):
+        """``view[i]`` is ``(window, width)``; ``view[array]`` or ``view[slice]`` is ``(k, window, width)``."""
+        ends = self._ends[index]
+        if np.ndim(ends) == 0:
+            return self._samples[ends + self._offsets]
+        return self._samples[ends[:, None] + self._offsets]
+
+    def __array__(self, dtype=None, copy=None):
+        out = self[np.arange(len(self))]
+        return out.astype(dtype) if dtype is not None else out
+
+    def batches(self, size: int = 4096):
+        """Consecutive ``(k, window, width)`` chunks, for predicting over a large set."""
+        for start in range(0, len(self), size):
+            yield self[slice(start, start + size)]
+
+
+@dataclass
+class WindowSet:
+    """Every window of ``window`` samples that fits inside one walk, over one split.
+
+    ``features`` (N, F) and ``targets`` (N, T) are the split's samples, walk after walk;
+    ``walk_starts`` (W + 1,) the offset of each walk and the total; ``ends`` (n,) the last sample of
+    each window (all valid ones unless a subset was taken). ``schema`` lists the selected features
+    (``name``, ``group``, ``unit``), ``target_names`` the targets. ``feature_mean`` / ``feature_std``
+    and ``target_mean`` / ``target_std`` are the training statistics used for the z-scoring (an
+    estimator with a physical model, the EKF, undoes it with them). ``manifest`` is the dataset's.
+    ``meta`` holds per-sample arrays the harness uses (``boundary_dist``, ``episode``, ...).
+    """
+
+    features: np.ndarray
+    targets: np.ndarray
+    walk_starts: np.ndarray
+    window: int
+    schema: list
+    target_names: list
+    feature_mean: np.ndarray
+    feature_std: np.ndarray
+    target_mean: np.ndarray
+    target_std: np.ndarray
+    manifest: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+    ends: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.window < 1:
+            raise ValueError(f"window must be at least 1, got {self.window}")
+        self.features = np.ascontiguousarray(self.features, dtype=np.float32)
+        self.targets = np.ascontiguousarray(self.targets, dtype=np.float32)
+        if self.ends is None:
+            self.ends = valid_ends(self.walk_starts, self.window)
+
+    # -- what estimators read -----------------------------------------------------------------
+    @property
+    def X(self) -> WindowView:
+        """Windows of features, ``(n, window, n_features)``."""
+        return WindowView(self.features, self.ends, self.window)
+
+    @property
+    def y_seq(self) -> WindowView:
+        """Targets at every step of each window, ``(n, window, n_targets)``."""
+        return WindowView(self.targets, self.ends, self.window)
+
+    @property
+    def y(self) -> np.ndarray:
+        """Targets at each window's last step, ``(n, n_targets)``."""
+        return self.targets[self.ends]
+
+    @property
+    def n_features(self) -> int:
+        return self.features.shape[1]
+
+    @property
+    def n_targets(self) -> int:
+        return self.targets.shape[1]
+
+    @property
+    def feature_names(self) -> list[str]:
+        return [f["name"] for f in self.schema]
+
+    def __len__(self) -> int:
+        return len(self.ends)
+
+    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """Indices of ``size`` windows drawn uniformly (so walks weigh by their length)."""
+        return rng.integers(0, len(self.ends), size=size)
+
+    def subset(self, index) -> "WindowSet":
+        """The same walks with only some windows (index into ``range(len(self))``)."""
+        return WindowSet(self.features, self.targets, self.walk_starts, self.window, self.schema,
+                         self.target_names, self.feature_mean, self.feature_std, self.target_mean,
+                         self.target_std, self.manifest, self.meta, ends=self.ends[np.asarray(index)])
+
+    def evenly_spaced(self, n: int) -> "WindowSet":
+        """``n`` windows evenly spaced over the set (all of them if there are fewer)."""
+        if n >= len(self):
+            return self
+        return self.subset(np.unique(np.linspace(0, len(self) - 1, n).round().astype(np.int64)))
+
+    def with_window(self, window: int) -> "WindowSet":
+        """The same samples cut into windows of another length."""
+        return WindowSet(self.features, self.targets, self.walk_starts, window, self.schema, self.target_names,
+                         self.feature_mean, self.feature_std, self.target_mean, self.target_std,
+                         self.manifest, self.meta)
+
+    def walk_of(self) -> np.ndarray:
+        """Which walk (0-based, in this set) each window's last sample belongs to, ``(n,)``."""
+        return np.searchsorted(self.walk_starts, self.ends, side="right") - 1
+
+
+def valid_ends(walk_starts: np.ndarray, window: int) -> np.ndarray:
+    """Last-sample indices of every window that lies inside one walk."""
+    parts = [np.arange(start + window - 1, stop, dtype=np.int64)
+             for start, stop in zip(walk_starts[:-1], walk_starts[1:]) if stop - start >= window]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+
+def as_array(X) -> np.ndarray:
+    """Windows as a float32 ndarray ``(n, window, f)``, from a ``WindowView`` or any array-like."""
+    if isinstance(X, WindowView):
+        return X[np.arange(len(X))]
+    array = np.asarray(X, dtype=np.float32)
+    if array.ndim == 2:  # a single window
+        array = array[None]
+    if array.ndim != 3:
+        raise ValueError(f"X must be windows of shape (n, window, n_features), got shape {array.shape}")
+    return array
+
+
+def n_windows(X) -> int:
+    """How many windows ``X`` holds (a single ``(window, f)`` array counts as one)."""
+    if isinstance(X, WindowView):
+        return len(X)
+    shape = np.shape(X)
+    return 1 if len(shape) == 2 else shape[0]
+
+
+def iter_windows(X, size: int = 4096):
+    """Chunks of ``(k, window, f)`` float32 arrays from a ``WindowView`` or an array."""
+    if isinstance(X, WindowView):
+        yield from X.batches(size)
+        return
+    array = as_array(X)
+    for start in range(0, len(array), size):
+        yield array[start:start + size]

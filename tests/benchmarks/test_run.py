@@ -1,0 +1,105 @@
+"""`bench run`, `bench eval`, `bench list`: end to end on the quick profile, and every bad input."""
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from benchmarks.cli import main
+from estimators import registry
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def quick_data():
+    from simulation.dataset import generate, make_config
+
+    return generate(make_config("quick"), jobs=1)
+
+
+@pytest.mark.parametrize("name", sorted(registry.BUILTIN))
+def test_quick_run_of_every_estimator_writes_the_contract(capsys, tmp_path, quick_data, name):
+    out = tmp_path / name
+    code, stdout, err = _run(capsys, "run", "--estimator", name, "--profile", "quick", "--trials", 2,
+                             "--out", out)
+    assert code == 0, err
+    document = json.loads((out / "metrics.json").read_text())
+    for key in ("spec", "n_params", "trials", "test", "n_test", "predict_us_per_window"):
+        assert key in document
+    assert document["spec"]["dataset_hash"]
+    assert [t["seed"] for t in document["trials"]] == [0, 1]
+    losses = [t["best_val_loss"] for t in document["trials"]]
+    assert document["selected_trial"] == losses.index(min(losses))
+    for target in ("slope", "compliance"):
+        row = document["test"][target]
+        for key in ("mean", "std", "rmse", "mae", "std_far", "std_near"):
+            assert key in row and f"{key}_phys" in row
+        assert row["std"] > 0
+    predictions = pd.read_parquet(out / "predictions.parquet")
+    assert len(predictions) == document["n_test"]
+    assert {p.name for p in out.glob("*.png")} == {"validation_loss.png", "test_predictions.png",
+                                                     "error_histograms.png"}
+    assert (out / "model" / "estimator.json").is_file()
+    assert "selected trial" in stdout
+    if name == "mean":
+        assert document["n_params"] is None
+        # The training mean is 0 in normalised units; the error is then the truth's spread.
+        assert predictions["slope_pred"].abs().max() < 1e-4
+        assert document["test"]["slope"]["std"] == pytest.approx(predictions["slope_true"].std(ddof=0))
+    if name in ("lstm", "gru", "mlp"):
+        assert document["trials"][0]["epochs"] >= 1 and document["n_params"] > 0
+    else:
+        assert document["trials"][0]["epochs"] is None
+    if name in ("svm", "ekf", "mean"):
+        assert "width" in document["estimator"]["not_applicable"]
+
+
+def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data):
+    from simulation.dataset import generate, make_config
+
+    out = tmp_path / "run"
+    assert _run(capsys, "run", "--estimator", "lstm", "--profile", "quick", "--trials", 1, "--out", out)[0] == 0
+    other = generate(make_config("quick", episodes=3, seconds=6.0, seed=9, slope_max=8.0), tmp_path / "steep")
+    code, stdout, err = _run(capsys, "eval", out, "--data", other)
+    assert code == 0, err
+    assert "slope" in stdout and list(out.glob("eval-*.json"))
+
+
+def test_list_names_every_builtin_without_importing_torch():
+    code = ("import sys; from benchmarks.cli import main; main(['list']); "
+            "assert 'torch' not in sys.modules, 'bench list imported torch'")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    for name in registry.BUILTIN:
+        assert name in result.stdout
+    result = subprocess.run([sys.executable, "-c", "import estimators, sys; assert 'torch' not in sys.modules"])
+    assert result.returncode == 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--estimator", "nope"], "known: lstm"),
+    (["--estimator", "lstm", "--window", "0"], "window"),
+    (["--estimator", "lstm", "--width", "0"], "width"),
+    (["--estimator", "lstm", "--features", "smell"], "feature group"),
+    (["--estimator", "lstm", "--targets", "friction"], "targets"),
+    (["--estimator", "lstm", "--param", "nonsense=3"], "unknown --param"),
+    (["--estimator", "lstm", "--param", "noequals"], "KEY=VALUE"),
+    (["--estimator", "ekf", "--features", "state"], "skips"),
+    (["--estimator", "lstm", "--profile", "huge"], "profile"),
+    (["--estimator", "lstm", "--trials", "0"], "trials"),
+])
+def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
+    code, _, err = _run(capsys, "run", "--profile", "quick", *argv)  # a later --profile wins
+    assert code == 2, err
+    assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_eval_of_a_folder_that_is_not_a_run(capsys, tmp_path, quick_data):
+    code, _, err = _run(capsys, "eval", tmp_path, "--data", quick_data)
+    assert code == 2 and "not a run folder" in err

@@ -1,0 +1,176 @@
+"""Suites: parsing and grids, bad files, cached and resumable runs, the long-form table, the report."""
+import json
+import time
+
+import pandas as pd
+import pytest
+
+from benchmarks import suite_runner
+from benchmarks.cli import main
+from benchmarks.report import findings, write_report
+from benchmarks.suite import load
+from simulation.errors import ConfigError
+
+
+def _write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_shipped_suites_expand_to_the_thesis_experiments():
+    thesis = load("thesis")
+    names = [c.name for c in thesis.cells]
+    assert names == ["shared", "separate_slope", "separate_compliance", "half_width", "window[window=15]",
+                     "window[window=7]", "window[window=3]", "state_only", "forces_only"]
+    assert all(c.spec.trials == 3 and c.spec.estimator == "lstm" for c in thesis.cells)
+    assert {c.spec.window: c.spec.epochs for c in thesis.cells if c.name.startswith("window")} == {15: 20, 7: 20, 3: 20}
+    compare = load("compare")
+    assert len(compare.cells) == 6 + 6 * 3
+    assert {c.spec.estimator for c in compare.cells} == {"lstm", "gru", "mlp", "ekf", "svm", "mean"}
+
+
+def test_lists_expand_to_grids_and_cells_override(tmp_path):
+    path = _write(tmp_path, 'estimator = "mean"\nwindow = [3, 5]\ntrials = 1\nparam.seed = 4\n'
+                            '[cells.a]\n[cells.b]\nestimator = "svm"\nwindow = 7\nparam.C = [1.0, 2.0]\n')
+    cells = load(str(path)).cells
+    assert [c.name for c in cells] == ["a[window=3]", "a[window=5]", "b[param.C=1.0]", "b[param.C=2.0]"]
+    assert cells[2].spec.estimator == "svm" and cells[2].spec.window == 7
+    assert cells[3].spec.params == {"seed": 4, "C": 2.0}
+
+
+@pytest.mark.parametrize("text, needle", [
+    ('estimator = "mean"\nwindoww = 3\n', "unknown key 'windoww'"),
+    ('estimator = "mean"\nwindow = "big"\n', "window = 'big': expected a whole number"),
+    ('estimator = "mean"\nwindow = 0\n', "window must be"),
+    ('estimator = "mean"\nwindow = []\n', "empty list"),
+    ('estimator = "mean"\n[cells.x]\nfeatures = "smell"\n', "feature group"),
+    ('[cells.x]\nwindow = 3\n', "names no estimator"),
+    ('estimator = "mean"\nwindow = [3\n', "not valid TOML"),
+])
+def test_bad_suite_files_name_file_key_and_expectation(tmp_path, text, needle):
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load(str(path))
+    assert needle in str(info.value) and str(path) in str(info.value)
+
+
+def test_bad_suite_on_the_command_line_is_one_line_and_exit_2(capsys, tmp_path):
+    assert main(["suite", "no-such-suite", "--profile", "quick"]) == 2
+    err = capsys.readouterr().err
+    assert "known: compare, regress, thesis" in err and len(err.strip().splitlines()) == 1
+    path = _write(tmp_path, 'estimator = "mean"\nwidht = 3\n')
+    assert main(["suite", str(path), "--profile", "quick", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "widht" in err and str(path) in err and "Traceback" not in err
+
+
+SMALL = '''
+window = 5
+trials = 2
+[cells.mean]
+estimator = "mean"
+[cells.svm]
+estimator = "svm"
+[cells.ekf_state]
+estimator = "ekf"
+features = "state"
+[cells.broken]
+estimator = "mean"
+param.no_such = 1
+'''
+
+
+@pytest.fixture(scope="module")
+def small_suite(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("suite")
+    path = _write(tmp, SMALL)
+    folder = suite_runner.run_suite(str(path), profile="quick", out=tmp / "out", log=lambda *a: None)
+    return path, folder
+
+
+def test_results_are_one_long_table_and_failures_are_recorded(small_suite):
+    _, folder = small_suite
+    table = pd.read_parquet(folder / "results.parquet")
+    for column in ("cell", "status", "estimator", "window", "features", "targets", "trial", "target", "metric", "value"):
+        assert column in table.columns
+    status = dict(table.groupby("cell")["status"].first())
+    assert status == {"mean": "ok", "svm": "ok", "ekf_state": "skipped", "broken": "failed"}
+    svm_std = table[(table.cell == "svm") & (table.metric == "std")]
+    assert sorted(svm_std["target"].unique()) == ["compliance", "slope"] and set(svm_std["trial"]) == {0, 1}
+    doc = json.loads((folder / "suite.json").read_text())
+    broken = next(c for c in doc["cells"] if c["name"] == "broken")
+    assert "no_such" in broken["error"]
+    skipped = next(c for c in doc["cells"] if c["name"] == "ekf_state")
+    assert "skips" in skipped["reason"]
+
+
+def test_rerun_is_cached_and_force_reruns(small_suite, monkeypatch):
+    path, folder = small_suite
+    ran = []
+    real = suite_runner.run_cell
+    monkeypatch.setattr(suite_runner, "run_cell", lambda *a: ran.append(a[0]) or real(*a))
+    start = time.perf_counter()
+    suite_runner.run_suite(str(path), profile="quick", out=folder, log=lambda *a: None)
+    assert ran == ["broken"]  # only the failed cell is tried again
+    assert time.perf_counter() - start < 5.0
+    ran.clear()
+    suite_runner.run_suite(str(path), profile="quick", out=folder, force=True, log=lambda *a: None)
+    assert sorted(ran) == ["broken", "ekf_state", "mean", "svm"]
+
+
+def test_an_interrupted_suite_keeps_its_finished_cells(tmp_path, monkeypatch):
+    path = _write(tmp_path, 'window = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n[cells.b]\nseed = 1\n')
+    real = suite_runner.run_cell
+
+    def interrupt_second(name, spec, folder):
+        if name == "b":
+            raise KeyboardInterrupt
+        return real(name, spec, folder)
+
+    monkeypatch.setattr(suite_runner, "run_cell", interrupt_second)
+    with pytest.raises(KeyboardInterrupt):
+        suite_runner.run_suite(str(path), profile="quick", out=tmp_path / "out", log=lambda *a: None)
+    ran = []
+    monkeypatch.setattr(suite_runner, "run_cell", lambda *a: ran.append(a[0]) or real(*a))
+    suite_runner.run_suite(str(path), profile="quick", out=tmp_path / "out", log=lambda *a: None)
+    assert ran == ["b"]
+
+
+def test_dask_local_cluster_runs_cells(tmp_path):
+    path = _write(tmp_path, 'window = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n[cells.b]\nseed = 1\n')
+    folder = suite_runner.run_suite(str(path), profile="quick", jobs=2, backend="dask", out=tmp_path / "out",
+                                    log=lambda *a: None)
+    doc = json.loads((folder / "suite.json").read_text())
+    assert [c["status"] for c in doc["cells"]] == ["ok", "ok"]
+
+
+def test_report_is_written_with_embedded_figures(small_suite):
+    _, folder = small_suite
+    md, html = write_report(folder)
+    text = md.read_text()
+    assert "| mean |" in text and "failed" in text and "skipped" in text
+    page = html.read_text()
+    assert "data:image/png;base64," in page and "<table>" in page
+    assert (folder / "figures" / "validation_curves.png").is_file()
+
+
+def _row(cell, window=30, features="all", targets="both", width=128, slope=0.1, compliance=0.1, val=0.05):
+    def target(sigma):
+        return {"mean": 0.0, "std": sigma, "std_ci": (sigma, sigma)}
+    return {"cell": cell, "status": "ok", "estimator": "lstm", "window": window, "width": width,
+            "features": features, "targets": targets, "val_min": val, "val_trials": [val],
+            "slope": target(slope), "compliance": target(compliance)}
+
+
+def test_findings_are_computed_from_the_numbers():
+    rows = [_row("shared", slope=0.10, compliance=0.12), _row("w15", window=15, slope=0.15, compliance=0.20),
+            _row("state_only", features="state", slope=0.12, compliance=0.30),
+            _row("forces_only", features="forces", slope=0.20, compliance=0.15),
+            _row("half_width", width=64, slope=0.11, compliance=0.13)]
+    text = " ".join(findings(rows))
+    assert "Longer windows estimate slope better: holds" in text
+    assert "State features carry slope better than foot forces: holds" in text
+    assert "Half width is worse: holds" in text
+    rows[1] = _row("w15", window=15, slope=0.05, compliance=0.20)
+    assert "Longer windows estimate slope better: does not hold" in " ".join(findings(rows))

@@ -1,0 +1,107 @@
+"""The system-identification EKF: its contract, its persistence, and that its physics beats the mean."""
+import numpy as np
+import pytest
+
+from benchmarks.data import load_splits
+from estimators.ekf import EKF, model_constants
+from estimators.windows import WindowSet
+
+
+@pytest.fixture(scope="session")
+def ekf_data(tmp_path_factory):
+    """12 walks of 20 s (9 train, 2 val, 1 test): small, but several segments of each kind."""
+    from simulation.dataset import generate, make_config
+
+    return generate(make_config("quick", episodes=12, seconds=20, seed=3), tmp_path_factory.mktemp("ekf"), jobs=1)
+
+
+@pytest.fixture(scope="module")
+def splits(ekf_data):
+    return load_splits(ekf_data, window=30, features="all", targets="both")
+
+
+@pytest.fixture(scope="module")
+def fitted(splits):
+    return EKF(**EKF.test_params()).fit(splits.train, splits.val)
+
+
+def test_predicts_finite_normalised_values_of_the_right_shape(splits, fitted):
+    windows = splits.test.evenly_spaced(40)
+    out = fitted.predict(windows.X)
+    assert out.shape == (40, 2) and np.isfinite(out).all()
+    single = fitted.predict(np.asarray(windows.X[3]))
+    assert single.shape == (1, 2) and np.allclose(single[0], out[3])
+    assert fitted.n_params_ is None and fitted.fitted_
+
+
+def test_return_std_gives_a_positive_posterior_sigma(splits, fitted):
+    mean, std = fitted.predict(splits.test.evenly_spaced(20).X, return_std=True)
+    assert mean.shape == std.shape == (20, 2)
+    assert np.isfinite(std).all() and (std > 0).all()
+    assert (std < 3).all()  # the posterior is never wider than the terrain's own spread (~1.2)
+
+
+def test_any_window_length_gives_finite_output(splits):
+    for window in (1, 5):
+        train = splits.train.with_window(window)
+        estimator = EKF(**EKF.test_params()).fit(train, splits.val)
+        out = estimator.predict(splits.test.with_window(window).evenly_spaced(10).X)
+        assert out.shape == (10, 2) and np.isfinite(out).all()
+
+
+def test_save_and_load_give_the_same_predictions(splits, fitted, tmp_path):
+    fitted.save(tmp_path / "ekf")
+    again = EKF.load(tmp_path / "ekf")
+    windows = splits.test.evenly_spaced(15).X
+    first, first_std = fitted.predict(windows, return_std=True)
+    second, second_std = again.predict(windows, return_std=True)
+    assert np.array_equal(first, second) and np.array_equal(first_std, second_std)
+    assert not list((tmp_path / "ekf").glob("*.pkl"))
+
+
+def test_the_same_seed_gives_the_same_bytes(splits):
+    windows = splits.test.evenly_spaced(10).X
+    first = EKF(**EKF.test_params(), seed=4).fit(splits.train, splits.val).predict(windows)
+    second = EKF(**EKF.test_params(), seed=4).fit(splits.train, splits.val).predict(windows)
+    assert np.array_equal(first, second)
+
+
+def test_skips_a_single_feature_group_and_refuses_to_fit_one(ekf_data):
+    estimator = EKF()
+    assert estimator.ignores == ("width",) and not estimator.trains_in_epochs
+    for group in ("state", "forces"):
+        skipped, reason = estimator.skip({"window": 30, "width": 8, "features": group, "targets": "both"})
+        assert skipped and "both feature groups" in reason
+    assert estimator.skip({"window": 30, "width": 8, "features": "all", "targets": "slope"}) == (False, None)
+    state_only = load_splits(ekf_data, window=3, features="state", targets="both")
+    with pytest.raises(ValueError, match="force"):
+        EKF().fit(state_only.train, state_only.val)
+
+
+def test_one_target_at_a_time(ekf_data):
+    for targets in ("slope", "compliance"):
+        s = load_splits(ekf_data, window=10, features="all", targets=targets)
+        out, std = EKF(**EKF.test_params()).fit(s.train, s.val).predict(s.test.evenly_spaced(10).X, return_std=True)
+        assert out.shape == std.shape == (10, 1) and np.isfinite(out).all()
+
+
+def test_a_manifest_without_physics_falls_back_to_the_simulator_defaults(splits):
+    train = splits.train
+    bare = WindowSet(train.features, train.targets, train.walk_starts, train.window, train.schema,
+                     train.target_names, train.feature_mean, train.feature_std, train.target_mean,
+                     train.target_std, manifest={})
+    assert model_constants({}) == model_constants({"physics": {}, "config": {"sim": {}}})
+    out = EKF(**EKF.test_params()).fit(bare, splits.val).predict(splits.test.evenly_spaced(10).X)
+    assert np.isfinite(out).all()
+
+
+def test_beats_the_mean_on_both_targets(splits):
+    """On this dataset the EKF's error sigma is ~0.4 (slope) and ~0.75 (kp); the mean's is ~1.0-1.3.
+
+    The bounds leave room for small changes, not for a filter that has stopped working.
+    """
+    windows = splits.test.evenly_spaced(150)
+    error = EKF(fit_windows=40).fit(splits.train, splits.val).predict(windows.X) - windows.y
+    rmse, mean_rmse = np.sqrt((error ** 2).mean(axis=0)), np.sqrt((windows.y ** 2).mean(axis=0))
+    assert error.std(axis=0)[0] < 0.6 and rmse[0] < 0.6 * mean_rmse[0], (rmse, mean_rmse)
+    assert error.std(axis=0)[1] < 0.9 and rmse[1] < 0.9 * mean_rmse[1], (rmse, mean_rmse)
