@@ -79,14 +79,15 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
 
 @njit(cache=True)
 def physics_step(js, fsm, control, geometry, sole, ground, seg_length, kd_ratio, mu,
-                 anchor, touching, vertex_force, force_sum, feet, totals, torques):
+                 anchor, touching, vertex_force, force_sum, totals, torques):
     """Everything between two pybullet steps that is our own maths, in one compiled call.
 
-    Reads the joint state ``js`` (18,); fills ``feet`` (2, 6) with each foot's COM x, z, pitch,
-    vx, vz, rate, ``totals`` (2, 4) with the contact force sums (see ``contact_forces``) and
-    ``torques`` (6,); adds this step's vertex forces to ``force_sum``; advances the FSM.
-    ``feet[:, 0:2]`` then holds the point where each foot's total force acts: one world-frame force
-    there equals the vertex forces (same sum, same moment about the COM; NOTES, pitfall 5).
+    Reads the joint state ``js`` (18,); fills ``totals`` (2, 4) with the contact force sums (see
+    ``contact_forces``) and ``torques`` (6,); adds this step's vertex forces to ``force_sum``;
+    advances the FSM. Returns, as plain floats for the pybullet calls, each foot's summed force
+    (fx, fz), the point where it acts (x, z) and its normal force: one world-frame force there
+    equals the vertex forces (same sum, same moment about the COM; NOTES, pitfall 5); then the 6
+    torques.
     """
     com = np.empty((2, 2))
     pitch = np.empty(2)
@@ -96,18 +97,21 @@ def physics_step(js, fsm, control, geometry, sole, ground, seg_length, kd_ratio,
     contact_forces(com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu,
                    vertex_force, totals)
     force_sum += vertex_force
+    point = np.empty((2, 2))
     for f in range(2):
         fx, fz, moment = totals[f, 0], totals[f, 1], totals[f, 2]
         norm2 = fx * fx + fz * fz
         # r = moment / |F|^2 * (-fz, fx) gives r_z fx - r_x fz = moment. |F| >= the summed normal
         # force whenever a vertex touches, so r stays within about a foot length.
         scale = moment / norm2 if norm2 > 0.0 else 0.0
-        feet[f, 0] = com[f, 0] - scale * fz
-        feet[f, 1] = com[f, 1] + scale * fx
-        feet[f, 2], feet[f, 3], feet[f, 4], feet[f, 5] = pitch[f], vel[f, 0], vel[f, 1], omega[f]
+        point[f, 0] = com[f, 0] - scale * fz
+        point[f, 1] = com[f, 1] + scale * fx
     swing = 1 if fsm[0] < 2 else 0
     advance_fsm(fsm, control, totals[swing, 3])
     simbicon_torques(js, fsm, control, torques)
+    return (totals[0, 0], totals[0, 1], point[0, 0], point[0, 1], totals[0, 3],
+            totals[1, 0], totals[1, 1], point[1, 0], point[1, 1], totals[1, 3],
+            (torques[0], torques[1], torques[2], torques[3], torques[4], torques[5]))
 
 
 def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
@@ -119,7 +123,6 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     block = config.sensors.force_block
     geometry = foot_geometry(body)
     js = np.zeros(18)
-    feet = np.zeros((2, 6))
     torques = np.zeros(6)
     totals = contact.totals
     force_sum = np.zeros_like(contact.vertex_force)
@@ -132,12 +135,13 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     max_tilt = math.radians(falls.max_torso_tilt)
     fell, fall_time = False, None
     p, bid, cid = biped.p, biped.id, biped.client
-    joint_ids, actuated, foot_links = biped.joint_ids, list(ACTUATED), biped.foot_links
+    joint_ids, actuated = biped.joint_ids, list(ACTUATED)
+    right_foot, left_foot = biped.foot_links
     world, torque_mode = p.WORLD_FRAME, p.TORQUE_CONTROL
     get_states, set_torques, step_sim = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
     apply_force = p.applyExternalForce
     args = (controller.params, geometry, contact.sole, contact.ground, terrain.length, contact.kd_ratio,
-            contact.mu, contact.anchor, contact.touching, contact.vertex_force, force_sum, feet, totals, torques)
+            contact.mu, contact.anchor, contact.touching, contact.vertex_force, force_sum, totals, torques)
     states = get_states(bid, joint_ids, physicsClientId=cid)
     x_start = states[0][0]
     step = 0
@@ -145,12 +149,12 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
         for j in range(9):
             js[j] = states[j][0]
             js[9 + j] = states[j][1]
-        physics_step(js, fsm, *args)
-        for f in range(2):
-            if totals[f, 3] > 0.0:
-                apply_force(bid, foot_links[f], (totals[f, 0], 0.0, totals[f, 1]),
-                            (feet[f, 0], 0.0, feet[f, 1]), world, physicsClientId=cid)
-        set_torques(bid, actuated, torque_mode, forces=torques.tolist(), physicsClientId=cid)
+        rfx, rfz, rpx, rpz, r_normal, lfx, lfz, lpx, lpz, l_normal, taus = physics_step(js, fsm, *args)
+        if r_normal > 0.0:
+            apply_force(bid, right_foot, (rfx, 0.0, rfz), (rpx, 0.0, rpz), world, physicsClientId=cid)
+        if l_normal > 0.0:
+            apply_force(bid, left_foot, (lfx, 0.0, lfz), (lpx, 0.0, lpz), world, physicsClientId=cid)
+        set_torques(bid, actuated, torque_mode, forces=taus, physicsClientId=cid)
         step_sim(physicsClientId=cid)
         states = get_states(bid, joint_ids, physicsClientId=cid)
         steps_since_sample += 1
