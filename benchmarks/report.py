@@ -239,12 +239,25 @@ def write_report(folder) -> tuple[Path, Path]:
                          "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
                          f"(normalised units). The thesis's mean-label validation loss was {MEAN_BASELINE_VAL_LOSS}."))
     found = findings(rows)
+    train_total = float(results.loc[results["metric"] == "train_seconds", "value"].sum())
+    cell_total = float(sum(c.get("seconds") or 0 for c in suite_doc["cells"]))
+    cost = (f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
+            f"estimators' fit(); the rest is the harness (data loading, testing, writing)." if cell_total else "")
+    from .runner import code_version
+
+    current = code_version()
+    version_note = ("" if current == suite_doc["code_version"] else
+                    f"These results were made by code version {suite_doc['code_version']}; the code reading them "
+                    f"now is {current}. A rerun of the suite would run its cells again.")
+    commit = suite_doc.get("commit") or "not recorded"
     stamp = (f"Suite `{suite_doc['suite']}` on the `{suite_doc['profile']}` profile, dataset {suite_doc['dataset_hash'][:16]}, "
-             f"code {suite_doc['code_version']}; produced by `bench suite {suite_doc['suite']} --profile "
+             f"code {suite_doc['code_version']}, commit {commit}; produced by `bench suite {suite_doc['suite']} --profile "
              f"{suite_doc['profile']} --jobs {suite_doc['jobs']}` ({suite_doc['wall_seconds']:.0f} s wall for the "
              f"{suite_doc['cells_run']} cells it ran; {suite_doc['cell_seconds']:.0f} s in cells in all).")
-    md = [f"# Report: {suite_doc['suite']}", "", stamp, ""]
-    html_parts = [f"<h1>Report: {html.escape(suite_doc['suite'])}</h1>", f"<p>{html.escape(stamp)}</p>"]
+    md = [f"# Report: {suite_doc['suite']}", "", stamp, ""] + [line for note in (cost, version_note) if note
+                                                               for line in (note, "")]
+    html_parts = [f"<h1>Report: {html.escape(suite_doc['suite'])}</h1>"] + [
+        f"<p>{html.escape(note)}</p>" for note in (stamp, cost, version_note) if note]
     for title, (header, body), note in sections:
         md += [f"## {title}", "", note, "", _markdown_table(header, body), ""]
         html_parts += [f"<h2>{html.escape(title)}</h2>", f"<p>{html.escape(note)}</p>", _html_table(header, body)]

@@ -8,6 +8,7 @@ selected trial's model (``model/``) and three figures as in Fig. 5.3.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import os
 import shutil
@@ -120,6 +121,8 @@ def run(spec: RunSpec, *, progress: bool = False, log=print) -> Path:
     out = Path(spec.out) if spec.out else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, manifest['hash'])}"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / "metrics.json").is_file():
+        raise ConfigError(f"--out {out} is a folder that holds something other than a run; choose another")
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     val_check = splits.val.evenly_spaced(VAL_WINDOWS)
     trials, models = [], []
@@ -128,8 +131,8 @@ def run(spec: RunSpec, *, progress: bool = False, log=print) -> Path:
         estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls._param_names() else {})})
         start = time.perf_counter()
         try:
-            fit_kwargs = {"progress": progress} if "progress" in cls.fit.__code__.co_varnames else {}
-            estimator.fit(splits.train, splits.val, **fit_kwargs)
+            takes_progress = "progress" in inspect.signature(estimator.fit).parameters
+            estimator.fit(splits.train, splits.val, **({"progress": progress} if takes_progress else {}))
             train_seconds = time.perf_counter() - start
             prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
             val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
@@ -190,9 +193,6 @@ RESULT_CODE = ("runner.py", "data.py", "metrics.py", "spec.py")
 def code_version(cls=None) -> str:
     """Version of the code behind a run: package version, the simulation, the estimators, the
     harness files that compute results, and the estimator's own module when it is a plugin."""
-    import hashlib
-    import inspect
-
     from simulation.version import package_version, source_digest
 
     root = Path(__file__).resolve().parent.parent

@@ -116,7 +116,8 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
     ordered = [records[c.name] for c in suite.cells]
     stale = _stale_cells(folder, {r["key"] for r in ordered})
     previous = _previous_run(folder)
-    last_run = {"jobs": jobs, "threads": threads, "wall_seconds": round(wall, 2), "cells_run": len(todo)}
+    last_run = {"jobs": jobs, "threads": threads, "wall_seconds": round(wall, 2), "cells_run": len(todo),
+                "commit": git_commit()}
     if not todo and previous:
         last_run = previous  # nothing ran: keep the figures of the run that made these results
     suite_doc = {"suite": suite.name, "file": str(suite.path), "profile": profile, "dataset": str(dataset),
@@ -170,13 +171,30 @@ def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool)
         bar.close()
 
 
+def git_commit() -> str | None:
+    """The commit of the checkout this code runs from (``+dirty`` with uncommitted changes), if any."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{head}+dirty" if dirty else head
+
+
 def _previous_run(folder: Path) -> dict | None:
     try:
         doc = json.loads((folder / "suite.json").read_text())
     except (OSError, json.JSONDecodeError):
         return None
     keys = ("jobs", "threads", "wall_seconds", "cells_run")
-    return {k: doc[k] for k in keys} if all(k in doc for k in keys) else None
+    if not all(k in doc for k in keys):
+        return None
+    return {k: doc.get(k) for k in (*keys, "commit")}
 
 
 def _stale_cells(folder: Path, current: set[str]) -> list[str]:

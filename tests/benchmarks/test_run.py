@@ -100,6 +100,13 @@ def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
+def test_out_that_holds_something_else_is_refused(capsys, tmp_path, quick_data):
+    (tmp_path / "precious.txt").write_text("do not delete")
+    code, _, err = _run(capsys, "run", "--estimator", "mean", "--profile", "quick", "--out", tmp_path)
+    assert code == 2 and "other than a run" in err
+    assert (tmp_path / "precious.txt").read_text() == "do not delete"
+
+
 def test_eval_of_a_folder_that_is_not_a_run(capsys, tmp_path, quick_data):
     code, _, err = _run(capsys, "eval", tmp_path, "--data", quick_data)
     assert code == 2 and "not a run folder" in err
