@@ -291,6 +291,15 @@ def _inputs_digest(folder: Path, suite_doc: dict) -> str:
     digest = hashlib.sha256((folder / RESULTS).read_bytes())
     cells = [{k: c.get(k) for k in ("name", "key", "status", "reason", "error")} for c in suite_doc["cells"]]
     digest.update(json.dumps([cells, suite_doc["code_version"], suite_doc["dataset_hash"]], sort_keys=True).encode())
-    for module in (Path(__file__), Path(plots.__file__)):
-        digest.update(module.read_bytes())
+    digest.update(_CODE_DIGEST.encode())
     return digest.hexdigest()
+
+
+def _code_digest() -> str:
+    """This module's and plots' source as loaded (read at import, not when a report is written)."""
+    import hashlib
+
+    return hashlib.sha256(Path(__file__).read_bytes() + Path(plots.__file__).read_bytes()).hexdigest()
+
+
+_CODE_DIGEST = _code_digest()
