@@ -228,18 +228,3 @@ class Biped:
         vel = np.array([[s[6][0], s[6][2]] for s in states])
         omega = np.array([s[7][1] for s in states])
         return com, pitch, vel, omega
-
-    def set_torques(self, torques) -> None:
-        self.p.setJointMotorControlArray(self.id, ACTUATED, self.p.TORQUE_CONTROL, forces=torques,
-                                         physicsClientId=self.client)
-
-    def apply_foot_wrench(self, foot: int, com_x: float, com_z: float, fx: float, fz: float, torque: float) -> None:
-        """Apply a world-frame force at a foot's centre of mass and a torque about +y."""
-        link = self.foot_links[foot]
-        p = self.p
-        p.applyExternalForce(self.id, link, (fx, 0.0, fz), (com_x, 0.0, com_z), p.WORLD_FRAME,
-                             physicsClientId=self.client)
-        p.applyExternalTorque(self.id, link, (0.0, torque, 0.0), p.WORLD_FRAME, physicsClientId=self.client)
-
-    def step(self) -> None:
-        self.p.stepSimulation(physicsClientId=self.client)

@@ -110,23 +110,6 @@ class Simbicon:
         self.params = controller_params(gait, gains, body)
         self.fsm = np.zeros(2)
 
-    @property
-    def stance(self) -> int:
-        """0 for the right leg, 1 for the left."""
-        return 0 if self.fsm[STATE] < 2 else 1
-
-    @property
-    def swing(self) -> int:
-        return 1 - self.stance
-
     def fsm_state(self) -> int:
         """The thesis's state number, 1-4."""
         return int(self.fsm[STATE]) + 1
-
-    def advance(self, swing_normal_force: float) -> None:
-        advance_fsm(self.fsm, self.params, swing_normal_force)
-
-    def torques(self, js) -> np.ndarray:
-        out = np.zeros(6)
-        simbicon_torques(np.asarray(js, dtype=np.float64), self.fsm, self.params, out)
-        return out
