@@ -181,7 +181,8 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
             and r["width"] == 128}
     if len(at30) > 1:
         fig, ax = plt.subplots(figsize=(7, 3.8))
-        names = sorted(at30, key=lambda e: at30[e]["slope"]["std"] if at30[e].get("slope") else np.inf)
+        names = sorted(at30, key=lambda e: np.mean([at30[e][t]["std"] if at30[e].get(t) else np.inf
+                                                    for t in ("slope", "compliance")]))
         x = np.arange(len(names))
         for k, target in enumerate(("slope", "compliance")):
             values = [_interval(at30[e], target) for e in names]

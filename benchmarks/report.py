@@ -16,7 +16,7 @@ import pandas as pd
 
 from simulation.errors import ConfigError
 
-from . import metrics, plots
+from . import metrics, plots, ranking
 from .suite_runner import RESULTS
 from .thesis_reference import MEAN_BASELINE_VAL_LOSS, THESIS
 
@@ -66,18 +66,24 @@ BOUNDARY_EDGES = np.arange(-2.0, 2.0001, 0.25)
 
 
 def boundary_series(rows: list[dict], docs: dict) -> dict:
-    """target -> {cell: (bin centres, error sigma)} over the hip-to-boundary distance."""
+    """target -> {label: (bin centres, error sigma)} over the hip-to-boundary distance. With estimators
+    to rank, one line per estimator at the ranking window (24 lines would hide each other); otherwise
+    one per cell."""
+    table = ranking.comparable(rows)
+    window = ranking.ranking_window(table)
+    if window is not None:
+        labelled = [(f"{r['estimator']} (window {window})", r) for r in ranking.ranked(table, window)]
+    else:
+        labelled = [(r["cell"], r) for r in rows if r["status"] == "ok"]
     centres = (BOUNDARY_EDGES[:-1] + BOUNDARY_EDGES[1:]) / 2
     out = {t: {} for t in TARGETS}
-    for row in rows:
-        if row["status"] != "ok":
-            continue
+    for label, row in labelled:
         frame = docs[row["cell"]]["predictions"]
         for target in TARGETS:
             if f"{target}_pred" in frame:
                 error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
-                out[target][row["cell"]] = (centres, metrics.binned_std(error, frame["boundary_dist"].to_numpy(),
-                                                                        BOUNDARY_EDGES))
+                out[target][label] = (centres, metrics.binned_std(error, frame["boundary_dist"].to_numpy(),
+                                                                  BOUNDARY_EDGES))
     return out
 
 
@@ -149,6 +155,41 @@ def _table_5_1(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
     body.append(["Slope + Compliance"] + [_fmt(v) for v in summed] + ["–"] * (trials - len(summed))
                 + [", ".join(_fmt(a + b) for a, b in zip(THESIS["separate_slope"]["val_trials"],
                                                        THESIS["separate_compliance"]["val_trials"]))])
+    return header, body
+
+
+def _ranking_table(rows: list[dict], docs: dict) -> tuple[str, tuple[list[str], list[list[str]]]] | None:
+    table = ranking.comparable(rows)
+    window = ranking.ranking_window(table)
+    if window is None:
+        return None
+    header = ["rank", "estimator", "mean σ", "slope σ", "slope σ (deg)", "slope σ, trials' mean [95% CI]",
+              "compliance σ", "compliance σ (N/m)", "compliance σ, trials' mean [95% CI]", "σ far / near slope",
+              "σ far / near compliance", "val loss min", "trials", "params", "train s/trial", "predict µs/window"]
+    body = []
+    for k, r in enumerate(ranking.ranked(table, window), start=1):
+        line = [str(k), r["estimator"], _fmt(ranking.score(r))]
+        for target in TARGETS:
+            t = r[target]
+            lo, hi = t["std_ci"]
+            trials = float(np.mean(t["std_trials"])) if t.get("std_trials") else float("nan")
+            line += [_fmt(t["std"]), _fmt(t["std_phys"], 3 if target == "slope" else 1),
+                     f"{_fmt(trials)} [{_fmt(lo)}, {_fmt(hi)}]"]
+        line += [f"{_fmt(r[t]['std_far'], 3)} / {_fmt(r[t]['std_near'], 3)}" for t in TARGETS]
+        predict = docs[r["cell"]]["metrics"].get("predict_us_per_window")
+        line += [_fmt(r["val_min"]), str(len(r["val_trials"])), _fmt(r["n_params"]) if r["n_params"] else "–",
+                 _fmt(r["train_seconds"], 1), f"{predict:,.0f}" if predict is not None else "–"]
+        body.append(line)
+    return f"Estimators ranked at window {window}", (header, body)
+
+
+def _window_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    windows, multi = ranking.window_table(ranking.comparable(rows))
+    if not multi:
+        return None
+    header = ["estimator"] + [f"{t} σ @ {w}" for t in TARGETS for w in windows]
+    body = [[name] + [_fmt(cells[w][t]["std"], 3) if w in cells else "–" for t in TARGETS for w in windows]
+            for name, cells in sorted(multi.items(), key=lambda kv: ranking.score(kv[1][max(kv[1])]))]
     return header, body
 
 
@@ -238,7 +279,19 @@ def write_report(folder) -> tuple[Path, Path]:
         sections.append(("Beside the thesis's published figures", thesis,
                          "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
                          f"(normalised units). The thesis's mean-label validation loss was {MEAN_BASELINE_VAL_LOSS}."))
+    ranked = _ranking_table(rows, docs)
+    if ranked:
+        sections.insert(0, (ranked[0], ranked[1], "Sorted by the mean over targets of the selected trial's test σ "
+                            "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
+                            "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
+                            f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
+                            "median time to estimate one window at a time, as a walking agent would."))
+    by_window = _window_table(rows)
+    if by_window:
+        sections.insert(1 if ranked else 0, ("σ against window, per estimator", by_window,
+                                             "The selected trial's test σ (normalised) at each window it was run at."))
     found = findings(rows)
+    compared = ranking.findings(ranking.comparable(rows), {n: d["predictions"] for n, d in docs.items()})
     train_total = float(results.loc[results["metric"] == "train_seconds", "value"].sum())
     cell_total = float(sum(c.get("seconds") or 0 for c in suite_doc["cells"]))
     cost = (f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
@@ -261,9 +314,12 @@ def write_report(folder) -> tuple[Path, Path]:
     for title, (header, body), note in sections:
         md += [f"## {title}", "", note, "", _markdown_table(header, body), ""]
         html_parts += [f"<h2>{html.escape(title)}</h2>", f"<p>{html.escape(note)}</p>", _html_table(header, body)]
-    md += ["## Findings (computed from the numbers above)", ""] + [f"- {f}" for f in found] + [""]
-    html_parts += ["<h2>Findings (computed from the numbers above)</h2>", "<ul>"
-                   + "".join(f"<li>{html.escape(f)}</li>" for f in found) + "</ul>"]
+    for title, items in (("Estimators compared (computed from the numbers above)", compared),
+                         ("The thesis's conclusions on our data (computed from the numbers above)", found)):
+        if items:
+            md += [f"## {title}", ""] + [f"- {f}" for f in items] + [""]
+            html_parts += [f"<h2>{html.escape(title)}</h2>", "<ul>"
+                           + "".join(f"<li>{html.escape(f)}</li>" for f in items) + "</ul>"]
     if suite_doc.get("stale_cells"):
         note = f"{len(suite_doc['stale_cells'])} cell folder(s) from another code version or spec are not included."
         md += [note, ""]
@@ -296,10 +352,10 @@ def _inputs_digest(folder: Path, suite_doc: dict) -> str:
 
 
 def _code_digest() -> str:
-    """This module's and plots' source as loaded (read at import, not when a report is written)."""
+    """This module's, plots' and ranking's source as loaded (read at import, not when a report is written)."""
     import hashlib
 
-    return hashlib.sha256(Path(__file__).read_bytes() + Path(plots.__file__).read_bytes()).hexdigest()
+    return hashlib.sha256(b"".join(Path(f).read_bytes() for f in (__file__, plots.__file__, ranking.__file__))).hexdigest()
 
 
 _CODE_DIGEST = _code_digest()

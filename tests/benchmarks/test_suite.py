@@ -150,6 +150,7 @@ def test_report_is_written_with_embedded_figures(small_suite):
     md, html = write_report(folder)
     text = md.read_text()
     assert "| mean |" in text and "failed" in text and "skipped" in text
+    assert "## Estimators ranked at window 5" in text and "svm vs mean on slope" in text
     page = html.read_text()
     assert "data:image/png;base64," in page and "<table>" in page
     assert (folder / "figures" / "validation_curves.png").is_file()
