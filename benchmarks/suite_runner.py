@@ -40,6 +40,18 @@ def cell_key(spec, dataset_hash: str, version: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def expected_cost(spec) -> float:
+    """A rough relative cost of a cell, only to order the work: trials x window x epochs x width^2 for
+    estimators that train in epochs, a small fraction of that for the rest. Run longest first, the
+    last cells to start are short ones, so no job runs on alone for long at the end."""
+    try:
+        epochs_based = resolve_estimator(spec.estimator).trains_in_epochs
+    except ConfigError:
+        return 0.0
+    base = spec.trials * spec.window
+    return base * (spec.epochs or 40) * (spec.width / 128) ** 2 if epochs_based else base * 0.1
+
+
 def run_cell(name: str, spec, folder: str) -> dict:
     """Run one cell into ``folder``; never raises: the outcome is in the returned record."""
     folder = Path(folder)
@@ -107,6 +119,8 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
             todo.append((cell.name, spec, str(cell_folder)))
     log(f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
         f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)")
+    todo.sort(key=lambda item: -expected_cost(item[1]))  # longest first; the results keep the suite's order
+    commit = git_commit()  # the checkout that ran, read before anything can change it
     start = time.perf_counter()
     for record in _execute(todo, jobs, backend, address, progress):
         records[record["name"]] = record
@@ -117,7 +131,7 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
     stale = _stale_cells(folder, {r["key"] for r in ordered})
     previous = _previous_run(folder)
     last_run = {"jobs": jobs, "threads": threads, "wall_seconds": round(wall, 2), "cells_run": len(todo),
-                "commit": git_commit()}
+                "commit": commit}
     if not todo and previous:
         last_run = previous  # nothing ran: keep the figures of the run that made these results
     suite_doc = {"suite": suite.name, "file": str(suite.path), "profile": profile, "dataset": str(dataset),

@@ -137,6 +137,24 @@ def test_an_interrupted_suite_keeps_its_finished_cells(tmp_path, monkeypatch):
     assert ran == ["b"]
 
 
+def test_cells_run_longest_first_and_results_keep_the_suite_order(tmp_path, monkeypatch):
+    path = _write(tmp_path, 'trials = 1\nwindow = 5\n[cells.a]\nestimator = "mean"\n'
+                            '[cells.b]\nestimator = "lstm"\nepochs = 1\n[cells.c]\nestimator = "svm"\n')
+    dispatched = []
+    real = suite_runner._execute
+
+    def spy(todo, *args):
+        dispatched.extend(name for name, *_ in todo)
+        return real(todo, *args)
+
+    monkeypatch.setattr(suite_runner, "_execute", spy)
+    folder = suite_runner.run_suite(str(path), profile="quick", out=tmp_path / "out", log=lambda *a: None)
+    assert dispatched[0] == "b"
+    doc = json.loads((folder / "suite.json").read_text())
+    assert [c["name"] for c in doc["cells"]] == ["a", "b", "c"]
+    assert list(pd.read_parquet(folder / "results.parquet")["cell"].unique()) == ["a", "b", "c"]
+
+
 def test_dask_local_cluster_runs_cells(tmp_path):
     path = _write(tmp_path, 'window = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n[cells.b]\nseed = 1\n')
     folder = suite_runner.run_suite(str(path), profile="quick", jobs=2, backend="dask", out=tmp_path / "out",
