@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import ranking
+
 UNITS = {"slope": "deg", "compliance": "N/m"}
 
 
@@ -140,15 +142,12 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
     out.append((_save(fig, folder / "error_vs_boundary.png"),
                 "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins)."))
 
-    by_estimator: dict[str, list] = {}
-    for row in ok:
-        if row["features"] == "all" and row["targets"] == "both" and row["width"] in (128, None):
-            by_estimator.setdefault(row["estimator"], []).append(row)
-    if any(len({r["window"] for r in v}) > 1 for v in by_estimator.values()):
+    table = ranking.comparable(ok)
+    if any(len(windows) > 1 for windows in table.values()):
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
         for ax, target in zip(axes, ("slope", "compliance")):
-            for k, (estimator, cells) in enumerate(sorted(by_estimator.items())):
-                cells = sorted((c for c in cells if c.get(target)), key=lambda c: c["window"])
+            for k, (estimator, windows) in enumerate(sorted(table.items())):
+                cells = [windows[w] for w in sorted(windows)]
                 if len(cells) < 2:
                     continue
                 values = [_interval(c, target) for c in cells]
@@ -177,20 +176,19 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
         ax.legend(fontsize=7)
         out.append((_save(fig, folder / "feature_ablation.png"), "Which sensors carry which target: σ per feature group."))
 
-    at30 = {r["estimator"]: r for r in ok if r["window"] == 30 and r["features"] == "all" and r["targets"] == "both"
-            and r["width"] == 128}
-    if len(at30) > 1:
+    window = ranking.ranking_window(table)
+    if window is not None:
         fig, ax = plt.subplots(figsize=(7, 3.8))
-        names = sorted(at30, key=lambda e: np.mean([at30[e][t]["std"] if at30[e].get(t) else np.inf
-                                                    for t in ("slope", "compliance")]))
+        order = ranking.ranked(table, window)
+        names = [r["estimator"] for r in order]
         x = np.arange(len(names))
         for k, target in enumerate(("slope", "compliance")):
-            values = [_interval(at30[e], target) for e in names]
+            values = [_interval(r, target) for r in order]
             ax.bar(x + (k - 0.5) * 0.38, [v[0] for v in values], width=0.38, label=target,
                    yerr=[[v[1] for v in values], [v[2] for v in values]], capsize=3)
         ax.set_xticks(x, names)
         ax.set_ylabel("test error σ (normalised)")
-        ax.set_title("σ per target per estimator (window 30; 95 % interval over trials)", fontsize=9)
+        ax.set_title(f"σ per target per estimator (window {window}; 95 % interval over trials)", fontsize=9)
         ax.legend(fontsize=7)
         out.append((_save(fig, folder / "sigma_per_estimator.png"), "Test error σ per target per estimator."))
     return out
