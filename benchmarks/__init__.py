@@ -1,1 +1,31 @@
-"""The ``bench`` command line and the harness that runs estimators on the shared dataset."""
+"""walkbench's benchmark side: the ``bench`` command line on top of two packages.
+
+- ``benchmarks.harness``: runs estimators on the shared dataset and writes what they measured
+  (run specs, window sets, metrics, runs, suites, the CI regression). It never draws.
+- ``benchmarks.report``: reads finished suite folders and writes tables, rankings, figures and the
+  report files. It never trains.
+- ``benchmarks.cli``: the ``bench`` command, a thin layer that composes the two.
+
+The performance scripts in ``benchmarks/perf/`` are run from a checkout and are not installed.
+The names below are the Python API (what the CLI calls), imported on first use so that
+``import benchmarks`` stays light.
+"""
+from __future__ import annotations
+
+import importlib
+
+_API = {
+    "RunSpec": "benchmarks.harness.spec",
+    "load_splits": "benchmarks.harness.data",
+    "run": "benchmarks.harness.runner",
+    "evaluate": "benchmarks.harness.runner",
+    "run_suite": "benchmarks.harness.suite_runner",
+    "write_report": "benchmarks.report.report",
+}
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(importlib.import_module(_API[name]), name)
+    raise AttributeError(f"module 'benchmarks' has no attribute {name!r}")

@@ -144,15 +144,17 @@ def _add_run(sub) -> None:
 
 
 def _run(args) -> int:
-    from .runner import run, summary_table
-    from .spec import RunSpec, parse_param
+    from .harness.runner import run, summary_table
+    from .harness.spec import RunSpec, parse_param
 
     spec = RunSpec(estimator=args.estimator, window=args.window, width=args.width, features=args.features,
                    targets=args.targets, trials=args.trials, seed=args.seed, epochs=args.epochs,
                    patience=args.patience, params=dict(parse_param(p) for p in args.param),
                    profile=args.profile, data=args.data, threads=args.threads, out=args.out)
     _warn_conflicts(spec.estimator)
-    folder = run(spec, progress=True)
+    from .report.figures import run_figures
+
+    folder = run(spec, progress=True, figures=run_figures)
     import json
 
     document = json.loads((folder / "metrics.json").read_text())
@@ -162,7 +164,7 @@ def _run(args) -> int:
 
 
 def _eval(args) -> int:
-    from .runner import evaluate, number
+    from .harness.runner import evaluate, number
 
     result = evaluate(args.run, args.data)
     for target, m in result["test"].items():
@@ -185,7 +187,7 @@ def _list(args) -> int:
 
 
 def _check(args) -> int:
-    from .check import check
+    from .harness.check import check
 
     _warn_conflicts(args.name)
     passed, declined = check(args.name)
@@ -229,15 +231,17 @@ def _add_suite(sub) -> None:
 
 
 def _suite(args) -> int:
-    from .suite_runner import run_suite
+    from .harness.suite_runner import run_suite
+
+    from .report.figures import run_figures
 
     folder = run_suite(args.suite, profile=args.profile, jobs=args.jobs, backend=args.backend,
-                       address=args.address, out=args.out, force=args.force, progress=True)
-    from .report import write_report  # imported after the checks: it pulls in the plotting libraries
+                       address=args.address, out=args.out, force=args.force, progress=True, figures=run_figures)
+    from .report.report import write_report  # imported after the checks: it pulls in the plotting libraries
 
     md, html = write_report(folder)
     print(f"suite folder {folder}\nreport {md}\nreport {html}")
-    from .suite_runner import failed_cells
+    from .harness.suite_runner import failed_cells
 
     failed = failed_cells(folder)
     if failed:  # the suite went on past them; its exit code says that it did not all succeed
@@ -250,7 +254,7 @@ def _suite(args) -> int:
 def _report(args) -> int:
     from simulation import outputs
 
-    from .report import find_suite_folder, write_report
+    from .report.report import find_suite_folder, write_report
 
     folder = find_suite_folder(args.suite, args.profile)
     outputs.claim(folder, outputs.SUITE, "suite folder")  # the report is written into it
@@ -260,7 +264,7 @@ def _report(args) -> int:
 
 
 def _regress(args) -> int:
-    from .regress import regress
+    from .harness.regress import regress
 
     return regress(args.baseline, update=args.update, out=args.out, suite=args.suite)
 
@@ -318,7 +322,7 @@ def _dispatch(args, sigterm: _SigtermAsInterrupt) -> int:
         print(f"bench: check failed: {exc}", file=sys.stderr)
         return 1
     except WalkbenchError as exc:
-        from .runner import EstimatorFailed
+        from .harness.runner import EstimatorFailed
 
         print(f"bench: error: {exc}", file=sys.stderr)
         return 1 if isinstance(exc, EstimatorFailed) else 2

@@ -139,7 +139,7 @@ PACKAGE = {"wb_versioned/__init__.py": "from .model import Versioned\n",
 
 
 def test_the_code_version_of_a_plugin_covers_its_whole_distribution(install_plugin):
-    from benchmarks.runner import code_version
+    from benchmarks.harness.runner import code_version
     from estimators import registry
 
     folder = install_plugin("wb-versioned", PACKAGE, {"versioned": "wb_versioned.model:Versioned"})

@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import ranking
+from benchmarks.report.report import ranking
 
 
 def _row(estimator, window=30, slope=0.1, compliance=0.1, features="all", width=128):

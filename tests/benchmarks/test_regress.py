@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import numerics
+from benchmarks.harness import numerics
 from benchmarks.cli import main
-from benchmarks.regress import NUMERICS, TOLERANCE, allowance, compare, load_baseline, measure_noise
+from benchmarks.harness.regress import NUMERICS, TOLERANCE, allowance, compare, load_baseline, measure_noise
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "results" / "baseline" / "quick.json"
@@ -161,7 +161,7 @@ def test_update_never_overwrites_a_file_that_is_not_a_baseline(capsys, tmp_path,
     (["--update", "--baseline", "/proc/walkbench-test/b.json"], "--baseline /proc/walkbench-test cannot be written"),
 ])
 def test_an_impossible_regress_output_fails_before_the_suite(capsys, monkeypatch, argv, needle):
-    from benchmarks import regress
+    from benchmarks.harness import regress
 
     monkeypatch.setattr(regress, "run_in_child", lambda *a, **k: pytest.fail("work started before the check"))
     argv = ["--baseline", str(COMMITTED), *argv]  # a later --baseline wins
@@ -172,8 +172,8 @@ def test_an_impossible_regress_output_fails_before_the_suite(capsys, monkeypatch
 
 def test_a_regress_cell_is_never_a_plain_suite_s_cell():
     """The kernels and threads are part of a regress cell's cache key; a plain suite's key is as before."""
-    from benchmarks.spec import RunSpec
-    from benchmarks.suite_runner import cell_key
+    from benchmarks.harness.spec import RunSpec
+    from benchmarks.harness.suite_runner import cell_key
 
     spec = RunSpec(estimator="lstm", profile="quick")
     plain = cell_key(spec, "d" * 64, "v1")
@@ -188,7 +188,7 @@ def test_an_interrupted_regress_stops_its_child(processes):
     import signal
     import sys
 
-    from benchmarks import regress
+    from benchmarks.harness import regress
 
     def interrupt(*_):
         raise KeyboardInterrupt

@@ -3,9 +3,9 @@ import json
 
 import pytest
 
-from benchmarks import suite_runner
+from benchmarks.harness import suite_runner
 from benchmarks.cli import main
-from benchmarks.report import QUICK_BANNER, write_report
+from benchmarks.report.report import QUICK_BANNER, write_report
 
 # Cells named as the thesis's experiments, run by the cheapest estimator: the report would set them
 # beside the thesis's figures if it were not the quick profile.

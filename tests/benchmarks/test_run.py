@@ -170,7 +170,7 @@ def test_out_with_a_metrics_file_walkbench_did_not_write_is_left_alone(capsys, t
 
 @pytest.mark.parametrize("where", ["/proc/walkbench-test", "under-a-file"])
 def test_an_impossible_out_fails_before_any_data_or_training(capsys, tmp_path, monkeypatch, where):
-    from benchmarks import runner
+    from benchmarks.harness import runner
 
     monkeypatch.setattr(runner, "dataset_for", lambda *a, **k: pytest.fail("work started before the check"))
     (tmp_path / "file").write_text("x")
@@ -213,7 +213,7 @@ def test_a_window_longer_than_every_walk_is_refused_before_training(capsys, tiny
 
 
 def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_dataset, monkeypatch):
-    from benchmarks import metrics
+    from benchmarks.harness import metrics
 
     monkeypatch.setattr(metrics, "NEAR_BOUNDARY_M", -1.0)  # no window is near: std_near has no value
     out = tmp_path / "run"

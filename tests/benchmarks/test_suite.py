@@ -4,10 +4,10 @@ import json
 import pandas as pd
 import pytest
 
-from benchmarks import suite_runner
+from benchmarks.harness import suite_runner
 from benchmarks.cli import main
-from benchmarks.report import findings, write_report
-from benchmarks.suite import load
+from benchmarks.report.report import findings, write_report
+from benchmarks.harness.suite import load
 from simulation.errors import ConfigError
 
 
@@ -136,10 +136,10 @@ def test_an_interrupted_suite_keeps_its_finished_cells(tmp_path, monkeypatch):
     path = _write(tmp_path, 'window = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n[cells.b]\nseed = 1\n')
     real = suite_runner.run_cell
 
-    def interrupt_second(name, spec, folder):
+    def interrupt_second(name, *rest):
         if name == "b":
             raise KeyboardInterrupt
-        return real(name, spec, folder)
+        return real(name, *rest)
 
     monkeypatch.setattr(suite_runner, "run_cell", interrupt_second)
     with pytest.raises(KeyboardInterrupt):

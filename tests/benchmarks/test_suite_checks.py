@@ -5,7 +5,7 @@ import json
 import pandas as pd
 import pytest
 
-from benchmarks import suite_runner
+from benchmarks.harness import suite_runner
 from benchmarks.cli import main
 
 
@@ -188,7 +188,7 @@ _TOLERANCE = {"k": 4.0, "rel": 1e-4, "abs": 1e-6}
     ({"metrics": {}, "noise": {}, "tolerance": _TOLERANCE, "timings_seconds_not_gated": []}, "timings"),
 ])
 def test_a_baseline_of_the_wrong_types_is_one_line_exit_2(capsys, tmp_path, monkeypatch, baseline, needle):
-    monkeypatch.setattr("benchmarks.regress.run_in_child", lambda *a, **k: pytest.fail("the suite ran"))
+    monkeypatch.setattr("benchmarks.harness.regress.run_in_child", lambda *a, **k: pytest.fail("the suite ran"))
     path = tmp_path / "b.json"
     path.write_text(json.dumps(baseline))
     code = main(["regress", "--baseline", str(path)])

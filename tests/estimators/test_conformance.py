@@ -1,7 +1,7 @@
 """Every registered estimator passes the conformance suite (found automatically, as plugins are)."""
 import pytest
 
-from benchmarks.check import assert_conforms
+from benchmarks.harness.check import assert_conforms
 from estimators import registry
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.data import load_splits
+from benchmarks.harness.data import load_splits
 from estimators.ekf import EKF, model_constants
 from estimators.windows import WindowSet
 

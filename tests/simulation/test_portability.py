@@ -17,13 +17,13 @@ from simulation.terrain import Terrain, per_segment
 
 
 def _numpy_avx512_targets():
-    from benchmarks.numerics import numpy_avx512_targets
+    from benchmarks.harness.numerics import numpy_avx512_targets
 
     return numpy_avx512_targets()
 
 
 def _avx512_in_use() -> bool:
-    from benchmarks import numerics
+    from benchmarks.harness import numerics
 
     features, _ = numerics._numpy_cpu_tables()
     return any(features.get(name) for name in _numpy_avx512_targets())

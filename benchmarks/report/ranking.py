@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .spec import RunSpec
+from benchmarks.harness.spec import RunSpec
 
 TARGETS = ("slope", "compliance")
 _DEFAULT = RunSpec(estimator="-")

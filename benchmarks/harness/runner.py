@@ -15,7 +15,9 @@ import shutil
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +32,9 @@ from . import metrics
 from .data import load_splits, stats_of
 from .plugin_source import plugin_digest
 from .spec import RunSpec
+
+#: Draws a run's figures: ``(folder, metrics document, predictions frame, target names)``.
+Figures = Callable[[Path, dict, Any, list[str]], object]
 
 TEST_WINDOWS = 2000
 VAL_WINDOWS = 4000
@@ -138,8 +143,9 @@ def _streaming_us(estimator, X, n: int = 100) -> float:
     return statistics.median(times) * 1e6
 
 
-def run(spec: RunSpec, *, progress: bool = False, log=print) -> Path:
-    """Run ``spec`` and return its run folder."""
+def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | None = None) -> Path:
+    """Run ``spec`` and return its run folder. ``figures`` draws the run's figures into the folder
+    before it is published (the CLI passes the report package's; the harness draws nothing itself)."""
     spec.validate()
     # The output location is checked before any data is made or any model trained.
     if spec.out:
@@ -220,7 +226,7 @@ def run(spec: RunSpec, *, progress: bool = False, log=print) -> Path:
         "code_version": code_version(cls),
         "notes": null_notes(trials[best]["test"]),
     }
-    _write_run(out, document, estimator, prediction, test, trials)
+    _write_run(out, document, estimator, prediction, test, figures)
     return out
 
 
@@ -255,7 +261,7 @@ def code_version(cls=None) -> str:
     harness files that compute results, and, for a plugin, its whole distribution (``plugin_source``)."""
     from simulation.version import package_version, source_digest
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     digest = hashlib.sha256(source_digest(str(root / "estimators")).encode())
     for name in RESULT_CODE:
         digest.update((Path(__file__).parent / name).read_bytes())
@@ -280,14 +286,12 @@ def predictions_frame(prediction: np.ndarray, test):
     return pd.DataFrame(columns)
 
 
-def _write_run(out: Path, document: dict, estimator, prediction, test, trials) -> None:
+def _write_run(out: Path, document: dict, estimator, prediction, test, figures: Figures | None) -> None:
     """Write into a staging folder and rename: a failed run leaves nothing that looks complete.
 
     An earlier run folder at ``out`` is replaced only if walkbench wrote it (checked again here: the
     folder may have changed while the run trained); it is moved aside first and removed last.
     """
-    from . import plots
-
     outputs.claim(out, outputs.RUN)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
@@ -296,7 +300,8 @@ def _write_run(out: Path, document: dict, estimator, prediction, test, trials) -
         estimator.save(staging / "model")
         frame = predictions_frame(prediction, test)
         frame.to_parquet(staging / "predictions.parquet", index=False)
-        plots.run_figures(staging, document, frame, test.target_names)
+        if figures is not None:
+            figures(staging, document, frame, list(test.target_names))
         jsonio.write(staging / "metrics.json", document)
         outputs.write_marker(staging, outputs.RUN)  # last: a folder without it is never taken for a run
         if out.is_dir() and any(out.iterdir()):

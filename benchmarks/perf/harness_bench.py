@@ -1,7 +1,7 @@
 """What the harness costs: an LSTM epoch in ``bench run``'s training loop against a bare PyTorch loop,
 and one streaming ``predict`` against the bare model's forward call, timed side by side in one run.
 
-    python benchmarks/harness_bench.py [--data DIR] [--repeats 3] [--threads 2]
+    python benchmarks/perf/harness_bench.py [--data DIR] [--repeats 3] [--threads 2]
 
 Targets (the estimators issue): epoch ratio <= 1.1, streaming ratio <= 2. Both loops train the
 same model (2 x LSTM 128 + two heads) on batches of 32 windows of 30 samples, 530 batches; the
@@ -34,7 +34,7 @@ def bare_epoch(module, windows: torch.Tensor, labels: torch.Tensor, batches: int
 
 
 def main(argv=None) -> int:
-    from benchmarks.data import load_splits
+    from benchmarks.harness.data import load_splits
     from estimators._torch import RecurrentNet, fit_module
     from estimators.lstm import LSTM
     from simulation.dataset import generate, make_config

@@ -21,7 +21,7 @@ from simulation.errors import ConfigError
 
 from .spec import RunSpec
 
-SUITES_DIR = Path(__file__).parent / "suites"
+SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
 #: Suite keys and the types they take: RunSpec's flags less those the suite command sets itself.
 KEYS = {"estimator": str, "window": int, "width": int, "features": str, "targets": str, "trials": int,
         "seed": int, "epochs": int, "patience": int}

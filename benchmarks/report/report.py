@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmarks.harness import metrics, suite_files
+from benchmarks.harness.suite_runner import RESULTS
 from simulation.errors import ConfigError
 
-from . import metrics, plots, ranking, suite_files
-from .suite_runner import RESULTS
+from . import figures, ranking
 from .thesis_reference import MEAN_BASELINE_VAL_LOSS, THESIS
 
 TARGETS = ("slope", "compliance")
@@ -256,7 +257,7 @@ def find_suite_folder(suite: str, profile: str | None = None) -> Path:
     from simulation import cache
     from simulation.config import PROFILES
 
-    from .suite import load
+    from benchmarks.harness.suite import load
 
     if Path(suite).is_dir():
         return Path(suite)
@@ -293,7 +294,7 @@ def write_report(folder) -> tuple[Path, Path]:
     results = suite_files.read_results(folder, RESULTS)
     rows = cell_rows(results, suite_doc)
     docs = _cell_documents(folder, suite_doc)
-    figures = plots.suite_figures(folder / "figures", rows, docs, boundary_series(rows, docs))
+    drawn = figures.suite_figures(folder / "figures", rows, docs, boundary_series(rows, docs))
     sections = [("Cells", _cells_table(rows), "Validation loss: lowest over trials, and the mean over trials with a "
                  "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
                  f"{next(iter(docs.values()))['metrics']['n_test'] if docs else 0} test windows, normalised by the "
@@ -326,7 +327,7 @@ def write_report(folder) -> tuple[Path, Path]:
     cell_total = float(sum(c.get("seconds") or 0 for c in suite_doc["cells"]))
     cost = (f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
             f"estimators' fit(); the rest is the harness (data loading, testing, writing)." if cell_total else "")
-    from .runner import code_version
+    from benchmarks.harness.runner import code_version
 
     current = code_version()
     version_note = ("" if current == suite_doc["code_version"] else
@@ -359,7 +360,7 @@ def write_report(folder) -> tuple[Path, Path]:
         html_parts.append(f"<p>{html.escape(note)}</p>")
     md += ["## Figures", ""]
     html_parts.append("<h2>Figures</h2>")
-    for path, caption in figures:
+    for path, caption in drawn:
         md += [f"![{caption}](figures/{path.name})", "", f"*{caption}*", ""]
         data = base64.b64encode(path.read_bytes()).decode()
         html_parts.append(f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
@@ -389,7 +390,7 @@ def _code_digest() -> str:
     """This module's, plots' and ranking's source as loaded (read at import, not when a report is written)."""
     import hashlib
 
-    return hashlib.sha256(b"".join(Path(f).read_bytes() for f in (__file__, plots.__file__, ranking.__file__))).hexdigest()
+    return hashlib.sha256(b"".join(Path(f).read_bytes() for f in (__file__, figures.__file__, ranking.__file__))).hexdigest()
 
 
 _CODE_DIGEST = _code_digest()

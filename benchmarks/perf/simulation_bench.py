@@ -1,6 +1,6 @@
 """Measure the walker and the dataset pipeline against the simulation issue's numbers.
 
-    python benchmarks/simulation_bench.py [--walks 100] [--beyond 20] [--paper] [--out FILE]
+    python benchmarks/perf/simulation_bench.py [--walks 100] [--beyond 20] [--paper] [--out FILE]
 
 - Gait robustness: ``--walks`` walks of 60 s on the default terrain (slopes +-5 deg, kp 1000-3000):
   fall rate (target <= 1 %) and every walk's mean forward speed (target >= 0.8 m/s).

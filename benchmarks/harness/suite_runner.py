@@ -25,7 +25,7 @@ from simulation.progress import say
 
 from . import cell_check
 from . import suite as suite_module
-from .runner import Skipped, check_window_fits_profile, code_version, estimator_params, resolve_estimator, run
+from .runner import Figures, Skipped, check_window_fits_profile, code_version, estimator_params, resolve_estimator, run
 
 RESULTS = "results.parquet"
 CELL_DOC = cell_check.CELL_DOC
@@ -76,13 +76,13 @@ def failed_cells(folder: Path) -> list[dict]:
     return [c for c in document["cells"] if c.get("status") == "failed"]
 
 
-def run_cell(name: str, spec, folder: str) -> dict:
+def run_cell(name: str, spec, folder: str, figures: Figures | None = None) -> dict:
     """Run one cell into ``folder``; never raises: the outcome is in the returned record."""
     folder = Path(folder)
     start = time.perf_counter()
     record = {"name": name, "spec": spec.to_dict(), "key": folder.name}
     try:
-        run(spec.replace(out=str(folder / "run")), log=lambda *a, **k: None)
+        run(spec.replace(out=str(folder / "run")), log=lambda *a, **k: None, figures=figures)
         record.update(status="ok")
     except Skipped as exc:
         record.update(status="skipped", reason=str(exc))
@@ -104,7 +104,7 @@ def _finished(folder: Path) -> dict | None:
 def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backend: str = "loky",
               address: str | None = None, out=None, force: bool = False, progress: bool = False,
               data: str | None = None, threads: int | None = None, numerics: str | None = None,
-              log=print) -> Path:
+              figures: Figures | None = None, log=print) -> Path:
     """Run a suite; return its folder (``results.parquet``, ``cells/``, then the report).
 
     ``threads``: torch threads a cell (default: the cores shared out among the jobs); ``numerics``: a
@@ -146,7 +146,7 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
         else:
             if cell_folder.exists():
                 shutil.rmtree(cell_folder)
-            todo.append((cell.name, spec, str(cell_folder)))
+            todo.append((cell.name, spec, str(cell_folder), figures))
     log(f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
         f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)")
     todo.sort(key=lambda item: -expected_cost(item[1]))  # longest first; the results keep the suite's order
@@ -219,7 +219,7 @@ def git_commit() -> str | None:
     """The commit of the checkout this code runs from (``+dirty`` with uncommitted changes), if any."""
     import subprocess
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True, timeout=10, check=True).stdout.strip()

@@ -55,7 +55,7 @@ def run_in_child(suite: str, folder: Path, *, pinned: bool, threads: int, force:
     they are set. Its output passes through; a user error it reports becomes ours (one line, exit 2).
     """
     env = numerics.pinned_env() if pinned else None
-    argv = [sys.executable, "-m", "benchmarks.regress", "--child", suite, str(folder), str(threads),
+    argv = [sys.executable, "-m", "benchmarks.harness.regress", "--child", suite, str(folder), str(threads),
             "force" if force else "reuse", "pinned" if pinned else "native"]
     code, error = _stream(argv, env)
     if code == 2 and error:
@@ -365,4 +365,4 @@ def _describe(record: dict) -> str:
 if __name__ == "__main__":
     if len(sys.argv) == 7 and sys.argv[1] == "--child":
         sys.exit(_child(sys.argv[2:]))
-    sys.exit("usage: python -m benchmarks.regress --child SUITE FOLDER THREADS force|reuse pinned|native")
+    sys.exit("usage: python -m benchmarks.harness.regress --child SUITE FOLDER THREADS force|reuse pinned|native")
