@@ -10,6 +10,7 @@ The performance scripts in ``benchmarks/perf/`` are run from a checkout and are 
 The names below are the Python API (what the CLI calls), imported on first use so that
 ``import benchmarks`` stays light.
 """
+
 from __future__ import annotations
 
 import importlib

@@ -2,13 +2,14 @@
 
 Errors a user can fix (bad flags, bad files) print one line and exit with code 2.
 """
+
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from simulation.errors import ConfigError, WalkbenchError
+from simulation.vocabulary import cpu_count
 
 #: The kinds of folder walkbench keeps in its cache (``bench cache clear --kind``).
 CACHE_KINDS = ("datasets", "runs", "suites")
@@ -21,10 +22,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _default_jobs() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
-
-
 def _add_data(sub) -> None:
     data = sub.add_parser("data", help="generate and inspect the shared dataset")
     data_sub = data.add_subparsers(dest="data_command", required=True, parser_class=_Parser)
@@ -34,8 +31,9 @@ def _add_data(sub) -> None:
     gen.add_argument("--seconds", type=float, help="simulated seconds a walk")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--slope-max", type=float, help="largest slope magnitude m1 in degrees (default 5)")
-    gen.add_argument("--stiffness", type=float, nargs=2, metavar=("LO", "HI"),
-                     help="stiffness range kp in N/m (default 1000 3000)")
+    gen.add_argument(
+        "--stiffness", type=float, nargs=2, metavar=("LO", "HI"), help="stiffness range kp in N/m (default 1000 3000)"
+    )
     gen.add_argument("--jobs", type=int, default=None, help="parallel walks (default: all cores)")
     gen.add_argument("--backend", default="loky", help="loky (default) or dask")
     gen.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
@@ -64,19 +62,28 @@ def _data_generate(args) -> int:
     from simulation.dataset import generate, make_config
     from simulation.progress import say
 
-    config = make_config(args.profile, episodes=args.episodes, seconds=args.seconds, seed=args.seed,
-                         slope_max=args.slope_max, stiffness=args.stiffness)
-    jobs = args.jobs if args.jobs is not None else _default_jobs()
+    config = make_config(
+        args.profile,
+        episodes=args.episodes,
+        seconds=args.seconds,
+        seed=args.seed,
+        slope_max=args.slope_max,
+        stiffness=args.stiffness,
+    )
+    jobs = args.jobs if args.jobs is not None else cpu_count()
     start = time.perf_counter()
-    folder = generate(config, args.out, jobs=jobs, backend=args.backend, address=args.address,
-                      progress=True, log=say)
+    folder = generate(config, args.out, jobs=jobs, backend=args.backend, address=args.address, progress=True, log=say)
     from simulation.dataset import load_manifest
 
     manifest = load_manifest(folder)
-    splits = ", ".join(f"{s} {v['samples']} samples / {len(v['episodes'])} walks" for s, v in manifest["splits"].items())
+    splits = ", ".join(
+        f"{s} {v['samples']} samples / {len(v['episodes'])} walks" for s, v in manifest["splits"].items()
+    )
     print(f"dataset {folder}")
-    print(f"  {splits}; falls {manifest['falls']['count']}; hash {manifest['hash'][:16]}; "
-          f"{time.perf_counter() - start:.1f} s")
+    print(
+        f"  {splits}; falls {manifest['falls']['count']}; hash {manifest['hash'][:16]}; "
+        f"{time.perf_counter() - start:.1f} s"
+    )
     return 0
 
 
@@ -110,8 +117,10 @@ def _cache_clear(args) -> int:
     removed, left = cache.clear(args.kind)
     print(f"removed {removed} cached folder(s) from {cache.cache_root()}")
     if left:
-        print(f"left {len(left)} folder(s) that walkbench did not write (or links): {', '.join(left[:5])}"
-              f"{' ...' if len(left) > 5 else ''}")
+        print(
+            f"left {len(left)} folder(s) that walkbench did not write (or links): {', '.join(left[:5])}"
+            f"{' ...' if len(left) > 5 else ''}"
+        )
     return 0
 
 
@@ -126,8 +135,13 @@ def _add_run(sub) -> None:
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--epochs", type=int, help="at most this many epochs (default: 40 on paper)")
     run.add_argument("--patience", type=int, help="early-stopping patience (default: 10 on paper)")
-    run.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                     help="any other hyperparameter, e.g. lr=5e-4 or C=3 (repeatable)")
+    run.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any other hyperparameter, e.g. lr=5e-4 or C=3 (repeatable)",
+    )
     run.add_argument("--profile", default="paper", help="quick or paper (default paper)")
     run.add_argument("--data", help="a dataset folder (default: the profile's dataset, made or reused)")
     run.add_argument("--threads", type=int, help="torch threads (default: all cores)")
@@ -147,10 +161,22 @@ def _run(args) -> int:
     from .harness.runner import run, summary_table
     from .harness.spec import RunSpec, parse_param
 
-    spec = RunSpec(estimator=args.estimator, window=args.window, width=args.width, features=args.features,
-                   targets=args.targets, trials=args.trials, seed=args.seed, epochs=args.epochs,
-                   patience=args.patience, params=dict(parse_param(p) for p in args.param),
-                   profile=args.profile, data=args.data, threads=args.threads, out=args.out)
+    spec = RunSpec(
+        estimator=args.estimator,
+        window=args.window,
+        width=args.width,
+        features=args.features,
+        targets=args.targets,
+        trials=args.trials,
+        seed=args.seed,
+        epochs=args.epochs,
+        patience=args.patience,
+        params=dict(parse_param(p) for p in args.param),
+        profile=args.profile,
+        data=args.data,
+        threads=args.threads,
+        out=args.out,
+    )
     _warn_conflicts(spec.estimator)
     from .report.figures import run_figures
 
@@ -168,8 +194,10 @@ def _eval(args) -> int:
 
     result = evaluate(args.run, args.data)
     for target, m in result["test"].items():
-        print(f"{target:<11} mean {number(m['mean'], 8, 4)}  std {number(m['std'], 7, 4)}  std (phys) "
-              f"{number(m['std_phys'], 9, 3)}  far {number(m['std_far'], 6, 4)}  near {number(m['std_near'], 6, 4)}")
+        print(
+            f"{target:<11} mean {number(m['mean'], 8, 4)}  std {number(m['std'], 7, 4)}  std (phys) "
+            f"{number(m['std_phys'], 9, 3)}  far {number(m['std_far'], 6, 4)}  near {number(m['std_near'], 6, 4)}"
+        )
     print(f"{result['n_test']} test windows of {result['data']}")
     return 0
 
@@ -204,8 +232,11 @@ def _warn_conflicts(name: str) -> None:
     from estimators import registry
 
     for plugin in registry.conflicts(name):
-        print(f"bench: warning: {plugin.label()} is ignored: {plugin.refused}; '{name}' is "
-              f"{'the built-in' if registry.is_builtin(name) else 'the first plugin of that name'}", file=sys.stderr)
+        print(
+            f"bench: warning: {plugin.label()} is ignored: {plugin.refused}; '{name}' is "
+            f"{'the built-in' if registry.is_builtin(name) else 'the first plugin of that name'}",
+            file=sys.stderr,
+        )
 
 
 def _add_suite(sub) -> None:
@@ -232,11 +263,19 @@ def _add_suite(sub) -> None:
 
 def _suite(args) -> int:
     from .harness.suite_runner import run_suite
-
     from .report.figures import run_figures
 
-    folder = run_suite(args.suite, profile=args.profile, jobs=args.jobs, backend=args.backend,
-                       address=args.address, out=args.out, force=args.force, progress=True, figures=run_figures)
+    folder = run_suite(
+        args.suite,
+        profile=args.profile,
+        jobs=args.jobs,
+        backend=args.backend,
+        address=args.address,
+        out=args.out,
+        force=args.force,
+        progress=True,
+        figures=run_figures,
+    )
     from .report.report import write_report  # imported after the checks: it pulls in the plotting libraries
 
     md, html = write_report(folder)
@@ -331,8 +370,11 @@ def _dispatch(args, sigterm: _SigtermAsInterrupt) -> int:
         print(f"bench: error: {exc.strerror or type(exc).__name__}{where}", file=sys.stderr)
         return 2
     except GenerationInterrupted as exc:
-        print(f"bench: interrupted: {exc.kept} of {exc.total} walks are kept ({exc.folder}); "
-              f"run the same command again to resume", file=sys.stderr)
+        print(
+            f"bench: interrupted: {exc.kept} of {exc.total} walks are kept ({exc.folder}); "
+            f"run the same command again to resume",
+            file=sys.stderr,
+        )
         return 143 if sigterm.received else 130
     except KeyboardInterrupt:
         print("bench: interrupted", file=sys.stderr)

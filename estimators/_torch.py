@@ -8,6 +8,7 @@ Recurrent nets train many-to-many (the loss over every step of the window) and a
 many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
 evenly spaced validation windows (all of them if fewer), summed over the targets.
 """
+
 from __future__ import annotations
 
 import copy
@@ -31,7 +32,8 @@ class RecurrentNet(nn.Module):
         self.input_dropout = nn.Dropout(dropout)
         self.rnn = rnn(n_features, width, num_layers=2, batch_first=True, dropout=dropout)
         self.heads = nn.ModuleList(
-            nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 1)) for _ in range(n_targets))
+            nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 1)) for _ in range(n_targets)
+        )
 
     def forward(self, x):
         """(batch, window, features) -> (batch, window, targets)."""
@@ -44,8 +46,15 @@ class WindowMLP(nn.Module):
 
     def __init__(self, window: int, n_features: int, width: int, n_targets: int, dropout: float):
         super().__init__()
-        self.body = nn.Sequential(nn.Flatten(), nn.Linear(window * n_features, width), nn.ReLU(),
-                                  nn.Dropout(dropout), nn.Linear(width, width), nn.ReLU(), nn.Dropout(dropout))
+        self.body = nn.Sequential(
+            nn.Flatten(),
+            nn.Linear(window * n_features, width),
+            nn.ReLU(),
+            nn.Dropout(dropout),
+            nn.Linear(width, width),
+            nn.ReLU(),
+            nn.Dropout(dropout),
+        )
         self.heads = nn.ModuleList(nn.Linear(width, 1) for _ in range(n_targets))
 
     def forward(self, x):
@@ -65,9 +74,22 @@ def _loss(prediction, target):
     return error.reshape(-1, error.shape[-1]).mean(dim=0).sum()
 
 
-def fit_module(module: nn.Module, train, val, *, many_to_many: bool, epochs: int, patience: int,
-               batches_per_epoch: int, batch_size: int, lr: float, seed: int, val_windows: int,
-               progress=False, label: str = "") -> dict:
+def fit_module(
+    module: nn.Module,
+    train,
+    val,
+    *,
+    many_to_many: bool,
+    epochs: int,
+    patience: int,
+    batches_per_epoch: int,
+    batch_size: int,
+    lr: float,
+    seed: int,
+    val_windows: int,
+    progress=False,
+    label: str = "",
+) -> dict:
     """Train ``module`` in place; load the best-validation weights; return the history.
     ``progress``: ``False``, ``True`` (a tqdm bar) or the harness's ``progress(total, desc, unit)``."""
     rng = np.random.default_rng(seed)
@@ -129,7 +151,7 @@ def evaluate(module: nn.Module, x, y, chunk: int = 2048) -> float:
     sums = None
     with torch.inference_mode():
         for start in range(0, len(x), chunk):
-            error = (module(x[start:start + chunk]) - y[start:start + chunk]) ** 2
+            error = (module(x[start : start + chunk]) - y[start : start + chunk]) ** 2
             part = error.reshape(-1, error.shape[-1]).sum(dim=0)
             sums = part if sums is None else sums + part
     steps = y[..., 0].numel()
@@ -143,17 +165,29 @@ class TorchEstimator(BaseEstimator):
     many_to_many = True
     # Upper bounds catch a typo (an extra zero) that would train for days or exhaust memory.
     param_checks = {
-        "width": (in_range(1, 4096), "in [1, 4096]"), "dropout": (in_range(0.0, 1.0, high_open=True), "in [0, 1)"),
+        "width": (in_range(1, 4096), "in [1, 4096]"),
+        "dropout": (in_range(0.0, 1.0, high_open=True), "in [0, 1)"),
         "lr": (lambda v: 0 < v <= 10.0, "in (0, 10]"),
         "batch_size": (in_range(1, 65536), "in [1, 65536]"),
         "batches_per_epoch": (in_range(1, 1_000_000), "in [1, 1000000]"),
-        "epochs": (in_range(1, 100_000), "in [1, 100000]"), "patience": (in_range(1, 100_000), "in [1, 100000]"),
+        "epochs": (in_range(1, 100_000), "in [1, 100000]"),
+        "patience": (in_range(1, 100_000), "in [1, 100000]"),
         "val_windows": (in_range(1, 10_000_000), "in [1, 10000000]"),
     }
 
-    def __init__(self, *, width: int = 128, dropout: float = 0.2, lr: float = 1e-3, batch_size: int = 32,
-                 batches_per_epoch: int = 530, epochs: int = 40, patience: int = 10, val_windows: int = 4000,
-                 seed: int = 0):
+    def __init__(
+        self,
+        *,
+        width: int = 128,
+        dropout: float = 0.2,
+        lr: float = 1e-3,
+        batch_size: int = 32,
+        batches_per_epoch: int = 530,
+        epochs: int = 40,
+        patience: int = 10,
+        val_windows: int = 4000,
+        seed: int = 0,
+    ):
         self.width = width
         self.dropout = dropout
         self.lr = lr
@@ -181,7 +215,7 @@ class TorchEstimator(BaseEstimator):
             return True, f"width must be at least 1, got {width}"
         return False, None
 
-    def fit(self, train, val, progress=False) -> "TorchEstimator":
+    def fit(self, train, val, progress=False) -> TorchEstimator:
         self.shape_ = (train.window, train.n_features, train.n_targets)
         # Initial weights and dropout masks come from torch's global generator: seed a private
         # fork of it, so the same seed gives the same model and the caller's state is untouched.
@@ -189,9 +223,20 @@ class TorchEstimator(BaseEstimator):
             torch.manual_seed(self.seed)
             self.module_ = self._build(*self.shape_)
             self.history_ = fit_module(
-                self.module_, train, val, many_to_many=self.many_to_many, epochs=self.epochs,
-                patience=self.patience, batches_per_epoch=self.batches_per_epoch, batch_size=self.batch_size,
-                lr=self.lr, seed=self.seed, val_windows=self.val_windows, progress=progress, label=self.name)
+                self.module_,
+                train,
+                val,
+                many_to_many=self.many_to_many,
+                epochs=self.epochs,
+                patience=self.patience,
+                batches_per_epoch=self.batches_per_epoch,
+                batch_size=self.batch_size,
+                lr=self.lr,
+                seed=self.seed,
+                val_windows=self.val_windows,
+                progress=progress,
+                label=self.name,
+            )
         self.best_val_loss_ = self.history_["best_val_loss"]
         self.fitted_ = True
         return self

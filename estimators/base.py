@@ -15,15 +15,17 @@ default: ``name``, ``ignores``, ``trains_in_epochs``, ``fitted_``, ``history_``,
 ``n_params_``, ``skip``, ``test_params`` / ``quick_params``. The full contract for plugin authors
 is ``docs/plugins.md``.
 """
+
 from __future__ import annotations
 
 import collections.abc
 import inspect
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -81,7 +83,7 @@ class BaseEstimator:
         """Every hyperparameter, as given to ``__init__``."""
         return {name: getattr(self, name) for name in self._param_names()}
 
-    def set_params(self, **params) -> "BaseEstimator":
+    def set_params(self, **params) -> BaseEstimator:
         valid = set(self._param_names())
         for key, value in params.items():
             if key not in valid:
@@ -108,7 +110,7 @@ class BaseEstimator:
         """Whether to decline ``spec`` (and why). By default every combination is taken."""
         return False, None
 
-    def fit(self, train, val) -> "BaseEstimator":
+    def fit(self, train, val) -> BaseEstimator:
         """Learn from ``train`` (select or stop on ``val``); return ``self``. May also take a
         keyword ``progress`` (see ``fit_accepts_progress``)."""
         raise NotImplementedError
@@ -132,18 +134,25 @@ class BaseEstimator:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         state = self._save_state(folder)
-        doc = {"name": self.name, "class": f"{type(self).__module__}:{type(self).__qualname__}",
-               "params": _jsonable(self.get_params()), "state": _jsonable(state)}
+        doc = {
+            "name": self.name,
+            "class": f"{type(self).__module__}:{type(self).__qualname__}",
+            "params": _jsonable(self.get_params()),
+            "state": _jsonable(state),
+        }
         # Strict JSON: a non-finite float (a loss that diverged) is written as null, never NaN.
         (folder / "estimator.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
         return folder
 
     @classmethod
-    def load(cls, folder) -> "BaseEstimator":
+    def load(cls, folder) -> BaseEstimator:
         folder = Path(folder)
         doc = json.loads((folder / "estimator.json").read_text())
-        if not isinstance(doc, dict) or not isinstance(doc.get("params"), dict) \
-                or not isinstance(doc.get("state", {}), dict):
+        if (
+            not isinstance(doc, dict)
+            or not isinstance(doc.get("params"), dict)
+            or not isinstance(doc.get("state", {}), dict)
+        ):
             raise ValueError("estimator.json must hold 'params' and 'state' tables")
         if doc.get("name") not in (None, cls.name):
             raise ValueError(f"estimator.json holds a {doc.get('name')!r} model, not {cls.name!r}")
@@ -178,8 +187,11 @@ def contract_problems(cls) -> list[str]:
     problems = []
     if not isinstance(cls.name, str) or not cls.name:
         problems.append("no class attribute `name`")
-    problems += [f"no method `{method}`" for method in REQUIRED_METHODS
-                 if getattr(cls, method, None) is getattr(BaseEstimator, method)]
+    problems += [
+        f"no method `{method}`"
+        for method in REQUIRED_METHODS
+        if getattr(cls, method, None) is getattr(BaseEstimator, method)
+    ]
     try:
         cls._param_names()
     except TypeError as exc:

@@ -10,6 +10,7 @@ The checks run at a spec the estimator accepts: the first of ``CANDIDATE_WINDOWS
 the feature and target variants at that window. ``declined(cls)`` lists what it declined, with the
 reasons; ``NoAcceptedSpec`` is raised when it accepts none of the candidates.
 """
+
 from __future__ import annotations
 
 import inspect
@@ -25,8 +26,14 @@ SPEC_DEFAULTS = {"window": 3, "width": 8, "features": "all", "targets": "both"}
 #: Windows tried in order for the spec the checks run at (the first one ``skip`` accepts).
 CANDIDATE_WINDOWS = (3, 7, 15, 30)
 #: Variants fitted by ``check_windows_features_and_targets``: windows as given, the rest at the base window.
-VARIANTS = ({"window": 1}, {"window": 7}, {"features": "state"}, {"features": "forces"},
-            {"targets": "slope"}, {"targets": "compliance"})
+VARIANTS = (
+    {"window": 1},
+    {"window": 7},
+    {"features": "state"},
+    {"features": "forces"},
+    {"targets": "slope"},
+    {"targets": "compliance"},
+)
 
 
 class NoAcceptedSpec(ValueError):
@@ -51,15 +58,19 @@ def base_spec(cls) -> dict:
         if not skipped:
             return spec
         reasons.append(f"window={window} ({reason or 'no reason given'})")
-    raise NoAcceptedSpec(f"{cls.__name__} declines every spec the conformance suite can check it at: "
-                         f"{'; '.join(reasons)}")
+    raise NoAcceptedSpec(
+        f"{cls.__name__} declines every spec the conformance suite can check it at: {'; '.join(reasons)}"
+    )
 
 
 def declined(cls) -> list[str]:
     """The candidate windows and variants ``skip`` declines, as ``"window=1 (reason)"``."""
     base = base_spec(cls)
-    out = [f"window={w} ({_skip(cls, {**SPEC_DEFAULTS, 'window': w})[1] or 'no reason given'})"
-           for w in CANDIDATE_WINDOWS if w < base["window"]]
+    out = [
+        f"window={w} ({_skip(cls, {**SPEC_DEFAULTS, 'window': w})[1] or 'no reason given'})"
+        for w in CANDIDATE_WINDOWS
+        if w < base["window"]
+    ]
     for overrides in VARIANTS:
         spec = _spec(cls, **overrides)
         if spec["window"] in CANDIDATE_WINDOWS and spec["window"] < base["window"]:
@@ -154,8 +165,9 @@ def check_save_load_round_trip(cls, make_data):
         estimator.save(folder)
         assert not list(folder.glob("*.pkl")) and not list(folder.glob("*.pickle")), "no pickles"
         again = cls.load(folder)
-        assert np.allclose(again.predict(train.X), estimator.predict(train.X), atol=1e-6), \
+        assert np.allclose(again.predict(train.X), estimator.predict(train.X), atol=1e-6), (
             "a loaded model must predict as the saved one"
+        )
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -175,9 +187,15 @@ def check_windows_features_and_targets(cls, make_data):
         assert np.isfinite(out).all(), f"{overrides}: non-finite predictions"
 
 
-CHECKS = (check_init_stores_params, check_get_params_round_trip, check_predict_before_fit_raises,
-          check_fit_returns_self_and_output, check_same_seed_same_predictions, check_save_load_round_trip,
-          check_windows_features_and_targets)
+CHECKS = (
+    check_init_stores_params,
+    check_get_params_round_trip,
+    check_predict_before_fit_raises,
+    check_fit_returns_self_and_output,
+    check_same_seed_same_predictions,
+    check_save_load_round_trip,
+    check_windows_features_and_targets,
+)
 
 
 def check_estimator(cls, make_data, *, checks=CHECKS) -> list[str]:

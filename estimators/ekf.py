@@ -32,6 +32,7 @@ worse: the free h absorbs part of the mismatch). Prior and Q come from the manif
 (slopes U[-m, m] in chunks m, 0, -m; kp U[lo, hi]); a Gaussian sum of ``n_models`` EKFs, weighted
 by their innovation likelihoods, spans the kp range. The posterior sigma is read from P.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,12 +47,18 @@ from .windows import iter_windows
 
 # simulation.config's defaults, for a manifest that lacks them (never imported: STYLE.md).
 DEFAULT_PHYSICS = {"rate_hz": 30.0, "sole_vertices": 22, "kd_ratio": 0.1}
-DEFAULT_BODY = {"torso_length": 0.48, "upper_leg_length": 0.45, "lower_leg_length": 0.45,
-                "foot_length": 0.25, "foot_height": 0.05, "heel_behind_ankle": 0.06}
+DEFAULT_BODY = {
+    "torso_length": 0.48,
+    "upper_leg_length": 0.45,
+    "lower_leg_length": 0.45,
+    "foot_length": 0.25,
+    "foot_height": 0.05,
+    "heel_behind_ankle": 0.06,
+}
 DEFAULT_TERRAIN = {"segment_length": 4.0, "slope_max": 5.0, "stiffness": (1000.0, 3000.0)}
 FEET = ("r", "l")
 SLOPE, LOG_KP, HEIGHT = range(3)
-R_FLOOR, R_RELATIVE = 40.0 ** 2, 0.1  # N^2, -: a block's model error, R = a + b F^2
+R_FLOOR, R_RELATIVE = 40.0**2, 0.1  # N^2, -: a block's model error, R = a + b F^2
 BOUNDS = np.array([[-0.35, math.log(50.0), 0.2], [0.35, math.log(1e6), 1.5]])  # a guard, not a prior
 
 
@@ -64,15 +71,22 @@ def model_constants(manifest: dict) -> dict:
     slope_max = math.radians(terrain["slope_max"])
     ln_mean, ln_var = ln_uniform_moments(*terrain["stiffness"])
     heel, length = body["heel_behind_ankle"], body["foot_length"]
-    return {"dt": 1.0 / physics["rate_hz"], "kd_ratio": float(physics["kd_ratio"]),
-            "torso_com": body["torso_length"] / 2.0, "thigh": body["upper_leg_length"],
-            "shin": body["lower_leg_length"], "sole_z": -body["foot_height"],
-            "sole_x": np.linspace(-heel, length - heel, int(physics["sole_vertices"])).tolist(),
-            "segment_length": float(terrain["segment_length"]), "kp_range": list(terrain["stiffness"]),
-            # Slopes m, 0, -m with m ~ U[-s, s]: E[slope^2] = 2/9 s^2; a switch changes the slope by
-            # m, m or m + m', E[change^2] = 4/9 s^2. kp ~ U[lo, hi] afresh on every segment.
-            "prior_mean": [0.0, ln_mean], "prior_var": [2 / 9 * slope_max ** 2 + 1e-8, ln_var],
-            "switch_var": [4 / 9 * slope_max ** 2 + 1e-8, 2 * ln_var]}
+    return {
+        "dt": 1.0 / physics["rate_hz"],
+        "kd_ratio": float(physics["kd_ratio"]),
+        "torso_com": body["torso_length"] / 2.0,
+        "thigh": body["upper_leg_length"],
+        "shin": body["lower_leg_length"],
+        "sole_z": -body["foot_height"],
+        "sole_x": np.linspace(-heel, length - heel, int(physics["sole_vertices"])).tolist(),
+        "segment_length": float(terrain["segment_length"]),
+        "kp_range": list(terrain["stiffness"]),
+        # Slopes m, 0, -m with m ~ U[-s, s]: E[slope^2] = 2/9 s^2; a switch changes the slope by
+        # m, m or m + m', E[change^2] = 4/9 s^2. kp ~ U[lo, hi] afresh on every segment.
+        "prior_mean": [0.0, ln_mean],
+        "prior_var": [2 / 9 * slope_max**2 + 1e-8, ln_var],
+        "switch_var": [4 / 9 * slope_max**2 + 1e-8, 2 * ln_var],
+    }
 
 
 def ln_uniform_moments(lo: float, hi: float) -> tuple[float, float]:
@@ -83,7 +97,7 @@ def ln_uniform_moments(lo: float, hi: float) -> tuple[float, float]:
     antiderivative_ln2 = lambda k: k * (math.log(k) ** 2 - 2 * math.log(k) + 2)
     mean = (antiderivative_ln(hi) - antiderivative_ln(lo)) / (hi - lo)
     second = (antiderivative_ln2(hi) - antiderivative_ln2(lo)) / (hi - lo)
-    return mean, max(second - mean ** 2, 1e-6)
+    return mean, max(second - mean**2, 1e-6)
 
 
 def sole_kinematics(phys: np.ndarray, col: dict, const: dict, n_sub: int) -> dict:
@@ -96,8 +110,13 @@ def sole_kinematics(phys: np.ndarray, col: dict, const: dict, n_sub: int) -> dic
     """
     get = lambda name: phys[..., col[name]]
     dt, theta, omega = const["dt"], get("torso_angle"), get("torso_angvel")
-    hip_v = np.stack([get("torso_vx") - const["torso_com"] * omega * np.cos(theta),
-                      get("torso_vz") + const["torso_com"] * omega * np.sin(theta)], axis=-1)
+    hip_v = np.stack(
+        [
+            get("torso_vx") - const["torso_com"] * omega * np.cos(theta),
+            get("torso_vz") + const["torso_com"] * omega * np.sin(theta),
+        ],
+        axis=-1,
+    )
     x, z = np.asarray(const["sole_x"]), const["sole_z"]
     rel, vel = [], []
     for foot in FEET:
@@ -118,15 +137,24 @@ def sole_kinematics(phys: np.ndarray, col: dict, const: dict, n_sub: int) -> dic
     start_v = np.concatenate([vel[:, :1], vel[:, :-1]], axis=1)
     start, start_v, rel, vel = (a[:, :, None] for a in (start, start_v, rel, vel))
     u = ((np.arange(n_sub) + 0.5) / n_sub)[:, None, None]  # Hermite parameter, (n_sub, 1, 1)
-    pos = ((2 * u ** 3 - 3 * u ** 2 + 1) * start + (u ** 3 - 2 * u ** 2 + u) * dt * start_v
-           + (3 * u ** 2 - 2 * u ** 3) * rel + (u ** 3 - u ** 2) * dt * vel)
-    rate = (6 * (u - u ** 2) * (rel - start) / dt + (3 * u ** 2 - 4 * u + 1) * start_v
-            + (3 * u ** 2 - 2 * u) * vel)
+    pos = (
+        (2 * u**3 - 3 * u**2 + 1) * start
+        + (u**3 - 2 * u**2 + u) * dt * start_v
+        + (3 * u**2 - 2 * u**3) * rel
+        + (u**3 - u**2) * dt * vel
+    )
+    rate = 6 * (u - u**2) * (rel - start) / dt + (3 * u**2 - 4 * u + 1) * start_v + (3 * u**2 - 2 * u) * vel
     n_blocks = sum(1 for name in col if name.startswith("r_foot_force"))
     forces = np.stack([get(f"{f}_foot_force{k}") for f in FEET for k in range(n_blocks)], axis=-1)
     per_block = 2 * len(x) // n_blocks  # force components a block averages
-    return {"X": pos[..., 0], "Z": pos[..., 1], "VX": rate[..., 0], "VZ": rate[..., 1], "hip": hip,
-            "blocks": forces * per_block}
+    return {
+        "X": pos[..., 0],
+        "Z": pos[..., 1],
+        "VX": rate[..., 0],
+        "VZ": rate[..., 1],
+        "hip": hip,
+        "blocks": forces * per_block,
+    }
 
 
 def contact_model(states, X, Z, VX, VZ, kd_ratio: float, n_blocks: int, smooth: float):
@@ -142,14 +170,19 @@ def contact_model(states, X, Z, VX, VZ, kd_ratio: float, n_blocks: int, smooth: 
     load = depth + kd_ratio * (s * VX - c * VZ)  # m: F_n / kp
     tanh_depth = np.tanh(depth / (2 * smooth))
     touching = 0.5 * (1 + tanh_depth)  # logistic(depth / smooth)
-    d_touching = (1 - tanh_depth ** 2) / (4 * smooth)
+    d_touching = (1 - tanh_depth**2) / (4 * smooth)
     pushing = np.logaddexp(0.0, load / smooth) * smooth  # softplus: max(0, load), smoothed
     d_pushing = touching * 0.5 * (1 + np.tanh(load / (2 * smooth)))
     d_depth_slope = s * (h + Z) + c * X
     d_load_slope = d_depth_slope + kd_ratio * (c * VX + s * VZ)
     # F_n / kp per vertex and its derivatives in slope and h, averaged over the interval, per block.
-    parts = np.stack([touching * pushing, d_touching * pushing * d_depth_slope + d_pushing * d_load_slope,
-                      -c * (d_touching * pushing + d_pushing)])
+    parts = np.stack(
+        [
+            touching * pushing,
+            d_touching * pushing * d_depth_slope + d_pushing * d_load_slope,
+            -c * (d_touching * pushing + d_pushing),
+        ]
+    )
     per_block = X.shape[-1] // n_blocks
     parts = parts.reshape(3, len(states), -1, n_blocks, per_block).sum(axis=(2, 4)) / X.shape[0]
     total, d_total_slope, d_total_height = parts
@@ -175,14 +208,27 @@ class EKF(BaseEstimator):
     ignores = ("width",)
     trains_in_epochs = False
     param_checks = {
-        "n_sub": (in_range(1, 100), "in [1, 100]"), "smooth": (positive, "> 0 (m)"),
-        "n_models": (in_range(1, 100), "in [1, 100]"), "fit_windows": (in_range(1, 1_000_000), "in [1, 1000000]"),
-        "q_height": (positive, "> 0 (m)"), "h_sigma": (positive, "> 0 (m)"),
+        "n_sub": (in_range(1, 100), "in [1, 100]"),
+        "smooth": (positive, "> 0 (m)"),
+        "n_models": (in_range(1, 100), "in [1, 100]"),
+        "fit_windows": (in_range(1, 1_000_000), "in [1, 1000000]"),
+        "q_height": (positive, "> 0 (m)"),
+        "h_sigma": (positive, "> 0 (m)"),
         "r_inflation": (positive, "> 0"),
     }
 
-    def __init__(self, *, n_sub: int = 4, smooth: float = 5e-3, n_models: int = 3, fit_windows: int = 200,
-                 q_height: float = 1e-3, h_sigma: float = 0.03, r_inflation: float = 2.0, seed: int = 0):
+    def __init__(
+        self,
+        *,
+        n_sub: int = 4,
+        smooth: float = 5e-3,
+        n_models: int = 3,
+        fit_windows: int = 200,
+        q_height: float = 1e-3,
+        h_sigma: float = 0.03,
+        r_inflation: float = 2.0,
+        seed: int = 0,
+    ):
         self.n_sub = n_sub  # Hermite points a sample interval
         self.smooth = smooth  # m: width of the smoothed contact switches
         self.n_models = n_models  # EKFs in the Gaussian sum over kp
@@ -202,11 +248,12 @@ class EKF(BaseEstimator):
         return False, None
 
     # -- fitting ------------------------------------------------------------------------------
-    def fit(self, train, val=None) -> "EKF":
+    def fit(self, train, val=None) -> EKF:
         names = train.feature_names
         needed = ["torso_vx", "torso_vz", "torso_angle", "torso_angvel"]
-        needed += [f"{f}_{b}_{q}" for f in FEET for b in ("upper_leg", "lower_leg", "foot")
-                   for q in ("angle", "angvel")]
+        needed += [
+            f"{f}_{b}_{q}" for f in FEET for b in ("upper_leg", "lower_leg", "foot") for q in ("angle", "angvel")
+        ]
         forces = [n for n in names if n.startswith(("r_foot_force", "l_foot_force"))]
         missing = [n for n in needed if n not in names] + ([] if forces else ["r_foot_force*", "l_foot_force*"])
         if missing:
@@ -233,15 +280,16 @@ class EKF(BaseEstimator):
 
     def _one_segment_windows(self, train, rng):
         """Up to ``fit_windows`` training windows on one segment and their labels (n, 2), NaN if absent."""
-        pick = rng.permutation(len(train))[:4 * self.fit_windows]
+        pick = rng.permutation(len(train))[: 4 * self.fit_windows]
         seq = train.y_seq[pick].astype(np.float64)
         steady = np.all(np.abs(seq - seq[:, -1:]) < 1e-6, axis=(1, 2))
-        pick = np.sort(pick[steady][:self.fit_windows] if steady.any() else pick[:self.fit_windows])
+        pick = np.sort(pick[steady][: self.fit_windows] if steady.any() else pick[: self.fit_windows])
         phys = train.y[pick].astype(np.float64) * self.target_std_ + self.target_mean_
         labels = np.full((len(pick), 2), np.nan)
         for j, name in enumerate(self.target_names_):
             labels[:, SLOPE if name == "slope" else LOG_KP] = (
-                np.radians(phys[:, j]) if name == "slope" else np.log(np.maximum(phys[:, j], 1.0)))
+                np.radians(phys[:, j]) if name == "slope" else np.log(np.maximum(phys[:, j], 1.0))
+            )
         return pick, labels
 
     # -- the filter ---------------------------------------------------------------------------
@@ -261,21 +309,29 @@ class EKF(BaseEstimator):
                 for start, var in zip(bank_mean, bank_var):
                     ekf = GroundEKF(dim_x=3, dim_z=n_blocks)
                     ekf.x = np.append(start, -kin["Z"][i, 0].min() - 0.01)  # m: the lowest vertex, 1 cm in
-                    ekf.P = np.diag(np.append(var, self.h_sigma ** 2))
+                    ekf.P = np.diag(np.append(var, self.h_sigma**2))
                     bank.append(ekf)
                 log_weight = np.zeros(len(bank))
                 for k in range(chunk.shape[1]):
                     if k:
                         dx, dz = kin["hip"][i, k]
-                        Q = np.diag(np.append(switch * abs(dx), self.q_height ** 2))
+                        Q = np.diag(np.append(switch * abs(dx), self.q_height**2))
                         for ekf in bank:
                             ekf.Q = Q
                             ekf.predict(u=(dx, dz))
                     states = np.array([e.x for e in bank]) + to_model
-                    hxs, Hs = contact_model(states, kin["X"][i, k], kin["Z"][i, k], kin["VX"][i, k],
-                                            kin["VZ"][i, k], const["kd_ratio"], n_blocks, self.smooth)
+                    hxs, Hs = contact_model(
+                        states,
+                        kin["X"][i, k],
+                        kin["Z"][i, k],
+                        kin["VX"][i, k],
+                        kin["VZ"][i, k],
+                        const["kd_ratio"],
+                        n_blocks,
+                        self.smooth,
+                    )
                     z = kin["blocks"][i, k]
-                    r_diag = self.r_inflation * (R_FLOOR + R_RELATIVE * hxs ** 2)
+                    r_diag = self.r_inflation * (R_FLOOR + R_RELATIVE * hxs**2)
                     for ekf, hx, H, r in zip(bank, hxs, Hs, r_diag):
                         ekf.update(z, lambda _x, H=H: H, lambda _x, hx=hx: hx, R=np.diag(r))
                         ekf.x = np.clip(ekf.x, BOUNDS[0], BOUNDS[1])
@@ -318,11 +374,21 @@ class EKF(BaseEstimator):
 
     # -- persistence --------------------------------------------------------------------------
     def _save_state(self, folder):
-        save_arrays(folder / "state.npz", columns=self.columns_, feature_mean=self.feature_mean_,
-                    feature_std=self.feature_std_, target_mean=self.target_mean_,
-                    target_std=self.target_std_)
-        return {"const": self.const_, "column_names": self.column_names_, "target_names": self.target_names_,
-                "stiffness_scale": self.stiffness_scale_, "n_blocks": self.n_blocks_}
+        save_arrays(
+            folder / "state.npz",
+            columns=self.columns_,
+            feature_mean=self.feature_mean_,
+            feature_std=self.feature_std_,
+            target_mean=self.target_mean_,
+            target_std=self.target_std_,
+        )
+        return {
+            "const": self.const_,
+            "column_names": self.column_names_,
+            "target_names": self.target_names_,
+            "stiffness_scale": self.stiffness_scale_,
+            "n_blocks": self.n_blocks_,
+        }
 
     def _load_state(self, folder, state):
         arrays = load_arrays(folder / "state.npz")
@@ -331,4 +397,3 @@ class EKF(BaseEstimator):
         self.target_mean_, self.target_std_ = arrays["target_mean"], arrays["target_std"]
         self.const_, self.column_names_ = state["const"], list(state["column_names"])
         self.target_names_, self.stiffness_scale_ = list(state["target_names"]), float(state["stiffness_scale"])
-

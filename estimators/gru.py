@@ -1,4 +1,5 @@
 """The thesis's architecture with GRU cells in place of the LSTM's."""
+
 from __future__ import annotations
 
 from ._torch import RecurrentNet, TorchEstimator

@@ -1,4 +1,5 @@
 """The thesis's estimator (sections 4.2, 5.2.1): two LSTM layers and one head per target."""
+
 from __future__ import annotations
 
 from ._torch import RecurrentNet, TorchEstimator

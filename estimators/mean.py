@@ -3,6 +3,7 @@
 On z-scored labels its error sigma is about 1 per target and its validation loss, summed over two
 targets, about 2 (the thesis's reference, 1.892, was in its own units).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,7 +19,7 @@ class Mean(BaseEstimator):
     def __init__(self, *, seed: int = 0):
         self.seed = seed
 
-    def fit(self, train, val=None) -> "Mean":
+    def fit(self, train, val=None) -> Mean:
         self.mean_ = train.targets.mean(axis=0).astype(np.float64)
         self.std_ = train.targets.std(axis=0).astype(np.float64)
         self.fitted_ = True

@@ -1,4 +1,5 @@
 """A feed-forward net on the flattened window (many-to-one: it predicts the last step only)."""
+
 from __future__ import annotations
 
 from ._torch import TorchEstimator, WindowMLP

@@ -6,12 +6,13 @@ from the command line or a suite file is checked here, so that ``batch_size=0`` 
 is refused in one line naming the parameter instead of failing (or, worse, not failing) in ``fit``.
 Parameters without an annotation accept any value (a plugin may not annotate).
 """
+
 from __future__ import annotations
 
 import math
 import types
 import typing
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -29,6 +30,7 @@ def positive(value) -> bool:
 def at_least(low):
     def check(value) -> bool:
         return value >= low
+
     check.__name__ = f"at_least_{low}"
     return check
 
@@ -36,12 +38,14 @@ def at_least(low):
 def in_range(low, high, *, high_open: bool = False):
     def check(value) -> bool:
         return low <= value < high if high_open else low <= value <= high
+
     return check
 
 
 def one_of(*choices):
     def check(value) -> bool:
         return value in choices
+
     return check
 
 
@@ -87,8 +91,7 @@ def _type_ok(value, allowed: tuple) -> bool:
     return False
 
 
-_NAMES = {int: "a whole number", float: "a finite number", str: "a string", bool: "true or false",
-          type(None): "none"}
+_NAMES = {int: "a whole number", float: "a finite number", str: "a string", bool: "true or false", type(None): "none"}
 
 
 def annotations_of(cls) -> dict:

@@ -8,6 +8,7 @@ A name resolves to the built-in first, then to the first plugin found under it; 
 built-in or an earlier plugin already holds the name of is refused, and ``conflicts`` says so
 (never silently). A plugin that fails to import or does not conform raises ``BadPlugin``.
 """
+
 from __future__ import annotations
 
 import importlib

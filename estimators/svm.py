@@ -10,6 +10,7 @@ target on the summary features and ~206 s on the flattened window here).
 Prediction evaluates the RBF expansion from the stored support vectors with numpy, so a saved
 model is plain arrays (npz) and loads without pickle.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,25 +26,37 @@ def window_features(windows: np.ndarray, representation: str) -> np.ndarray:
     """(n, window, f) -> (n, window * f) for ``flat``, (n, 5 f) for ``summary``."""
     if representation == "flat":
         return windows.reshape(len(windows), -1)
-    return np.concatenate([windows.mean(axis=1), windows.std(axis=1), windows.min(axis=1),
-                           windows.max(axis=1), windows[:, -1]], axis=1)
+    return np.concatenate(
+        [windows.mean(axis=1), windows.std(axis=1), windows.min(axis=1), windows.max(axis=1), windows[:, -1]], axis=1
+    )
 
 
 class SVM(BaseEstimator):
     name = "svm"
     ignores = ("width",)
     param_checks = {
-        "C": (positive, "> 0"), "epsilon": (at_least(0), ">= 0"),
+        "C": (positive, "> 0"),
+        "epsilon": (at_least(0), ">= 0"),
         "gamma": (lambda g: g in ("scale", "auto") if isinstance(g, str) else g > 0, "'scale', 'auto' or > 0"),
         "representation": (lambda r: r in REPRESENTATIONS, f"one of {', '.join(REPRESENTATIONS)}"),
         # SVR's fit cost grows as n^2: a million windows would not finish.
-        "max_train": (in_range(2, 200_000), "in [2, 200000]"), "select_train": (in_range(2, 200_000), "in [2, 200000]"),
+        "max_train": (in_range(2, 200_000), "in [2, 200000]"),
+        "select_train": (in_range(2, 200_000), "in [2, 200000]"),
         "select_val": (in_range(1, 1_000_000), "in [1, 1000000]"),
     }
 
-    def __init__(self, *, C: float = 1.0, epsilon: float = 0.05, gamma: str | float = "scale",
-                 representation: str = "auto", max_train: int = 8000, select_train: int = 2000,
-                 select_val: int = 1000, seed: int = 0):
+    def __init__(
+        self,
+        *,
+        C: float = 1.0,
+        epsilon: float = 0.05,
+        gamma: str | float = "scale",
+        representation: str = "auto",
+        max_train: int = 8000,
+        select_train: int = 2000,
+        select_val: int = 1000,
+        seed: int = 0,
+    ):
         self.C = C
         self.epsilon = epsilon
         self.gamma = gamma
@@ -92,7 +105,7 @@ class SVM(BaseEstimator):
         std = np.where(std < 1e-8, 1.0, std)
         return (x - mean) / std, mean, std
 
-    def fit(self, train, val) -> "SVM":
+    def fit(self, train, val) -> SVM:
         if self.representation == "auto":
             self.selection_ = {rep: self._score(train, val, rep) for rep in ("flat", "summary")}
             self.representation_ = min(self.selection_, key=self.selection_.get)
@@ -130,8 +143,12 @@ class SVM(BaseEstimator):
             arrays[f"support_{k}"] = sv
             arrays[f"dual_coef_{k}"] = coef
         save_arrays(folder / "state.npz", **arrays)
-        return {"representation": self.representation_, "selection": self.selection_, "n_train": self.n_train_,
-                "n_targets": len(self.support_)}
+        return {
+            "representation": self.representation_,
+            "selection": self.selection_,
+            "n_train": self.n_train_,
+            "n_targets": len(self.support_),
+        }
 
     def _load_state(self, folder, state):
         arrays = load_arrays(folder / "state.npz")

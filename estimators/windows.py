@@ -5,6 +5,7 @@ would be ~3 GB. So a ``WindowSet`` keeps the walks' samples once, contiguous, an
 the index of its last sample: ``X[i]`` gathers ``(window, n_features)`` on demand. No window
 crosses two walks. Features and targets are already selected and z-scored by the harness.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -119,23 +120,46 @@ class WindowSet:
         """Indices of ``size`` windows drawn uniformly (so walks weigh by their length)."""
         return rng.integers(0, len(self.ends), size=size)
 
-    def subset(self, index) -> "WindowSet":
+    def subset(self, index) -> WindowSet:
         """The same walks with only some windows (index into ``range(len(self))``)."""
-        return WindowSet(self.features, self.targets, self.walk_starts, self.window, self.schema,
-                         self.target_names, self.feature_mean, self.feature_std, self.target_mean,
-                         self.target_std, self.manifest, self.meta, ends=self.ends[np.asarray(index)])
+        return WindowSet(
+            self.features,
+            self.targets,
+            self.walk_starts,
+            self.window,
+            self.schema,
+            self.target_names,
+            self.feature_mean,
+            self.feature_std,
+            self.target_mean,
+            self.target_std,
+            self.manifest,
+            self.meta,
+            ends=self.ends[np.asarray(index)],
+        )
 
-    def evenly_spaced(self, n: int) -> "WindowSet":
+    def evenly_spaced(self, n: int) -> WindowSet:
         """``n`` windows evenly spaced over the set (all of them if there are fewer)."""
         if n >= len(self):
             return self
         return self.subset(np.unique(np.linspace(0, len(self) - 1, n).round().astype(np.int64)))
 
-    def with_window(self, window: int) -> "WindowSet":
+    def with_window(self, window: int) -> WindowSet:
         """The same samples cut into windows of another length."""
-        return WindowSet(self.features, self.targets, self.walk_starts, window, self.schema, self.target_names,
-                         self.feature_mean, self.feature_std, self.target_mean, self.target_std,
-                         self.manifest, self.meta)
+        return WindowSet(
+            self.features,
+            self.targets,
+            self.walk_starts,
+            window,
+            self.schema,
+            self.target_names,
+            self.feature_mean,
+            self.feature_std,
+            self.target_mean,
+            self.target_std,
+            self.manifest,
+            self.meta,
+        )
 
     def walk_of(self) -> np.ndarray:
         """Which walk (0-based, in this set) each window's last sample belongs to, ``(n,)``."""
@@ -144,8 +168,11 @@ class WindowSet:
 
 def valid_ends(walk_starts: np.ndarray, window: int) -> np.ndarray:
     """Last-sample indices of every window that lies inside one walk."""
-    parts = [np.arange(start + window - 1, stop, dtype=np.int64)
-             for start, stop in zip(walk_starts[:-1], walk_starts[1:]) if stop - start >= window]
+    parts = [
+        np.arange(start + window - 1, stop, dtype=np.int64)
+        for start, stop in zip(walk_starts[:-1], walk_starts[1:])
+        if stop - start >= window
+    ]
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
@@ -176,4 +203,4 @@ def iter_windows(X, size: int = 4096):
         return
     array = as_array(X)
     for start in range(0, len(array), size):
-        yield array[start:start + size]
+        yield array[start : start + size]

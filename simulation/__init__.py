@@ -2,6 +2,7 @@
 
 Import-light on purpose: pybullet and numba load only when a walk is simulated.
 """
+
 from .config import PROFILES, DatasetConfig, SimConfig
 from .errors import ConfigError, DatasetError, WalkbenchError
 

@@ -9,6 +9,7 @@ pybullet's own collision is not used (the bodies have no collision shapes); the 
 through ``simulation.contact``. Inertias come from the generated model file, and pybullet's default
 joint motors and link damping are switched off (NOTES-simulation.md, pitfalls 1-2).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -31,50 +32,83 @@ LIMITS = {"hip": (-2.2, 1.0), "knee": (0.0, 2.6), "ankle": (-1.0, 1.0)}
 
 
 def _box_inertia_yy(mass: float, along_x: float, along_z: float) -> float:
-    return mass * (along_x ** 2 + along_z ** 2) / 12.0
+    return mass * (along_x**2 + along_z**2) / 12.0
 
 
 def _link(name: str, mass: float, com, iyy: float) -> str:
     x, z = com
-    return (f'<link name="{name}"><inertial><origin xyz="{x} 0 {z}"/><mass value="{mass}"/>'
-            f'<inertia ixx="{iyy}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{iyy}"/></inertial></link>')
+    return (
+        f'<link name="{name}"><inertial><origin xyz="{x} 0 {z}"/><mass value="{mass}"/>'
+        f'<inertia ixx="{iyy}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{iyy}"/></inertial></link>'
+    )
 
 
 def _joint(name: str, kind: str, parent: str, child: str, origin_z: float, axis: str, limits=None) -> str:
     limit = ""
     if limits is not None:
         limit = f'<limit lower="{limits[0]}" upper="{limits[1]}" effort="1000" velocity="100"/>'
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="0 0 {origin_z}"/><axis xyz="{axis}"/>{limit}</joint>')
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="0 0 {origin_z}"/><axis xyz="{axis}"/>{limit}</joint>'
+    )
 
 
 def urdf(body: BodyConfig) -> str:
     """The model file: the root chain, the torso and two 3-link legs."""
     b = body
     tiny = 1e-6
-    parts = ['<?xml version="1.0"?><robot name="walkbench_biped">',
-             _link("world", 0.0, (0, 0), 0.0),
-             _link("slide_x", 1e-3, (0, 0), tiny),
-             _link("slide_z", 1e-3, (0, 0), tiny),
-             _link("torso", b.torso_mass, (0, b.torso_length / 2),
-                   _box_inertia_yy(b.torso_mass, b.torso_depth, b.torso_length)),
-             _joint("root_x", "prismatic", "world", "slide_x", 0.0, "1 0 0", (-1e4, 1e4)),
-             _joint("root_z", "prismatic", "slide_x", "slide_z", 0.0, "0 0 1", (-1e4, 1e4)),
-             _joint("root_pitch", "continuous", "slide_z", "torso", 0.0, "0 1 0")]
+    parts = [
+        '<?xml version="1.0"?><robot name="walkbench_biped">',
+        _link("world", 0.0, (0, 0), 0.0),
+        _link("slide_x", 1e-3, (0, 0), tiny),
+        _link("slide_z", 1e-3, (0, 0), tiny),
+        _link(
+            "torso", b.torso_mass, (0, b.torso_length / 2), _box_inertia_yy(b.torso_mass, b.torso_depth, b.torso_length)
+        ),
+        _joint("root_x", "prismatic", "world", "slide_x", 0.0, "1 0 0", (-1e4, 1e4)),
+        _joint("root_z", "prismatic", "slide_x", "slide_z", 0.0, "0 0 1", (-1e4, 1e4)),
+        _joint("root_pitch", "continuous", "slide_z", "torso", 0.0, "0 1 0"),
+    ]
     foot_com_x = b.foot_length / 2 - b.heel_behind_ankle
     for side in ("r", "l"):
         parts += [
-            _link(f"{side}_upper_leg", b.upper_leg_mass, (0, -b.upper_leg_length / 2),
-                  _box_inertia_yy(b.upper_leg_mass, b.limb_depth, b.upper_leg_length)),
-            _link(f"{side}_lower_leg", b.lower_leg_mass, (0, -b.lower_leg_length / 2),
-                  _box_inertia_yy(b.lower_leg_mass, b.limb_depth, b.lower_leg_length)),
-            _link(f"{side}_foot", b.foot_mass, (foot_com_x, -b.foot_height / 2),
-                  _box_inertia_yy(b.foot_mass, b.foot_length, b.foot_height)),
+            _link(
+                f"{side}_upper_leg",
+                b.upper_leg_mass,
+                (0, -b.upper_leg_length / 2),
+                _box_inertia_yy(b.upper_leg_mass, b.limb_depth, b.upper_leg_length),
+            ),
+            _link(
+                f"{side}_lower_leg",
+                b.lower_leg_mass,
+                (0, -b.lower_leg_length / 2),
+                _box_inertia_yy(b.lower_leg_mass, b.limb_depth, b.lower_leg_length),
+            ),
+            _link(
+                f"{side}_foot",
+                b.foot_mass,
+                (foot_com_x, -b.foot_height / 2),
+                _box_inertia_yy(b.foot_mass, b.foot_length, b.foot_height),
+            ),
             _joint(f"{side}_hip", "revolute", "torso", f"{side}_upper_leg", 0.0, "0 1 0", LIMITS["hip"]),
-            _joint(f"{side}_knee", "revolute", f"{side}_upper_leg", f"{side}_lower_leg",
-                   -b.upper_leg_length, "0 1 0", LIMITS["knee"]),
-            _joint(f"{side}_ankle", "revolute", f"{side}_lower_leg", f"{side}_foot",
-                   -b.lower_leg_length, "0 1 0", LIMITS["ankle"]),
+            _joint(
+                f"{side}_knee",
+                "revolute",
+                f"{side}_upper_leg",
+                f"{side}_lower_leg",
+                -b.upper_leg_length,
+                "0 1 0",
+                LIMITS["knee"],
+            ),
+            _joint(
+                f"{side}_ankle",
+                "revolute",
+                f"{side}_lower_leg",
+                f"{side}_foot",
+                -b.lower_leg_length,
+                "0 1 0",
+                LIMITS["ankle"],
+            ),
         ]
     parts.append("</robot>")
     return "".join(parts)
@@ -83,16 +117,19 @@ def urdf(body: BodyConfig) -> str:
 def foot_urdf(body: BodyConfig, mass: float) -> str:
     """A lone foot of ``mass`` kg on the same planar root, for checking the contact model."""
     b = body
-    return "".join([
-        '<?xml version="1.0"?><robot name="walkbench_foot">',
-        _link("world", 0.0, (0, 0), 0.0),
-        _link("slide_x", 1e-3, (0, 0), 1e-6),
-        _link("slide_z", 1e-3, (0, 0), 1e-6),
-        _link("foot", mass, (0, 0), _box_inertia_yy(mass, b.foot_length, b.foot_height)),
-        _joint("root_x", "prismatic", "world", "slide_x", 0.0, "1 0 0", (-1e4, 1e4)),
-        _joint("root_z", "prismatic", "slide_x", "slide_z", 0.0, "0 0 1", (-1e4, 1e4)),
-        _joint("root_pitch", "continuous", "slide_z", "foot", 0.0, "0 1 0"),
-        "</robot>"])
+    return "".join(
+        [
+            '<?xml version="1.0"?><robot name="walkbench_foot">',
+            _link("world", 0.0, (0, 0), 0.0),
+            _link("slide_x", 1e-3, (0, 0), 1e-6),
+            _link("slide_z", 1e-3, (0, 0), 1e-6),
+            _link("foot", mass, (0, 0), _box_inertia_yy(mass, b.foot_length, b.foot_height)),
+            _joint("root_x", "prismatic", "world", "slide_x", 0.0, "1 0 0", (-1e4, 1e4)),
+            _joint("root_z", "prismatic", "slide_x", "slide_z", 0.0, "0 0 1", (-1e4, 1e4)),
+            _joint("root_pitch", "continuous", "slide_z", "foot", 0.0, "0 1 0"),
+            "</robot>",
+        ]
+    )
 
 
 @contextlib.contextmanager
@@ -129,16 +166,14 @@ def load_model(p, client: int, text: str) -> int:
         path = handle.name
     try:
         with _quiet():
-            body_id = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
-                                 physicsClientId=client)
+            body_id = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
     finally:
         os.unlink(path)
     for j in range(p.getNumJoints(body_id, physicsClientId=client)):
         # Every joint, the root's too, has a default velocity motor that holds it (pitfall 2).
         p.setJointMotorControl2(body_id, j, p.VELOCITY_CONTROL, force=0, physicsClientId=client)
     for link in range(-1, p.getNumJoints(body_id, physicsClientId=client)):
-        p.changeDynamics(body_id, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                         physicsClientId=client)
+        p.changeDynamics(body_id, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=client)
     return body_id
 
 
@@ -158,8 +193,9 @@ def skeleton(q, body: BodyConfig) -> dict:
         knee = hip + body.upper_leg_length * np.array([-math.sin(thigh), -math.cos(thigh)])
         ankle = knee + body.lower_leg_length * np.array([-math.sin(shin), -math.cos(shin)])
         z = -body.foot_height
-        sole = np.column_stack([ankle[0] + x * math.cos(foot) + z * math.sin(foot),
-                                ankle[1] - x * math.sin(foot) + z * math.cos(foot)])
+        sole = np.column_stack(
+            [ankle[0] + x * math.cos(foot) + z * math.sin(foot), ankle[1] - x * math.sin(foot) + z * math.cos(foot)]
+        )
         points[side] = {"knee": knee, "ankle": ankle, "sole": sole}
     return points
 
@@ -181,13 +217,22 @@ class Biped:
         p.setGravity(0, 0, -body.gravity, physicsClientId=self.client)
         p.setTimeStep(body.dt, physicsClientId=self.client)
         self.id = load_model(p, self.client, urdf(body))
-        names = [p.getJointInfo(self.id, j, physicsClientId=self.client)[1].decode()
-                 for j in range(p.getNumJoints(self.id, physicsClientId=self.client))]
+        names = [
+            p.getJointInfo(self.id, j, physicsClientId=self.client)[1].decode()
+            for j in range(p.getNumJoints(self.id, physicsClientId=self.client))
+        ]
         if tuple(names) != JOINTS:
             raise RuntimeError(f"unexpected joint order {names}")
         # Link index == index of the joint above it.
-        link_of = {"torso": 2, "r_upper_leg": 3, "r_lower_leg": 4, "r_foot": 5,
-                   "l_upper_leg": 6, "l_lower_leg": 7, "l_foot": 8}
+        link_of = {
+            "torso": 2,
+            "r_upper_leg": 3,
+            "r_lower_leg": 4,
+            "r_foot": 5,
+            "l_upper_leg": 6,
+            "l_lower_leg": 7,
+            "l_foot": 8,
+        }
         self.body_links = [link_of[name] for name in BODIES]
         self.foot_links = [link_of["r_foot"], link_of["l_foot"]]
         self.joint_ids = list(range(len(JOINTS)))
@@ -208,8 +253,9 @@ class Biped:
 
     def feet(self, com, pitch, vel, omega) -> None:
         """Fill (2, 2), (2,), (2, 2), (2,) arrays with the feet's planar state (right, left)."""
-        states = self.p.getLinkStates(self.id, self.foot_links, computeLinkVelocity=1,
-                                      computeForwardKinematics=1, physicsClientId=self.client)
+        states = self.p.getLinkStates(
+            self.id, self.foot_links, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=self.client
+        )
         for f, s in enumerate(states):
             pos, quat, lin, ang = s[0], s[1], s[6], s[7]
             com[f, 0] = pos[0]
@@ -221,8 +267,9 @@ class Biped:
 
     def bodies(self):
         """Planar state of the 7 bodies in ``BODIES`` order: COM (7, 2), pitch (7,), velocity (7, 2), omega (7,)."""
-        states = self.p.getLinkStates(self.id, self.body_links, computeLinkVelocity=1,
-                                      computeForwardKinematics=1, physicsClientId=self.client)
+        states = self.p.getLinkStates(
+            self.id, self.body_links, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=self.client
+        )
         com = np.array([[s[0][0], s[0][2]] for s in states])
         pitch = np.array([2.0 * math.atan2(s[1][1], s[1][3]) for s in states])
         vel = np.array([[s[6][0], s[6][2]] for s in states])

@@ -1,4 +1,5 @@
 """Where generated datasets live when no ``--out`` is given."""
+
 from __future__ import annotations
 
 import os
@@ -37,9 +38,18 @@ def entries() -> list[dict]:
         children = [] if linked_kind else sorted(p for p in kind_dir.iterdir() if p.is_dir() or p.is_symlink())
         for entry in [kind_dir] if linked_kind else children:
             linked = entry.is_symlink()
-            size = 0 if linked else sum(f.stat().st_size for f in entry.rglob("*") if f.is_file() and not f.is_symlink())
-            rows.append({"kind": kind_dir.name, "key": entry.name, "bytes": size, "path": str(entry),
-                         "ours": not linked and _written_by_walkbench(entry, kind_dir.name)})
+            size = (
+                0 if linked else sum(f.stat().st_size for f in entry.rglob("*") if f.is_file() and not f.is_symlink())
+            )
+            rows.append(
+                {
+                    "kind": kind_dir.name,
+                    "key": entry.name,
+                    "bytes": size,
+                    "path": str(entry),
+                    "ours": not linked and _written_by_walkbench(entry, kind_dir.name),
+                }
+            )
     return rows
 
 
@@ -52,8 +62,9 @@ def _written_by_walkbench(folder: Path, kind: str) -> bool:
         return True
     if outputs.owned(folder, outputs.RUN) or outputs.owned(folder, outputs.SUITE):
         return True  # also an empty folder, which holds nothing to lose
-    return kind == "walks" and all(f.is_file() and not f.is_symlink() and f.name.startswith(("walk-", ".walk-"))
-                                   for f in folder.iterdir())
+    return kind == "walks" and all(
+        f.is_file() and not f.is_symlink() and f.name.startswith(("walk-", ".walk-")) for f in folder.iterdir()
+    )
 
 
 def clear(kind: str | None = None) -> tuple[int, list[str]]:

@@ -3,6 +3,7 @@
 Every number that shapes the simulation lives here, with the thesis table it comes from. Where the
 walking controller departs from Table 4.3 the field says so and why (see ``GaitConfig``).
 """
+
 from __future__ import annotations
 
 import dataclasses

@@ -7,10 +7,12 @@ Each sole vertex in contact is tied by a spring and damper to its point of first
 The normal component never pulls the foot down (F_n >= 0). The tangential component is clipped to
 the friction cone |F_t| <= mu * F_n, and when it is clipped Cp slides along the ground until the
 spring alone gives the clipped force (so Cp trails a sliding vertex; an anchor that also absorbed
-the damping term would run ahead of it and push the foot along its slip). Cp is forgotten when the vertex leaves the ground. The ground
-under a vertex is the terrain segment it is over (its slope and its kp). Everything is planar: world
-x forward, z up, rotations about +y (positive = toe down for a foot).
+the damping term would run ahead of it and push the foot along its slip). Cp is forgotten when the
+vertex leaves the ground. The ground under a vertex is the terrain segment it is over (its slope
+and its kp). Everything is planar: world x forward, z up, rotations about +y (positive = toe down
+for a foot).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,8 +22,9 @@ from numba import njit
 
 
 @njit(cache=True)
-def contact_forces(com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu,
-                   vertex_force, totals):
+def contact_forces(
+    com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu, vertex_force, totals
+):
     """Compute and sum the vertex forces of every foot for one physics step.
 
     Shapes (``F`` feet, ``V`` vertices a sole, ``S`` terrain segments):
@@ -104,8 +107,9 @@ def contact_forces(com, pitch, vel, omega, sole, anchor, touching, ground, seg_l
 
 def ground_rows(terrain) -> np.ndarray:
     """The terrain as the kernel reads it, (6, S): start x, start height, kp, cos, sin, tan of the slope."""
-    return np.ascontiguousarray(np.stack([terrain.x0, terrain.h0, terrain.kp, terrain.cos_slope,
-                                          terrain.sin_slope, terrain.tan_slope]))
+    return np.ascontiguousarray(
+        np.stack([terrain.x0, terrain.h0, terrain.kp, terrain.cos_slope, terrain.sin_slope, terrain.tan_slope])
+    )
 
 
 def sole_vertices(foot_length: float, heel_behind_ankle: float, foot_height: float, n: int):
@@ -132,6 +136,19 @@ class ContactModel:
 
     def step(self, com, pitch, vel, omega) -> np.ndarray:
         """Forces for the current foot states; returns ``totals`` (F, 4), see ``contact_forces``."""
-        contact_forces(com, pitch, vel, omega, self.sole, self.anchor, self.touching, self.ground,
-                       self.terrain.length, self.kd_ratio, self.mu, self.vertex_force, self.totals)
+        contact_forces(
+            com,
+            pitch,
+            vel,
+            omega,
+            self.sole,
+            self.anchor,
+            self.touching,
+            self.ground,
+            self.terrain.length,
+            self.kd_ratio,
+            self.mu,
+            self.vertex_force,
+            self.totals,
+        )
         return self.totals

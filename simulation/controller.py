@@ -13,6 +13,7 @@ tau_stance_hip = -(tau_torso + tau_swing_hip). Every torque is clipped to the 30
 The per-step maths is compiled (numba) and reads its numbers from one flat array; ``Simbicon`` packs
 that array from the typed configs and holds the FSM state.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,10 +24,21 @@ from numba import njit
 from .config import BodyConfig, GainsConfig, GaitConfig
 
 # Layout of the parameter array. Pairs are (states 1/3, states 2/4); angles in rad.
-(DT, DURATION, CONTACT_FORCE, MAX_WAIT, CD, CV,
- TORSO, SWING_HIP, SWING_KNEE, SWING_ANKLE, STANCE_KNEE, STANCE_ANKLE) = (0, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16)
-(TORSO_KP, TORSO_KD, HIP_KP, HIP_KD, KNEE_KP, KNEE_KD, ANKLE_KP, ANKLE_KD,
- LIMIT, UPPER_LEG, LOWER_LEG) = range(18, 29)
+(
+    DT,
+    DURATION,
+    CONTACT_FORCE,
+    MAX_WAIT,
+    CD,
+    CV,
+    TORSO,
+    SWING_HIP,
+    SWING_KNEE,
+    SWING_ANKLE,
+    STANCE_KNEE,
+    STANCE_ANKLE,
+) = (0, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16)
+(TORSO_KP, TORSO_KD, HIP_KP, HIP_KD, KNEE_KP, KNEE_KD, ANKLE_KP, ANKLE_KD, LIMIT, UPPER_LEG, LOWER_LEG) = range(18, 29)
 N_PARAMS = 29
 # FSM array: current state (0-3) and the time spent in it (s).
 STATE, TIME = 0, 1
@@ -41,12 +53,25 @@ def controller_params(gait: GaitConfig, gains: GainsConfig, body: BodyConfig) ->
     params[MAX_WAIT] = gait.max_contact_wait
     params[CD] = gait.cd
     params[CV] = gait.cv
-    for index, name in ((TORSO, "torso"), (SWING_HIP, "swing_hip"), (SWING_KNEE, "swing_knee"),
-                        (SWING_ANKLE, "swing_ankle"), (STANCE_KNEE, "stance_knee"),
-                        (STANCE_ANKLE, "stance_ankle")):
-        params[index:index + 2] = gait.rad(name)
-    params[TORSO_KP:ANKLE_KD + 1] = (gains.torso_kp, gains.torso_kd, gains.hip_kp, gains.hip_kd,
-                                     gains.knee_kp, gains.knee_kd, gains.ankle_kp, gains.ankle_kd)
+    for index, name in (
+        (TORSO, "torso"),
+        (SWING_HIP, "swing_hip"),
+        (SWING_KNEE, "swing_knee"),
+        (SWING_ANKLE, "swing_ankle"),
+        (STANCE_KNEE, "stance_knee"),
+        (STANCE_ANKLE, "stance_ankle"),
+    ):
+        params[index : index + 2] = gait.rad(name)
+    params[TORSO_KP : ANKLE_KD + 1] = (
+        gains.torso_kp,
+        gains.torso_kd,
+        gains.hip_kp,
+        gains.hip_kd,
+        gains.knee_kp,
+        gains.knee_kd,
+        gains.ankle_kp,
+        gains.ankle_kd,
+    )
     params[LIMIT] = body.torque_limit
     params[UPPER_LEG] = body.upper_leg_length
     params[LOWER_LEG] = body.lower_leg_length
@@ -91,15 +116,18 @@ def simbicon_torques(js, fsm, params, torques):
     v = js[9]  # m/s
     theta_d = params[SWING_HIP + phase] + params[CD] * d + params[CV] * v  # rad, forward, world frame
     hip_target = -theta_d - pitch  # the world-frame forward angle -(pitch + hip) as a hip angle
-    tau_swing = _clip(params[HIP_KP] * (hip_target - js[sw_hip])
-                      - params[HIP_KD] * (js[9 + sw_hip] + pitch_rate), limit)
+    tau_swing = _clip(
+        params[HIP_KP] * (hip_target - js[sw_hip]) - params[HIP_KD] * (js[9 + sw_hip] + pitch_rate), limit
+    )
     tau_torso = params[TORSO_KP] * (params[TORSO + phase] - pitch) - params[TORSO_KD] * pitch_rate
     torques[sw_hip - 3] = tau_swing
     torques[st_hip - 3] = _clip(-(tau_torso + tau_swing), limit)
-    for joint, target, kp, kd in ((sw_knee, params[SWING_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
-                                  (st_knee, params[STANCE_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
-                                  (sw_ankle, params[SWING_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD]),
-                                  (st_ankle, params[STANCE_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD])):
+    for joint, target, kp, kd in (
+        (sw_knee, params[SWING_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
+        (st_knee, params[STANCE_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
+        (sw_ankle, params[SWING_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD]),
+        (st_ankle, params[STANCE_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD]),
+    ):
         torques[joint - 3] = _clip(kp * (target - js[joint]) - kd * js[9 + joint], limit)
 
 

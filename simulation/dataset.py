@@ -5,6 +5,7 @@ A parquet row is one 30 Hz sample: ``episode``, ``t``, the 45 features, the 2 la
 columns ``hip_x``, ``segment``, ``boundary_dist``, ``fsm_state``. The same config and seed give the
 same content ``hash`` whatever the number of jobs.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -24,6 +25,7 @@ from .config import PROFILES, DatasetConfig, SimConfig, from_dict
 from .errors import ConfigError, DatasetError, GenerationInterrupted
 from .sensors import LABELS, META, feature_schema
 from .version import code_version
+from .vocabulary import BACKENDS
 from .walks import WalkStore
 
 SPLITS = ("train", "val", "test")
@@ -31,9 +33,15 @@ MANIFEST = "manifest.json"
 FORMAT = 1  # dataset folder layout version
 
 
-def make_config(profile: str = "quick", *, episodes: int | None = None, seconds: float | None = None,
-                seed: int = 0, slope_max: float | None = None,
-                stiffness: tuple[float, float] | None = None) -> DatasetConfig:
+def make_config(
+    profile: str = "quick",
+    *,
+    episodes: int | None = None,
+    seconds: float | None = None,
+    seed: int = 0,
+    slope_max: float | None = None,
+    stiffness: tuple[float, float] | None = None,
+) -> DatasetConfig:
     """A dataset config from a named profile with optional overrides, validated."""
     if profile not in PROFILES:
         raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
@@ -109,8 +117,8 @@ def validate_parallel(jobs, backend: str, address: str | None) -> None:
         raise ConfigError(f"jobs must be a positive whole number, got {jobs}")
     if jobs > MAX_JOBS:
         raise ConfigError(f"jobs must be at most {MAX_JOBS}, got {jobs}")
-    if backend not in ("loky", "dask"):
-        raise ConfigError(f"unknown backend {backend!r}; known: loky, dask")
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
     if address is not None and backend != "dask":
         raise ConfigError(f"--address {address} is only used with --backend dask")
     if address is not None and not str(address).strip():
@@ -141,10 +149,20 @@ def run_episode(sim_dict: dict, seconds: float, seed: int, episode: int) -> dict
     # Room for a fast walker: 3 m/s for the whole walk, plus a margin.
     terrain = Terrain.generate(sim.terrain, 3.0 * seconds + 20.0, rng)
     walk = simulate(sim, terrain, seconds)
-    return {"episode": episode, "features": walk.features.astype(np.float32), "labels": walk.labels,
-            "t": walk.t, "hip_x": walk.hip_x, "segment": walk.segment, "boundary_dist": walk.boundary_dist,
-            "fsm_state": walk.fsm_state, "fell": walk.fell, "fall_time": walk.fall_time,
-            "distance": walk.distance, "sim_seconds": walk.sim_seconds}
+    return {
+        "episode": episode,
+        "features": walk.features.astype(np.float32),
+        "labels": walk.labels,
+        "t": walk.t,
+        "hip_x": walk.hip_x,
+        "segment": walk.segment,
+        "boundary_dist": walk.boundary_dist,
+        "fsm_state": walk.fsm_state,
+        "fell": walk.fell,
+        "fall_time": walk.fall_time,
+        "distance": walk.distance,
+        "sim_seconds": walk.sim_seconds,
+    }
 
 
 def _progress(total: int, enabled: bool, desc: str):
@@ -153,8 +171,15 @@ def _progress(total: int, enabled: bool, desc: str):
     return progress_bar(total, desc, "walk", enabled=enabled)
 
 
-def _simulate_all(config: DatasetConfig, episodes: list[int], jobs: int, backend: str, address: str | None,
-                  progress: bool, on_result=None) -> list[dict]:
+def _simulate_all(
+    config: DatasetConfig,
+    episodes: list[int],
+    jobs: int,
+    backend: str,
+    address: str | None,
+    progress: bool,
+    on_result=None,
+) -> list[dict]:
     """Simulate the walks ``episodes``; ``on_result(walk)`` is called here, in this process, as each
     one arrives (so a killed worker loses only the walk it was simulating)."""
     sim_dict = dataclasses.asdict(config.sim)
@@ -170,7 +195,8 @@ def _simulate_all(config: DatasetConfig, episodes: list[int], jobs: int, backend
                 from joblib import Parallel, delayed
 
                 iterator = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-                    delayed(run_episode)(*a) for a in args)
+                    delayed(run_episode)(*a) for a in args
+                )
         else:
             raise ConfigError(f"unknown backend {backend!r}; known: loky, dask")
         try:
@@ -211,8 +237,9 @@ def _dask_map(args, jobs: int, address: str | None):
     if address:
         client = connect(address)
     else:
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        cluster = LocalCluster(
+            n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
         client = Client(cluster)
     try:
         futures = [client.submit(run_episode, *a, pure=False) for a in args]
@@ -241,8 +268,9 @@ def connect(address: str):
         return Client(address, timeout=CONNECT_TIMEOUT)
     except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError for a bad address...
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"cannot reach the dask scheduler at {address} within {CONNECT_TIMEOUT} s "
-                          f"({type(exc).__name__}: {message})") from None
+        raise ConfigError(
+            f"cannot reach the dask scheduler at {address} within {CONNECT_TIMEOUT} s ({type(exc).__name__}: {message})"
+        ) from None
     finally:
         quiet.setLevel(level)
 
@@ -258,10 +286,12 @@ def check_usable(config: DatasetConfig, results: list[dict], frames: dict) -> No
     empty = [split for split in SPLITS if len(frames[split]) == 0]
     if fell == len(results) or samples == 0 or empty:
         terrain = config.sim.terrain
-        raise ConfigError(f"no usable data: {fell} of {len(results)} walks fell ({samples} samples kept) with "
-                          f"slope-max {terrain.slope_max} deg, stiffness {terrain.stiffness[0]:g}-"
-                          f"{terrain.stiffness[1]:g} N/m, {config.seconds:g} s walks"
-                          f"{'; no sample in ' + ', '.join(empty) if empty else ''}; nothing was written")
+        raise ConfigError(
+            f"no usable data: {fell} of {len(results)} walks fell ({samples} samples kept) with "
+            f"slope-max {terrain.slope_max} deg, stiffness {terrain.stiffness[0]:g}-"
+            f"{terrain.stiffness[1]:g} N/m, {config.seconds:g} s walks"
+            f"{'; no sample in ' + ', '.join(empty) if empty else ''}; nothing was written"
+        )
 
 
 def _frame(results: list[dict], episodes: list[int], schema: list[dict]):
@@ -301,8 +331,16 @@ def walk_store(config: DatasetConfig) -> WalkStore:
     return WalkStore(cache.walks_cache() / config_key(config), len(schema), len(LABELS))
 
 
-def generate(config: DatasetConfig, out: str | os.PathLike | None = None, *, jobs: int = 1,
-             backend: str = "loky", address: str | None = None, progress: bool = False, log=None) -> Path:
+def generate(
+    config: DatasetConfig,
+    out: str | os.PathLike | None = None,
+    *,
+    jobs: int = 1,
+    backend: str = "loky",
+    address: str | None = None,
+    progress: bool = False,
+    log=None,
+) -> Path:
     """Make (or reuse) the dataset for ``config`` and return its folder.
 
     With ``out`` None the folder is ``<cache>/datasets/<config key>``; an existing complete folder
@@ -322,8 +360,10 @@ def generate(config: DatasetConfig, out: str | os.PathLike | None = None, *, job
     outputs.check_location(target, "--out" if out is not None else "the dataset cache")
     outputs.check_location(cache.walks_cache(), "the walk cache")
     store = walk_store(config)
-    with lock.exclusive(store.folder.with_name(f"{key}.lock"),
-                        on_wait=lambda: say("waiting for another generation of the same config to finish")):
+    with lock.exclusive(
+        store.folder.with_name(f"{key}.lock"),
+        on_wait=lambda: say("waiting for another generation of the same config to finish"),
+    ):
         if _reusable(target, key):
             say(f"reusing {target}: another generation of the same config wrote it meanwhile")
             return target
@@ -336,9 +376,11 @@ def generate(config: DatasetConfig, out: str | os.PathLike | None = None, *, job
                 new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save)
             except Exception as exc:
                 if _worker_died(exc):
-                    raise DatasetError(f"a simulation worker stopped ({type(exc).__name__}); {store.count()} of "
-                                       f"{config.episodes} walks are kept in {store.folder}; run the same "
-                                       f"command again to resume") from None
+                    raise DatasetError(
+                        f"a simulation worker stopped ({type(exc).__name__}); {store.count()} of "
+                        f"{config.episodes} walks are kept in {store.folder}; run the same "
+                        f"command again to resume"
+                    ) from None
                 raise
             results = sorted([*kept.values(), *new], key=lambda r: r["episode"])
             if _publish(config, key, results, target):
@@ -397,17 +439,25 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
     order = np.random.default_rng([config.seed, 2**31]).permutation(config.episodes).tolist()
     assignment, start = {}, 0
     for split in SPLITS:
-        assignment[split] = sorted(order[start:start + sizes[split]])
+        assignment[split] = sorted(order[start : start + sizes[split]])
         start += sizes[split]
     frames = {split: _frame(results, assignment[split], schema) for split in SPLITS}
     check_usable(config, results, frames)
     for split, frame in frames.items():
         frame.to_parquet(folder / f"{split}.parquet", index=False)
     split_of = {e: s for s, ids in assignment.items() for e in ids}
-    walks = [{"episode": r["episode"], "split": split_of[r["episode"]], "samples": int(len(r["t"])),
-              "fell": bool(r["fell"]), "fall_time": r["fall_time"], "distance_m": round(float(r["distance"]), 4),
-              "mean_speed": round(float(r["distance"]) / r["sim_seconds"], 4) if r["sim_seconds"] else 0.0}
-             for r in results]
+    walks = [
+        {
+            "episode": r["episode"],
+            "split": split_of[r["episode"]],
+            "samples": int(len(r["t"])),
+            "fell": bool(r["fell"]),
+            "fall_time": r["fall_time"],
+            "distance_m": round(float(r["distance"]), 4),
+            "mean_speed": round(float(r["distance"]) / r["sim_seconds"], 4) if r["sim_seconds"] else 0.0,
+        }
+        for r in results
+    ]
     fallen = [w["episode"] for w in walks if w["fell"]]
     body = config.sim.body
     manifest = {
@@ -420,15 +470,25 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
         "features": schema,
         "labels": list(LABELS),
         "meta": list(META),
-        "splits": {s: {"episodes": assignment[s], "samples": int(len(frames[s])),
-                       "seconds": round(len(frames[s]) / config.sim.sensors.rate_hz, 2)} for s in SPLITS},
-        "falls": {"count": len(fallen), "episodes": fallen,
-                  "rate": round(len(fallen) / config.episodes, 4)},
+        "splits": {
+            s: {
+                "episodes": assignment[s],
+                "samples": int(len(frames[s])),
+                "seconds": round(len(frames[s]) / config.sim.sensors.rate_hz, 2),
+            }
+            for s in SPLITS
+        },
+        "falls": {"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / config.episodes, 4)},
         "walks": walks,
-        "physics": {"gravity": body.gravity, "dt": body.dt, "rate_hz": config.sim.sensors.rate_hz,
-                    "total_mass": body.torso_mass + 2 * (body.upper_leg_mass + body.lower_leg_mass + body.foot_mass),
-                    "sole_vertices": body.n_sole_vertices, "kd_ratio": config.sim.contact.kd_ratio,
-                    "mu": config.sim.contact.mu},
+        "physics": {
+            "gravity": body.gravity,
+            "dt": body.dt,
+            "rate_hz": config.sim.sensors.rate_hz,
+            "total_mass": body.torso_mass + 2 * (body.upper_leg_mass + body.lower_leg_mass + body.foot_mass),
+            "sole_vertices": body.n_sole_vertices,
+            "kd_ratio": config.sim.contact.kd_ratio,
+            "mu": config.sim.contact.mu,
+        },
     }
     manifest["files"] = {f"{split}.parquet": integrity.file_sha256(folder / f"{split}.parquet") for split in SPLITS}
     manifest["schema_hash"] = integrity.schema_hash(manifest)
@@ -439,8 +499,9 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
 def load_manifest(folder: str | os.PathLike) -> dict:
     """Read and check a dataset's manifest; ``DatasetError`` if it is missing or malformed."""
     path = Path(folder) / MANIFEST
-    manifest = jsonio.read(path, missing=f"{folder} is not a dataset folder (no {MANIFEST})",
-                           hint="remove it or run `bench cache clear`")
+    manifest = jsonio.read(
+        path, missing=f"{folder} is not a dataset folder (no {MANIFEST})", hint="remove it or run `bench cache clear`"
+    )
     required = ("format", "key", "config", "seed", "hash", "features", "labels", "splits", "falls")
     missing = [k for k in required if not isinstance(manifest, dict) or k not in manifest]
     if missing:
@@ -453,14 +514,16 @@ def _check_manifest_types(path: Path, manifest: dict) -> None:
     """The entries readers index into have the shapes they expect (an edited file may not)."""
     features = manifest["features"]
     if not isinstance(features, list) or not all(
-            isinstance(f, dict) and all(isinstance(f.get(k), str) for k in ("name", "group", "unit")) for f in features):
+        isinstance(f, dict) and all(isinstance(f.get(k), str) for k in ("name", "group", "unit")) for f in features
+    ):
         raise DatasetError(f"{path}: features must be a list of {{name, group, unit}} entries")
     names = [f["name"] for f in features]
     if len(set(names)) != len(names):
         raise DatasetError(f"{path}: features name a column twice")
     splits = manifest["splits"]
     if not isinstance(splits, dict) or not all(
-            isinstance(splits.get(s), dict) and isinstance(splits[s].get("samples"), int) for s in SPLITS):
+        isinstance(splits.get(s), dict) and isinstance(splits[s].get("samples"), int) for s in SPLITS
+    ):
         raise DatasetError(f"{path}: splits must give train, val and test with their samples")
     if not isinstance(manifest["hash"], str) or not isinstance(manifest["config"], dict):
         raise DatasetError(f"{path}: hash must be a string and config a table")
@@ -476,7 +539,9 @@ def load_split(folder: str | os.PathLike, split: str):
     try:
         return pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several types for truncated or foreign files
-        raise DatasetError(f"{path} cannot be read ({exc.__class__.__name__}); remove the folder or run `bench cache clear`") from None
+        raise DatasetError(
+            f"{path} cannot be read ({exc.__class__.__name__}); remove the folder or run `bench cache clear`"
+        ) from None
 
 
 def verify(folder: str | os.PathLike) -> dict:
@@ -492,8 +557,10 @@ def verify(folder: str | os.PathLike) -> dict:
     integrity.check_schema(folder, manifest)
     if "files" in manifest:  # written with checksums: then its schema_hash was written too
         if "schema_hash" not in manifest:
-            raise DatasetError(f"{folder}/manifest.json has file checksums but no schema_hash (an edited "
-                               f"manifest?); remove the folder or run `bench cache clear`")
+            raise DatasetError(
+                f"{folder}/manifest.json has file checksums but no schema_hash (an edited "
+                f"manifest?); remove the folder or run `bench cache clear`"
+            )
         integrity.check_files(folder, manifest["files"], tuple(f"{split}.parquet" for split in SPLITS))
         return manifest
     integrity.check_groups(folder, manifest)

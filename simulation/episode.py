@@ -1,11 +1,11 @@
 """One walk: the physics loop that ties biped, controller, contact, terrain and sensors together."""
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
 import numpy as np
-
 from numba import njit
 
 from .biped import ACTUATED, Biped, skeleton
@@ -63,7 +63,6 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
     to draw the walker); it must not change either.
     """
     body = config.body
-    dt = body.dt
     biped = Biped(body)
     try:
         controller = Simbicon(config.gait, config.gains, body)
@@ -78,8 +77,23 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
 
 
 @njit(cache=True)
-def physics_step(js, fsm, control, geometry, sole, ground, seg_length, kd_ratio, mu,
-                 anchor, touching, vertex_force, force_sum, totals, torques):
+def physics_step(
+    js,
+    fsm,
+    control,
+    geometry,
+    sole,
+    ground,
+    seg_length,
+    kd_ratio,
+    mu,
+    anchor,
+    touching,
+    vertex_force,
+    force_sum,
+    totals,
+    torques,
+):
     """Everything between two pybullet steps that is our own maths, in one compiled call.
 
     Reads the joint state ``js`` (18,); fills ``totals`` (2, 4) with the contact force sums (see
@@ -94,8 +108,9 @@ def physics_step(js, fsm, control, geometry, sole, ground, seg_length, kd_ratio,
     vel = np.empty((2, 2))
     omega = np.empty(2)
     foot_states(js, geometry, com, pitch, vel, omega)
-    contact_forces(com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu,
-                   vertex_force, totals)
+    contact_forces(
+        com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu, vertex_force, totals
+    )
     force_sum += vertex_force
     point = np.empty((2, 2))
     for f in range(2):
@@ -109,9 +124,19 @@ def physics_step(js, fsm, control, geometry, sole, ground, seg_length, kd_ratio,
     swing = 1 if fsm[0] < 2 else 0
     advance_fsm(fsm, control, totals[swing, 3])
     simbicon_torques(js, fsm, control, torques)
-    return (totals[0, 0], totals[0, 1], point[0, 0], point[0, 1], totals[0, 3],
-            totals[1, 0], totals[1, 1], point[1, 0], point[1, 1], totals[1, 3],
-            (torques[0], torques[1], torques[2], torques[3], torques[4], torques[5]))
+    return (
+        totals[0, 0],
+        totals[0, 1],
+        point[0, 0],
+        point[0, 1],
+        totals[0, 3],
+        totals[1, 0],
+        totals[1, 1],
+        point[1, 0],
+        point[1, 1],
+        totals[1, 3],
+        (torques[0], torques[1], torques[2], torques[3], torques[4], torques[5]),
+    )
 
 
 def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
@@ -126,7 +151,7 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     torques = np.zeros(6)
     totals = contact.totals
     force_sum = np.zeros_like(contact.vertex_force)
-    control, fsm = controller.params, controller.fsm
+    fsm = controller.fsm
     steps_since_sample = 0
     next_sample = 1
     next_sample_step = int(round(next_sample * steps_per_second / rate))
@@ -140,8 +165,21 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     world, torque_mode = p.WORLD_FRAME, p.TORQUE_CONTROL
     get_states, set_torques, step_sim = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
     apply_force = p.applyExternalForce
-    args = (controller.params, geometry, contact.sole, contact.ground, terrain.length, contact.kd_ratio,
-            contact.mu, contact.anchor, contact.touching, contact.vertex_force, force_sum, totals, torques)
+    args = (
+        controller.params,
+        geometry,
+        contact.sole,
+        contact.ground,
+        terrain.length,
+        contact.kd_ratio,
+        contact.mu,
+        contact.anchor,
+        contact.touching,
+        contact.vertex_force,
+        force_sum,
+        totals,
+        torques,
+    )
     states = get_states(bid, joint_ids, physicsClientId=cid)
     x_start = states[0][0]
     step = 0
@@ -162,14 +200,16 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
             t = step * dt
             hip_x, hip_z, torso_pitch = states[0][0], states[1][0], states[2][0]
             body_com, body_pitch, body_vel, body_omega = biped.bodies()
-            features = np.concatenate([
-                state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
-                force_features(force_sum, steps_since_sample, block)])
+            features = np.concatenate(
+                [
+                    state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
+                    force_features(force_sum, steps_since_sample, block),
+                ]
+            )
             segment = int(terrain.segment(hip_x))
             rows_f.append(features)
             rows_l.append((math.degrees(terrain.slope[segment]), terrain.kp[segment]))
-            rows_meta.append((t, hip_x, segment, float(terrain.boundary_distance(hip_x)),
-                              controller.fsm_state()))
+            rows_meta.append((t, hip_x, segment, float(terrain.boundary_distance(hip_x)), controller.fsm_state()))
             if record is not None:
                 record(t, biped, contact, controller)
             force_sum[:] = 0.0
@@ -188,6 +228,13 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     return Walk(
         features=np.array(rows_f[:keep], dtype=np.float64).reshape(-1, n_features),
         labels=np.array(rows_l[:keep], dtype=np.float64).reshape(-1, 2),
-        t=meta[:, 0], hip_x=meta[:, 1], segment=meta[:, 2].astype(np.int64),
-        boundary_dist=meta[:, 3], fsm_state=meta[:, 4].astype(np.int64),
-        fell=fell, fall_time=fall_time, distance=states[0][0] - x_start, sim_seconds=step * dt)
+        t=meta[:, 0],
+        hip_x=meta[:, 1],
+        segment=meta[:, 2].astype(np.int64),
+        boundary_dist=meta[:, 3],
+        fsm_state=meta[:, 4].astype(np.int64),
+        fell=fell,
+        fall_time=fall_time,
+        distance=states[0][0] - x_start,
+        sim_seconds=step * dt,
+    )

@@ -1,4 +1,5 @@
 """Errors a user can cause and fix; the CLI prints them as one line and exits with code 2."""
+
 from pathlib import Path
 
 

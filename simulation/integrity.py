@@ -4,8 +4,10 @@
 0.12 s here, so it is done on every load). ``schema_hash``: one sha256 per entry of the manifest --
 the feature schema (names, groups, units), labels, meta columns, the config, the cache key, the
 splits, the falls, the walks, the physical constants, the file checksums -- so that an edited
-manifest (a renamed feature, a changed group, a removed or added entry) is caught and named. The content ``hash`` over column values stays the dataset's identity.
+manifest (a renamed feature, a changed group, a removed or added entry) is caught and named. The
+content ``hash`` over column values stays the dataset's identity.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -41,12 +43,16 @@ def check_schema(folder: Path, manifest: dict) -> None:
     if recorded is None:
         return  # a folder written before schema hashes: its columns are still checked by the reader
     if not isinstance(recorded, dict):
-        raise DatasetError(f"{folder}/manifest.json: schema_hash is malformed; remove the folder or run `bench cache clear`")
+        raise DatasetError(
+            f"{folder}/manifest.json: schema_hash is malformed; remove the folder or run `bench cache clear`"
+        )
     now = schema_hash(manifest)
     changed = sorted(part for part in set(now) | set(recorded) if recorded.get(part) != now.get(part))
     if changed:
-        raise DatasetError(f"{folder}/manifest.json was changed after it was written ({', '.join(changed)} "
-                           f"differ from the recorded schema_hash); remove the folder or run `bench cache clear`")
+        raise DatasetError(
+            f"{folder}/manifest.json was changed after it was written ({', '.join(changed)} "
+            f"differ from the recorded schema_hash); remove the folder or run `bench cache clear`"
+        )
 
 
 def check_files(folder: Path, files: dict, expected: tuple[str, ...]) -> None:
@@ -54,28 +60,37 @@ def check_files(folder: Path, files: dict, expected: tuple[str, ...]) -> None:
 
     ``files`` must list exactly the ``expected`` file names: a manifest whose list was emptied or
     cut short would otherwise leave files unchecked."""
-    if not isinstance(files, dict) or set(files) != set(expected) \
-            or not all(isinstance(digest, str) for digest in files.values()):
-        raise DatasetError(f"{folder}/manifest.json: files must give a sha256 for each of {', '.join(expected)}; "
-                           f"remove the folder or run `bench cache clear`")
+    if (
+        not isinstance(files, dict)
+        or set(files) != set(expected)
+        or not all(isinstance(digest, str) for digest in files.values())
+    ):
+        raise DatasetError(
+            f"{folder}/manifest.json: files must give a sha256 for each of {', '.join(expected)}; "
+            f"remove the folder or run `bench cache clear`"
+        )
     for name, digest in files.items():
         path = folder / name
         if Path(name).name != name or not path.is_file():
             raise DatasetError(f"{path} is missing; remove the folder or run `bench cache clear`")
         if file_sha256(path) != digest:
-            raise DatasetError(f"{path} does not match the checksum recorded in its manifest (changed or "
-                               f"corrupt); remove the folder or run `bench cache clear`")
+            raise DatasetError(
+                f"{path} does not match the checksum recorded in its manifest (changed or "
+                f"corrupt); remove the folder or run `bench cache clear`"
+            )
 
 
 def check_columns(folder: Path, manifest: dict, columns: list[str], split: str) -> None:
     """The manifest's feature and label names against one split's parquet columns (names and order)."""
     names = [f.get("name") if isinstance(f, dict) else f for f in manifest.get("features", [])]
-    labels = [l.get("name") if isinstance(l, dict) else l for l in manifest.get("labels", [])]
+    labels = [lab.get("name") if isinstance(lab, dict) else lab for lab in manifest.get("labels", [])]
     present = set(columns)
     missing = [n for n in names + labels if n not in present]
     if missing:
-        raise DatasetError(f"{folder}/manifest.json names column(s) {', '.join(map(str, missing[:5]))} that "
-                           f"{split}.parquet does not have; remove the folder or run `bench cache clear`")
+        raise DatasetError(
+            f"{folder}/manifest.json names column(s) {', '.join(map(str, missing[:5]))} that "
+            f"{split}.parquet does not have; remove the folder or run `bench cache clear`"
+        )
     in_file = [c for c in columns if c in set(names)]
     if in_file != names:
         raise DatasetError(f"{folder}/manifest.json lists the features in another order than {split}.parquet")
@@ -96,5 +111,7 @@ def check_groups(folder: Path, manifest: dict) -> None:
     for want, have in zip(expected, manifest["features"]):
         for key in ("group", "unit"):
             if have.get(key) != want[key]:
-                raise DatasetError(f"{folder}/manifest.json: feature {want['name']} has {key} {have.get(key)!r}; "
-                                   f"the simulator writes {want[key]!r} (an edited manifest?)")
+                raise DatasetError(
+                    f"{folder}/manifest.json: feature {want['name']} has {key} {have.get(key)!r}; "
+                    f"the simulator writes {want[key]!r} (an edited manifest?)"
+                )

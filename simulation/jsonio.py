@@ -4,6 +4,7 @@ A non-finite float becomes ``null`` (the writer may add a reason beside it); num
 arrays become plain numbers and lists; tuples become lists. ``allow_nan=False`` then guarantees
 that nothing non-standard slips through.
 """
+
 from __future__ import annotations
 
 import contextlib

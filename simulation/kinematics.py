@@ -4,6 +4,7 @@ Computing the feet from the 9 joint positions and velocities is exact (they are 
 generalised coordinates), costs less than asking pybullet for link states, and is never a step
 old (NOTES-simulation.md, pitfall 4).
 """
+
 from __future__ import annotations
 
 import math
@@ -19,8 +20,14 @@ UPPER, LOWER, FOOT_COM_X, FOOT_COM_Z = range(4)
 
 def foot_geometry(body: BodyConfig) -> np.ndarray:
     """Leg lengths and the foot's centre of mass in the ankle frame (m), as the kernel reads them."""
-    return np.array([body.upper_leg_length, body.lower_leg_length,
-                     body.foot_length / 2.0 - body.heel_behind_ankle, -body.foot_height / 2.0])
+    return np.array(
+        [
+            body.upper_leg_length,
+            body.lower_leg_length,
+            body.foot_length / 2.0 - body.heel_behind_ankle,
+            -body.foot_height / 2.0,
+        ]
+    )
 
 
 @njit(cache=True)

@@ -5,6 +5,7 @@ second waits for the first, then reuses what it wrote. The lock file is never re
 while another process waits on it would let a third one in beside the second); the operating
 system releases the lock when its holder exits, however it exits.
 """
+
 from __future__ import annotations
 
 import contextlib

@@ -6,6 +6,7 @@ an existing folder only when it wrote that folder itself: such a folder holds a 
 its kind, and nothing besides the entries that kind writes. Anything else is the user's and is
 left alone.
 """
+
 from __future__ import annotations
 
 import fnmatch
@@ -34,12 +35,29 @@ class FolderKind:
     partial_keys: tuple[str, ...] = ()  # keys those files always have
 
 
-RUN = FolderKind("run", ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json"),
-                 "metrics.json", ("spec", "estimator", "trials", "test"))
-SUITE = FolderKind("suite", ("suite.json", "results.parquet", "cells/", "report.md", "report.html", "figures/",
-                             ".report-inputs", "numerics.json"), "suite.json",
-                   ("suite", "profile", "cells", "dataset_hash"),  # numerics.json: a regress run's
-                   "cells/*/cell.json", ("name", "spec", "status"))  # a suite interrupted before its suite.json
+RUN = FolderKind(
+    "run",
+    ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json"),
+    "metrics.json",
+    ("spec", "estimator", "trials", "test"),
+)
+SUITE = FolderKind(
+    "suite",
+    (
+        "suite.json",
+        "results.parquet",
+        "cells/",
+        "report.md",
+        "report.html",
+        "figures/",
+        ".report-inputs",
+        "numerics.json",
+    ),
+    "suite.json",
+    ("suite", "profile", "cells", "dataset_hash"),  # numerics.json: a regress run's
+    "cells/*/cell.json",
+    ("name", "spec", "status"),
+)  # a suite interrupted before its suite.json
 FIGURES = FolderKind("figures", ("features.png", "walker.png", "walk.gif"))  # ``bench data show``
 
 
@@ -72,8 +90,11 @@ def check_location(path: str | os.PathLike, what: str = "--out") -> Path:
 def _matches(entry: Path, patterns: tuple[str, ...]) -> bool:
     for pattern in patterns:
         is_folder = pattern.endswith("/")
-        if fnmatch.fnmatchcase(entry.name, pattern.rstrip("/")) and entry.is_dir() == is_folder \
-                and not entry.is_symlink():
+        if (
+            fnmatch.fnmatchcase(entry.name, pattern.rstrip("/"))
+            and entry.is_dir() == is_folder
+            and not entry.is_symlink()
+        ):
             return True
     return False
 
@@ -140,10 +161,15 @@ def claim(path: str | os.PathLike, kind: FolderKind, what: str = "--out") -> Pat
     path = check_location(path, what)
     if not owned(path, kind):
         foreign = foreign_entries(path, kind)
-        detail = f"it holds {', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}" if foreign else \
-            f"it has no walkbench {kind.name} marker"
-        raise ConfigError(f"{what} {path} holds something other than a {kind.name} folder written by walkbench "
-                          f"({detail}); choose another folder or empty it")
+        detail = (
+            f"it holds {', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}"
+            if foreign
+            else f"it has no walkbench {kind.name} marker"
+        )
+        raise ConfigError(
+            f"{what} {path} holds something other than a {kind.name} folder written by walkbench "
+            f"({detail}); choose another folder or empty it"
+        )
     return path
 
 

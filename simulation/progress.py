@@ -6,6 +6,7 @@ first: ``walks 38/380 (10 %), 52 s``. One helper for the whole pipeline: the dat
 use it directly; estimators never import it (they import nothing of ``simulation``) and get it
 from the harness as their ``fit(..., progress=progress_bar)`` argument.
 """
+
 from __future__ import annotations
 
 import sys
@@ -29,7 +30,7 @@ class PlainProgress:
         self._start = self._last_time = clock()
         self._last_count = 0
 
-    def __enter__(self) -> "PlainProgress":
+    def __enter__(self) -> PlainProgress:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -50,8 +51,11 @@ class PlainProgress:
             self._print(self.clock())
 
     def _print(self, now: float) -> None:
-        done = f"{self.count}/{self.total} ({100 * self.count / self.total:.0f} %)" if self.total else \
-            f"{self.count} {self.unit}".rstrip()
+        done = (
+            f"{self.count}/{self.total} ({100 * self.count / self.total:.0f} %)"
+            if self.total
+            else f"{self.count} {self.unit}".rstrip()
+        )
         extra = f", {self.postfix}" if self.postfix else ""
         print(f"{self.desc} {done}, {now - self._start:.0f} s{extra}", file=self.stream, flush=True)
         self._last_time, self._last_count = now, self.count

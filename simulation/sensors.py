@@ -6,30 +6,35 @@ the 7 bodies its distance to the root (the hip joint), its orientation and its a
 by vertex (fx0, fz0, fx1, fz1, ...), each averaged over the physics steps since the previous
 sample, then averaged in consecutive blocks of 4 (as in the thesis author's code).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from .biped import BODIES
+from .vocabulary import META_COLUMNS, label_schema
 
-LABELS = ({"name": "slope", "unit": "deg"}, {"name": "compliance", "unit": "N/m"})
-META = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+LABELS = tuple(label_schema())
+META = META_COLUMNS
 
 
 def feature_schema(n_vertices: int = 22, block: int = 4) -> list[dict]:
     """Every feature column with its group and unit, in sample order."""
-    schema = [{"name": "torso_vx", "group": "state", "unit": "m/s"},
-              {"name": "torso_vz", "group": "state", "unit": "m/s"}]
+    schema = [
+        {"name": "torso_vx", "group": "state", "unit": "m/s"},
+        {"name": "torso_vz", "group": "state", "unit": "m/s"},
+    ]
     for body in BODIES:
-        schema += [{"name": f"{body}_dist", "group": "state", "unit": "m"},
-                   {"name": f"{body}_angle", "group": "state", "unit": "rad"},
-                   {"name": f"{body}_angvel", "group": "state", "unit": "rad/s"}]
+        schema += [
+            {"name": f"{body}_dist", "group": "state", "unit": "m"},
+            {"name": f"{body}_angle", "group": "state", "unit": "rad"},
+            {"name": f"{body}_angvel", "group": "state", "unit": "rad/s"},
+        ]
     components = 2 * n_vertices
     if components % block:
         raise ValueError(f"{components} force components do not split into blocks of {block}")
     for foot in ("r_foot", "l_foot"):
-        schema += [{"name": f"{foot}_force{k}", "group": "forces", "unit": "N"}
-                   for k in range(components // block)]
+        schema += [{"name": f"{foot}_force{k}", "group": "forces", "unit": "N"} for k in range(components // block)]
     return schema
 
 

@@ -4,6 +4,7 @@ Fig. 1.1 is drawn from the stored samples. The walker pictures (Fig. 1.2 and the
 poses, which the dataset does not store: the walk is simulated again from the manifest's config
 and seed, which reproduces it exactly (the same samples, checked against the stored ones).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -31,8 +32,14 @@ def _replay(manifest: dict, episode: int, seconds: float):
 
     def record(t, biped, contact, controller):
         q, _ = biped.joint_states()
-        frames.append({"t": t, "points": skeleton(q, config.sim.body),
-                       "forces": contact.vertex_force.copy(), "state": controller.fsm_state()})
+        frames.append(
+            {
+                "t": t,
+                "points": skeleton(q, config.sim.body),
+                "forces": contact.vertex_force.copy(),
+                "state": controller.fsm_state(),
+            }
+        )
 
     walk = simulate(config.sim, terrain, min(seconds, config.seconds), record=record)
     return terrain, frames, walk
@@ -61,8 +68,7 @@ def _draw_walker(ax, terrain, frame, x_window=2.0, force_scale=0.004):
 
 def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> list[Path]:
     """Write ``features.png``, ``walker.png`` and ``walk.gif`` for the first walk of ``split``."""
-    if isinstance(gif_seconds, bool) or not isinstance(gif_seconds, (int, float)) \
-            or not 0 < gif_seconds <= MAX_SECONDS:
+    if isinstance(gif_seconds, bool) or not isinstance(gif_seconds, (int, float)) or not 0 < gif_seconds <= MAX_SECONDS:
         raise ConfigError(f"gif-seconds must be in (0, {MAX_SECONDS:.0f}], got {gif_seconds}")
     if split not in SPLITS:
         raise DatasetError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
@@ -110,9 +116,12 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     # Fig. 1.2: the walker at several instants, foot forces drawn; and the GIF.
     terrain, frames, replay = _replay(manifest, episode, gif_seconds)
     stored = walk[walk["t"] <= replay.t[-1] + 1e-9]
-    if len(replay.t) >= len(stored) and not np.allclose(replay.features[: len(stored)],
-                                                        stored[[f["name"] for f in manifest["features"]]].to_numpy(),
-                                                        rtol=1e-5, atol=1e-4):
+    if len(replay.t) >= len(stored) and not np.allclose(
+        replay.features[: len(stored)],
+        stored[[f["name"] for f in manifest["features"]]].to_numpy(),
+        rtol=1e-5,
+        atol=1e-4,
+    ):
         raise DatasetError(f"walk {episode} does not replay to the stored samples (made by other code?)")
     picks = np.linspace(0, len(frames) - 1, 6).astype(int)
     fig, axes = plt.subplots(2, 3, figsize=(10, 6.5))

@@ -1,4 +1,5 @@
 """The piecewise-linear ground of section 4.1.2: repeated chunks of slopes (m1, 0, -m1)."""
+
 from __future__ import annotations
 
 import functools
@@ -25,7 +26,7 @@ class Terrain:
     length: float
 
     @classmethod
-    def generate(cls, config: TerrainConfig, distance: float, rng: np.random.Generator) -> "Terrain":
+    def generate(cls, config: TerrainConfig, distance: float, rng: np.random.Generator) -> Terrain:
         """Draw enough chunks to cover ``distance`` metres ahead of x = 0.
 
         The walk starts at x = 0 in the middle of the first chunk's flat segment, so the first
@@ -43,7 +44,7 @@ class Terrain:
         return cls.from_segments(slope, kp, length, start)
 
     @classmethod
-    def from_segments(cls, slope_rad, kp, length: float, start: float) -> "Terrain":
+    def from_segments(cls, slope_rad, kp, length: float, start: float) -> Terrain:
         """Build a continuous terrain from per-segment slopes (rad) and stiffnesses (N/m)."""
         slope = np.asarray(slope_rad, dtype=np.float64)
         kp = np.asarray(kp, dtype=np.float64)
@@ -56,7 +57,7 @@ class Terrain:
         return cls(x0=x0, h0=h0, slope=slope, kp=kp, length=float(length))
 
     @classmethod
-    def flat(cls, kp: float = 2000.0, length: float = 4.0, n_segments: int = 60) -> "Terrain":
+    def flat(cls, kp: float = 2000.0, length: float = 4.0, n_segments: int = 60) -> Terrain:
         """Level ground of one stiffness, for tests and demonstrations."""
         return cls.from_segments(np.zeros(n_segments), np.full(n_segments, kp), length, -2 * length)
 

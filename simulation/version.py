@@ -1,4 +1,5 @@
 """The code version stamped on everything generated: package version plus a hash of the sources."""
+
 from __future__ import annotations
 
 import functools
@@ -7,7 +8,7 @@ from importlib import metadata
 from pathlib import Path
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def source_digest(package_dir: str) -> str:
     """Hash of every ``.py`` file of a package folder, so that a code change changes the version."""
     digest = hashlib.sha256()

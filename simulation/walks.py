@@ -7,6 +7,7 @@ it is the walk its name says, its arrays have the right shapes) and simulates on
 that fails the check is simulated again. The arrays are stored as they are, so a resumed dataset
 has the same bytes, and the same content hash, as one made in a single run.
 """
+
 from __future__ import annotations
 
 import json

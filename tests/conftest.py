@@ -1,4 +1,5 @@
 """Shared test set-up: a private cache folder, so tests never touch the user's cache."""
+
 import os
 import tempfile
 

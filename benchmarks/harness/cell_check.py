@@ -5,6 +5,7 @@ A cell counts as done only when its record parses, and for an ``ok`` cell, when 
 ``n_test`` rows, the model's ``estimator.json`` exists, and every file still has the sha256 recorded
 in ``cell.json`` when the cell finished. Anything else is a broken cell: it is run again.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,8 +29,12 @@ def _run_is_intact(run: Path, recorded: dict | None) -> bool:
         document = json.loads((run / "metrics.json").read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return False
-    if not isinstance(document, dict) or not all(k in document for k in METRICS_KEYS) \
-            or not isinstance(document["trials"], list) or not isinstance(document["n_test"], int):
+    if (
+        not isinstance(document, dict)
+        or not all(k in document for k in METRICS_KEYS)
+        or not isinstance(document["trials"], list)
+        or not isinstance(document["n_test"], int)
+    ):
         return False
     if not (run / "model" / "estimator.json").is_file():
         return False
@@ -58,8 +63,12 @@ def finished(folder: Path) -> dict | None:
         record = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
-    if not isinstance(record, dict) or record.get("status") not in ("ok", "skipped") \
-            or not isinstance(record.get("spec"), dict) or not isinstance(record.get("name"), str):
+    if (
+        not isinstance(record, dict)
+        or record.get("status") not in ("ok", "skipped")
+        or not isinstance(record.get("spec"), dict)
+        or not isinstance(record.get("name"), str)
+    ):
         return None
     if record["status"] == "ok" and not _run_is_intact(folder / "run", record.get("files")):
         return None

@@ -1,4 +1,5 @@
 """``bench check-estimator`` and the pytest helper: the conformance suite on a tiny real dataset."""
+
 from __future__ import annotations
 
 import functools
@@ -11,7 +12,7 @@ from .data import load_splits
 from .runner import resolve_estimator
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def tiny_dataset() -> str:
     """Three 4-second walks in the cache: enough windows to exercise an estimator, made once."""
     return str(generate(make_config("quick", episodes=3, seconds=4.0, seed=5), jobs=1))

@@ -5,6 +5,7 @@ targets (``both``, ``slope``, ``compliance``), reading groups from the manifest'
 index ranges. Features and targets are z-scored with training statistics (section 4.3.2); a
 constant column (two of the state values are) keeps its mean and gets a standard deviation of 1.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,12 +14,9 @@ import numpy as np
 
 from estimators.windows import WindowSet
 from simulation.dataset import SPLITS, load_manifest, load_split
-from simulation.integrity import check_columns
 from simulation.errors import ConfigError
-
-FEATURE_GROUPS = ("all", "state", "forces")
-TARGETS = {"both": ("slope", "compliance"), "slope": ("slope",), "compliance": ("compliance",)}
-META_COLUMNS = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+from simulation.integrity import check_columns
+from simulation.vocabulary import FEATURE_GROUPS, META_COLUMNS, TARGET_SETS
 
 
 def select_features(manifest: dict, group: str) -> list[dict]:
@@ -30,9 +28,9 @@ def select_features(manifest: dict, group: str) -> list[dict]:
 
 
 def select_targets(targets: str) -> list[str]:
-    if targets not in TARGETS:
-        raise ConfigError(f"unknown targets {targets!r}; known: {', '.join(TARGETS)}")
-    return list(TARGETS[targets])
+    if targets not in TARGET_SETS:
+        raise ConfigError(f"unknown targets {targets!r}; known: {', '.join(TARGET_SETS)}")
+    return list(TARGET_SETS[targets])
 
 
 @dataclass
@@ -55,8 +53,15 @@ def _standardise(values: np.ndarray):
     return mean, std
 
 
-def load_splits(folder, *, window: int, features: str = "all", targets: str = "both",
-                frames: dict | None = None, stats: dict | None = None) -> Splits:
+def load_splits(
+    folder,
+    *,
+    window: int,
+    features: str = "all",
+    targets: str = "both",
+    frames: dict | None = None,
+    stats: dict | None = None,
+) -> Splits:
     """Window sets for train/val/test. ``stats`` (from another dataset's training split) overrides
     the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks."""
     if not isinstance(window, int) or window < 1:
@@ -73,8 +78,9 @@ def load_splits(folder, *, window: int, features: str = "all", targets: str = "b
         f_mean, f_std = _standardise(train[names].to_numpy(np.float64))
         t_mean, t_std = _standardise(train[target_names].to_numpy(np.float64))
     else:
-        f_mean, f_std, t_mean, t_std = (np.asarray(stats[k]) for k in ("feature_mean", "feature_std",
-                                                                        "target_mean", "target_std"))
+        f_mean, f_std, t_mean, t_std = (
+            np.asarray(stats[k]) for k in ("feature_mean", "feature_std", "target_mean", "target_std")
+        )
     sets = {}
     for split in SPLITS:
         frame = frames[split]
@@ -84,15 +90,28 @@ def load_splits(folder, *, window: int, features: str = "all", targets: str = "b
         sets[split] = WindowSet(
             features=((frame[names].to_numpy(np.float64) - f_mean) / f_std).astype(np.float32),
             targets=((frame[target_names].to_numpy(np.float64) - t_mean) / t_std).astype(np.float32),
-            walk_starts=walk_starts, window=window, schema=schema, target_names=target_names,
-            feature_mean=f_mean, feature_std=f_std, target_mean=t_mean, target_std=t_std,
-            manifest=manifest, meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame})
+            walk_starts=walk_starts,
+            window=window,
+            schema=schema,
+            target_names=target_names,
+            feature_mean=f_mean,
+            feature_std=f_std,
+            target_mean=t_mean,
+            target_std=t_std,
+            manifest=manifest,
+            meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame},
+        )
     return Splits(sets["train"], sets["val"], sets["test"], manifest)
 
 
 def stats_of(window_set: WindowSet) -> dict:
     """The z-scoring statistics of a window set, JSON-able (saved with a run for ``bench eval``)."""
-    return {"feature_mean": window_set.feature_mean.tolist(), "feature_std": window_set.feature_std.tolist(),
-            "target_mean": window_set.target_mean.tolist(), "target_std": window_set.target_std.tolist(),
-            "features": [f["name"] for f in window_set.schema], "targets": list(window_set.target_names),
-            "feature_schema": [dict(f) for f in window_set.schema]}
+    return {
+        "feature_mean": window_set.feature_mean.tolist(),
+        "feature_std": window_set.feature_std.tolist(),
+        "target_mean": window_set.target_mean.tolist(),
+        "target_std": window_set.target_std.tolist(),
+        "features": [f["name"] for f in window_set.schema],
+        "targets": list(window_set.target_names),
+        "feature_schema": [dict(f) for f in window_set.schema],
+    }

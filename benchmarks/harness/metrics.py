@@ -1,4 +1,5 @@
 """Error metrics: pure functions of arrays, no I/O, no plotting (cf. rliable's ``metrics.py``)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,8 +12,12 @@ def error_summary(error: np.ndarray) -> dict[str, float]:
     error = np.asarray(error, dtype=np.float64)
     if error.size == 0:
         return {"mean": float("nan"), "std": float("nan"), "rmse": float("nan"), "mae": float("nan")}
-    return {"mean": float(error.mean()), "std": float(error.std()),
-            "rmse": float(np.sqrt((error ** 2).mean())), "mae": float(np.abs(error).mean())}
+    return {
+        "mean": float(error.mean()),
+        "std": float(error.std()),
+        "rmse": float(np.sqrt((error**2).mean())),
+        "mae": float(np.abs(error).mean()),
+    }
 
 
 def target_metrics(prediction: np.ndarray, truth: np.ndarray, scale: float, boundary_dist: np.ndarray) -> dict:
@@ -33,7 +38,7 @@ def target_metrics(prediction: np.ndarray, truth: np.ndarray, scale: float, boun
 def last_step_loss(prediction: np.ndarray, truth: np.ndarray) -> float:
     """MSE of ``(n, targets)`` predictions, summed over targets (the many-to-one validation loss)."""
     error = np.asarray(prediction, np.float64) - np.asarray(truth, np.float64)
-    return float((error ** 2).mean(axis=0).sum())
+    return float((error**2).mean(axis=0).sum())
 
 
 def select_trial(losses) -> int:

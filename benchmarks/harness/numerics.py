@@ -10,6 +10,7 @@ back in that process (``in_effect``) and recorded with the results.
 
 Users' own runs keep native speed; only ``bench regress`` pins.
 """
+
 from __future__ import annotations
 
 import os

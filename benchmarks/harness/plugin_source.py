@@ -7,6 +7,7 @@ lists, found from the plugin's entry point (or from the module's top-level packa
 point names the class), and always the files of that top-level package as they are on disk: an
 editable install's RECORD lists only a path hook, not the code.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -44,8 +45,12 @@ def _package_files(cls) -> list[tuple[str, Path]]:
     top = importlib.import_module(cls.__module__.split(".")[0])
     folders = [Path(p) for p in getattr(top, "__path__", [])]
     if folders:
-        return sorted((str(f.relative_to(folder)), f) for folder in folders for f in folder.rglob("*")
-                      if f.is_file() and _is_code_file(f.relative_to(folder)))
+        return sorted(
+            (str(f.relative_to(folder)), f)
+            for folder in folders
+            for f in folder.rglob("*")
+            if f.is_file() and _is_code_file(f.relative_to(folder))
+        )
     source = getattr(top, "__file__", None)
     return [(Path(source).name, Path(source))] if source else []
 

@@ -19,6 +19,7 @@ Every gated metric is an error or a loss: lower is better. Timings are shown, ne
 The baseline also records the dataset's hash and the numerics it was made with: when the data
 changed, regress says so first, since then every metric moves and no estimator is to blame.
 """
+
 from __future__ import annotations
 
 import json
@@ -41,9 +42,11 @@ NUMERICS = "numerics.json"  # what the run's process computed with, written besi
 THREADS = 1  # torch threads in the reference run: the same on a 2-core and a 64-core machine
 TOLERANCE = {"k": 4.0, "rel": 1e-4, "abs": 1e-6}
 #: The perturbations ``--update`` measures rounding noise under: (label, pinned kernels, threads).
-NOISE_RUNS = (("AVX2 kernels, 2 threads", True, 2),
-              ("native kernels, 1 thread", False, 1),
-              ("native kernels, 2 threads", False, 2))
+NOISE_RUNS = (
+    ("AVX2 kernels, 2 threads", True, 2),
+    ("native kernels, 1 thread", False, 1),
+    ("native kernels, 2 threads", False, 2),
+)
 RULE = "lower is better; a metric regresses when now > baseline + max(k * noise, rel * |baseline|, abs)"
 
 
@@ -55,8 +58,17 @@ def run_in_child(suite: str, folder: Path, *, pinned: bool, threads: int, force:
     they are set. Its output passes through; a user error it reports becomes ours (one line, exit 2).
     """
     env = numerics.pinned_env() if pinned else None
-    argv = [sys.executable, "-m", "benchmarks.harness.regress", "--child", suite, str(folder), str(threads),
-            "force" if force else "reuse", "pinned" if pinned else "native"]
+    argv = [
+        sys.executable,
+        "-m",
+        "benchmarks.harness.regress",
+        "--child",
+        suite,
+        str(folder),
+        str(threads),
+        "force" if force else "reuse",
+        "pinned" if pinned else "native",
+    ]
     code, error = _stream(argv, env)
     if code == 2 and error:
         raise ConfigError(error)
@@ -112,8 +124,15 @@ def _child(argv: list[str]) -> int:
     try:
         # The kernels and thread count are part of each cell's cache key: a cell that a plain
         # `bench suite` computed into the same folder is never taken for a pinned one.
-        folder = run_suite(suite, profile="quick", jobs=1, threads=int(threads), out=out, force=mode == "force",
-                           numerics=f"{kernels} kernels, {threads} thread(s)")
+        folder = run_suite(
+            suite,
+            profile="quick",
+            jobs=1,
+            threads=int(threads),
+            out=out,
+            force=mode == "force",
+            numerics=f"{kernels} kernels, {threads} thread(s)",
+        )
     except WalkbenchError as exc:
         print(f"bench: error: {exc}", file=sys.stderr)
         return 2
@@ -126,12 +145,17 @@ def _child(argv: list[str]) -> int:
 
 # -- reading results -----------------------------------------------------------------------------
 def current_metrics(folder: Path) -> tuple[dict, dict, str]:
-    """(metrics, train seconds, dataset hash) of a finished regress suite; metrics keyed ``cell`` -> ``target.metric``."""
+    """(metrics, train seconds, dataset hash) of a finished regress suite.
+
+    The metrics are keyed ``cell`` -> ``target.metric``."""
     import pandas as pd
 
     suite_doc = json.loads((folder / "suite.json").read_text())
-    failed = [f"{c['name']} ({c['status']}: {c.get('error') or c.get('reason')})"
-              for c in suite_doc["cells"] if c["status"] != "ok"]
+    failed = [
+        f"{c['name']} ({c['status']}: {c.get('error') or c.get('reason')})"
+        for c in suite_doc["cells"]
+        if c["status"] != "ok"
+    ]
     if failed:
         raise RuntimeError(f"regress cells did not finish: {'; '.join(failed)}")
     frame = pd.read_parquet(folder / RESULTS)
@@ -176,7 +200,9 @@ def _replaceable_baseline(path: Path) -> dict | None:
     except (OSError, json.JSONDecodeError, UnicodeDecodeError):
         document = None
     if not (isinstance(document, dict) and "suite" in document and isinstance(document.get("metrics"), dict)):
-        raise ConfigError(f"{path} is not a walkbench baseline; --update will not overwrite it (choose another --baseline)")
+        raise ConfigError(
+            f"{path} is not a walkbench baseline; --update will not overwrite it (choose another --baseline)"
+        )
     return document
 
 
@@ -217,11 +243,20 @@ def compare(baseline: dict, values: dict) -> list[dict]:
             new = values.get(cell, {}).get(key)
             allowed = allowance(baseline, cell, key)
             if new is None:
-                worse.append({"cell": cell, "metric": key, "baseline": old, "now": None, "allowed": allowed,
-                              "change": "missing"})
+                worse.append(
+                    {"cell": cell, "metric": key, "baseline": old, "now": None, "allowed": allowed, "change": "missing"}
+                )
             elif new > old + allowed:
-                worse.append({"cell": cell, "metric": key, "baseline": old, "now": new, "allowed": allowed,
-                              "change": f"+{(new - old) / abs(old) * 100:.3f} %" if old else f"+{new - old:.3g}"})
+                worse.append(
+                    {
+                        "cell": cell,
+                        "metric": key,
+                        "baseline": old,
+                        "now": new,
+                        "allowed": allowed,
+                        "change": f"+{(new - old) / abs(old) * 100:.3f} %" if old else f"+{new - old:.3g}",
+                    }
+                )
     return worse
 
 
@@ -235,8 +270,15 @@ def measure_noise(reference: dict, perturbed: list[dict]) -> dict:
     """
     noise = {}
     for cell, metrics in reference.items():
-        relative = max((abs(run.get(cell, {}).get(key, value) - value) / abs(value)
-                        for run in perturbed for key, value in metrics.items() if value), default=0.0)
+        relative = max(
+            (
+                abs(run.get(cell, {}).get(key, value) - value) / abs(value)
+                for run in perturbed
+                for key, value in metrics.items()
+                if value
+            ),
+            default=0.0,
+        )
         noise[cell] = {key: relative * abs(value) for key, value in metrics.items()}
     return noise
 
@@ -264,14 +306,17 @@ def regress(baseline_path=DEFAULT_BASELINE, *, update: bool = False, out=None, s
             outputs.claim(_noise_folder(folder, k), outputs.SUITE)
     log(f"regress: suite {suite}, quick profile, AVX2 kernels, {THREADS} torch thread")
     try:
-        reference_numerics, values, timings, dataset_hash = _measure(suite, folder, pinned=True, threads=THREADS,
-                                                                     force=False)
+        reference_numerics, values, timings, dataset_hash = _measure(
+            suite, folder, pinned=True, threads=THREADS, force=False
+        )
     except RuntimeError as exc:
         log(f"regress: {exc}")
         return 1
     if not numerics.pinned_in_effect(reference_numerics):
-        log(f"regress: note: the AVX2 pins did not take effect here (torch {reference_numerics['torch_capability']}, "
-            f"numpy AVX-512 kernels {reference_numerics['numpy_avx512_kernels']}); the noise tolerance still applies")
+        log(
+            f"regress: note: the AVX2 pins did not take effect here (torch {reference_numerics['torch_capability']}, "
+            f"numpy AVX-512 kernels {reference_numerics['numpy_avx512_kernels']}); the noise tolerance still applies"
+        )
     if update:
         return _update(baseline_path, baseline, suite, folder, values, timings, dataset_hash, reference_numerics, log)
     return _report(baseline, values, timings, dataset_hash, reference_numerics, log)
@@ -290,15 +335,22 @@ def _measure(suite: str, folder: Path, *, pinned: bool, threads: int, force: boo
 def _report(baseline, values, timings, dataset_hash, now_numerics, log) -> int:
     made = baseline.get("numerics", {})
     if baseline.get("dataset_hash") and baseline["dataset_hash"] != dataset_hash:
-        log(f"the data changed, not an estimator: the regress dataset hashes {dataset_hash[:16]}, the baseline's "
+        log(
+            f"the data changed, not an estimator: the regress dataset hashes {dataset_hash[:16]}, the baseline's "
             f"{baseline['dataset_hash'][:16]} (simulation code or dataset config changed); every metric below "
-            f"compares different data: if the change is meant, rewrite the baseline with `bench regress --update`")
+            f"compares different data: if the change is meant, rewrite the baseline with `bench regress --update`"
+        )
     made_libraries, now_libraries = made.get("libraries", {}), now_numerics.get("libraries", {})
-    changed = [f"{name} {version} -> {now_libraries.get(name, 'not recorded')}"
-               for name, version in made_libraries.items() if now_libraries.get(name) != version]
+    changed = [
+        f"{name} {version} -> {now_libraries.get(name, 'not recorded')}"
+        for name, version in made_libraries.items()
+        if now_libraries.get(name) != version
+    ]
     if changed:
-        log(f"the libraries changed since the baseline was made: {', '.join(changed)} (a new release can "
-            f"round differently; if metrics regressed below, rerun with the baseline's versions to tell)")
+        log(
+            f"the libraries changed since the baseline was made: {', '.join(changed)} (a new release can "
+            f"round differently; if metrics regressed below, rerun with the baseline's versions to tell)"
+        )
     log(f"baseline numerics: {_describe(made)}")
     log(f"these numerics:    {_describe(now_numerics)}")
     old_timings = baseline.get("timings_seconds_not_gated", {})
@@ -310,27 +362,34 @@ def _report(baseline, values, timings, dataset_hash, now_numerics, log) -> int:
     n = sum(len(v) for v in baseline["metrics"].values())
     tolerance = baseline["tolerance"]
     if not worse:
-        log(f"no regression: {n} metrics within tolerance ({tolerance['k']:g} x measured noise, "
-            f"at least {tolerance['rel']:g} relative)")
+        log(
+            f"no regression: {n} metrics within tolerance ({tolerance['k']:g} x measured noise, "
+            f"at least {tolerance['rel']:g} relative)"
+        )
         return 0
     log(f"{len(worse)} of {n} metrics regressed:")
     log(f"{'cell':<6} {'metric':<24} {'baseline':>12} {'now':>12} {'allowed +':>11} {'change':>10}")
     for row in worse:
         now = "missing" if row["now"] is None else f"{row['now']:.6g}"
-        log(f"{row['cell']:<6} {row['metric']:<24} {row['baseline']:>12.6g} {now:>12} {row['allowed']:>11.3g} "
-            f"{row['change']:>10}")
+        log(
+            f"{row['cell']:<6} {row['metric']:<24} {row['baseline']:>12.6g} {now:>12} {row['allowed']:>11.3g} "
+            f"{row['change']:>10}"
+        )
     return 1
 
 
 def _update(baseline_path, baseline, suite, folder, values, timings, dataset_hash, reference_numerics, log) -> int:
-    perturbed, runs = [], [{"label": "reference: AVX2 kernels, 1 thread", "numerics": reference_numerics,
-                            "train_seconds": timings}]
+    perturbed, runs = (
+        [],
+        [{"label": "reference: AVX2 kernels, 1 thread", "numerics": reference_numerics, "train_seconds": timings}],
+    )
     for k, (label, pinned, threads) in enumerate(NOISE_RUNS):
         log(f"noise run {k + 1}/{len(NOISE_RUNS)}: {label}")
         noise_folder = _noise_folder(folder, k)
         try:
-            run_numerics, run_values, run_timings, run_hash = _measure(suite, noise_folder, pinned=pinned,
-                                                                       threads=threads, force=True)
+            run_numerics, run_values, run_timings, run_hash = _measure(
+                suite, noise_folder, pinned=pinned, threads=threads, force=True
+            )
         except RuntimeError as exc:
             log(f"regress: {exc}")
             return 1
@@ -345,9 +404,18 @@ def _update(baseline_path, baseline, suite, folder, values, timings, dataset_has
         for key, new in metrics.items():
             before = old.get(cell, {}).get(key)
             log(f"  {cell:<6} {key:<24} {before!s:>22} -> {new!r:<22} noise {noise[cell][key]:.3g}")
-    document = {"suite": suite, "profile": "quick", "rule": RULE, "tolerance": dict(TOLERANCE),
-                "dataset_hash": dataset_hash, "numerics": reference_numerics, "metrics": values, "noise": noise,
-                "noise_runs": runs, "timings_seconds_not_gated": timings}
+    document = {
+        "suite": suite,
+        "profile": "quick",
+        "rule": RULE,
+        "tolerance": dict(TOLERANCE),
+        "dataset_hash": dataset_hash,
+        "numerics": reference_numerics,
+        "metrics": values,
+        "noise": noise,
+        "noise_runs": runs,
+        "timings_seconds_not_gated": timings,
+    }
     baseline_path.parent.mkdir(parents=True, exist_ok=True)
     jsonio.write(baseline_path, document, sort_keys=True)
     log(f"baseline {baseline_path} updated")
@@ -357,9 +425,11 @@ def _update(baseline_path, baseline, suite, folder, values, timings, dataset_has
 def _describe(record: dict) -> str:
     if not record:
         return "not recorded"
-    return (f"{record.get('cpu')}, numpy {record.get('numpy')} (AVX-512 kernels "
-            f"{'on' if record.get('numpy_avx512_kernels') else 'off'}), torch {record.get('torch')} "
-            f"({record.get('torch_capability')}, {record.get('torch_threads')} thread(s))")
+    return (
+        f"{record.get('cpu')}, numpy {record.get('numpy')} (AVX-512 kernels "
+        f"{'on' if record.get('numpy_avx512_kernels') else 'off'}), torch {record.get('torch')} "
+        f"({record.get('torch_capability')}, {record.get('torch_threads')} thread(s))"
+    )
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 A damaged or edited file is a ``ConfigError`` in one line naming the file, never a traceback; a
 model whose files do not load (a truncated npz, a pickle where tensors belong) is refused the same way.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,26 +19,43 @@ SCALING_KEYS = ("feature_mean", "feature_std", "target_mean", "target_std", "fea
 def read_document(run_folder: Path) -> dict:
     """A run's ``metrics.json`` with the entries ``bench eval`` reads, of the types it reads them as."""
     path = run_folder / "metrics.json"
-    document = jsonio.read(path, missing=f"{run_folder} is not a run folder (no metrics.json)",
-                           hint="rerun `bench run`", error=ConfigError)
+    document = jsonio.read(
+        path, missing=f"{run_folder} is not a run folder (no metrics.json)", hint="rerun `bench run`", error=ConfigError
+    )
     spec = document.get("spec") if isinstance(document, dict) else None
     scaling = document.get("scaling") if isinstance(document, dict) else None
     estimator = document.get("estimator") if isinstance(document, dict) else None
-    if not (isinstance(spec, dict) and isinstance(scaling, dict) and isinstance(estimator, dict)
-            and isinstance(estimator.get("name"), str) and isinstance(spec.get("window"), int)
-            and isinstance(spec.get("features"), str) and isinstance(spec.get("targets"), str)
-            and all(isinstance(scaling.get(k), list) for k in SCALING_KEYS)):
-        raise ConfigError(f"{path} is malformed (it needs spec.window/features/targets, estimator.name and "
-                          f"scaling {', '.join(SCALING_KEYS)}); rerun `bench run`")
+    if not (
+        isinstance(spec, dict)
+        and isinstance(scaling, dict)
+        and isinstance(estimator, dict)
+        and isinstance(estimator.get("name"), str)
+        and isinstance(spec.get("window"), int)
+        and isinstance(spec.get("features"), str)
+        and isinstance(spec.get("targets"), str)
+        and all(isinstance(scaling.get(k), list) for k in SCALING_KEYS)
+    ):
+        raise ConfigError(
+            f"{path} is malformed (it needs spec.window/features/targets, estimator.name and "
+            f"scaling {', '.join(SCALING_KEYS)}); rerun `bench run`"
+        )
     n_features, n_targets = len(scaling["features"]), len(scaling["targets"])
-    if len(scaling["feature_mean"]) != n_features or len(scaling["feature_std"]) != n_features \
-            or len(scaling["target_mean"]) != n_targets or len(scaling["target_std"]) != n_targets:
-        raise ConfigError(f"{path} is malformed: its scaling statistics do not match its {n_features} features "
-                          f"and {n_targets} targets")
+    if (
+        len(scaling["feature_mean"]) != n_features
+        or len(scaling["feature_std"]) != n_features
+        or len(scaling["target_mean"]) != n_targets
+        or len(scaling["target_std"]) != n_targets
+    ):
+        raise ConfigError(
+            f"{path} is malformed: its scaling statistics do not match its {n_features} features "
+            f"and {n_targets} targets"
+        )
     for key in ("feature_mean", "feature_std", "target_mean", "target_std"):
         if not all(_plausible(v, positive=key.endswith("std")) for v in scaling[key]):
-            raise ConfigError(f"{path} is malformed: scaling.{key} must hold finite numbers"
-                              f"{' in (0, 1e12]' if key.endswith('std') else ''}; rerun `bench run`")
+            raise ConfigError(
+                f"{path} is malformed: scaling.{key} must hold finite numbers"
+                f"{' in (0, 1e12]' if key.endswith('std') else ''}; rerun `bench run`"
+            )
     return document
 
 
@@ -60,11 +78,15 @@ def feature_difference(trained: list, schema: list[dict]) -> str | None:
         missing = [n for n in trained_names if n not in names]
         extra = [n for n in names if n not in trained_names]
         if missing or extra:
-            parts = ([f"the dataset lacks {', '.join(map(str, missing[:4]))}"] if missing else []) + \
-                    ([f"the model was not trained on {', '.join(extra[:4])}"] if extra else [])
+            parts = ([f"the dataset lacks {', '.join(map(str, missing[:4]))}"] if missing else []) + (
+                [f"the model was not trained on {', '.join(extra[:4])}"] if extra else []
+            )
             return f"{len(names)} features against the model's {len(trained_names)}: {'; '.join(parts)}"
         first = next(k for k, (a, b) in enumerate(zip(trained_names, names)) if a != b)
-        return f"the same features in another order (position {first}: {names[first]} where the model has {trained_names[first]})"
+        return (
+            f"the same features in another order (position {first}: {names[first]} "
+            f"where the model has {trained_names[first]})"
+        )
     for was, now in zip(trained, schema):
         if isinstance(was, dict):
             for key in ("group", "unit"):
@@ -86,5 +108,7 @@ def load_model(cls, model_folder: Path):
     except Exception as exc:  # noqa: BLE001 - json, numpy, torch and the estimator's own checks
         # torch's message for a refused pickle advises loading it unsafely: give only its type.
         message = "" if "weights_only" in str(exc) else str(exc).splitlines()[0][:200] if str(exc) else ""
-        raise ConfigError(f"{model_folder} cannot be loaded ({type(exc).__name__}{': ' + message if message else ''}); "
-                          f"the model files are damaged or were not written by walkbench (nothing in them was run)") from None
+        raise ConfigError(
+            f"{model_folder} cannot be loaded ({type(exc).__name__}{': ' + message if message else ''}); "
+            f"the model files are damaged or were not written by walkbench (nothing in them was run)"
+        ) from None

@@ -5,6 +5,7 @@ the test walks; the run's result is the trial with the lowest validation loss; e
 metrics are kept for intervals. The folder holds ``metrics.json``, ``predictions.parquet``, the
 selected trial's model (``model/``) and three figures as in Fig. 5.3.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -27,6 +28,7 @@ from simulation import cache, jsonio, outputs
 from simulation.dataset import generate, make_config, verify
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.progress import progress_bar, say
+from simulation.vocabulary import TARGETS, cpu_count
 
 from . import metrics
 from .data import load_splits, stats_of
@@ -60,12 +62,15 @@ def estimator_params(cls, spec: RunSpec) -> tuple[dict, list[str]]:
     """The hyperparameters a trial gets, and the spec flags that do not apply to this estimator."""
     names = set(cls._param_names())
     if "seed" in spec.params:
-        raise ConfigError("--param seed: the seed is a flag of its own (--seed, or seed in a suite); "
-                          "trials take seed, seed + 1, ...")
+        raise ConfigError(
+            "--param seed: the seed is a flag of its own (--seed, or seed in a suite); trials take seed, seed + 1, ..."
+        )
     unknown = sorted(set(spec.params) - names)
     if unknown:
-        raise ConfigError(f"unknown --param {', '.join(unknown)} for {spec.estimator}; "
-                          f"it takes: {', '.join(sorted(names - {'seed'})) or 'none'}")
+        raise ConfigError(
+            f"unknown --param {', '.join(unknown)} for {spec.estimator}; "
+            f"it takes: {', '.join(sorted(names - {'seed'})) or 'none'}"
+        )
     params = dict(cls.quick_params()) if spec.profile == "quick" else {}
     not_applicable = []
     for flag in ("width", "epochs", "patience"):
@@ -95,8 +100,10 @@ def check_window_fits_profile(spec: RunSpec) -> None:
     config = make_config(spec.profile)
     longest = int(config.seconds * config.sim.sensors.rate_hz)
     if spec.window > longest:
-        raise ConfigError(f"no window of {spec.window} samples in the {spec.profile} profile's walks "
-                          f"({config.seconds:g} s, {longest} samples at most); choose a shorter --window")
+        raise ConfigError(
+            f"no window of {spec.window} samples in the {spec.profile} profile's walks "
+            f"({config.seconds:g} s, {longest} samples at most); choose a shorter --window"
+        )
 
 
 def check_windows(splits, window: int) -> None:
@@ -106,8 +113,10 @@ def check_windows(splits, window: int) -> None:
         if len(windows) == 0:
             lengths = np.diff(windows.walk_starts)
             longest = int(lengths.max()) if lengths.size else 0
-            raise ConfigError(f"no {split} window of {window} samples: the longest {split} walk has {longest} "
-                              f"samples; choose a shorter --window or longer walks")
+            raise ConfigError(
+                f"no {split} window of {window} samples: the longest {split} walk has {longest} "
+                f"samples; choose a shorter --window or longer walks"
+            )
 
 
 def dataset_for(spec: RunSpec, progress: bool = False) -> Path:
@@ -115,13 +124,15 @@ def dataset_for(spec: RunSpec, progress: bool = False) -> Path:
         folder = Path(spec.data)
         verify(folder)
         return folder
-    jobs = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
-    return generate(make_config(spec.profile), jobs=jobs, progress=progress, log=say if progress else None)
+    return generate(make_config(spec.profile), jobs=cpu_count(), progress=progress, log=say if progress else None)
 
 
 def _spec_key(spec: RunSpec, dataset_hash: str) -> str:
-    text = json.dumps({"spec": {k: v for k, v in spec.to_dict().items() if k != "out"}, "data": dataset_hash},
-                      sort_keys=True, default=str)
+    text = json.dumps(
+        {"spec": {k: v for k, v in spec.to_dict().items() if k != "out"}, "data": dataset_hash},
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
@@ -166,10 +177,16 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
     folder = dataset_for(spec, progress)
     splits = load_splits(folder, window=spec.window, features=spec.features, targets=spec.targets)
     check_windows(splits, spec.window)
-    log(f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
-        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}")  # once the input is checked
+    log(
+        f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
+        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}"
+    )  # once the input is checked
     manifest = splits.manifest
-    out = Path(spec.out) if spec.out else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, manifest['hash'])}"
+    out = (
+        Path(spec.out)
+        if spec.out
+        else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, manifest['hash'])}"
+    )
     outputs.claim(out, outputs.RUN)
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     val_check = splits.val.evenly_spaced(VAL_WINDOWS)
@@ -180,8 +197,9 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
         estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls._param_names() else {})})
         start = time.perf_counter()
         try:
-            estimator.fit(splits.train, splits.val,
-                          **({"progress": fit_progress} if fit_accepts_progress(estimator) else {}))
+            estimator.fit(
+                splits.train, splits.val, **({"progress": fit_progress} if fit_accepts_progress(estimator) else {})
+            )
             train_seconds = time.perf_counter() - start
             prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
             val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
@@ -190,7 +208,9 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
         except Exception as exc:
             raise EstimatorFailed(f"{label} failed in trial {k + 1}: {type(exc).__name__}: {exc}") from exc
         if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
-            raise EstimatorFailed(f"{label} predicted shape {prediction.shape} (want {test.y.shape}) or non-finite values")
+            raise EstimatorFailed(
+                f"{label} predicted shape {prediction.shape} (want {test.y.shape}) or non-finite values"
+            )
         history = estimator.history_ or {}  # the attributes read here are declared on BaseEstimator
         val_last = metrics.last_step_loss(val_prediction, val_check.y)
         best_val = estimator.best_val_loss_
@@ -207,14 +227,20 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
         }
         trials.append(trial)
         models.append((estimator, prediction))
-        log(f"  trial {k + 1}/{spec.trials}: seed {trial['seed']}, val loss {trial['best_val_loss']:.4f}, "
-            f"{train_seconds:.1f} s")
+        log(
+            f"  trial {k + 1}/{spec.trials}: seed {trial['seed']}, val loss {trial['best_val_loss']:.4f}, "
+            f"{train_seconds:.1f} s"
+        )
     best = metrics.select_trial([t["best_val_loss"] for t in trials])
     estimator, prediction = models[best]
     document = {
         "spec": {**spec.to_dict(), "dataset_hash": manifest["hash"], "dataset": str(folder)},
-        "estimator": {"name": spec.estimator, "class": f"{cls.__module__}:{cls.__qualname__}",
-                      "params": {**estimator.get_params()}, "not_applicable": not_applicable},
+        "estimator": {
+            "name": spec.estimator,
+            "class": f"{cls.__module__}:{cls.__qualname__}",
+            "params": {**estimator.get_params()},
+            "not_applicable": not_applicable,
+        },
         "n_params": estimator.n_params_,
         "n_params_counting": "PyTorch (LSTM/GRU keep two bias vectors a gate)" if estimator.n_params_ else None,
         "trials": trials,
@@ -232,14 +258,18 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
 
 def _test_metrics(prediction: np.ndarray, test) -> dict:
     boundary = test.meta["boundary_dist"][test.ends]
-    return {name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary)
-            for k, name in enumerate(test.target_names)}
+    return {
+        name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary)
+        for k, name in enumerate(test.target_names)
+    }
 
 
 #: Why a metric can have no value (it is written as null, with this reason in ``notes``).
-NULL_REASONS = {"std_near": f"no test window within {metrics.NEAR_BOUNDARY_M} m of a segment boundary",
-                "std_far": f"no test window farther than {metrics.NEAR_BOUNDARY_M} m from a segment boundary",
-                "share_near": "no test window"}
+NULL_REASONS = {
+    "std_near": f"no test window within {metrics.NEAR_BOUNDARY_M} m of a segment boundary",
+    "std_far": f"no test window farther than {metrics.NEAR_BOUNDARY_M} m from a segment boundary",
+    "share_near": "no test window",
+}
 
 
 def null_notes(test: dict) -> dict[str, str]:
@@ -248,7 +278,9 @@ def null_notes(test: dict) -> dict[str, str]:
     for target, values in test.items():
         for key, value in values.items():
             if value is None or not np.isfinite(value):
-                notes[f"{target}.{key}"] = NULL_REASONS.get(key.removesuffix("_phys"), "not computable on these windows")
+                notes[f"{target}.{key}"] = NULL_REASONS.get(
+                    key.removesuffix("_phys"), "not computable on these windows"
+                )
     return notes
 
 
@@ -275,8 +307,11 @@ def code_version(cls=None) -> str:
 def predictions_frame(prediction: np.ndarray, test):
     import pandas as pd
 
-    columns = {"episode": test.meta["episode"][test.ends], "t": test.meta["t"][test.ends],
-               "boundary_dist": test.meta["boundary_dist"][test.ends]}
+    columns = {
+        "episode": test.meta["episode"][test.ends],
+        "t": test.meta["t"][test.ends],
+        "boundary_dist": test.meta["boundary_dist"][test.ends],
+    }
     for k, name in enumerate(test.target_names):
         scale, offset = float(test.target_std[k]), float(test.target_mean[k])
         columns[f"{name}_true"] = test.y[:, k].astype(np.float64)
@@ -340,20 +375,27 @@ def evaluate(run_folder, data, *, log=print) -> dict:
     schema = select_features(manifest, spec["features"])
     difference = feature_difference(scaling.get("feature_schema") or scaling["features"], schema)
     if difference:
-        raise ConfigError(f"{data} does not have the features the model was trained on "
-                          f"(group {spec['features']}): {difference}")
+        raise ConfigError(
+            f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
+        )
     estimator = load_model(cls, run_folder / "model")
-    splits = load_splits(data, window=spec["window"], features=spec["features"], targets=spec["targets"],
-                         stats=scaling)
+    splits = load_splits(data, window=spec["window"], features=spec["features"], targets=spec["targets"], stats=scaling)
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     if len(test) == 0:
         raise ConfigError(f"{data} has no test window of {spec['window']} samples (its test walks are shorter)")
     prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
     if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
-        raise ConfigError(f"{run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
-                          f"non-finite values: the model files are damaged")
-    result = {"run": str(run_folder), "data": str(data), "dataset_hash": splits.manifest["hash"],
-              "n_test": len(test), "test": _test_metrics(prediction, test)}
+        raise ConfigError(
+            f"{run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
+            f"non-finite values: the model files are damaged"
+        )
+    result = {
+        "run": str(run_folder),
+        "data": str(data),
+        "dataset_hash": splits.manifest["hash"],
+        "n_test": len(test),
+        "test": _test_metrics(prediction, test),
+    }
     result["notes"] = null_notes(result["test"])
     jsonio.write(target, result)
     return result
@@ -370,12 +412,15 @@ def summary_table(document: dict) -> str:
     """A short plain-text table of a run's selected trial."""
     rows = [f"{'target':<11} {'mean':>8} {'std':>7} {'std_far':>8} {'std_near':>9} {'std (phys)':>12}"]
     for target, m in document["test"].items():
-        unit = "deg" if target == "slope" else "N/m"
-        rows.append(f"{target:<11} {number(m['mean'], 8, 4)} {number(m['std'], 7, 4)} {number(m['std_far'], 8, 4)} "
-                    f"{number(m['std_near'], 9, 4)} {number(m['std_phys'], 8, 3)} {unit}")
+        unit = TARGETS.get(target, "")
+        rows.append(
+            f"{target:<11} {number(m['mean'], 8, 4)} {number(m['std'], 7, 4)} {number(m['std_far'], 8, 4)} "
+            f"{number(m['std_near'], 9, 4)} {number(m['std_phys'], 8, 3)} {unit}"
+        )
     trial = document["trials"][document["selected_trial"]]
-    rows.append(f"selected trial {document['selected_trial'] + 1} of {len(document['trials'])}: "
-                f"val loss {trial['best_val_loss']:.4f}; n_params {document['n_params']}; "
-                f"{document['n_test']} test windows; predict {document['predict_us_per_window']:.0f} us/window")
+    rows.append(
+        f"selected trial {document['selected_trial'] + 1} of {len(document['trials'])}: "
+        f"val loss {trial['best_val_loss']:.4f}; n_params {document['n_params']}; "
+        f"{document['n_test']} test windows; predict {document['predict_us_per_window']:.0f} us/window"
+    )
     return "\n".join(rows)
-

@@ -1,4 +1,5 @@
 """``RunSpec``: one ``bench run``, as a typed dataclass the CLI flags map onto one to one."""
+
 from __future__ import annotations
 
 import ast
@@ -7,10 +8,8 @@ from dataclasses import dataclass, field
 
 from simulation.dataset import MAX_SEED, is_whole
 from simulation.errors import ConfigError
+from simulation.vocabulary import FEATURE_GROUPS, PROFILES, TARGET_SETS
 
-from .data import FEATURE_GROUPS, TARGETS
-
-PROFILES = ("quick", "paper")
 #: Upper bounds: beyond them a typo (an extra zero) would run for days or exhaust memory.
 MAX_WINDOW = 10_000  # samples (over 5 minutes at 30 Hz)
 MAX_WIDTH = 4096
@@ -38,7 +37,7 @@ class RunSpec:
     threads: int | None = None  # torch threads (default: all cores)
     out: str | None = None  # the run folder (default: in the cache)
 
-    def validate(self) -> "RunSpec":
+    def validate(self) -> RunSpec:
         """Check every field's type and range (``ConfigError`` naming it); returns ``self``."""
         if not isinstance(self.estimator, str) or not self.estimator:
             raise ConfigError(f"estimator must be a name from `bench list`, got {self.estimator!r}")
@@ -56,8 +55,8 @@ class RunSpec:
             raise ConfigError(f"params must map names to values, got {self.params!r}")
         if self.features not in FEATURE_GROUPS:
             raise ConfigError(f"unknown feature group {self.features!r}; known: {', '.join(FEATURE_GROUPS)}")
-        if self.targets not in TARGETS:
-            raise ConfigError(f"unknown targets {self.targets!r}; known: {', '.join(TARGETS)}")
+        if self.targets not in TARGET_SETS:
+            raise ConfigError(f"unknown targets {self.targets!r}; known: {', '.join(TARGET_SETS)}")
         if self.profile not in PROFILES:
             raise ConfigError(f"unknown profile {self.profile!r}; known: {', '.join(PROFILES)}")
         return self
@@ -65,7 +64,7 @@ class RunSpec:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
-    def replace(self, **changes) -> "RunSpec":
+    def replace(self, **changes) -> RunSpec:
         return dataclasses.replace(self, **changes)
 
 

@@ -8,6 +8,7 @@
     window = [15, 7, 3]         # three cells: windows[window=15], ...
     epochs = 20
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -23,8 +24,17 @@ from .spec import RunSpec
 
 SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
 #: Suite keys and the types they take: RunSpec's flags less those the suite command sets itself.
-KEYS = {"estimator": str, "window": int, "width": int, "features": str, "targets": str, "trials": int,
-        "seed": int, "epochs": int, "patience": int}
+KEYS = {
+    "estimator": str,
+    "window": int,
+    "width": int,
+    "features": str,
+    "targets": str,
+    "trials": int,
+    "seed": int,
+    "epochs": int,
+    "patience": int,
+}
 META_KEYS = {"name", "description", "cells", "param"}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 MAX_CELLS = 1000  # the compare suite has 24; a grid of thousands is a typo more often than a plan
@@ -89,8 +99,7 @@ def _check_table(path: Path, table: dict, where: str) -> dict:
         if key in ("name", "description", "cells") and not where:
             continue
         if key not in KEYS:
-            raise ConfigError(f"{path}: {where}unknown key {key!r}; expected one of "
-                              f"{', '.join([*KEYS, 'param.KEY'])}")
+            raise ConfigError(f"{path}: {where}unknown key {key!r}; expected one of {', '.join([*KEYS, 'param.KEY'])}")
         out[key] = _check_value(path, where, key, value)
     return out
 
@@ -108,7 +117,7 @@ def _expand(base: dict, name: str) -> list[tuple[str, dict]]:
 def _to_spec(path: Path, name: str, values: dict) -> RunSpec:
     if "estimator" not in values:
         raise ConfigError(f"{path}: cell {name!r} names no estimator")
-    params = {k[len("param."):]: v for k, v in values.items() if k.startswith("param.")}
+    params = {k[len("param.") :]: v for k, v in values.items() if k.startswith("param.")}
     fields = {k: v for k, v in values.items() if not k.startswith("param.")}
     try:
         return RunSpec(params=params, **fields).validate()
@@ -137,21 +146,29 @@ def load(name_or_file: str) -> Suite:
     else:
         expanded = _expand(base, document.get("name", path.stem))
     if len(expanded) > MAX_CELLS:
-        raise ConfigError(f"{path}: the grid expands to {len(expanded)} cells, more than {MAX_CELLS} (a typo in "
-                          f"a list? split the suite if you mean it)")
+        raise ConfigError(
+            f"{path}: the grid expands to {len(expanded)} cells, more than {MAX_CELLS} (a typo in "
+            f"a list? split the suite if you mean it)"
+        )
     cells = tuple(Cell(name, _to_spec(path, name, values)) for name, values in expanded)
     names = [c.name for c in cells]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: two cells share a name")
-    return Suite(name=check_name(path, document.get("name", path.stem)),
-                 description=str(document.get("description", "")), path=path, cells=cells)
+    return Suite(
+        name=check_name(path, document.get("name", path.stem)),
+        description=str(document.get("description", "")),
+        path=path,
+        cells=cells,
+    )
 
 
 def check_name(path: Path, name) -> str:
     """A suite's name, which names its folder in the cache: letters, digits, ``_``, ``.``, ``-`` only."""
     if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name or len(name) > 100:
-        raise ConfigError(f"{path}: suite name {str(name)[:40]!r}{'...' if len(str(name)) > 40 else ''} must be "
-                          f"1 to 100 letters, digits, '_', '.' or '-' (it names a folder), with no '..'")
+        raise ConfigError(
+            f"{path}: suite name {str(name)[:40]!r}{'...' if len(str(name)) > 40 else ''} must be "
+            f"1 to 100 letters, digits, '_', '.' or '-' (it names a folder), with no '..'"
+        )
     return name
 
 

@@ -1,5 +1,6 @@
 """Reading a suite folder back for a report: ``suite.json``, ``results.parquet`` and the cells' runs,
 checked so that a damaged or edited file is one line (``ConfigError``), never a traceback."""
+
 from __future__ import annotations
 
 import json
@@ -9,8 +10,17 @@ from pathlib import Path
 from simulation.errors import ConfigError
 
 #: ``suite.json`` entries a report reads, and the types it reads them as.
-SUITE_KEYS = {"suite": str, "profile": str, "dataset_hash": str, "code_version": str, "cells": list,
-              "jobs": Number, "wall_seconds": Number, "cells_run": Number, "cell_seconds": Number}
+SUITE_KEYS = {
+    "suite": str,
+    "profile": str,
+    "dataset_hash": str,
+    "code_version": str,
+    "cells": list,
+    "jobs": Number,
+    "wall_seconds": Number,
+    "cells_run": Number,
+    "cell_seconds": Number,
+}
 CELL_KEYS = {"name": str, "key": str, "status": str}
 RESULT_COLUMNS = ("cell", "status", "trial", "target", "metric", "value")
 
@@ -64,15 +74,21 @@ def read_cell_run(folder: Path, cell: dict) -> dict:
     import pandas as pd
 
     if not (folder / "cells").is_dir():
-        raise ConfigError(f"{folder} holds no cells/: its report can only be made where the suite ran (a "
-                          f"results folder keeps the report, the table and suite.json, not the runs)")
+        raise ConfigError(
+            f"{folder} holds no cells/: its report can only be made where the suite ran (a "
+            f"results folder keeps the report, the table and suite.json, not the runs)"
+        )
     run = folder / "cells" / cell["key"] / "run"
     try:
         metrics = json.loads((run / "metrics.json").read_text())
         predictions = pd.read_parquet(run / "predictions.parquet")
     except Exception as exc:  # noqa: BLE001 - json, OS and pyarrow errors alike
-        raise ConfigError(f"cell {cell['name']!r} of {folder} is damaged ({type(exc).__name__} reading {run}); "
-                          f"rerun `bench suite`, which reruns broken cells") from None
+        raise ConfigError(
+            f"cell {cell['name']!r} of {folder} is damaged ({type(exc).__name__} reading {run}); "
+            f"rerun `bench suite`, which reruns broken cells"
+        ) from None
     if not isinstance(metrics, dict) or not isinstance(metrics.get("n_test"), int):
-        raise ConfigError(f"cell {cell['name']!r} of {folder}: {run / 'metrics.json'} is malformed; rerun `bench suite`")
+        raise ConfigError(
+            f"cell {cell['name']!r} of {folder}: {run / 'metrics.json'} is malformed; rerun `bench suite`"
+        )
     return {"metrics": metrics, "predictions": predictions}

@@ -6,11 +6,11 @@ that fails is recorded with its error and the suite goes on; a skipped combinati
 with its reason. Cells from another code version stay in their folders and are listed, never mixed
 into the results.
 """
+
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
 import time
 import traceback
@@ -22,6 +22,7 @@ from simulation import cache, jsonio, outputs
 from simulation.dataset import connect, generate, is_whole, load_manifest, make_config, validate_parallel
 from simulation.errors import ConfigError
 from simulation.progress import say
+from simulation.vocabulary import PROFILES, cpu_count
 
 from . import cell_check
 from . import suite as suite_module
@@ -29,10 +30,6 @@ from .runner import Figures, Skipped, check_window_fits_profile, code_version, e
 
 RESULTS = "results.parquet"
 CELL_DOC = cell_check.CELL_DOC
-
-
-def cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def cell_key(spec, dataset_hash: str, version: str, numerics: str | None = None) -> str:
@@ -87,8 +84,7 @@ def run_cell(name: str, spec, folder: str, figures: Figures | None = None) -> di
     except Skipped as exc:
         record.update(status="skipped", reason=str(exc))
     except Exception as exc:  # noqa: BLE001 - a failed cell is recorded, the suite goes on
-        record.update(status="failed", error=f"{type(exc).__name__}: {exc}",
-                      traceback=traceback.format_exc(limit=6))
+        record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=6))
     record["seconds"] = round(time.perf_counter() - start, 2)
     if record["status"] == "ok":
         record["files"] = cell_check.run_checksums(folder / "run")  # checked before the cell is reused
@@ -101,17 +97,29 @@ def _finished(folder: Path) -> dict | None:
     return cell_check.finished(folder)
 
 
-def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backend: str = "loky",
-              address: str | None = None, out=None, force: bool = False, progress: bool = False,
-              data: str | None = None, threads: int | None = None, numerics: str | None = None,
-              figures: Figures | None = None, log=print) -> Path:
+def run_suite(
+    name_or_file: str,
+    *,
+    profile: str = "paper",
+    jobs: int = 1,
+    backend: str = "loky",
+    address: str | None = None,
+    out=None,
+    force: bool = False,
+    progress: bool = False,
+    data: str | None = None,
+    threads: int | None = None,
+    numerics: str | None = None,
+    figures: Figures | None = None,
+    log=print,
+) -> Path:
     """Run a suite; return its folder (``results.parquet``, ``cells/``, then the report).
 
     ``threads``: torch threads a cell (default: the cores shared out among the jobs); ``numerics``: a
     tag of the kernels the cells compute with, part of their cache key (see ``cell_key``)."""
     suite = suite_module.load(name_or_file)
-    if profile not in ("quick", "paper"):
-        raise ConfigError(f"unknown profile {profile!r}; known: quick, paper")
+    if profile not in PROFILES:
+        raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
     validate_parallel(jobs, backend, address)
     if threads is not None and (not is_whole(threads) or threads < 1):
         raise ConfigError(f"threads must be a whole number >= 1, got {threads!r}")
@@ -127,11 +135,14 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
         connect(address).close()  # a dead scheduler is one line now, not after the dataset is made
     folder.mkdir(parents=True, exist_ok=True)
     outputs.write_marker(folder, outputs.SUITE)
-    dataset = Path(data) if data else generate(make_config(profile), jobs=cores(), progress=progress,
-                                               log=say if progress else None)
+    dataset = (
+        Path(data)
+        if data
+        else generate(make_config(profile), jobs=cpu_count(), progress=progress, log=say if progress else None)
+    )
     dataset_hash = load_manifest(dataset)["hash"]
     version = code_version()
-    threads = threads or max(1, cores() // jobs)
+    threads = threads or max(1, cpu_count() // jobs)
     todo, records = [], {}
     for cell in suite.cells:
         spec = cell.spec.replace(profile=profile, data=str(dataset), threads=threads)
@@ -147,8 +158,10 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
             if cell_folder.exists():
                 shutil.rmtree(cell_folder)
             todo.append((cell.name, spec, str(cell_folder), figures))
-    log(f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
-        f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)")
+    log(
+        f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
+        f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)"
+    )
     todo.sort(key=lambda item: -expected_cost(item[1]))  # longest first; the results keep the suite's order
     commit = git_commit()  # the checkout that ran, read before anything can change it
     start = time.perf_counter()
@@ -160,15 +173,27 @@ def run_suite(name_or_file: str, *, profile: str = "paper", jobs: int = 1, backe
     ordered = [records[c.name] for c in suite.cells]
     stale = _stale_cells(folder, {r["key"] for r in ordered})
     previous = _previous_run(folder)
-    last_run = {"jobs": jobs, "threads": threads, "wall_seconds": round(wall, 2), "cells_run": len(todo),
-                "commit": commit}
+    last_run = {
+        "jobs": jobs,
+        "threads": threads,
+        "wall_seconds": round(wall, 2),
+        "cells_run": len(todo),
+        "commit": commit,
+    }
     if not todo and previous:
         last_run = previous  # nothing ran: keep the figures of the run that made these results
-    suite_doc = {"suite": suite.name, "file": str(suite.path), "profile": profile, "dataset": str(dataset),
-                 "dataset_hash": dataset_hash, "code_version": version, **last_run,
-                 "cell_seconds": round(sum(r.get("seconds") or 0 for r in ordered), 1), "stale_cells": stale,
-                 "cells": [{k: r.get(k) for k in ("name", "key", "status", "reason", "error", "seconds")}
-                           for r in ordered]}
+    suite_doc = {
+        "suite": suite.name,
+        "file": str(suite.path),
+        "profile": profile,
+        "dataset": str(dataset),
+        "dataset_hash": dataset_hash,
+        "code_version": version,
+        **last_run,
+        "cell_seconds": round(sum(r.get("seconds") or 0 for r in ordered), 1),
+        "stale_cells": stale,
+        "cells": [{k: r.get(k) for k in ("name", "key", "status", "reason", "error", "seconds")} for r in ordered],
+    }
     folder.mkdir(parents=True, exist_ok=True)
     jsonio.write(folder / "suite.json", suite_doc)
     results_table(folder, ordered).to_parquet(folder / RESULTS, index=False)
@@ -187,8 +212,13 @@ def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool)
         if backend == "dask":
             from distributed import Client, LocalCluster, as_completed
 
-            cluster = None if address else LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                                        dashboard_address=None, silence_logs=40)
+            cluster = (
+                None
+                if address
+                else LocalCluster(
+                    n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+                )
+            )
             client = connect(address) if address else Client(cluster)
             try:
                 futures = [client.submit(run_cell, *item, pure=False) for item in todo]
@@ -208,7 +238,8 @@ def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool)
             from joblib import Parallel, delayed
 
             for record in Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-                    delayed(run_cell)(*item) for item in todo):
+                delayed(run_cell)(*item) for item in todo
+            ):
                 bar.update()
                 yield record
     finally:
@@ -221,10 +252,20 @@ def git_commit() -> str | None:
 
     root = Path(__file__).resolve().parents[2]
     try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
     return f"{head}+dirty" if dirty else head
@@ -275,4 +316,3 @@ def results_table(folder: Path, records: list[dict]):
 
 def _value(value) -> float:
     return np.nan if value is None else float(value)
-

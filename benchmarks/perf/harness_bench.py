@@ -8,6 +8,7 @@ same model (2 x LSTM 128 + two heads) on batches of 32 windows of 30 samples, 53
 bare loop draws its batches from windows materialised up front as one tensor, so it pays nothing
 for windowing. The harness epoch is timed without its validation pass (reported separately).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,15 +56,29 @@ def main(argv=None) -> int:
     for r in range(args.repeats):
         torch.manual_seed(r)
         module = RecurrentNet("lstm", train.n_features, 128, train.n_targets, 0.2)
-        history = fit_module(module, train, val, many_to_many=True, epochs=1, patience=1, batches_per_epoch=530,
-                             batch_size=32, lr=1e-3, seed=r, val_windows=4000)
+        history = fit_module(
+            module,
+            train,
+            val,
+            many_to_many=True,
+            epochs=1,
+            patience=1,
+            batches_per_epoch=530,
+            batch_size=32,
+            lr=1e-3,
+            seed=r,
+            val_windows=4000,
+        )
         ours.append(history["train_seconds"][0])
         val_seconds.append(history["val_seconds"][0])
         torch.manual_seed(r)
         module = RecurrentNet("lstm", train.n_features, 128, train.n_targets, 0.2)
         bare.append(bare_epoch(module, windows, labels, 530, r))
-        print(f"repeat {r + 1}: harness epoch {ours[-1]:.2f} s (+ validation {val_seconds[-1]:.2f} s), "
-              f"bare epoch {bare[-1]:.2f} s, ratio {ours[-1] / bare[-1]:.3f}", flush=True)
+        print(
+            f"repeat {r + 1}: harness epoch {ours[-1]:.2f} s (+ validation {val_seconds[-1]:.2f} s), "
+            f"bare epoch {bare[-1]:.2f} s, ratio {ours[-1] / bare[-1]:.3f}",
+            flush=True,
+        )
     ratios = [a / b for a, b in zip(ours, bare)]
     print(f"epoch ratio harness / bare: min {min(ratios):.3f}, median {statistics.median(ratios):.3f}")
 
@@ -82,9 +97,11 @@ def main(argv=None) -> int:
         ours_us.append((middle - start) * 1e6)
         bare_us.append((time.perf_counter() - middle) * 1e6)
     ratio = statistics.median(ours_us) / statistics.median(bare_us)
-    print(f"streaming predict: {statistics.median(ours_us):.0f} us a window, bare forward "
-          f"{statistics.median(bare_us):.0f} us, ratio {ratio:.3f} (min over windows: "
-          f"{min(ours_us):.0f} / {min(bare_us):.0f} us)")
+    print(
+        f"streaming predict: {statistics.median(ours_us):.0f} us a window, bare forward "
+        f"{statistics.median(bare_us):.0f} us, ratio {ratio:.3f} (min over windows: "
+        f"{min(ours_us):.0f} / {min(bare_us):.0f} us)"
+    )
     return 0
 
 

@@ -15,6 +15,7 @@
 
 All walks go through ``simulation.dataset.generate``, the same code as ``bench data generate``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,9 +45,17 @@ def robustness(label: str, n: int, jobs: int, tmp: Path, **terrain) -> dict:
     manifest, wall = _walks({"episodes": n, "seconds": 60.0, "seed": 1000, **terrain}, jobs, tmp / label)
     speeds = [w["mean_speed"] for w in manifest["walks"]]
     falls = manifest["falls"]["count"]
-    return {"label": label, "walks": n, "falls": falls, "fall_rate": falls / n,
-            "min_speed": min(speeds), "median_speed": statistics.median(speeds),
-            "max_speed": max(speeds), "walks_below_0.8": sum(s < 0.8 for s in speeds), "wall_s": round(wall, 1)}
+    return {
+        "label": label,
+        "walks": n,
+        "falls": falls,
+        "fall_rate": falls / n,
+        "min_speed": min(speeds),
+        "median_speed": statistics.median(speeds),
+        "max_speed": max(speeds),
+        "walks_below_0.8": sum(s < 0.8 for s in speeds),
+        "wall_s": round(wall, 1),
+    }
 
 
 def real_time_factor(repeats: int = 5, seconds: float = 60.0) -> dict:
@@ -62,15 +71,25 @@ def real_time_factor(repeats: int = 5, seconds: float = 60.0) -> dict:
         start = time.perf_counter()
         walk = simulate(config, terrain, seconds)
         factors.append(walk.sim_seconds / (time.perf_counter() - start))
-    return {"repeats": repeats, "seconds": seconds, "rtf_min": round(min(factors), 2),
-            "rtf_median": round(statistics.median(factors), 2), "rtf_all": [round(f, 2) for f in factors]}
+    return {
+        "repeats": repeats,
+        "seconds": seconds,
+        "rtf_min": round(min(factors), 2),
+        "rtf_median": round(statistics.median(factors), 2),
+        "rtf_all": [round(f, 2) for f in factors],
+    }
 
 
 def parallel_speedup(tmp: Path, n: int = 16, seconds: float = 60.0) -> dict:
     _, one = _walks({"episodes": n, "seconds": seconds, "seed": 2000}, 1, tmp / "jobs1")
     _, two = _walks({"episodes": n, "seconds": seconds, "seed": 2000}, 2, tmp / "jobs2")
-    return {"walks": n, "seconds": seconds, "wall_jobs1_s": round(one, 2), "wall_jobs2_s": round(two, 2),
-            "speedup": round(one / two, 3)}
+    return {
+        "walks": n,
+        "seconds": seconds,
+        "wall_jobs1_s": round(one, 2),
+        "wall_jobs2_s": round(two, 2),
+        "speedup": round(one / two, 3),
+    }
 
 
 def paper_generation(jobs: int = 2) -> dict:
@@ -81,10 +100,16 @@ def paper_generation(jobs: int = 2) -> dict:
     folder = generate(config, jobs=jobs, progress=True)
     wall = time.perf_counter() - start
     manifest = load_manifest(folder)
-    return {"folder": str(folder), "wall_s": round(wall, 1), "jobs": jobs,
-            "splits": {s: {"walks": len(v["episodes"]), "samples": v["samples"], "hours": round(v["seconds"] / 3600, 3)}
-                       for s, v in manifest["splits"].items()},
-            "falls": manifest["falls"]["count"]}
+    return {
+        "folder": str(folder),
+        "wall_s": round(wall, 1),
+        "jobs": jobs,
+        "splits": {
+            s: {"walks": len(v["episodes"]), "samples": v["samples"], "hours": round(v["seconds"] / 3600, 3)}
+            for s, v in manifest["splits"].items()
+        },
+        "falls": manifest["falls"]["count"],
+    }
 
 
 def main(argv=None) -> int:
@@ -111,8 +136,9 @@ def main(argv=None) -> int:
         if args.beyond and args.only in (None, "robustness"):
             results["robustness"].append(robustness("slopes_8deg", args.beyond, args.jobs, tmp, slope_max=8.0))
             print("robustness", json.dumps(results["robustness"][-1]), flush=True)
-            results["robustness"].append(robustness("kp_500_3000", args.beyond, args.jobs, tmp,
-                                                    stiffness=(500.0, 3000.0)))
+            results["robustness"].append(
+                robustness("kp_500_3000", args.beyond, args.jobs, tmp, stiffness=(500.0, 3000.0))
+            )
             print("robustness", json.dumps(results["robustness"][-1]), flush=True)
     if args.paper:
         results["paper"] = paper_generation(args.jobs)

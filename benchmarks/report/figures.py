@@ -1,13 +1,16 @@
 """Figures. Plotting never computes: every number drawn comes from a metrics document or a frame."""
+
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 
+from simulation.vocabulary import TARGETS
+
 from . import ranking
 
-UNITS = {"slope": "deg", "compliance": "N/m"}
+UNITS = TARGETS  # target -> unit, as the report prints them
 
 
 def _pyplot():
@@ -29,8 +32,15 @@ def validation_curves(ax, trials: list[dict], title: str = "") -> None:
         epochs = np.arange(1, len(losses) + 1)
         ax.plot(epochs, losses, color=f"C{k}", label=f"trial {k + 1}")
         best = int(np.argmin(losses))
-        ax.annotate(f"{losses[best]:.4f}", (epochs[best], losses[best]), xytext=(0, 18), textcoords="offset points",
-                    ha="center", fontsize=7, arrowprops={"arrowstyle": "->", "color": f"C{k}"})
+        ax.annotate(
+            f"{losses[best]:.4f}",
+            (epochs[best], losses[best]),
+            xytext=(0, 18),
+            textcoords="offset points",
+            ha="center",
+            fontsize=7,
+            arrowprops={"arrowstyle": "->", "color": f"C{k}"},
+        )
     ax.set_xlabel("epoch")
     ax.set_ylabel("validation loss")
     ax.set_title(title or "validation loss per trial", fontsize=9)
@@ -112,9 +122,14 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
         validation_curves(ax, docs[row["cell"]]["metrics"]["trials"], row["cell"])
     for ax in axes.ravel()[n:]:
         ax.axis("off")
-    out.append((_save(fig, folder / "validation_curves.png"), "Validation loss per epoch per cell; arrows mark each trial's minimum."))
+    out.append(
+        (
+            _save(fig, folder / "validation_curves.png"),
+            "Validation loss per epoch per cell; arrows mark each trial's minimum.",
+        )
+    )
 
-    for target in ("slope", "compliance"):
+    for target in tuple(TARGETS):
         cells = [r for r in ok if r.get(target)]
         if not cells:
             continue
@@ -126,12 +141,14 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
             error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
             ax.hist(error, bins=60, color="tab:blue", alpha=0.8)
             ax.set_title(f"{row['cell']}: μ {row[target]['mean']:.3f}, σ {row[target]['std']:.3f}", fontsize=8)
-        for ax in axes.ravel()[len(cells):]:
+        for ax in axes.ravel()[len(cells) :]:
             ax.axis("off")
-        out.append((_save(fig, folder / f"histograms_{target}.png"), f"Test error histograms for {target} (normalised)."))
+        out.append(
+            (_save(fig, folder / f"histograms_{target}.png"), f"Test error histograms for {target} (normalised).")
+        )
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-    for ax, target in zip(axes, ("slope", "compliance")):
+    for ax, target in zip(axes, tuple(TARGETS)):
         for k, (cell, (centres, sigma)) in enumerate(boundary.get(target, {}).items()):
             ax.plot(centres, sigma, marker="o", ms=3, color=f"C{k % 10}", label=cell)
         ax.axvline(0, color="gray", lw=0.8)
@@ -139,42 +156,63 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
         ax.set_ylabel(f"{target} error σ (normalised)")
         ax.set_title(f"Where the {target} error lives", fontsize=9)
         ax.legend(fontsize=6)
-    out.append((_save(fig, folder / "error_vs_boundary.png"),
-                "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins)."))
+    out.append(
+        (
+            _save(fig, folder / "error_vs_boundary.png"),
+            "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins).",
+        )
+    )
 
     table = ranking.comparable(ok)
     if any(len(windows) > 1 for windows in table.values()):
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-        for ax, target in zip(axes, ("slope", "compliance")):
+        for ax, target in zip(axes, tuple(TARGETS)):
             for k, (estimator, windows) in enumerate(sorted(table.items())):
                 cells = [windows[w] for w in sorted(windows)]
                 if len(cells) < 2:
                     continue
                 values = [_interval(c, target) for c in cells]
-                ax.errorbar([c["window"] for c in cells], [v[0] for v in values],
-                            yerr=[[v[1] for v in values], [v[2] for v in values]], marker="o", capsize=3,
-                            color=f"C{k}", label=estimator)
+                ax.errorbar(
+                    [c["window"] for c in cells],
+                    [v[0] for v in values],
+                    yerr=[[v[1] for v in values], [v[2] for v in values]],
+                    marker="o",
+                    capsize=3,
+                    color=f"C{k}",
+                    label=estimator,
+                )
             ax.set_xlabel("window (samples)")
             ax.set_ylabel(f"{target} error σ")
             ax.set_title(f"{target}: σ against window (95 % interval over trials)", fontsize=9)
             ax.legend(fontsize=7)
         out.append((_save(fig, folder / "sigma_vs_window.png"), "Test error σ against window size per target."))
 
-    ablation = {r["features"]: r for r in ok if r["estimator"] == "lstm" and r["window"] == 30
-                and r["targets"] == "both" and r["width"] == 128}
+    ablation = {
+        r["features"]: r
+        for r in ok
+        if r["estimator"] == "lstm" and r["window"] == 30 and r["targets"] == "both" and r["width"] == 128
+    }
     if len(ablation) > 1:
         fig, ax = plt.subplots(figsize=(6, 3.8))
         groups = [g for g in ("all", "state", "forces") if g in ablation]
         x = np.arange(len(groups))
-        for k, target in enumerate(("slope", "compliance")):
+        for k, target in enumerate(tuple(TARGETS)):
             values = [_interval(ablation[g], target) for g in groups]
-            ax.bar(x + (k - 0.5) * 0.38, [v[0] for v in values], width=0.38, label=target,
-                   yerr=[[v[1] for v in values], [v[2] for v in values]], capsize=3)
+            ax.bar(
+                x + (k - 0.5) * 0.38,
+                [v[0] for v in values],
+                width=0.38,
+                label=target,
+                yerr=[[v[1] for v in values], [v[2] for v in values]],
+                capsize=3,
+            )
         ax.set_xticks(x, [f"{g} features" for g in groups])
         ax.set_ylabel("test error σ (normalised)")
         ax.set_title("Feature ablation (LSTM, window 30)", fontsize=9)
         ax.legend(fontsize=7)
-        out.append((_save(fig, folder / "feature_ablation.png"), "Which sensors carry which target: σ per feature group."))
+        out.append(
+            (_save(fig, folder / "feature_ablation.png"), "Which sensors carry which target: σ per feature group.")
+        )
 
     window = ranking.ranking_window(table)
     if window is not None:
@@ -182,10 +220,16 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
         order = ranking.ranked(table, window)
         names = [r["estimator"] for r in order]
         x = np.arange(len(names))
-        for k, target in enumerate(("slope", "compliance")):
+        for k, target in enumerate(tuple(TARGETS)):
             values = [_interval(r, target) for r in order]
-            ax.bar(x + (k - 0.5) * 0.38, [v[0] for v in values], width=0.38, label=target,
-                   yerr=[[v[1] for v in values], [v[2] for v in values]], capsize=3)
+            ax.bar(
+                x + (k - 0.5) * 0.38,
+                [v[0] for v in values],
+                width=0.38,
+                label=target,
+                yerr=[[v[1] for v in values], [v[2] for v in values]],
+                capsize=3,
+            )
         ax.set_xticks(x, names)
         ax.set_ylabel("test error σ (normalised)")
         ax.set_title(f"σ per target per estimator (window {window}; 95 % interval over trials)", fontsize=9)

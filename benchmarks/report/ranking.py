@@ -5,13 +5,14 @@ Pure functions over the report's cell rows (``report.cell_rows``) and the cells'
 interval of a difference comes from a paired bootstrap over those windows (the spread between
 trials, 1-3 of them, is too thin to separate two estimators).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from benchmarks.harness.spec import RunSpec
+from simulation.vocabulary import TARGETS
 
-TARGETS = ("slope", "compliance")
 _DEFAULT = RunSpec(estimator="-")
 
 
@@ -20,8 +21,13 @@ def comparable(rows: list[dict]) -> dict[str, dict[int, dict]]:
     (all features, both targets, the default width)."""
     out: dict[str, dict[int, dict]] = {}
     for row in rows:
-        if (row["status"] == "ok" and row["features"] == _DEFAULT.features and row["targets"] == _DEFAULT.targets
-                and row["width"] == _DEFAULT.width and all(row.get(t) for t in TARGETS)):
+        if (
+            row["status"] == "ok"
+            and row["features"] == _DEFAULT.features
+            and row["targets"] == _DEFAULT.targets
+            and row["width"] == _DEFAULT.width
+            and all(row.get(t) for t in TARGETS)
+        ):
             out.setdefault(row["estimator"], {})[int(row["window"])] = row
     return out
 
@@ -47,8 +53,9 @@ def ranked(table: dict[str, dict[int, dict]], window: int) -> list[dict]:
     return sorted((w[window] for w in table.values() if window in w), key=score)
 
 
-def paired_sigma_difference(frame_a, frame_b, target: str, *, level: float = 0.95, n_resamples: int = 2000,
-                            seed: int = 0) -> dict:
+def paired_sigma_difference(
+    frame_a, frame_b, target: str, *, level: float = 0.95, n_resamples: int = 2000, seed: int = 0
+) -> dict:
     """σ(error of a) − σ(error of b) on the test windows both were scored on (matched by episode
     and time), with a percentile bootstrap interval over those windows resampled jointly."""
     a = frame_a.set_index(["episode", "t"])
@@ -65,8 +72,12 @@ def paired_sigma_difference(frame_a, frame_b, target: str, *, level: float = 0.9
         index = rng.integers(0, n, size=n)
         diffs[k] = error_a[index].std() - error_b[index].std()
     alpha = (1.0 - level) / 2.0
-    return {"diff": float(error_a.std() - error_b.std()), "lo": float(np.quantile(diffs, alpha)),
-            "hi": float(np.quantile(diffs, 1.0 - alpha)), "n": n}
+    return {
+        "diff": float(error_a.std() - error_b.std()),
+        "lo": float(np.quantile(diffs, alpha)),
+        "hi": float(np.quantile(diffs, 1.0 - alpha)),
+        "n": n,
+    }
 
 
 def neighbour_differences(order: list[dict], predictions: dict) -> list[dict]:
@@ -94,29 +105,43 @@ def findings(table: dict[str, dict[int, dict]], predictions: dict) -> list[str]:
     out = []
     for target in TARGETS:
         best = min(order, key=lambda r: r[target]["std"])
-        physical = (f"{best[target]['std_phys']:.2f} deg" if target == "slope" else f"{best[target]['std_phys']:.0f} N/m")
-        out.append(f"Best on {target} at window {window}: {best['estimator']} (σ {best[target]['std']:.3f}, {physical}).")
+        physical = f"{best[target]['std_phys']:.2f} deg" if target == "slope" else f"{best[target]['std_phys']:.0f} N/m"
+        out.append(
+            f"Best on {target} at window {window}: {best['estimator']} (σ {best[target]['std']:.3f}, {physical})."
+        )
     for d in neighbour_differences(order, predictions):
         if not np.isfinite(d["diff"]):
             continue
         separated = d["hi"] < 0 or d["lo"] > 0
-        verdict = (f"{d['a'] if d['diff'] < 0 else d['b']} is better" if separated
-                   else "not separable on these test windows")
-        out.append(f"{d['a']} vs {d['b']} on {d['target']}: σ difference {d['diff']:+.3f} "
-                   f"[{d['lo']:+.3f}, {d['hi']:+.3f}] over {d['n']} paired test windows: {verdict}.")
+        verdict = (
+            f"{d['a'] if d['diff'] < 0 else d['b']} is better" if separated else "not separable on these test windows"
+        )
+        out.append(
+            f"{d['a']} vs {d['b']} on {d['target']}: σ difference {d['diff']:+.3f} "
+            f"[{d['lo']:+.3f}, {d['hi']:+.3f}] over {d['n']} paired test windows: {verdict}."
+        )
     by_name = {r["estimator"]: r for r in order}
     recurrent = [by_name[e] for e in ("lstm", "gru") if e in by_name]
     if recurrent and "mlp" in by_name:
         holds = all(min(r[t]["std"] for r in recurrent) < by_name["mlp"][t]["std"] for t in TARGETS)
-        out.append(f"A recurrent net beats the windowed feed-forward net on both targets: "
-                   f"{'holds' if holds else 'does not hold'} ("
-                   + "; ".join(f"{t} σ {min(r[t]['std'] for r in recurrent):.3f} vs {by_name['mlp'][t]['std']:.3f}"
-                               for t in TARGETS) + ").")
+        out.append(
+            f"A recurrent net beats the windowed feed-forward net on both targets: "
+            f"{'holds' if holds else 'does not hold'} ("
+            + "; ".join(
+                f"{t} σ {min(r[t]['std'] for r in recurrent):.3f} vs {by_name['mlp'][t]['std']:.3f}" for t in TARGETS
+            )
+            + ")."
+        )
     if "mean" in by_name:
-        losers = [r["estimator"] for r in order if r["estimator"] != "mean"
-                  and any(r[t]["std"] >= by_name["mean"][t]["std"] for t in TARGETS)]
-        out.append("Every estimator beats the mean-label baseline on both targets: "
-                   + ("holds." if not losers else f"does not hold (at or above its σ on a target: {', '.join(losers)})."))
+        losers = [
+            r["estimator"]
+            for r in order
+            if r["estimator"] != "mean" and any(r[t]["std"] >= by_name["mean"][t]["std"] for t in TARGETS)
+        ]
+        out.append(
+            "Every estimator beats the mean-label baseline on both targets: "
+            + ("holds." if not losers else f"does not hold (at or above its σ on a target: {', '.join(losers)}).")
+        )
     _, multi = window_table(table)
     for estimator, windows in sorted(multi.items(), key=lambda kv: score(kv[1][max(kv[1])])):
         if estimator == "mean":
@@ -126,7 +151,9 @@ def findings(table: dict[str, dict[int, dict]], predictions: dict) -> list[str]:
         for target in TARGETS:
             series = [windows[w][target]["std"] for w in steps]
             monotone = all(b <= a for a, b in zip(series, series[1:]))
-            parts.append(f"{target} {'holds' if monotone else 'does not hold'} "
-                         f"({', '.join(f'{w}: {s:.3f}' for w, s in zip(steps, series))})")
+            parts.append(
+                f"{target} {'holds' if monotone else 'does not hold'} "
+                f"({', '.join(f'{w}: {s:.3f}' for w, s in zip(steps, series))})"
+            )
         out.append(f"Longer windows help {estimator}: " + "; ".join(parts) + ".")
     return out

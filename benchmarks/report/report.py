@@ -4,6 +4,7 @@ Everything here is read from the suite's results (``results.parquet``, the cells
 the findings are computed from those numbers, never written by hand. The thesis's own figures
 (``thesis_reference``) are printed beside ours, labelled as the thesis's.
 """
+
 from __future__ import annotations
 
 import base64
@@ -17,19 +18,22 @@ import pandas as pd
 from benchmarks.harness import metrics, suite_files
 from benchmarks.harness.suite_runner import RESULTS
 from simulation.errors import ConfigError
+from simulation.vocabulary import PROFILES, TARGETS
 
 from . import figures, ranking
 from .thesis_reference import MEAN_BASELINE_VAL_LOSS, THESIS
 
-TARGETS = ("slope", "compliance")
 #: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
-QUICK_BANNER = ("quick profile: a smoke test of the pipeline, not a result; the thesis comparison is left out "
-                "(run the suite on the paper profile for that)")
+QUICK_BANNER = (
+    "quick profile: a smoke test of the pipeline, not a result; the thesis comparison is left out "
+    "(run the suite on the paper profile for that)"
+)
 
 
 def _cell_documents(folder: Path, suite_doc: dict) -> dict:
-    return {cell["name"]: suite_files.read_cell_run(folder, cell) for cell in suite_doc["cells"]
-            if cell["status"] == "ok"}
+    return {
+        cell["name"]: suite_files.read_cell_run(folder, cell) for cell in suite_doc["cells"] if cell["status"] == "ok"
+    }
 
 
 def cell_rows(results: pd.DataFrame, suite_doc: dict) -> list[dict]:
@@ -81,8 +85,10 @@ def boundary_series(rows: list[dict], docs: dict) -> dict:
         for target in TARGETS:
             if f"{target}_pred" in frame:
                 error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
-                out[target][label] = (centres, metrics.binned_std(error, frame["boundary_dist"].to_numpy(),
-                                                                  BOUNDARY_EDGES))
+                out[target][label] = (
+                    centres,
+                    metrics.binned_std(error, frame["boundary_dist"].to_numpy(), BOUNDARY_EDGES),
+                )
     return out
 
 
@@ -95,22 +101,68 @@ def _fmt(value, digits=4):
 
 
 def _cells_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
-    header = ["cell", "estimator", "window", "width", "features", "targets", "val loss min", "val loss mean [95% CI]",
-              "slope μ", "slope σ", "slope σ (deg)", "compliance μ", "compliance σ", "compliance σ (N/m)",
-              "params", "train s/trial", "status"]
+    header = [
+        "cell",
+        "estimator",
+        "window",
+        "width",
+        "features",
+        "targets",
+        "val loss min",
+        "val loss mean [95% CI]",
+        "slope μ",
+        "slope σ",
+        "slope σ (deg)",
+        "compliance μ",
+        "compliance σ",
+        "compliance σ (N/m)",
+        "params",
+        "train s/trial",
+        "status",
+    ]
     body = []
     for r in rows:
         if r["status"] != "ok":
-            body.append([r["cell"], str(r.get("estimator", "")), str(r.get("window", "")), str(r.get("width", "")),
-                         str(r.get("features", "")), str(r.get("targets", "")), "–", "–", "–", "–", "–", "–", "–", "–",
-                         "–", "–", f"{r['status']}: {r['note']}"])
+            body.append(
+                [
+                    r["cell"],
+                    str(r.get("estimator", "")),
+                    str(r.get("window", "")),
+                    str(r.get("width", "")),
+                    str(r.get("features", "")),
+                    str(r.get("targets", "")),
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    f"{r['status']}: {r['note']}",
+                ]
+            )
             continue
         lo, hi = r["val_ci"]
-        cells = [r["cell"], r["estimator"], str(r["window"]), str(r["width"]), r["features"], r["targets"],
-                 _fmt(r["val_min"]), f"{_fmt(r['val_mean'])} [{_fmt(lo)}, {_fmt(hi)}]"]
+        cells = [
+            r["cell"],
+            r["estimator"],
+            str(r["window"]),
+            str(r["width"]),
+            r["features"],
+            r["targets"],
+            _fmt(r["val_min"]),
+            f"{_fmt(r['val_mean'])} [{_fmt(lo)}, {_fmt(hi)}]",
+        ]
         for target in TARGETS:
             t = r.get(target)
-            cells += [_fmt(t["mean"]), _fmt(t["std"]), _fmt(t["std_phys"], 3 if target == "slope" else 1)] if t else ["–"] * 3
+            cells += (
+                [_fmt(t["mean"]), _fmt(t["std"]), _fmt(t["std_phys"], 3 if target == "slope" else 1)]
+                if t
+                else ["–"] * 3
+            )
         cells += [_fmt(r["n_params"]), _fmt(r["train_seconds"], 1), "ok"]
         body.append(cells)
     return header, body
@@ -121,17 +173,34 @@ def _thesis_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
     present = [name for name in THESIS if name in by_name]
     if not present:
         return None
-    header = ["cell (thesis figure)", "val loss ours", "thesis", "ratio", "slope σ ours", "thesis", "ratio",
-              "compliance σ ours", "thesis", "ratio"]
+    header = [
+        "cell (thesis figure)",
+        "val loss ours",
+        "thesis",
+        "ratio",
+        "slope σ ours",
+        "thesis",
+        "ratio",
+        "compliance σ ours",
+        "thesis",
+        "ratio",
+    ]
     body = []
     for name in present:
         ours, ref = by_name[name], THESIS[name]
-        line = [f"{name} (Fig. {ref['figure']})", _fmt(ours["val_min"]), _fmt(ref["val_loss"]),
-                _fmt(ours["val_min"] / ref["val_loss"], 2)]
+        line = [
+            f"{name} (Fig. {ref['figure']})",
+            _fmt(ours["val_min"]),
+            _fmt(ref["val_loss"]),
+            _fmt(ours["val_min"] / ref["val_loss"], 2),
+        ]
         for target in TARGETS:
             if target in ref and ours.get(target):
-                line += [_fmt(ours[target]["std"]), _fmt(ref[target]["sigma"]),
-                         _fmt(ours[target]["std"] / ref[target]["sigma"], 2)]
+                line += [
+                    _fmt(ours[target]["std"]),
+                    _fmt(ref[target]["sigma"]),
+                    _fmt(ours[target]["std"] / ref[target]["sigma"], 2),
+                ]
             else:
                 line += ["–", "–", "–"]
         body.append(line)
@@ -148,12 +217,26 @@ def _table_5_1(rows: list[dict], with_thesis: bool = True) -> tuple[list[str], l
     body = []
     for label, name in names.items():
         values = by_name[name]["val_trials"]
-        body.append([label] + [_fmt(v) for v in values] + ["–"] * (trials - len(values))
-                    + [", ".join(_fmt(v) for v in THESIS[name]["val_trials"])])
-    summed = [a + b for a, b in zip(by_name["separate_slope"]["val_trials"], by_name["separate_compliance"]["val_trials"])]
-    body.append(["Slope + Compliance"] + [_fmt(v) for v in summed] + ["–"] * (trials - len(summed))
-                + [", ".join(_fmt(a + b) for a, b in zip(THESIS["separate_slope"]["val_trials"],
-                                                       THESIS["separate_compliance"]["val_trials"]))])
+        body.append(
+            [label]
+            + [_fmt(v) for v in values]
+            + ["–"] * (trials - len(values))
+            + [", ".join(_fmt(v) for v in THESIS[name]["val_trials"])]
+        )
+    summed = [
+        a + b for a, b in zip(by_name["separate_slope"]["val_trials"], by_name["separate_compliance"]["val_trials"])
+    ]
+    body.append(
+        ["Slope + Compliance"]
+        + [_fmt(v) for v in summed]
+        + ["–"] * (trials - len(summed))
+        + [
+            ", ".join(
+                _fmt(a + b)
+                for a, b in zip(THESIS["separate_slope"]["val_trials"], THESIS["separate_compliance"]["val_trials"])
+            )
+        ]
+    )
     if not with_thesis:
         return header[:-1], [line[:-1] for line in body]
     return header, body
@@ -164,9 +247,24 @@ def _ranking_table(rows: list[dict], docs: dict) -> tuple[str, tuple[list[str], 
     window = ranking.ranking_window(table)
     if window is None:
         return None
-    header = ["rank", "estimator", "mean σ", "slope σ", "slope σ (deg)", "slope σ, trials' mean [95% CI]",
-              "compliance σ", "compliance σ (N/m)", "compliance σ, trials' mean [95% CI]", "σ far / near slope",
-              "σ far / near compliance", "val loss min", "trials", "params", "train s/trial", "predict µs/window"]
+    header = [
+        "rank",
+        "estimator",
+        "mean σ",
+        "slope σ",
+        "slope σ (deg)",
+        "slope σ, trials' mean [95% CI]",
+        "compliance σ",
+        "compliance σ (N/m)",
+        "compliance σ, trials' mean [95% CI]",
+        "σ far / near slope",
+        "σ far / near compliance",
+        "val loss min",
+        "trials",
+        "params",
+        "train s/trial",
+        "predict µs/window",
+    ]
     body = []
     for k, r in enumerate(ranking.ranked(table, window), start=1):
         line = [str(k), r["estimator"], _fmt(ranking.score(r))]
@@ -174,12 +272,20 @@ def _ranking_table(rows: list[dict], docs: dict) -> tuple[str, tuple[list[str], 
             t = r[target]
             lo, hi = t["std_ci"]
             trials = float(np.mean(t["std_trials"])) if t.get("std_trials") else float("nan")
-            line += [_fmt(t["std"]), _fmt(t["std_phys"], 3 if target == "slope" else 1),
-                     f"{_fmt(trials)} [{_fmt(lo)}, {_fmt(hi)}]"]
+            line += [
+                _fmt(t["std"]),
+                _fmt(t["std_phys"], 3 if target == "slope" else 1),
+                f"{_fmt(trials)} [{_fmt(lo)}, {_fmt(hi)}]",
+            ]
         line += [f"{_fmt(r[t]['std_far'], 3)} / {_fmt(r[t]['std_near'], 3)}" for t in TARGETS]
         predict = docs[r["cell"]]["metrics"].get("predict_us_per_window")
-        line += [_fmt(r["val_min"]), str(len(r["val_trials"])), _fmt(r["n_params"]) if r["n_params"] else "–",
-                 _fmt(r["train_seconds"], 1), f"{predict:,.0f}" if predict is not None else "–"]
+        line += [
+            _fmt(r["val_min"]),
+            str(len(r["val_trials"])),
+            _fmt(r["n_params"]) if r["n_params"] else "–",
+            _fmt(r["train_seconds"], 1),
+            f"{predict:,.0f}" if predict is not None else "–",
+        ]
         body.append(line)
     return f"Estimators ranked at window {window}", (header, body)
 
@@ -189,8 +295,10 @@ def _window_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
     if not multi:
         return None
     header = ["estimator"] + [f"{t} σ @ {w}" for t in TARGETS for w in windows]
-    body = [[name] + [_fmt(cells[w][t]["std"], 3) if w in cells else "–" for t in TARGETS for w in windows]
-            for name, cells in sorted(multi.items(), key=lambda kv: ranking.score(kv[1][max(kv[1])]))]
+    body = [
+        [name] + [_fmt(cells[w][t]["std"], 3) if w in cells else "–" for t in TARGETS for w in windows]
+        for name, cells in sorted(multi.items(), key=lambda kv: ranking.score(kv[1][max(kv[1])]))
+    ]
     return header, body
 
 
@@ -205,37 +313,51 @@ def findings(rows: list[dict]) -> list[str]:
     def verdict(holds):
         return "holds" if holds else "does not hold"
 
-    windows = sorted((r["window"], r) for r in ok.values()
-                     if r["estimator"] == "lstm" and r["features"] == "all" and r["targets"] == "both"
-                     and r["width"] == 128)
+    windows = sorted(
+        (r["window"], r)
+        for r in ok.values()
+        if r["estimator"] == "lstm" and r["features"] == "all" and r["targets"] == "both" and r["width"] == 128
+    )
     if len({w for w, _ in windows}) >= 2:
         for target in TARGETS:
             series = [(w, r[target]["std"]) for w, r in windows if r.get(target)]
             monotone = all(b[1] <= a[1] for a, b in zip(series, series[1:]))
-            out.append(f"Longer windows estimate {target} better: {verdict(monotone)} "
-                       f"(σ by window: {', '.join(f'{w}: {s:.3f}' for w, s in series)}).")
+            out.append(
+                f"Longer windows estimate {target} better: {verdict(monotone)} "
+                f"(σ by window: {', '.join(f'{w}: {s:.3f}' for w, s in series)})."
+            )
     if "shared" in ok and "half_width" in ok:
         worse = all((sigma("half_width", t) or 0) >= (sigma("shared", t) or 0) for t in TARGETS)
-        out.append(f"Half width is worse: {verdict(worse)} (σ slope {sigma('half_width', 'slope'):.3f} vs "
-                   f"{sigma('shared', 'slope'):.3f}, compliance {sigma('half_width', 'compliance'):.3f} vs "
-                   f"{sigma('shared', 'compliance'):.3f}; val loss {ok['half_width']['val_min']:.4f} vs "
-                   f"{ok['shared']['val_min']:.4f}).")
+        out.append(
+            f"Half width is worse: {verdict(worse)} (σ slope {sigma('half_width', 'slope'):.3f} vs "
+            f"{sigma('shared', 'slope'):.3f}, compliance {sigma('half_width', 'compliance'):.3f} vs "
+            f"{sigma('shared', 'compliance'):.3f}; val loss {ok['half_width']['val_min']:.4f} vs "
+            f"{ok['shared']['val_min']:.4f})."
+        )
     if "state_only" in ok and "forces_only" in ok:
         s_state, s_forces = sigma("state_only", "slope"), sigma("forces_only", "slope")
         c_state, c_forces = sigma("state_only", "compliance"), sigma("forces_only", "compliance")
-        out.append(f"State features carry slope better than foot forces: {verdict(s_state < s_forces)} "
-                   f"(slope σ {s_state:.3f} from state vs {s_forces:.3f} from forces).")
-        out.append(f"Foot forces carry compliance better than state: {verdict(c_forces < c_state)} "
-                   f"(compliance σ {c_forces:.3f} from forces vs {c_state:.3f} from state).")
+        out.append(
+            f"State features carry slope better than foot forces: {verdict(s_state < s_forces)} "
+            f"(slope σ {s_state:.3f} from state vs {s_forces:.3f} from forces)."
+        )
+        out.append(
+            f"Foot forces carry compliance better than state: {verdict(c_forces < c_state)} "
+            f"(compliance σ {c_forces:.3f} from forces vs {c_state:.3f} from state)."
+        )
         if "shared" in ok:
             better = all(sigma("shared", t) < min(sigma("state_only", t), sigma("forces_only", t)) for t in TARGETS)
-            out.append(f"All features beat either group alone: {verdict(better)} (slope σ {sigma('shared', 'slope'):.3f}, "
-                       f"compliance σ {sigma('shared', 'compliance'):.3f} with all features).")
+            out.append(
+                f"All features beat either group alone: {verdict(better)} (slope σ {sigma('shared', 'slope'):.3f}, "
+                f"compliance σ {sigma('shared', 'compliance'):.3f} with all features)."
+            )
     if all(n in ok for n in ("shared", "separate_slope", "separate_compliance")):
         ratios = [sigma("shared", t) / sigma(f"separate_{t}", t) for t in TARGETS]
         about = all(r <= 1.15 for r in ratios)
-        out.append(f"A shared network does about as well as separate ones (within 15 %): {verdict(about)} "
-                   f"(σ shared / separate: slope {ratios[0]:.2f}, compliance {ratios[1]:.2f}).")
+        out.append(
+            f"A shared network does about as well as separate ones (within 15 %): {verdict(about)} "
+            f"(σ shared / separate: slope {ratios[0]:.2f}, compliance {ratios[1]:.2f})."
+        )
     return out
 
 
@@ -254,10 +376,8 @@ def _html_table(header, body) -> str:
 def find_suite_folder(suite: str, profile: str | None = None) -> Path:
     """The folder ``bench report SUITE`` reads: ``suite`` itself when it is a folder, else the suite's
     folder in the cache for ``profile``, or for the one profile it has been run on when none is given."""
-    from simulation import cache
-    from simulation.config import PROFILES
-
     from benchmarks.harness.suite import load
+    from simulation import cache
 
     if Path(suite).is_dir():
         return Path(suite)
@@ -295,52 +415,95 @@ def write_report(folder) -> tuple[Path, Path]:
     rows = cell_rows(results, suite_doc)
     docs = _cell_documents(folder, suite_doc)
     drawn = figures.suite_figures(folder / "figures", rows, docs, boundary_series(rows, docs))
-    sections = [("Cells", _cells_table(rows), "Validation loss: lowest over trials, and the mean over trials with a "
-                 "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
-                 f"{next(iter(docs.values()))['metrics']['n_test'] if docs else 0} test windows, normalised by the "
-                 "training labels' σ, and σ in physical units.")]
+    sections = [
+        (
+            "Cells",
+            _cells_table(rows),
+            "Validation loss: lowest over trials, and the mean over trials with a "
+            "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
+            f"{next(iter(docs.values()))['metrics']['n_test'] if docs else 0} test windows, normalised by the "
+            "training labels' σ, and σ in physical units.",
+        )
+    ]
     # A quick profile is a smoke test of the pipeline: its numbers mean nothing beside the thesis's.
     smoke_test = suite_doc.get("profile") == "quick"
     table_5_1 = _table_5_1(rows, with_thesis=not smoke_test)
     if table_5_1:
-        sections.append(("Table 5.1 on our data: validation losses per trial, shared against separate", table_5_1,
-                         "" if smoke_test else "The last column is the thesis's own Table 5.1."))
+        sections.append(
+            (
+                "Table 5.1 on our data: validation losses per trial, shared against separate",
+                table_5_1,
+                "" if smoke_test else "The last column is the thesis's own Table 5.1.",
+            )
+        )
     thesis = None if smoke_test else _thesis_table(rows)
     if thesis:
-        sections.append(("Beside the thesis's published figures", thesis,
-                         "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
-                         f"(normalised units). The thesis's mean-label validation loss was {MEAN_BASELINE_VAL_LOSS}."))
+        sections.append(
+            (
+                "Beside the thesis's published figures",
+                thesis,
+                "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
+                f"(normalised units). The thesis's mean-label validation loss was {MEAN_BASELINE_VAL_LOSS}.",
+            )
+        )
     ranked = _ranking_table(rows, docs)
     if ranked:
-        sections.insert(0, (ranked[0], ranked[1], "Sorted by the mean over targets of the selected trial's test σ "
-                            "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
-                            "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
-                            f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
-                            "median time to estimate one window at a time, as a walking agent would."))
+        sections.insert(
+            0,
+            (
+                ranked[0],
+                ranked[1],
+                "Sorted by the mean over targets of the selected trial's test σ "
+                "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
+                "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
+                f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
+                "median time to estimate one window at a time, as a walking agent would.",
+            ),
+        )
     by_window = _window_table(rows)
     if by_window:
-        sections.insert(1 if ranked else 0, ("σ against window, per estimator", by_window,
-                                             "The selected trial's test σ (normalised) at each window it was run at."))
+        sections.insert(
+            1 if ranked else 0,
+            (
+                "σ against window, per estimator",
+                by_window,
+                "The selected trial's test σ (normalised) at each window it was run at.",
+            ),
+        )
     found = [] if smoke_test else findings(rows)
     compared = ranking.findings(ranking.comparable(rows), {n: d["predictions"] for n, d in docs.items()})
     train_total = float(results.loc[results["metric"] == "train_seconds", "value"].sum())
     cell_total = float(sum(c.get("seconds") or 0 for c in suite_doc["cells"]))
-    cost = (f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
-            f"estimators' fit(); the rest is the harness (data loading, testing, writing)." if cell_total else "")
+    cost = (
+        f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
+        f"estimators' fit(); the rest is the harness (data loading, testing, writing)."
+        if cell_total
+        else ""
+    )
     from benchmarks.harness.runner import code_version
 
     current = code_version()
-    version_note = ("" if current == suite_doc["code_version"] else
-                    f"These results were made by code version {suite_doc['code_version']}; the code reading them "
-                    f"now is {current}. A rerun of the suite would run its cells again.")
+    version_note = (
+        ""
+        if current == suite_doc["code_version"]
+        else f"These results were made by code version {suite_doc['code_version']}; the code reading them "
+        f"now is {current}. A rerun of the suite would run its cells again."
+    )
     commit = suite_doc.get("commit") or "not recorded"
-    stamp = (f"Suite `{suite_doc['suite']}` on the `{suite_doc['profile']}` profile, dataset {suite_doc['dataset_hash'][:16]}, "
-             f"code {suite_doc['code_version']}, commit {commit}; produced by `bench suite {suite_doc['suite']} --profile "
-             f"{suite_doc['profile']} --jobs {suite_doc['jobs']}` ({suite_doc['wall_seconds']:.0f} s wall for the "
-             f"{suite_doc['cells_run']} cells it ran; {suite_doc['cell_seconds']:.0f} s in cells in all).")
+    stamp = (
+        f"Suite `{suite_doc['suite']}` on the `{suite_doc['profile']}` profile, "
+        f"dataset {suite_doc['dataset_hash'][:16]}, "
+        f"code {suite_doc['code_version']}, commit {commit}; produced by `bench suite {suite_doc['suite']} --profile "
+        f"{suite_doc['profile']} --jobs {suite_doc['jobs']}` ({suite_doc['wall_seconds']:.0f} s wall for the "
+        f"{suite_doc['cells_run']} cells it ran; {suite_doc['cell_seconds']:.0f} s in cells in all)."
+    )
     banner = QUICK_BANNER if smoke_test else ""
-    md = [f"# Report: {suite_doc['suite']}", ""] + ([f"> **{banner}**", ""] if banner else []) + [stamp, ""] + [
-        line for note in (cost, version_note) if note for line in (note, "")]
+    md = (
+        [f"# Report: {suite_doc['suite']}", ""]
+        + ([f"> **{banner}**", ""] if banner else [])
+        + [stamp, ""]
+        + [line for note in (cost, version_note) if note for line in (note, "")]
+    )
     html_parts = [f"<h1>Report: {html.escape(suite_doc['suite'])}</h1>"]
     if banner:
         html_parts.append(f"<p><strong>{html.escape(banner)}</strong></p>")
@@ -348,12 +511,16 @@ def write_report(folder) -> tuple[Path, Path]:
     for title, (header, body), note in sections:
         md += [f"## {title}", "", note, "", _markdown_table(header, body), ""]
         html_parts += [f"<h2>{html.escape(title)}</h2>", f"<p>{html.escape(note)}</p>", _html_table(header, body)]
-    for title, items in (("Estimators compared (computed from the numbers above)", compared),
-                         ("The thesis's conclusions on our data (computed from the numbers above)", found)):
+    for title, items in (
+        ("Estimators compared (computed from the numbers above)", compared),
+        ("The thesis's conclusions on our data (computed from the numbers above)", found),
+    ):
         if items:
             md += [f"## {title}", ""] + [f"- {f}" for f in items] + [""]
-            html_parts += [f"<h2>{html.escape(title)}</h2>", "<ul>"
-                           + "".join(f"<li>{html.escape(f)}</li>" for f in items) + "</ul>"]
+            html_parts += [
+                f"<h2>{html.escape(title)}</h2>",
+                "<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in items) + "</ul>",
+            ]
     if suite_doc.get("stale_cells"):
         note = f"{len(suite_doc['stale_cells'])} cell folder(s) from another code version or spec are not included."
         md += [note, ""]
@@ -363,13 +530,19 @@ def write_report(folder) -> tuple[Path, Path]:
     for path, caption in drawn:
         md += [f"![{caption}](figures/{path.name})", "", f"*{caption}*", ""]
         data = base64.b64encode(path.read_bytes()).decode()
-        html_parts.append(f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
-                          f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        html_parts.append(
+            f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
     md_path.write_text("\n".join(md))
-    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:12px}"
-             "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}")
-    html_path.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(suite_doc['suite'])}"
-                         f"</title><style>{style}</style></head><body>{''.join(html_parts)}</body></html>")
+    style = (
+        "body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:12px}"
+        "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}"
+    )
+    html_path.write_text(
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(suite_doc['suite'])}"
+        f"</title><style>{style}</style></head><body>{''.join(html_parts)}</body></html>"
+    )
     stamp_path.write_text(inputs)
     return md_path, html_path
 
@@ -380,8 +553,11 @@ def _inputs_digest(folder: Path, suite_doc: dict) -> str:
 
     digest = hashlib.sha256((folder / RESULTS).read_bytes())
     cells = [{k: c.get(k) for k in ("name", "key", "status", "reason", "error")} for c in suite_doc["cells"]]
-    digest.update(json.dumps([cells, suite_doc["code_version"], suite_doc["dataset_hash"], suite_doc.get("profile")],
-                             sort_keys=True).encode())
+    digest.update(
+        json.dumps(
+            [cells, suite_doc["code_version"], suite_doc["dataset_hash"], suite_doc.get("profile")], sort_keys=True
+        ).encode()
+    )
     digest.update(_CODE_DIGEST.encode())
     return digest.hexdigest()
 
@@ -390,7 +566,9 @@ def _code_digest() -> str:
     """This module's, plots' and ranking's source as loaded (read at import, not when a report is written)."""
     import hashlib
 
-    return hashlib.sha256(b"".join(Path(f).read_bytes() for f in (__file__, figures.__file__, ranking.__file__))).hexdigest()
+    return hashlib.sha256(
+        b"".join(Path(f).read_bytes() for f in (__file__, figures.__file__, ranking.__file__))
+    ).hexdigest()
 
 
 _CODE_DIGEST = _code_digest()

@@ -1,4 +1,5 @@
 """`bench data` and `bench cache` from the command line, bad input included."""
+
 import subprocess
 import sys
 
@@ -28,34 +29,37 @@ def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
     assert not list((tmp_path / "cache" / "datasets").iterdir())
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--profile", "huge"], "unknown profile"),
-    (["--episodes", "0"], "episodes"),
-    (["--episodes", "-2"], "episodes"),
-    (["--seconds", "0"], "seconds"),
-    (["--seconds", "-5"], "seconds"),
-    (["--stiffness", "3000", "1000"], "stiffness"),
-    (["--backend", "spark"], "backend"),
-    (["--jobs", "0"], "jobs"),
-    (["--episodes", "three"], "invalid int"),
-    (["--seed", "-1"], "seed"),
-    (["--seed", str(2**32)], "seed"),
-    (["--seed", str(2**70)], "seed"),
-    (["--stiffness", "nan", "3000"], "stiffness"),
-    (["--stiffness", "1000", "inf"], "stiffness"),
-    (["--stiffness", "-5", "10"], "stiffness"),
-    (["--stiffness", "1000", "1e12"], "stiffness"),
-    (["--slope-max", "nan"], "slope-max"),
-    (["--slope-max", "inf"], "slope-max"),
-    (["--seconds", "1e9"], "seconds must be between"),
-    (["--seconds", "nan"], "seconds"),
-    (["--seconds", "0.01"], "seconds must be between"),
-    (["--episodes", "1000000"], "episodes must be at most"),
-    (["--jobs", "100000"], "jobs must be at most"),
-    (["--address", "tcp://127.0.0.1:1"], "only used with --backend dask"),
-    (["--backend", "dask", "--address", ""], "--address is empty"),
-    (["--backend", "dask", "--address", "no-port"], "cannot reach the dask scheduler"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--profile", "huge"], "unknown profile"),
+        (["--episodes", "0"], "episodes"),
+        (["--episodes", "-2"], "episodes"),
+        (["--seconds", "0"], "seconds"),
+        (["--seconds", "-5"], "seconds"),
+        (["--stiffness", "3000", "1000"], "stiffness"),
+        (["--backend", "spark"], "backend"),
+        (["--jobs", "0"], "jobs"),
+        (["--episodes", "three"], "invalid int"),
+        (["--seed", "-1"], "seed"),
+        (["--seed", str(2**32)], "seed"),
+        (["--seed", str(2**70)], "seed"),
+        (["--stiffness", "nan", "3000"], "stiffness"),
+        (["--stiffness", "1000", "inf"], "stiffness"),
+        (["--stiffness", "-5", "10"], "stiffness"),
+        (["--stiffness", "1000", "1e12"], "stiffness"),
+        (["--slope-max", "nan"], "slope-max"),
+        (["--slope-max", "inf"], "slope-max"),
+        (["--seconds", "1e9"], "seconds must be between"),
+        (["--seconds", "nan"], "seconds"),
+        (["--seconds", "0.01"], "seconds must be between"),
+        (["--episodes", "1000000"], "episodes must be at most"),
+        (["--jobs", "100000"], "jobs must be at most"),
+        (["--address", "tcp://127.0.0.1:1"], "only used with --backend dask"),
+        (["--backend", "dask", "--address", ""], "--address is empty"),
+        (["--backend", "dask", "--address", "no-port"], "cannot reach the dask scheduler"),
+    ],
+)
 def test_bad_generate_input_is_one_line_and_exit_2(capsys, argv, needle):
     code, out, err = _run(capsys, "data", "generate", "--out", "/nonexistent/never-written", *argv)
     assert code == 2
@@ -67,8 +71,21 @@ def test_a_dead_dask_address_is_one_line_within_seconds(capsys, tmp_path):
     import time
 
     start = time.perf_counter()
-    code, _, err = _run(capsys, "data", "generate", "--profile", "quick", "--episodes", "3", "--backend", "dask",
-                        "--address", "tcp://127.0.0.1:9", "--out", str(tmp_path / "d"))
+    code, _, err = _run(
+        capsys,
+        "data",
+        "generate",
+        "--profile",
+        "quick",
+        "--episodes",
+        "3",
+        "--backend",
+        "dask",
+        "--address",
+        "tcp://127.0.0.1:9",
+        "--out",
+        str(tmp_path / "d"),
+    )
     assert code == 2 and "cannot reach the dask scheduler" in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     # The old client waited 30 s and then printed a traceback; the connect timeout is 5 s.
@@ -91,8 +108,21 @@ def test_out_that_is_a_file(capsys, tmp_path):
 def test_corrupt_cache_from_the_console_script(tmp_path):
     """The installed `bench` script: a truncated cached manifest is one line and exit code 2."""
     env = {"WALKBENCH_CACHE": str(tmp_path / "cache"), "PATH": __import__("os").environ["PATH"]}
-    args = [sys.executable, "-m", "benchmarks.cli", "data", "generate", "--profile", "quick",
-            "--episodes", "3", "--seconds", "1", "--jobs", "1"]
+    args = [
+        sys.executable,
+        "-m",
+        "benchmarks.cli",
+        "data",
+        "generate",
+        "--profile",
+        "quick",
+        "--episodes",
+        "3",
+        "--seconds",
+        "1",
+        "--jobs",
+        "1",
+    ]
     first = subprocess.run(args, capture_output=True, text=True, env=env)
     assert first.returncode == 0, first.stderr
     manifest = next((tmp_path / "cache" / "datasets").iterdir()) / "manifest.json"
@@ -104,10 +134,15 @@ def test_corrupt_cache_from_the_console_script(tmp_path):
     assert second.stdout == ""
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--gif-seconds", "nan"], "gif-seconds"), (["--gif-seconds", "-1"], "gif-seconds"),
-    (["--gif-seconds", "1e9"], "gif-seconds"), (["--split", "nope"], "unknown split"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--gif-seconds", "nan"], "gif-seconds"),
+        (["--gif-seconds", "-1"], "gif-seconds"),
+        (["--gif-seconds", "1e9"], "gif-seconds"),
+        (["--split", "nope"], "unknown split"),
+    ],
+)
 def test_bad_show_input_is_one_line_and_exit_2(capsys, tiny_dataset, tmp_path, argv, needle):
     code, _, err = _run(capsys, "data", "show", str(tiny_dataset), "--out", str(tmp_path / "figs"), *argv)
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
@@ -141,8 +176,11 @@ def test_show_draws_features_walker_and_an_animation(capsys, tiny_dataset, tmp_p
 
     code, out, err = _run(capsys, "data", "show", str(tiny_dataset), "--out", str(tmp_path), "--gif-seconds", "2")
     assert code == 0, err
-    assert {p.name for p in tmp_path.iterdir() if p.name != ".walkbench.json"} == {"features.png", "walker.png",
-                                                                                 "walk.gif"}
+    assert {p.name for p in tmp_path.iterdir() if p.name != ".walkbench.json"} == {
+        "features.png",
+        "walker.png",
+        "walk.gif",
+    }
     with Image.open(tmp_path / "walker.png") as png:
         assert png.size[0] > 400
     with Image.open(tmp_path / "walk.gif") as gif:
@@ -165,9 +203,29 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
     import time
 
     env = {**os.environ, "WALKBENCH_CACHE": str(tmp_path / "cache")}
-    proc = subprocess.Popen([sys.executable, "-m", "benchmarks.cli", "data", "generate", "--profile", "quick",
-                             "--episodes", "8", "--seconds", "3", "--jobs", "2", "--out", str(tmp_path / "d")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "benchmarks.cli",
+            "data",
+            "generate",
+            "--profile",
+            "quick",
+            "--episodes",
+            "8",
+            "--seconds",
+            "3",
+            "--jobs",
+            "2",
+            "--out",
+            str(tmp_path / "d"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     walks = tmp_path / "cache" / "walks"
     workers, deadline = set(), time.monotonic() + 120
     try:
@@ -214,9 +272,29 @@ def test_show_never_overwrites_figures_it_did_not_write(capsys, tiny_dataset, tm
 def test_generate_with_stderr_in_a_file_prints_progress_lines(tmp_path):
     log = tmp_path / "stderr.log"
     with log.open("w") as stderr:
-        result = subprocess.run([sys.executable, "-m", "benchmarks.cli", "data", "generate", "--profile", "quick",
-                                 "--episodes", "3", "--seconds", "2", "--jobs", "1", "--out", str(tmp_path / "d")],
-                                stdout=subprocess.PIPE, stderr=stderr, text=True, timeout=300)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "benchmarks.cli",
+                "data",
+                "generate",
+                "--profile",
+                "quick",
+                "--episodes",
+                "3",
+                "--seconds",
+                "2",
+                "--jobs",
+                "1",
+                "--out",
+                str(tmp_path / "d"),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+            timeout=300,
+        )
     assert result.returncode == 0
     lines = [line for line in log.read_text().splitlines() if line.startswith("walks ")]  # not a stray warning
     assert [line.split(",")[0] for line in lines] == ["walks 1/3 (33 %)", "walks 2/3 (67 %)", "walks 3/3 (100 %)"]
@@ -249,8 +327,10 @@ def test_show_redraws_a_dataset_s_figures_folder_from_before_markers(tiny_datase
 def test_cache_clear_removes_only_what_walkbench_wrote_and_never_follows_a_link(capsys, monkeypatch, tmp_path):
     cache = tmp_path / "cache"
     monkeypatch.setenv("WALKBENCH_CACHE", str(cache))
-    assert _run(capsys, "data", "generate", "--profile", "quick", "--episodes", "3", "--seconds", "1",
-                "--jobs", "1")[0] == 0
+    assert (
+        _run(capsys, "data", "generate", "--profile", "quick", "--episodes", "3", "--seconds", "1", "--jobs", "1")[0]
+        == 0
+    )
     victim = tmp_path / "victim"
     (victim / "sub").mkdir(parents=True)
     (victim / "sub" / "v.txt").write_text("mine")

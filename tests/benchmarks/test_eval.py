@@ -1,4 +1,5 @@
 """`bench eval`: a run is checked before its model predicts -- its files, the dataset's features, the windows."""
+
 import dataclasses
 import json
 import pickle
@@ -10,8 +11,20 @@ import pytest
 from benchmarks.cli import main
 from simulation.dataset import generate, make_config
 
-TINY = ["--profile", "quick", "--window", "5", "--trials", "1", "--epochs", "1",
-        "--param", "batches_per_epoch=2", "--param", "val_windows=16"]
+TINY = [
+    "--profile",
+    "quick",
+    "--window",
+    "5",
+    "--trials",
+    "1",
+    "--epochs",
+    "1",
+    "--param",
+    "batches_per_epoch=2",
+    "--param",
+    "val_windows=16",
+]
 
 
 def _run(capsys, *argv):
@@ -59,12 +72,15 @@ def test_a_dataset_with_other_features_is_refused_naming_them(capsys, trained, t
     assert "67 features against the model's 45" in err and "r_foot_force11" in err
 
 
-@pytest.mark.parametrize("change, needle", [
-    (lambda s: s["feature_schema"][2].update(group="forces"), "has group 'state', the model's had 'forces'"),
-    (lambda s: s["feature_schema"][0].update(unit="furlong"), "has unit"),
-    (lambda s: (s.pop("feature_schema"), s["features"].reverse()), "another order"),
-    (lambda s: (s.pop("feature_schema"), s["features"].pop()), "the model was not trained on l_foot_force10"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (lambda s: s["feature_schema"][2].update(group="forces"), "has group 'state', the model's had 'forces'"),
+        (lambda s: s["feature_schema"][0].update(unit="furlong"), "has unit"),
+        (lambda s: (s.pop("feature_schema"), s["features"].reverse()), "another order"),
+        (lambda s: (s.pop("feature_schema"), s["features"].pop()), "the model was not trained on l_foot_force10"),
+    ],
+)
 def test_features_that_differ_in_order_group_or_unit_are_refused(capsys, run_copy, tiny_dataset, change, needle):
     path = run_copy / "metrics.json"
     document = json.loads(path.read_text())
@@ -79,8 +95,21 @@ def test_features_that_differ_in_order_group_or_unit_are_refused(capsys, run_cop
 
 def test_zero_test_windows_is_exit_2_not_nan(capsys, tmp_path, tiny_dataset):
     run = tmp_path / "long"
-    argv = ["run", "--estimator", "mean", "--profile", "quick", "--window", "60", "--trials", "1",
-            "--data", tiny_dataset, "--out", run]
+    argv = [
+        "run",
+        "--estimator",
+        "mean",
+        "--profile",
+        "quick",
+        "--window",
+        "60",
+        "--trials",
+        "1",
+        "--data",
+        tiny_dataset,
+        "--out",
+        run,
+    ]
     assert _run(capsys, *argv)[0] == 0
     short = generate(make_config("quick", episodes=3, seconds=1.0, seed=2), tmp_path / "short", jobs=1)
     code, _, err = _run(capsys, "eval", run, "--data", short)
@@ -142,11 +171,20 @@ def _no_model(model, marker):
     shutil.rmtree(model)
 
 
-@pytest.mark.parametrize("tamper, needle", [
-    (_truncate_npz, "cannot be loaded"), (_pickle_in_npz, "cannot be loaded"), (_legacy_pickle, "cannot be loaded"),
-    (_wrong_shapes, "cannot be loaded"), (_garbled_json, "cannot be loaded"), (_bad_param, "width='wide'"),
-    (_bad_shape_state, "state.shape"), (_nan_weights, "non-finite"), (_no_model, "no saved model"),
-])
+@pytest.mark.parametrize(
+    "tamper, needle",
+    [
+        (_truncate_npz, "cannot be loaded"),
+        (_pickle_in_npz, "cannot be loaded"),
+        (_legacy_pickle, "cannot be loaded"),
+        (_wrong_shapes, "cannot be loaded"),
+        (_garbled_json, "cannot be loaded"),
+        (_bad_param, "width='wide'"),
+        (_bad_shape_state, "state.shape"),
+        (_nan_weights, "non-finite"),
+        (_no_model, "no saved model"),
+    ],
+)
 def test_a_tampered_model_is_one_line_exit_2_and_runs_no_code(capsys, run_copy, tiny_dataset, tmp_path, tamper, needle):
     marker = tmp_path / "code-ran"
     tamper(run_copy / "model", marker)
@@ -166,9 +204,14 @@ def test_an_older_run_with_torch_weights_still_loads(capsys, run_copy, tiny_data
     assert code == 0, err
 
 
-@pytest.mark.parametrize("content, needle", [
-    ("{truncated", "is corrupt"), ("[]", "is malformed"), ('{"spec": {}, "scaling": {}, "estimator": {}}', "is malformed"),
-])
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        ("{truncated", "is corrupt"),
+        ("[]", "is malformed"),
+        ('{"spec": {}, "scaling": {}, "estimator": {}}', "is malformed"),
+    ],
+)
 def test_a_damaged_metrics_json_is_one_line_exit_2(capsys, run_copy, tiny_dataset, content, needle):
     (run_copy / "metrics.json").write_text(content)
     code, _, err = _run(capsys, "eval", run_copy, "--data", tiny_dataset)
@@ -178,7 +221,7 @@ def test_a_damaged_metrics_json_is_one_line_exit_2(capsys, run_copy, tiny_datase
 def test_eval_writes_strict_json(capsys, trained, tiny_dataset):
     assert _run(capsys, "eval", trained, "--data", tiny_dataset)[0] == 0
     for path in trained.glob("eval-*.json"):
-        json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{path} holds {c}"))
+        json.loads(path.read_text(), parse_constant=lambda c, path=path: pytest.fail(f"{path} holds {c}"))
 
 
 @pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), 1e300, "abc"])

@@ -1,4 +1,5 @@
 """A third-party estimator package: installed into a folder on the path, it is listed, checked and run."""
+
 import json
 import os
 import shutil
@@ -11,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 PLUGIN = ROOT / "examples" / "plugin"
 
-FAILING = '''
+FAILING = """
 from estimators.mean import Mean
 
 
@@ -20,7 +21,7 @@ class Exploding(Mean):
 
     def fit(self, train, val):
         raise RuntimeError("the plugin blew up on purpose")
-'''
+"""
 
 
 @pytest.fixture(scope="module")
@@ -29,8 +30,22 @@ def plugin_path(tmp_path_factory):
     target = tmp_path_factory.mktemp("plugins")
     source = tmp_path_factory.mktemp("plugin-source") / "plugin"
     shutil.copytree(PLUGIN, source)  # pip builds in the source folder: keep the repository clean
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--target", str(target), str(source)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+    )
     (target / "wb_exploding.py").write_text(FAILING)
     info = target / "wb_exploding-0.1.dist-info"
     info.mkdir()
@@ -43,8 +58,9 @@ def _bench(plugin_path, *args, cache=None):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(plugin_path), str(ROOT)]))
     if cache:
         env["WALKBENCH_CACHE"] = str(cache)
-    return subprocess.run([sys.executable, "-m", "benchmarks.cli", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "benchmarks.cli", *map(str, args)], capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_plugin_is_listed_checked_and_run(plugin_path, tmp_path):
@@ -63,8 +79,7 @@ def test_plugin_is_listed_checked_and_run(plugin_path, tmp_path):
 
 def test_a_plugin_that_raises_in_fit_is_named_and_leaves_nothing(plugin_path, tmp_path):
     out = tmp_path / "explode-run"
-    result = _bench(plugin_path, "run", "--estimator", "explode", "--profile", "quick", "--trials", "1",
-                    "--out", out)
+    result = _bench(plugin_path, "run", "--estimator", "explode", "--profile", "quick", "--trials", "1", "--out", out)
     assert result.returncode == 1
     assert "plugin estimator 'explode'" in result.stderr and "blew up" in result.stderr
     assert "Traceback" not in result.stderr
@@ -133,9 +148,11 @@ def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys
     assert document["test"]["slope"]["std"] < 1.0
 
 
-PACKAGE = {"wb_versioned/__init__.py": "from .model import Versioned\n",
-           "wb_versioned/model.py": "from estimators.mean import Mean\n\n\nclass Versioned(Mean):\n    name = 'versioned'\n",
-           "wb_versioned/helper.py": "SCALE = 1.0\n"}
+PACKAGE = {
+    "wb_versioned/__init__.py": "from .model import Versioned\n",
+    "wb_versioned/model.py": "from estimators.mean import Mean\n\n\nclass Versioned(Mean):\n    name = 'versioned'\n",
+    "wb_versioned/helper.py": "SCALE = 1.0\n",
+}
 
 
 def test_the_code_version_of_a_plugin_covers_its_whole_distribution(install_plugin):

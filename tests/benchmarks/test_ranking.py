@@ -1,4 +1,5 @@
 """Ranking estimators: the comparable cells, the paired bootstrap, the computed findings."""
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -9,9 +10,20 @@ from benchmarks.report.report import ranking
 def _row(estimator, window=30, slope=0.1, compliance=0.1, features="all", width=128):
     def target(sigma):
         return {"mean": 0.0, "std": sigma, "std_ci": (sigma, sigma), "std_phys": sigma * 2.4}
-    return {"cell": f"{estimator}@{window}", "status": "ok", "estimator": estimator, "window": window,
-            "width": width, "features": features, "targets": "both", "val_min": 0.1, "val_trials": [0.1],
-            "slope": target(slope), "compliance": target(compliance)}
+
+    return {
+        "cell": f"{estimator}@{window}",
+        "status": "ok",
+        "estimator": estimator,
+        "window": window,
+        "width": width,
+        "features": features,
+        "targets": "both",
+        "val_min": 0.1,
+        "val_trials": [0.1],
+        "slope": target(slope),
+        "compliance": target(compliance),
+    }
 
 
 def _frame(sigmas, n=800, seed=0, noise=None):
@@ -26,8 +38,14 @@ def _frame(sigmas, n=800, seed=0, noise=None):
 
 
 def test_only_cells_that_differ_in_estimator_and_window_are_compared():
-    rows = [_row("lstm"), _row("gru"), _row("lstm", window=7), _row("lstm", features="state"),
-            _row("lstm", width=64), {**_row("mlp"), "status": "failed"}]
+    rows = [
+        _row("lstm"),
+        _row("gru"),
+        _row("lstm", window=7),
+        _row("lstm", features="state"),
+        _row("lstm", width=64),
+        {**_row("mlp"), "status": "failed"},
+    ]
     table = ranking.comparable(rows)
     assert {e: sorted(w) for e, w in table.items()} == {"lstm": [7, 30], "gru": [30]}
     assert ranking.ranking_window(table) == 30
@@ -35,7 +53,11 @@ def test_only_cells_that_differ_in_estimator_and_window_are_compared():
 
 
 def test_ranking_sorts_by_mean_sigma():
-    rows = [_row("a", slope=0.3, compliance=0.1), _row("b", slope=0.1, compliance=0.2), _row("c", slope=0.5, compliance=0.5)]
+    rows = [
+        _row("a", slope=0.3, compliance=0.1),
+        _row("b", slope=0.1, compliance=0.2),
+        _row("c", slope=0.5, compliance=0.5),
+    ]
     assert [r["estimator"] for r in ranking.ranked(ranking.comparable(rows), 30)] == ["b", "a", "c"]
 
 
@@ -43,8 +65,9 @@ def test_paired_difference_separates_a_better_estimator_and_not_an_equal_one():
     better, worse = _frame((0.2, 0.2)), _frame((0.3, 0.3), noise=None, seed=0)
     d = ranking.paired_sigma_difference(better, worse, "slope")
     assert d["n"] == 800 and d["hi"] < 0 and d["lo"] < d["diff"] < d["hi"]
-    assert d["diff"] == pytest.approx(better.eval("slope_pred - slope_true").std(ddof=0)
-                                      - worse.eval("slope_pred - slope_true").std(ddof=0))
+    assert d["diff"] == pytest.approx(
+        better.eval("slope_pred - slope_true").std(ddof=0) - worse.eval("slope_pred - slope_true").std(ddof=0)
+    )
     noise = np.random.default_rng(9).normal(size=(800, 2))
     shuffled = noise[np.random.default_rng(3).permutation(800)]  # the same errors on other windows: equal σ
     same = ranking.paired_sigma_difference(_frame((0.2, 0.2), noise=noise), _frame((0.2, 0.2), noise=shuffled), "slope")
@@ -58,11 +81,18 @@ def test_paired_difference_uses_only_the_windows_both_were_scored_on():
 
 
 def test_findings_are_computed_from_the_numbers():
-    rows = [_row("lstm", slope=0.17, compliance=0.15), _row("mlp", slope=0.26, compliance=0.26),
-            _row("mean", slope=1.0, compliance=1.0), _row("lstm", window=7, slope=0.25, compliance=0.22),
-            _row("lstm", window=3, slope=0.32, compliance=0.27)]
-    frames = {"lstm@30": _frame((0.17, 0.15)), "mlp@30": _frame((0.26, 0.26), seed=1),
-              "mean@30": _frame((1.0, 1.0), seed=2)}
+    rows = [
+        _row("lstm", slope=0.17, compliance=0.15),
+        _row("mlp", slope=0.26, compliance=0.26),
+        _row("mean", slope=1.0, compliance=1.0),
+        _row("lstm", window=7, slope=0.25, compliance=0.22),
+        _row("lstm", window=3, slope=0.32, compliance=0.27),
+    ]
+    frames = {
+        "lstm@30": _frame((0.17, 0.15)),
+        "mlp@30": _frame((0.26, 0.26), seed=1),
+        "mean@30": _frame((1.0, 1.0), seed=2),
+    }
     text = " ".join(ranking.findings(ranking.comparable(rows), frames))
     assert "Best on slope at window 30: lstm (σ 0.170" in text
     assert "lstm vs mlp on slope" in text and "lstm is better" in text

@@ -1,12 +1,13 @@
 """`bench regress`: the noise-sized rule, the baseline file's bad cases, the committed baseline, and a
 real regression that fails while rounding differences do not."""
+
 import json
 from pathlib import Path
 
 import pytest
 
-from benchmarks.harness import numerics
 from benchmarks.cli import main
+from benchmarks.harness import numerics
 from benchmarks.harness.regress import NUMERICS, TOLERANCE, allowance, compare, load_baseline, measure_noise
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -14,8 +15,11 @@ COMMITTED = ROOT / "results" / "baseline" / "quick.json"
 
 
 def _baseline(noise=None, **metrics):
-    return {"tolerance": dict(TOLERANCE), "metrics": {"lstm": metrics},
-            "noise": {"lstm": noise or {k: 0.0 for k in metrics}}}
+    return {
+        "tolerance": dict(TOLERANCE),
+        "metrics": {"lstm": metrics},
+        "noise": {"lstm": noise or {k: 0.0 for k in metrics}},
+    }
 
 
 def test_a_change_within_k_times_its_noise_passes_and_beyond_it_fails():
@@ -43,24 +47,31 @@ def test_better_is_never_a_regression_and_missing_always_is():
 
 def test_noise_is_the_cell_s_largest_relative_change_under_any_perturbation():
     reference = {"lstm": {"slope.std": 0.5, "best_val_loss": 0.3}, "mean": {"slope.std": 1.0}}
-    perturbed = [{"lstm": {"slope.std": 0.501, "best_val_loss": 0.3}, "mean": {"slope.std": 1.0}},
-                 {"lstm": {"slope.std": 0.497, "best_val_loss": 0.3}, "mean": {"slope.std": 1.0}}]
+    perturbed = [
+        {"lstm": {"slope.std": 0.501, "best_val_loss": 0.3}, "mean": {"slope.std": 1.0}},
+        {"lstm": {"slope.std": 0.497, "best_val_loss": 0.3}, "mean": {"slope.std": 1.0}},
+    ]
     noise = measure_noise(reference, perturbed)
     assert noise["lstm"]["slope.std"] == pytest.approx(0.003)  # 0.6 % of 0.5
     assert noise["lstm"]["best_val_loss"] == pytest.approx(0.006 * 0.3)  # the same 0.6 %, pooled
     assert noise["mean"]["slope.std"] == 0.0
 
 
-@pytest.mark.parametrize("content, needle", [
-    (None, "does not exist"),
-    ("{not json", "not valid JSON"),
-    ('{"metrics": {}}', "malformed"),
-    ('[1, 2]', "not a JSON object"),
-    ('{"metrics": {}, "noise": {}, "tolerance": {"k": "x", "rel": 1e-4, "abs": 1e-6}}', "tolerance.k"),
-    ('{"metrics": {"lstm": {"slope.std": "0.2"}}, "noise": {}, "tolerance": {"k": 4, "rel": 1e-4, "abs": 1e-6}}',
-     "metrics.lstm"),
-    ('{"metrics": {}, "noise": {"lstm": [1]}, "tolerance": {"k": 4, "rel": 1e-4, "abs": 1e-6}}', "noise.lstm"),
-])
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        (None, "does not exist"),
+        ("{not json", "not valid JSON"),
+        ('{"metrics": {}}', "malformed"),
+        ("[1, 2]", "not a JSON object"),
+        ('{"metrics": {}, "noise": {}, "tolerance": {"k": "x", "rel": 1e-4, "abs": 1e-6}}', "tolerance.k"),
+        (
+            '{"metrics": {"lstm": {"slope.std": "0.2"}}, "noise": {}, "tolerance": {"k": 4, "rel": 1e-4, "abs": 1e-6}}',
+            "metrics.lstm",
+        ),
+        ('{"metrics": {}, "noise": {"lstm": [1]}, "tolerance": {"k": 4, "rel": 1e-4, "abs": 1e-6}}', "noise.lstm"),
+    ],
+)
 def test_missing_or_malformed_baseline_is_one_line_and_exit_2(capsys, tmp_path, content, needle):
     path = tmp_path / "b.json"
     if content is not None:
@@ -118,8 +129,15 @@ def degraded(tmp_path_factory):
 
 
 def test_a_degraded_estimator_fails_with_exit_1_and_the_table(capsys, degraded):
-    argv = ["regress", "--baseline", str(degraded / "baseline.json"), "--suite", str(degraded / "degraded.toml"),
-            "--out", str(degraded / "run")]
+    argv = [
+        "regress",
+        "--baseline",
+        str(degraded / "baseline.json"),
+        "--suite",
+        str(degraded / "degraded.toml"),
+        "--out",
+        str(degraded / "run"),
+    ]
     assert main(argv) == 1
     out = capsys.readouterr().out
     assert "metrics regressed" in out
@@ -137,8 +155,15 @@ def test_other_data_is_named_before_the_metrics(capsys, degraded):
     baseline["dataset_hash"] = "0" * 64
     path = degraded / "other-data.json"
     path.write_text(json.dumps(baseline))
-    argv = ["regress", "--baseline", str(path), "--suite", str(degraded / "degraded.toml"),
-            "--out", str(degraded / "run")]  # the cells are cached by now: no training
+    argv = [
+        "regress",
+        "--baseline",
+        str(path),
+        "--suite",
+        str(degraded / "degraded.toml"),
+        "--out",
+        str(degraded / "run"),
+    ]  # the cells are cached by now: no training
     assert main(argv) == 1
     lines = capsys.readouterr().out.splitlines()
     first = next(k for k, line in enumerate(lines) if "the data changed, not an estimator" in line)
@@ -156,10 +181,16 @@ def test_update_never_overwrites_a_file_that_is_not_a_baseline(capsys, tmp_path,
     assert path.read_text() == content
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--out", "/proc/walkbench-test"], "--out /proc/walkbench-test cannot be written"),
-    (["--update", "--baseline", "/proc/walkbench-test/b.json"], "--baseline /proc/walkbench-test cannot be written"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--out", "/proc/walkbench-test"], "--out /proc/walkbench-test cannot be written"),
+        (
+            ["--update", "--baseline", "/proc/walkbench-test/b.json"],
+            "--baseline /proc/walkbench-test cannot be written",
+        ),
+    ],
+)
 def test_an_impossible_regress_output_fails_before_the_suite(capsys, monkeypatch, argv, needle):
     from benchmarks.harness import regress
 

@@ -1,15 +1,16 @@
 """`bench report`: which cached folder a suite name means, and what a quick-profile report leaves out."""
+
 import json
 
 import pytest
 
-from benchmarks.harness import suite_runner
 from benchmarks.cli import main
+from benchmarks.harness import suite_runner
 from benchmarks.report.report import QUICK_BANNER, write_report
 
 # Cells named as the thesis's experiments, run by the cheapest estimator: the report would set them
 # beside the thesis's figures if it were not the quick profile.
-THESIS_LIKE = '''
+THESIS_LIKE = """
 trials = 1
 window = 5
 [cells.shared]
@@ -20,7 +21,7 @@ targets = "slope"
 [cells.separate_compliance]
 estimator = "mean"
 targets = "compliance"
-'''
+"""
 
 
 @pytest.fixture(scope="module")
@@ -62,14 +63,18 @@ def test_report_by_name_finds_the_one_profile_that_was_run(quick_suite, capsys, 
     assert str(folder / "report.md") in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("folders, argv, needle", [
-    ([], [], "suite thesislike has no results in"),
-    (["quick"], ["--profile", "paper"], "has no paper results in"),
-    (["quick", "paper"], [], "has results for the profiles quick, paper; choose one with --profile"),
-    (["quick"], ["--profile", "huge"], "unknown profile 'huge'"),
-])
-def test_report_by_name_without_a_single_match_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch,
-                                                                      folders, argv, needle):
+@pytest.mark.parametrize(
+    "folders, argv, needle",
+    [
+        ([], [], "suite thesislike has no results in"),
+        (["quick"], ["--profile", "paper"], "has no paper results in"),
+        (["quick", "paper"], [], "has results for the profiles quick, paper; choose one with --profile"),
+        (["quick"], ["--profile", "huge"], "unknown profile 'huge'"),
+    ],
+)
+def test_report_by_name_without_a_single_match_is_one_line_and_exit_2(
+    tmp_path, capsys, monkeypatch, folders, argv, needle
+):
     path = tmp_path / "thesislike.toml"
     path.write_text(THESIS_LIKE)
     monkeypatch.setenv("WALKBENCH_CACHE", str(tmp_path / "cache"))

@@ -1,4 +1,5 @@
 """`bench run`, `bench eval`, `bench list`: end to end on the quick profile, and every bad input."""
+
 import json
 import subprocess
 import sys
@@ -26,8 +27,7 @@ def quick_data():
 @pytest.mark.parametrize("name", sorted(registry.BUILTIN))
 def test_quick_run_of_every_estimator_writes_the_contract(capsys, tmp_path, quick_data, name):
     out = tmp_path / name
-    code, stdout, err = _run(capsys, "run", "--estimator", name, "--profile", "quick", "--trials", 2,
-                             "--out", out)
+    code, stdout, err = _run(capsys, "run", "--estimator", name, "--profile", "quick", "--trials", 2, "--out", out)
     assert code == 0, err
     document = json.loads((out / "metrics.json").read_text())
     for key in ("spec", "n_params", "trials", "test", "n_test", "predict_us_per_window"):
@@ -43,8 +43,11 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, tmp_path, quic
         assert row["std"] > 0
     predictions = pd.read_parquet(out / "predictions.parquet")
     assert len(predictions) == document["n_test"]
-    assert {p.name for p in out.glob("*.png")} == {"validation_loss.png", "test_predictions.png",
-                                                     "error_histograms.png"}
+    assert {p.name for p in out.glob("*.png")} == {
+        "validation_loss.png",
+        "test_predictions.png",
+        "error_histograms.png",
+    }
     assert (out / "model" / "estimator.json").is_file()
     assert "selected trial" in stdout
     if name == "mean":
@@ -72,8 +75,10 @@ def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data):
 
 
 def test_list_names_every_builtin_without_importing_torch():
-    code = ("import sys; from benchmarks.cli import main; main(['list']); "
-            "assert 'torch' not in sys.modules, 'bench list imported torch'")
+    code = (
+        "import sys; from benchmarks.cli import main; main(['list']); "
+        "assert 'torch' not in sys.modules, 'bench list imported torch'"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     for name in registry.BUILTIN:
@@ -82,47 +87,53 @@ def test_list_names_every_builtin_without_importing_torch():
     assert result.returncode == 0
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--estimator", "nope"], "known: lstm"),
-    (["--estimator", "lstm", "--window", "0"], "window"),
-    (["--estimator", "lstm", "--width", "0"], "width"),
-    (["--estimator", "lstm", "--features", "smell"], "feature group"),
-    (["--estimator", "lstm", "--targets", "friction"], "targets"),
-    (["--estimator", "lstm", "--param", "nonsense=3"], "unknown --param"),
-    (["--estimator", "lstm", "--param", "noequals"], "KEY=VALUE"),
-    (["--estimator", "ekf", "--features", "state"], "skips"),
-    (["--estimator", "lstm", "--profile", "huge"], "profile"),
-    (["--estimator", "lstm", "--trials", "0"], "trials"),
-    (["--estimator", "lstm", "--trials", "1000000"], "trials must be a whole number in [1, 100]"),
-    (["--estimator", "lstm", "--window", "100000"], "window must be a whole number in [1, 10000]"),
-    (["--estimator", "lstm", "--width", "1000000"], "width must be"),
-    (["--estimator", "lstm", "--epochs", "0"], "epochs"),
-    (["--estimator", "lstm", "--threads", "0"], "threads"),
-    (["--estimator", "lstm", "--seed", "-1"], "seed must be"),
-    (["--estimator", "lstm", "--seed", str(2**32)], "seed must be"),
-    (["--estimator", "lstm", "--param", "batch_size=0"], "batch_size=0: must be in [1, 65536]"),
-    (["--estimator", "lstm", "--param", "batch_size=2.5"], "batch_size=2.5: expected a whole number"),
-    (["--estimator", "lstm", "--param", "lr=fast"], "lr='fast': expected a finite number"),
-    (["--estimator", "lstm", "--param", "lr=nan"], "lr='nan'"),
-    (["--estimator", "lstm", "--param", "lr=-1e-3"], "lr=-0.001: must be in (0, 10]"),
-    (["--estimator", "gru", "--param", "dropout=1.0"], "dropout=1.0: must be in [0, 1)"),
-    (["--estimator", "mlp", "--param", "val_windows=True"], "val_windows=True: expected a whole number"),
-    (["--estimator", "lstm", "--param", "seed=3"], "--param seed"),
-    (["--estimator", "svm", "--param", "C=0"], "C=0: must be > 0"),
-    (["--estimator", "svm", "--param", "C=[1]"], "C=[1]: expected a finite number"),
-    (["--estimator", "svm", "--param", "gamma=fast"], "gamma='fast': must be"),
-    (["--estimator", "svm", "--param", "gamma=-2"], "gamma=-2: must be"),
-    (["--estimator", "svm", "--param", "representation=pixels"], "representation='pixels'"),
-    (["--estimator", "svm", "--param", "max_train=1"], "max_train=1"),
-    (["--estimator", "ekf", "--param", "n_models=0"], "n_models=0"),
-    (["--estimator", "ekf", "--param", "smooth=inf"], "smooth='inf'"),
-    (["--estimator", "ekf", "--param", "fit_windows=ten"], "fit_windows='ten'"),
-    (["--estimator", "lstm", "--param", "batches_per_epoch=10**9"], "batches_per_epoch='10**9'"),
-    (["--estimator", "lstm", "--param", "batches_per_epoch=1000000000"], "batches_per_epoch=1000000000: must be in"),
-    (["--estimator", "svm", "--param", "max_train=10000000"], "max_train=10000000: must be in [2, 200000]"),
-    (["--estimator", "lstm", "--param", "lr=1e3"], "lr=1000.0: must be in (0, 10]"),
-    (["--estimator", "mean", "--window", "1000"], "no window of 1000 samples in the quick profile's walks"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--estimator", "nope"], "known: lstm"),
+        (["--estimator", "lstm", "--window", "0"], "window"),
+        (["--estimator", "lstm", "--width", "0"], "width"),
+        (["--estimator", "lstm", "--features", "smell"], "feature group"),
+        (["--estimator", "lstm", "--targets", "friction"], "targets"),
+        (["--estimator", "lstm", "--param", "nonsense=3"], "unknown --param"),
+        (["--estimator", "lstm", "--param", "noequals"], "KEY=VALUE"),
+        (["--estimator", "ekf", "--features", "state"], "skips"),
+        (["--estimator", "lstm", "--profile", "huge"], "profile"),
+        (["--estimator", "lstm", "--trials", "0"], "trials"),
+        (["--estimator", "lstm", "--trials", "1000000"], "trials must be a whole number in [1, 100]"),
+        (["--estimator", "lstm", "--window", "100000"], "window must be a whole number in [1, 10000]"),
+        (["--estimator", "lstm", "--width", "1000000"], "width must be"),
+        (["--estimator", "lstm", "--epochs", "0"], "epochs"),
+        (["--estimator", "lstm", "--threads", "0"], "threads"),
+        (["--estimator", "lstm", "--seed", "-1"], "seed must be"),
+        (["--estimator", "lstm", "--seed", str(2**32)], "seed must be"),
+        (["--estimator", "lstm", "--param", "batch_size=0"], "batch_size=0: must be in [1, 65536]"),
+        (["--estimator", "lstm", "--param", "batch_size=2.5"], "batch_size=2.5: expected a whole number"),
+        (["--estimator", "lstm", "--param", "lr=fast"], "lr='fast': expected a finite number"),
+        (["--estimator", "lstm", "--param", "lr=nan"], "lr='nan'"),
+        (["--estimator", "lstm", "--param", "lr=-1e-3"], "lr=-0.001: must be in (0, 10]"),
+        (["--estimator", "gru", "--param", "dropout=1.0"], "dropout=1.0: must be in [0, 1)"),
+        (["--estimator", "mlp", "--param", "val_windows=True"], "val_windows=True: expected a whole number"),
+        (["--estimator", "lstm", "--param", "seed=3"], "--param seed"),
+        (["--estimator", "svm", "--param", "C=0"], "C=0: must be > 0"),
+        (["--estimator", "svm", "--param", "C=[1]"], "C=[1]: expected a finite number"),
+        (["--estimator", "svm", "--param", "gamma=fast"], "gamma='fast': must be"),
+        (["--estimator", "svm", "--param", "gamma=-2"], "gamma=-2: must be"),
+        (["--estimator", "svm", "--param", "representation=pixels"], "representation='pixels'"),
+        (["--estimator", "svm", "--param", "max_train=1"], "max_train=1"),
+        (["--estimator", "ekf", "--param", "n_models=0"], "n_models=0"),
+        (["--estimator", "ekf", "--param", "smooth=inf"], "smooth='inf'"),
+        (["--estimator", "ekf", "--param", "fit_windows=ten"], "fit_windows='ten'"),
+        (["--estimator", "lstm", "--param", "batches_per_epoch=10**9"], "batches_per_epoch='10**9'"),
+        (
+            ["--estimator", "lstm", "--param", "batches_per_epoch=1000000000"],
+            "batches_per_epoch=1000000000: must be in",
+        ),
+        (["--estimator", "svm", "--param", "max_train=10000000"], "max_train=10000000: must be in [2, 200000]"),
+        (["--estimator", "lstm", "--param", "lr=1e3"], "lr=1000.0: must be in (0, 10]"),
+        (["--estimator", "mean", "--window", "1000"], "no window of 1000 samples in the quick profile's walks"),
+    ],
+)
 def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
     code, out, err = _run(capsys, "run", "--profile", "quick", *argv)  # a later --profile wins
     assert code == 2, err
@@ -155,15 +166,30 @@ def test_a_run_folder_walkbench_wrote_is_replaced(capsys, tmp_path, quick_data):
     assert not list(tmp_path.glob(".run.*"))  # no staging or old copy left beside it
 
 
-@pytest.mark.parametrize("contents", [
-    {"metrics.json": '{"spec": {}, "estimator": {}, "trials": [], "test": {}}', "notes.txt": "mine"},
-    {"metrics.json": '{"my": "own metrics"}'},
-])
+@pytest.mark.parametrize(
+    "contents",
+    [
+        {"metrics.json": '{"spec": {}, "estimator": {}, "trials": [], "test": {}}', "notes.txt": "mine"},
+        {"metrics.json": '{"my": "own metrics"}'},
+    ],
+)
 def test_out_with_a_metrics_file_walkbench_did_not_write_is_left_alone(capsys, tmp_path, quick_data, contents):
     for name, text in contents.items():
         (tmp_path / name).write_text(text)
-    code, _, err = _run(capsys, "run", "--estimator", "mean", "--profile", "quick", "--trials", 1,
-                        "--data", quick_data, "--out", tmp_path)
+    code, _, err = _run(
+        capsys,
+        "run",
+        "--estimator",
+        "mean",
+        "--profile",
+        "quick",
+        "--trials",
+        1,
+        "--data",
+        quick_data,
+        "--out",
+        tmp_path,
+    )
     assert code == 2 and "other than a run folder written by walkbench" in err and len(err.strip().splitlines()) == 1
     assert {p.name: p.read_text() for p in tmp_path.iterdir()} == contents
 
@@ -183,8 +209,23 @@ def test_eval_into_a_run_folder_that_cannot_be_written_fails_first(capsys, tmp_p
     from simulation import outputs
 
     out = tmp_path / "run"
-    assert _run(capsys, "run", "--estimator", "mean", "--profile", "quick", "--trials", 1, "--data", quick_data,
-                "--out", out)[0] == 0
+    assert (
+        _run(
+            capsys,
+            "run",
+            "--estimator",
+            "mean",
+            "--profile",
+            "quick",
+            "--trials",
+            1,
+            "--data",
+            quick_data,
+            "--out",
+            out,
+        )[0]
+        == 0
+    )
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
@@ -196,8 +237,24 @@ def test_eval_into_a_run_folder_that_cannot_be_written_fails_first(capsys, tmp_p
 
 
 def test_training_off_a_terminal_prints_plain_progress_lines(capsys, tmp_path, tiny_dataset):
-    code, _, err = _run(capsys, "run", "--estimator", "mlp", "--profile", "quick", "--trials", "1", "--epochs", 2,
-                        "--data", tiny_dataset, "--window", 5, "--out", tmp_path / "mlp")
+    code, _, err = _run(
+        capsys,
+        "run",
+        "--estimator",
+        "mlp",
+        "--profile",
+        "quick",
+        "--trials",
+        "1",
+        "--epochs",
+        2,
+        "--data",
+        tiny_dataset,
+        "--window",
+        5,
+        "--out",
+        tmp_path / "mlp",
+    )
     assert code == 0, err
     assert "mlp epochs 2/2 (100 %)" in err and "val=" in err  # capsys's stderr is not a terminal
 
@@ -206,8 +263,9 @@ def test_a_window_longer_than_every_walk_is_refused_before_training(capsys, tiny
     from estimators.mean import Mean
 
     monkeypatch.setattr(Mean, "fit", lambda *a, **k: pytest.fail("trained"))
-    code, _, err = _run(capsys, "run", "--estimator", "mean", "--profile", "quick", "--data", tiny_dataset,
-                        "--window", 500)
+    code, _, err = _run(
+        capsys, "run", "--estimator", "mean", "--profile", "quick", "--data", tiny_dataset, "--window", 500
+    )
     assert code == 2 and "no train window of 500 samples" in err and "120 samples" in err
     assert len(err.strip().splitlines()) == 1
 
@@ -217,8 +275,22 @@ def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_da
 
     monkeypatch.setattr(metrics, "NEAR_BOUNDARY_M", -1.0)  # no window is near: std_near has no value
     out = tmp_path / "run"
-    code, stdout, err = _run(capsys, "run", "--estimator", "mean", "--profile", "quick", "--data", tiny_dataset,
-                             "--window", 5, "--trials", 1, "--out", out)
+    code, stdout, err = _run(
+        capsys,
+        "run",
+        "--estimator",
+        "mean",
+        "--profile",
+        "quick",
+        "--data",
+        tiny_dataset,
+        "--window",
+        5,
+        "--trials",
+        1,
+        "--out",
+        out,
+    )
     assert code == 0, err
     text = (out / "metrics.json").read_text()
     document = json.loads(text, parse_constant=lambda c: pytest.fail(f"metrics.json holds {c}"))
@@ -227,9 +299,14 @@ def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_da
     assert json.loads((out / "model" / "estimator.json").read_text(), parse_constant=lambda c: pytest.fail(c))
 
 
-@pytest.mark.parametrize("command", [["run", "--estimator", "mean", "--profile", "quick"],
-                                     ["data", "generate", "--profile", "quick", "--episodes", "3", "--seconds", "1"],
-                                     ["suite", "regress", "--profile", "quick"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "--estimator", "mean", "--profile", "quick"],
+        ["data", "generate", "--profile", "quick", "--episodes", "3", "--seconds", "1"],
+        ["suite", "regress", "--profile", "quick"],
+    ],
+)
 def test_a_name_too_long_for_the_file_system_is_one_line_and_exit_2(capsys, tmp_path, command):
     code, out, err = _run(capsys, *command, "--out", tmp_path / ("x" * 300))
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err

@@ -1,13 +1,14 @@
 """Suites: parsing and grids, bad files, cached and resumable runs, the long-form table, the report."""
+
 import json
 
 import pandas as pd
 import pytest
 
-from benchmarks.harness import suite_runner
 from benchmarks.cli import main
-from benchmarks.report.report import findings, write_report
+from benchmarks.harness import suite_runner
 from benchmarks.harness.suite import load
+from benchmarks.report.report import findings, write_report
 from simulation.errors import ConfigError
 
 
@@ -20,8 +21,17 @@ def _write(tmp_path, text, name="s.toml"):
 def test_shipped_suites_expand_to_the_thesis_experiments():
     thesis = load("thesis")
     names = [c.name for c in thesis.cells]
-    assert names == ["shared", "separate_slope", "separate_compliance", "half_width", "window[window=15]",
-                     "window[window=7]", "window[window=3]", "state_only", "forces_only"]
+    assert names == [
+        "shared",
+        "separate_slope",
+        "separate_compliance",
+        "half_width",
+        "window[window=15]",
+        "window[window=7]",
+        "window[window=3]",
+        "state_only",
+        "forces_only",
+    ]
     assert all(c.spec.trials == 3 and c.spec.estimator == "lstm" for c in thesis.cells)
     assert {c.spec.window: c.spec.epochs for c in thesis.cells if c.name.startswith("window")} == {15: 20, 7: 20, 3: 20}
     compare = load("compare")
@@ -30,23 +40,29 @@ def test_shipped_suites_expand_to_the_thesis_experiments():
 
 
 def test_lists_expand_to_grids_and_cells_override(tmp_path):
-    path = _write(tmp_path, 'estimator = "mean"\nwindow = [3, 5]\ntrials = 1\nparam.seed = 4\n'
-                            '[cells.a]\n[cells.b]\nestimator = "svm"\nwindow = 7\nparam.C = [1.0, 2.0]\n')
+    path = _write(
+        tmp_path,
+        'estimator = "mean"\nwindow = [3, 5]\ntrials = 1\nparam.seed = 4\n'
+        '[cells.a]\n[cells.b]\nestimator = "svm"\nwindow = 7\nparam.C = [1.0, 2.0]\n',
+    )
     cells = load(str(path)).cells
     assert [c.name for c in cells] == ["a[window=3]", "a[window=5]", "b[param.C=1.0]", "b[param.C=2.0]"]
     assert cells[2].spec.estimator == "svm" and cells[2].spec.window == 7
     assert cells[3].spec.params == {"seed": 4, "C": 2.0}
 
 
-@pytest.mark.parametrize("text, needle", [
-    ('estimator = "mean"\nwindoww = 3\n', "unknown key 'windoww'"),
-    ('estimator = "mean"\nwindow = "big"\n', "window = 'big': expected a whole number"),
-    ('estimator = "mean"\nwindow = 0\n', "window must be"),
-    ('estimator = "mean"\nwindow = []\n', "empty list"),
-    ('estimator = "mean"\n[cells.x]\nfeatures = "smell"\n', "feature group"),
-    ('[cells.x]\nwindow = 3\n', "names no estimator"),
-    ('estimator = "mean"\nwindow = [3\n', "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ('estimator = "mean"\nwindoww = 3\n', "unknown key 'windoww'"),
+        ('estimator = "mean"\nwindow = "big"\n', "window = 'big': expected a whole number"),
+        ('estimator = "mean"\nwindow = 0\n', "window must be"),
+        ('estimator = "mean"\nwindow = []\n', "empty list"),
+        ('estimator = "mean"\n[cells.x]\nfeatures = "smell"\n', "feature group"),
+        ("[cells.x]\nwindow = 3\n", "names no estimator"),
+        ('estimator = "mean"\nwindow = [3\n', "not valid TOML"),
+    ],
+)
 def test_bad_suite_files_name_file_key_and_expectation(tmp_path, text, needle):
     path = _write(tmp_path, text)
     with pytest.raises(ConfigError) as info:
@@ -64,7 +80,7 @@ def test_bad_suite_on_the_command_line_is_one_line_and_exit_2(capsys, tmp_path):
     assert "widht" in err and str(path) in err and "Traceback" not in err
 
 
-SMALL = '''
+SMALL = """
 window = 5
 trials = 2
 [cells.mean]
@@ -77,15 +93,17 @@ features = "state"
 [cells.broken]
 estimator = "mean"
 window = 7
-'''
+"""
 
 
 def _fails_at_window_7(real):
     """Mean.fit that raises for the cell at window 7: a cell that fails while it runs."""
+
     def fit(self, train, val=None):
         if train.window == 7:
             raise RuntimeError("fit failed on purpose")
         return real(self, train, val)
+
     return fit
 
 
@@ -104,7 +122,18 @@ def small_suite(tmp_path_factory):
 def test_results_are_one_long_table_and_failures_are_recorded(small_suite):
     _, folder = small_suite
     table = pd.read_parquet(folder / "results.parquet")
-    for column in ("cell", "status", "estimator", "window", "features", "targets", "trial", "target", "metric", "value"):
+    for column in (
+        "cell",
+        "status",
+        "estimator",
+        "window",
+        "features",
+        "targets",
+        "trial",
+        "target",
+        "metric",
+        "value",
+    ):
         assert column in table.columns
     status = dict(table.groupby("cell")["status"].first())
     assert status == {"mean": "ok", "svm": "ok", "ekf_state": "skipped", "broken": "failed"}
@@ -151,8 +180,11 @@ def test_an_interrupted_suite_keeps_its_finished_cells(tmp_path, monkeypatch):
 
 
 def test_cells_run_longest_first_and_results_keep_the_suite_order(tmp_path, monkeypatch):
-    path = _write(tmp_path, 'trials = 1\nwindow = 5\n[cells.a]\nestimator = "mean"\n'
-                            '[cells.b]\nestimator = "lstm"\nepochs = 1\n[cells.c]\nestimator = "svm"\n')
+    path = _write(
+        tmp_path,
+        'trials = 1\nwindow = 5\n[cells.a]\nestimator = "mean"\n'
+        '[cells.b]\nestimator = "lstm"\nepochs = 1\n[cells.c]\nestimator = "svm"\n',
+    )
     dispatched = []
     real = suite_runner._execute
 
@@ -170,8 +202,9 @@ def test_cells_run_longest_first_and_results_keep_the_suite_order(tmp_path, monk
 
 def test_dask_local_cluster_runs_cells(tmp_path):
     path = _write(tmp_path, 'window = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n[cells.b]\nseed = 1\n')
-    folder = suite_runner.run_suite(str(path), profile="quick", jobs=2, backend="dask", out=tmp_path / "out",
-                                    log=lambda *a: None)
+    folder = suite_runner.run_suite(
+        str(path), profile="quick", jobs=2, backend="dask", out=tmp_path / "out", log=lambda *a: None
+    )
     doc = json.loads((folder / "suite.json").read_text())
     assert [c["status"] for c in doc["cells"]] == ["ok", "ok"]
 
@@ -190,16 +223,30 @@ def test_report_is_written_with_embedded_figures(small_suite):
 def _row(cell, window=30, features="all", targets="both", width=128, slope=0.1, compliance=0.1, val=0.05):
     def target(sigma):
         return {"mean": 0.0, "std": sigma, "std_ci": (sigma, sigma)}
-    return {"cell": cell, "status": "ok", "estimator": "lstm", "window": window, "width": width,
-            "features": features, "targets": targets, "val_min": val, "val_trials": [val],
-            "slope": target(slope), "compliance": target(compliance)}
+
+    return {
+        "cell": cell,
+        "status": "ok",
+        "estimator": "lstm",
+        "window": window,
+        "width": width,
+        "features": features,
+        "targets": targets,
+        "val_min": val,
+        "val_trials": [val],
+        "slope": target(slope),
+        "compliance": target(compliance),
+    }
 
 
 def test_findings_are_computed_from_the_numbers():
-    rows = [_row("shared", slope=0.10, compliance=0.12), _row("w15", window=15, slope=0.15, compliance=0.20),
-            _row("state_only", features="state", slope=0.12, compliance=0.30),
-            _row("forces_only", features="forces", slope=0.20, compliance=0.15),
-            _row("half_width", width=64, slope=0.11, compliance=0.13)]
+    rows = [
+        _row("shared", slope=0.10, compliance=0.12),
+        _row("w15", window=15, slope=0.15, compliance=0.20),
+        _row("state_only", features="state", slope=0.12, compliance=0.30),
+        _row("forces_only", features="forces", slope=0.20, compliance=0.15),
+        _row("half_width", width=64, slope=0.11, compliance=0.13),
+    ]
     text = " ".join(findings(rows))
     assert "Longer windows estimate slope better: holds" in text
     assert "State features carry slope better than foot forces: holds" in text
@@ -243,13 +290,16 @@ def test_suite_out_that_walkbench_cannot_own_fails_before_any_work(capsys, tmp_p
     assert main(["suite", str(path), "--profile", "quick", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "--out" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert {p.name: p.read_text() for p in foreign.iterdir()} == {"report.md": "my report",
-                                                                   "suite.json": '{"mine": true}'}
+    assert {p.name: p.read_text() for p in foreign.iterdir()} == {
+        "report.md": "my report",
+        "suite.json": '{"mine": true}',
+    }
 
 
 def test_report_into_a_folder_walkbench_did_not_write_is_refused(capsys, tmp_path):
-    (tmp_path / "suite.json").write_text(json.dumps({"suite": "s", "profile": "quick", "cells": [],
-                                                     "dataset_hash": "x"}))
+    (tmp_path / "suite.json").write_text(
+        json.dumps({"suite": "s", "profile": "quick", "cells": [], "dataset_hash": "x"})
+    )
     (tmp_path / "results.parquet").write_bytes(b"")
     (tmp_path / "report.md").write_text("my notes")
     (tmp_path / "thesis.tex").write_text("mine")

@@ -1,12 +1,13 @@
 """Suites: validated whole before the first cell, failed cells exit 1, cached cells checked before reuse,
 damaged suite folders and baselines refused in one line."""
+
 import json
 
 import pandas as pd
 import pytest
 
-from benchmarks.harness import suite_runner
 from benchmarks.cli import main
+from benchmarks.harness import suite_runner
 
 
 def _write(tmp_path, text, name="s.toml"):
@@ -20,17 +21,23 @@ def _no_cell_may_run(monkeypatch):
     monkeypatch.setattr(suite_runner, "generate", lambda *a, **k: pytest.fail("a dataset was made"))
 
 
-@pytest.mark.parametrize("text, needle", [
-    ('[cells.a]\nestimator = "mean"\n[cells.b]\nestimator = "nope"\n', "cell 'b': unknown estimator 'nope'"),
-    ('[cells.a]\nestimator = "mean"\n[cells.b]\nestimator = "mean"\nparam.no_such = 1\n', "unknown --param no_such"),
-    ('estimator = "lstm"\n[cells.a]\nparam.batch_size = [32, 0]\n', "batch_size=0: must be in [1, 65536]"),
-    ('estimator = "lstm"\n[cells.a]\nparam.lr = "fast"\n', "lr='fast'"),
-    ('estimator = "svm"\n[cells.a]\nparam.C = -1.0\n', "C=-1.0"),
-    ('estimator = "mean"\n[cells.a]\nparam.seed = 3\n', "--param seed"),
-    ('estimator = "mean"\n[cells.a]\nseed = -1\n', "seed must be"),
-    ('estimator = "mean"\n[cells.a]\ntrials = 100000\n', "trials must be"),
-    ('estimator = "mean"\n[cells.a]\nwindow = [5, 5000]\n', "cell 'a[window=5000]': no window of 5000 samples"),
-])
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ('[cells.a]\nestimator = "mean"\n[cells.b]\nestimator = "nope"\n', "cell 'b': unknown estimator 'nope'"),
+        (
+            '[cells.a]\nestimator = "mean"\n[cells.b]\nestimator = "mean"\nparam.no_such = 1\n',
+            "unknown --param no_such",
+        ),
+        ('estimator = "lstm"\n[cells.a]\nparam.batch_size = [32, 0]\n', "batch_size=0: must be in [1, 65536]"),
+        ('estimator = "lstm"\n[cells.a]\nparam.lr = "fast"\n', "lr='fast'"),
+        ('estimator = "svm"\n[cells.a]\nparam.C = -1.0\n', "C=-1.0"),
+        ('estimator = "mean"\n[cells.a]\nparam.seed = 3\n', "--param seed"),
+        ('estimator = "mean"\n[cells.a]\nseed = -1\n', "seed must be"),
+        ('estimator = "mean"\n[cells.a]\ntrials = 100000\n', "trials must be"),
+        ('estimator = "mean"\n[cells.a]\nwindow = [5, 5000]\n', "cell 'a[window=5000]': no window of 5000 samples"),
+    ],
+)
 def test_a_suite_is_validated_whole_before_its_first_cell(capsys, tmp_path, monkeypatch, text, needle):
     _no_cell_may_run(monkeypatch)
     path = _write(tmp_path, text)
@@ -41,14 +48,17 @@ def test_a_suite_is_validated_whole_before_its_first_cell(capsys, tmp_path, monk
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--address", "tcp://127.0.0.1:9"], "only used with --backend dask"),
-    (["--backend", "dask", "--address", "tcp://127.0.0.1:9"], "cannot reach the dask scheduler"),
-    (["--jobs", "0"], "jobs"),
-    (["--jobs", "100000"], "jobs must be at most"),
-    (["--backend", "spark"], "backend"),
-    (["--profile", "huge"], "profile"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--address", "tcp://127.0.0.1:9"], "only used with --backend dask"),
+        (["--backend", "dask", "--address", "tcp://127.0.0.1:9"], "cannot reach the dask scheduler"),
+        (["--jobs", "0"], "jobs"),
+        (["--jobs", "100000"], "jobs must be at most"),
+        (["--backend", "spark"], "backend"),
+        (["--profile", "huge"], "profile"),
+    ],
+)
 def test_bad_suite_flags_are_one_line_and_exit_2(capsys, tmp_path, monkeypatch, argv, needle):
     _no_cell_may_run(monkeypatch)
     path = _write(tmp_path, '[cells.a]\nestimator = "mean"\n')
@@ -62,8 +72,9 @@ def test_bad_suite_flags_are_one_line_and_exit_2(capsys, tmp_path, monkeypatch, 
 def done(tmp_path, tiny_dataset):
     """A finished two-cell suite on the tiny dataset."""
     path = _write(tmp_path, 'window = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n[cells.b]\nseed = 1\n')
-    folder = suite_runner.run_suite(str(path), profile="quick", out=tmp_path / "out", data=str(tiny_dataset),
-                                    log=lambda *a: None)
+    folder = suite_runner.run_suite(
+        str(path), profile="quick", out=tmp_path / "out", data=str(tiny_dataset), log=lambda *a: None
+    )
     return path, folder, tiny_dataset
 
 
@@ -106,8 +117,18 @@ def _wrong_type_in_cell_record(run):
     (run.parent / "cell.json").write_text(json.dumps(record))
 
 
-@pytest.mark.parametrize("damage", [_delete_predictions, _truncate_metrics, _drop_model, _short_predictions,
-                                    _edit_metrics, _garble_cell_record, _wrong_type_in_cell_record])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        _delete_predictions,
+        _truncate_metrics,
+        _drop_model,
+        _short_predictions,
+        _edit_metrics,
+        _garble_cell_record,
+        _wrong_type_in_cell_record,
+    ],
+)
 def test_a_broken_cached_cell_is_run_again(done, monkeypatch, damage):
     path, folder, data = done
     damage(_cell_run(folder, "b"))
@@ -128,7 +149,7 @@ def test_an_intact_cell_is_reused(done, monkeypatch):
 def test_cell_records_and_suite_json_are_strict_json(done):
     _, folder, _ = done
     for path in [folder / "suite.json", *folder.glob("cells/*/cell.json"), *folder.glob("cells/*/run/metrics.json")]:
-        json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{path} holds {c}"))
+        json.loads(path.read_text(), parse_constant=lambda c, path=path: pytest.fail(f"{path} holds {c}"))
     record = json.loads(next(folder.glob("cells/*/cell.json")).read_text())
     assert "metrics.json" in record["files"] and "predictions.parquet" in record["files"]
 
@@ -150,16 +171,19 @@ def test_a_suite_with_a_failed_cell_exits_1_and_lists_it(capsys, tmp_path, tiny_
     assert "1 cell(s) failed: bad (EstimatorFailed: mean failed in trial 1: RuntimeError: no luck)" in err
 
 
-@pytest.mark.parametrize("damage, needle", [
-    (lambda f: (f / "suite.json").write_text("{"), "suite.json is corrupt"),
-    (lambda f: (f / "suite.json").write_text("[]"), "not a suite document"),
-    (lambda f: _edit_json(f / "suite.json", lambda d: d.update(wall_seconds="slow")), "wall_seconds must be"),
-    (lambda f: _edit_json(f / "suite.json", lambda d: d.update(cells=[{"name": "a"}])), "every cell needs"),
-    (lambda f: _edit_json(f / "suite.json", lambda d: d["cells"][0].update(key="../../etc")), "cell key"),
-    (lambda f: (f / "results.parquet").write_bytes(b"PAR1 not really"), "results.parquet cannot be read"),
-    (lambda f: pd.DataFrame({"x": [1]}).to_parquet(f / "results.parquet"), "no column"),
-    (lambda f: _delete_predictions(_cell_run(f, "a")), "cell 'a'"),
-])
+@pytest.mark.parametrize(
+    "damage, needle",
+    [
+        (lambda f: (f / "suite.json").write_text("{"), "suite.json is corrupt"),
+        (lambda f: (f / "suite.json").write_text("[]"), "not a suite document"),
+        (lambda f: _edit_json(f / "suite.json", lambda d: d.update(wall_seconds="slow")), "wall_seconds must be"),
+        (lambda f: _edit_json(f / "suite.json", lambda d: d.update(cells=[{"name": "a"}])), "every cell needs"),
+        (lambda f: _edit_json(f / "suite.json", lambda d: d["cells"][0].update(key="../../etc")), "cell key"),
+        (lambda f: (f / "results.parquet").write_bytes(b"PAR1 not really"), "results.parquet cannot be read"),
+        (lambda f: pd.DataFrame({"x": [1]}).to_parquet(f / "results.parquet"), "no column"),
+        (lambda f: _delete_predictions(_cell_run(f, "a")), "cell 'a'"),
+    ],
+)
 def test_a_damaged_suite_folder_is_one_line_exit_2_for_report(capsys, done, damage, needle):
     _, folder, _ = done
     damage(folder)
@@ -178,15 +202,21 @@ def _edit_json(path, change):
 _TOLERANCE = {"k": 4.0, "rel": 1e-4, "abs": 1e-6}
 
 
-@pytest.mark.parametrize("baseline, needle", [
-    ({"metrics": {}, "noise": {}, "tolerance": {**_TOLERANCE, "k": "x"}}, "tolerance.k must be a number"),
-    ({"metrics": {}, "noise": {}, "tolerance": {**_TOLERANCE, "abs": -1}}, "tolerance.abs must be a number >= 0"),
-    ({"metrics": {}, "noise": {}, "tolerance": {**_TOLERANCE, "rel": None}}, "tolerance.rel"),
-    ({"metrics": {"lstm": 3}, "noise": {}, "tolerance": _TOLERANCE}, "metrics.lstm must map"),
-    ({"metrics": {"lstm": {"slope.std": "low"}}, "noise": {}, "tolerance": _TOLERANCE}, "metrics.lstm must map"),
-    ({"metrics": {}, "noise": {"lstm": {"slope.std": float("nan")}}, "tolerance": _TOLERANCE}, "noise.lstm must map"),
-    ({"metrics": {}, "noise": {}, "tolerance": _TOLERANCE, "timings_seconds_not_gated": []}, "timings"),
-])
+@pytest.mark.parametrize(
+    "baseline, needle",
+    [
+        ({"metrics": {}, "noise": {}, "tolerance": {**_TOLERANCE, "k": "x"}}, "tolerance.k must be a number"),
+        ({"metrics": {}, "noise": {}, "tolerance": {**_TOLERANCE, "abs": -1}}, "tolerance.abs must be a number >= 0"),
+        ({"metrics": {}, "noise": {}, "tolerance": {**_TOLERANCE, "rel": None}}, "tolerance.rel"),
+        ({"metrics": {"lstm": 3}, "noise": {}, "tolerance": _TOLERANCE}, "metrics.lstm must map"),
+        ({"metrics": {"lstm": {"slope.std": "low"}}, "noise": {}, "tolerance": _TOLERANCE}, "metrics.lstm must map"),
+        (
+            {"metrics": {}, "noise": {"lstm": {"slope.std": float("nan")}}, "tolerance": _TOLERANCE},
+            "noise.lstm must map",
+        ),
+        ({"metrics": {}, "noise": {}, "tolerance": _TOLERANCE, "timings_seconds_not_gated": []}, "timings"),
+    ],
+)
 def test_a_baseline_of_the_wrong_types_is_one_line_exit_2(capsys, tmp_path, monkeypatch, baseline, needle):
     monkeypatch.setattr("benchmarks.harness.regress.run_in_child", lambda *a, **k: pytest.fail("the suite ran"))
     path = tmp_path / "b.json"
@@ -213,8 +243,10 @@ def test_a_committed_results_folder_says_its_report_needs_the_cells(capsys, tmp_
 
 def test_a_grid_of_thousands_of_cells_is_refused_before_any_cell(capsys, tmp_path):
     path = tmp_path / "huge.toml"
-    path.write_text('estimator = "mean"\nwindow = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\nwidth = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n'
-                    'seed = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]\n')
+    path.write_text(
+        'estimator = "mean"\nwindow = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\nwidth = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n'
+        "seed = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]\n"
+    )
     assert main(["suite", str(path), "--profile", "quick", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "1100 cells, more than 1000" in err and len(err.strip().splitlines()) == 1

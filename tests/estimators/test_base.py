@@ -1,4 +1,5 @@
 """The base class's persistence: what an estimator returns from ``_save_state`` is written as strict JSON."""
+
 import json
 
 import numpy as np

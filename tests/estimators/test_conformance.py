@@ -1,4 +1,5 @@
 """Every registered estimator passes the conformance suite (found automatically, as plugins are)."""
+
 import pytest
 
 from benchmarks.harness.check import assert_conforms

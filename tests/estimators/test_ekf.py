@@ -1,4 +1,5 @@
 """The system-identification EKF: its contract, its persistence, and that its physics beats the mean."""
+
 import numpy as np
 import pytest
 
@@ -87,9 +88,19 @@ def test_one_target_at_a_time(ekf_data):
 
 def test_a_manifest_without_physics_falls_back_to_the_simulator_defaults(splits):
     train = splits.train
-    bare = WindowSet(train.features, train.targets, train.walk_starts, train.window, train.schema,
-                     train.target_names, train.feature_mean, train.feature_std, train.target_mean,
-                     train.target_std, manifest={})
+    bare = WindowSet(
+        train.features,
+        train.targets,
+        train.walk_starts,
+        train.window,
+        train.schema,
+        train.target_names,
+        train.feature_mean,
+        train.feature_std,
+        train.target_mean,
+        train.target_std,
+        manifest={},
+    )
     assert model_constants({}) == model_constants({"physics": {}, "config": {"sim": {}}})
     out = EKF(**EKF.test_params()).fit(bare, splits.val).predict(splits.test.evenly_spaced(10).X)
     assert np.isfinite(out).all()
@@ -102,6 +113,6 @@ def test_beats_the_mean_on_both_targets(splits):
     """
     windows = splits.test.evenly_spaced(150)
     error = EKF(fit_windows=40).fit(splits.train, splits.val).predict(windows.X) - windows.y
-    rmse, mean_rmse = np.sqrt((error ** 2).mean(axis=0)), np.sqrt((windows.y ** 2).mean(axis=0))
+    rmse, mean_rmse = np.sqrt((error**2).mean(axis=0)), np.sqrt((windows.y**2).mean(axis=0))
     assert error.std(axis=0)[0] < 0.6 and rmse[0] < 0.6 * mean_rmse[0], (rmse, mean_rmse)
     assert error.std(axis=0)[1] < 0.9 and rmse[1] < 0.9 * mean_rmse[1], (rmse, mean_rmse)

@@ -1,33 +1,34 @@
 """The registry refuses plugins that cannot work, in one line naming them, and never shadows silently."""
+
 import pytest
 
 from benchmarks.cli import main
 from estimators import registry
 
-GOOD = '''
+GOOD = """
 from estimators.mean import Mean
 
 
 class Good(Mean):
     name = "{name}"
-'''
+"""
 
-NO_BASE = '''
+NO_BASE = """
 class Loose:
     name = "loose"
 
     def predict(self, X):
         return X
-'''
+"""
 
-NO_FIT = '''
+NO_FIT = """
 from estimators.base import BaseEstimator
 
 
 class Lazy(BaseEstimator):
     def predict(self, X, return_std=False):
         return X
-'''
+"""
 
 
 def test_a_plugin_named_like_a_builtin_is_refused_and_listed(install_plugin, capsys):
@@ -59,17 +60,22 @@ def test_a_shadowing_plugin_warns_on_check_estimator(install_plugin, capsys, mon
     assert "shadows the built-in 'mean'" in err[0]
 
 
-@pytest.mark.parametrize("command", [["check-estimator", "{name}"],
-                                     ["run", "--estimator", "{name}", "--profile", "quick", "--trials", "1"]])
-@pytest.mark.parametrize("modules, target, needle", [
-    ({"wb_nobase.py": NO_BASE}, "wb_nobase:Loose", "does not subclass estimators.base.BaseEstimator"),
-    ({"wb_nofit.py": NO_FIT}, "wb_nofit:Lazy", "no class attribute `name`; no method `fit`"),
-    ({"wb_broken.py": "import no_such_module_here\n"}, "wb_broken:X", "does not import: ModuleNotFoundError"),
-    ({"wb_noattr.py": "X = 1\n"}, "wb_noattr:Missing", "wb_noattr has no attribute 'Missing'"),
-    ({"wb_notclass.py": "def make():\n    pass\n"}, "wb_notclass:make", "it is a function, not a class"),
-])
-def test_a_plugin_that_does_not_conform_is_one_line_and_exit_2(install_plugin, capsys, command, modules,
-                                                                target, needle, tmp_path):
+@pytest.mark.parametrize(
+    "command", [["check-estimator", "{name}"], ["run", "--estimator", "{name}", "--profile", "quick", "--trials", "1"]]
+)
+@pytest.mark.parametrize(
+    "modules, target, needle",
+    [
+        ({"wb_nobase.py": NO_BASE}, "wb_nobase:Loose", "does not subclass estimators.base.BaseEstimator"),
+        ({"wb_nofit.py": NO_FIT}, "wb_nofit:Lazy", "no class attribute `name`; no method `fit`"),
+        ({"wb_broken.py": "import no_such_module_here\n"}, "wb_broken:X", "does not import: ModuleNotFoundError"),
+        ({"wb_noattr.py": "X = 1\n"}, "wb_noattr:Missing", "wb_noattr has no attribute 'Missing'"),
+        ({"wb_notclass.py": "def make():\n    pass\n"}, "wb_notclass:make", "it is a function, not a class"),
+    ],
+)
+def test_a_plugin_that_does_not_conform_is_one_line_and_exit_2(
+    install_plugin, capsys, command, modules, target, needle, tmp_path
+):
     name = target.split(":")[0].removeprefix("wb_")
     install_plugin(f"wb-{name}", modules, {name: target})
     argv = [part.format(name=name) for part in command]
@@ -86,5 +92,7 @@ def test_a_shadowing_plugin_warns_on_run(install_plugin, capsys):
     install_plugin("wb-shadow3", {"wb_shadow3.py": GOOD.format(name="svm")}, {"svm": "wb_shadow3:Good"})
     assert main(["run", "--estimator", "svm", "--trials", "0"]) == 2  # refused before any work
     warning, error = capsys.readouterr().err.strip().splitlines()
-    assert warning.startswith("bench: warning: plugin estimator 'svm' (wb_shadow3:Good") and "is the built-in" in warning
+    assert (
+        warning.startswith("bench: warning: plugin estimator 'svm' (wb_shadow3:Good") and "is the built-in" in warning
+    )
     assert error.startswith("bench: error: trials")

@@ -1,4 +1,5 @@
 """Window sets: views into walks, never crossing one, sampled and subset correctly."""
+
 import numpy as np
 import pytest
 
@@ -10,9 +11,18 @@ def _set(window=4, lengths=(10, 3, 7)):
     n = walk_starts[-1]
     features = np.column_stack([np.arange(n), np.repeat(np.arange(len(lengths)), lengths)]).astype(np.float32)
     targets = np.arange(n, dtype=np.float32)[:, None]
-    return WindowSet(features, targets, walk_starts, window, schema=[{"name": "i"}, {"name": "walk"}],
-                     target_names=["t"], feature_mean=np.zeros(2), feature_std=np.ones(2),
-                     target_mean=np.zeros(1), target_std=np.ones(1))
+    return WindowSet(
+        features,
+        targets,
+        walk_starts,
+        window,
+        schema=[{"name": "i"}, {"name": "walk"}],
+        target_names=["t"],
+        feature_mean=np.zeros(2),
+        feature_std=np.ones(2),
+        target_mean=np.zeros(1),
+        target_std=np.ones(1),
+    )
 
 
 def test_no_window_crosses_a_walk():

@@ -1,4 +1,5 @@
 """The contact model against hand-computed cases (section 3.2)."""
+
 import math
 
 import numpy as np
@@ -32,8 +33,14 @@ def _settle_foot(mass: float, kp: float, seconds: float = 1.5) -> float:
             vel[0] = states[0][1], states[1][1]
             omega[0] = states[2][1]
             totals = model.step(com, pitch, vel, omega)
-            p.applyExternalForce(foot, 2, (totals[0, 0], 0, totals[0, 1]), (com[0, 0], 0, com[0, 1]),
-                                 p.WORLD_FRAME, physicsClientId=client)
+            p.applyExternalForce(
+                foot,
+                2,
+                (totals[0, 0], 0, totals[0, 1]),
+                (com[0, 0], 0, com[0, 1]),
+                p.WORLD_FRAME,
+                physicsClientId=client,
+            )
             p.applyExternalTorque(foot, 2, (0, totals[0, 2], 0), p.WORLD_FRAME, physicsClientId=client)
             p.stepSimulation(physicsClientId=client)
         z = p.getJointState(foot, 1, physicsClientId=client)[0]
@@ -102,8 +109,21 @@ def test_sliding_vertex_is_resisted_and_its_anchor_trails():
     force, totals = np.zeros((1, 1, 2)), np.zeros((1, 4))
     for k in range(20):
         com = np.array([[0.0005 * k, -0.01]])
-        contact_forces(com, np.zeros(1), np.array([[1.0, 0.0]]), np.zeros(1), sole, anchor, touching,
-                       ground_rows(terrain), terrain.length, 0.1, 0.5, force, totals)
+        contact_forces(
+            com,
+            np.zeros(1),
+            np.array([[1.0, 0.0]]),
+            np.zeros(1),
+            sole,
+            anchor,
+            touching,
+            ground_rows(terrain),
+            terrain.length,
+            0.1,
+            0.5,
+            force,
+            totals,
+        )
     assert force[0, 0, 1] == pytest.approx(2000.0 * 0.01)  # kp * depth
     assert force[0, 0, 0] == pytest.approx(-0.5 * force[0, 0, 1])
     assert anchor[0, 0, 0] < com[0, 0]

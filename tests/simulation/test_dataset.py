@@ -1,4 +1,5 @@
 """The dataset: splits by walk, determinism across jobs and backends, the cache, atomic writes."""
+
 import json
 
 import pytest
@@ -103,14 +104,17 @@ def test_an_interrupted_generation_leaves_nothing_that_looks_complete(monkeypatc
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"episodes": 0}, "episodes"),
-    ({"episodes": -3}, "episodes"),
-    ({"seconds": 0.0}, "seconds"),
-    ({"seconds": -1.0}, "seconds"),
-    ({"stiffness": (3000.0, 1000.0)}, "stiffness"),
-    ({"slope_max": -1.0}, "slope"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"episodes": 0}, "episodes"),
+        ({"episodes": -3}, "episodes"),
+        ({"seconds": 0.0}, "seconds"),
+        ({"seconds": -1.0}, "seconds"),
+        ({"stiffness": (3000.0, 1000.0)}, "stiffness"),
+        ({"slope_max": -1.0}, "slope"),
+    ],
+)
 def test_bad_values_are_config_errors(kwargs, message):
     with pytest.raises(ConfigError, match=message):
         make_config("quick", **kwargs)
@@ -155,12 +159,26 @@ def test_two_generations_of_one_config_at_once_both_succeed(tmp_path):
 
     env = {**os.environ, "WALKBENCH_CACHE": str(tmp_path / "cache")}
     config = make_config("quick", episodes=3, seconds=2.0)
-    argv = [sys.executable, "-m", "benchmarks.cli", "data", "generate", "--profile", "quick", "--episodes", "3",
-            "--seconds", "2", "--jobs", "1"]
+    argv = [
+        sys.executable,
+        "-m",
+        "benchmarks.cli",
+        "data",
+        "generate",
+        "--profile",
+        "quick",
+        "--episodes",
+        "3",
+        "--seconds",
+        "2",
+        "--jobs",
+        "1",
+    ]
     lock_path = tmp_path / "cache" / "walks" / f"{dataset.config_key(config)}.lock"
     with lock.exclusive(lock_path):  # both must wait: then one simulates and the other reuses its result
-        procs = [subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-                 for _ in range(2)]
+        procs = [
+            subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) for _ in range(2)
+        ]
         waited = [_read_until(p.stderr, "waiting") for p in procs]
     results = [(p.communicate(timeout=120), p.returncode) for p in procs]
     assert all("waiting for another generation" in "".join(w) for w in waited), waited

@@ -1,4 +1,5 @@
 """A dataset folder is checked on every load: file checksums, the manifest's schema, old folders in full."""
+
 import json
 import os
 
@@ -44,14 +45,17 @@ def test_a_same_size_byte_flip_with_its_mtime_kept_is_caught_every_time(folder):
         verify(folder)
 
 
-@pytest.mark.parametrize("change, needle", [
-    (lambda m: m["features"][0].update(name="renamed"), "features"),
-    (lambda m: m["features"][0].update(group="forces"), "features"),
-    (lambda m: m["features"][-1].update(unit="furlong"), "features"),
-    (lambda m: m["labels"].reverse(), "labels"),
-    (lambda m: m["config"].update(seed=99), "config"),
-    (lambda m: m.update(key="0" * 16), "key"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (lambda m: m["features"][0].update(name="renamed"), "features"),
+        (lambda m: m["features"][0].update(group="forces"), "features"),
+        (lambda m: m["features"][-1].update(unit="furlong"), "features"),
+        (lambda m: m["labels"].reverse(), "labels"),
+        (lambda m: m["config"].update(seed=99), "config"),
+        (lambda m: m.update(key="0" * 16), "key"),
+    ],
+)
 def test_an_edited_manifest_is_caught_naming_what_differs(folder, change, needle):
     _edit_manifest(folder, change)
     with pytest.raises(DatasetError, match=f"changed after it was written \\({needle}"):
@@ -103,13 +107,16 @@ def test_a_changed_group_or_unit_in_an_old_folder_is_caught(folder, key, value):
         verify(folder)
 
 
-@pytest.mark.parametrize("change", [
-    lambda m: m.update(features="all of them"),
-    lambda m: m.update(splits=[]),
-    lambda m: m["splits"]["train"].update(samples="many"),
-    lambda m: m.update(files=["train.parquet"]),
-    lambda m: m.update(schema_hash="x"),
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda m: m.update(features="all of them"),
+        lambda m: m.update(splits=[]),
+        lambda m: m["splits"]["train"].update(samples="many"),
+        lambda m: m.update(files=["train.parquet"]),
+        lambda m: m.update(schema_hash="x"),
+    ],
+)
 def test_malformed_manifest_entries_are_dataset_errors(folder, change):
     _edit_manifest(folder, change)
     with pytest.raises(DatasetError):
@@ -122,12 +129,15 @@ def test_a_dataset_in_which_every_walk_fell_is_refused_and_nothing_is_written(tm
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("change, needle", [
-    (lambda m: m.update(files={}), "files"),  # caught by the schema hash, and by the files check below
-    (lambda m: m["files"].pop("train.parquet"), "files"),
-    (lambda m: m["files"].update({"train.parquet": None}), "files"),
-    (lambda m: m.pop("schema_hash"), "no schema_hash"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (lambda m: m.update(files={}), "files"),  # caught by the schema hash, and by the files check below
+        (lambda m: m["files"].pop("train.parquet"), "files"),
+        (lambda m: m["files"].update({"train.parquet": None}), "files"),
+        (lambda m: m.pop("schema_hash"), "no schema_hash"),
+    ],
+)
 def test_a_manifest_cannot_switch_its_checks_off(folder, change, needle):
     """Emptying the checksum list, or dropping the schema hash, does not let a flipped byte through."""
     path = folder / "train.parquet"
@@ -139,14 +149,17 @@ def test_a_manifest_cannot_switch_its_checks_off(folder, change, needle):
         verify(folder)
 
 
-@pytest.mark.parametrize("change, needle", [
-    (lambda m: m["falls"].update(count=float("nan")), "falls"),
-    (lambda m: m.update(format=999), "format"),
-    (lambda m: m.update(walks="x"), "walks"),
-    (lambda m: m["physics"].update(gravity=1.62), "physics"),
-    (lambda m: m.update(extra={"mine": 1}), "extra"),
-    (lambda m: m.pop("code_version"), "code_version"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (lambda m: m["falls"].update(count=float("nan")), "falls"),
+        (lambda m: m.update(format=999), "format"),
+        (lambda m: m.update(walks="x"), "walks"),
+        (lambda m: m["physics"].update(gravity=1.62), "physics"),
+        (lambda m: m.update(extra={"mine": 1}), "extra"),
+        (lambda m: m.pop("code_version"), "code_version"),
+    ],
+)
 def test_every_manifest_entry_is_covered_by_its_schema_hash(folder, change, needle):
     _edit_manifest(folder, change)
     with pytest.raises(DatasetError, match=f"changed after it was written \\(.*{needle}"):

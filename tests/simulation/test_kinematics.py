@@ -1,4 +1,5 @@
 """The compiled foot kinematics agree with pybullet's own link states."""
+
 import numpy as np
 
 from simulation.biped import Biped
@@ -12,8 +13,7 @@ def test_feet_from_joint_state_match_pybullet():
     rng = np.random.default_rng(0)
     try:
         for _ in range(5):
-            q = [rng.uniform(-1, 1), rng.uniform(0.5, 1.5), rng.uniform(-0.4, 0.4),
-                 *rng.uniform(-0.6, 0.6, 6)]
+            q = [rng.uniform(-1, 1), rng.uniform(0.5, 1.5), rng.uniform(-0.4, 0.4), *rng.uniform(-0.6, 0.6, 6)]
             q[4], q[7] = abs(q[4]), abs(q[7])  # knees flex one way
             qd = rng.normal(0, 2, 9).tolist()
             biped.reset(q, qd)

@@ -1,4 +1,5 @@
 """Output locations: checked before any work, and only folders walkbench wrote are replaced."""
+
 import json
 import os
 
@@ -14,15 +15,21 @@ def test_a_missing_folder_whose_parents_can_be_made_is_accepted_and_nothing_is_c
     assert list(tmp_path.iterdir()) == []  # the probe file is gone, no folder was made
 
 
-@pytest.mark.parametrize("where, needle", [
-    ("proc", "cannot be written"),
-    ("under-a-file", "is a file, not a folder"),
-    ("a-file", "is a file, not a folder"),
-])
+@pytest.mark.parametrize(
+    "where, needle",
+    [
+        ("proc", "cannot be written"),
+        ("under-a-file", "is a file, not a folder"),
+        ("a-file", "is a file, not a folder"),
+    ],
+)
 def test_impossible_locations_are_refused(tmp_path, where, needle):
     (tmp_path / "file").write_text("x")
-    path = {"proc": "/proc/walkbench-test/out", "under-a-file": tmp_path / "file" / "sub" / "out",
-            "a-file": tmp_path / "file"}[where]
+    path = {
+        "proc": "/proc/walkbench-test/out",
+        "under-a-file": tmp_path / "file" / "sub" / "out",
+        "a-file": tmp_path / "file",
+    }[where]
     with pytest.raises(ConfigError, match=needle):
         outputs.check_location(path)
     assert (tmp_path / "file").read_text() == "x"
@@ -102,8 +109,7 @@ def test_a_suite_folder_from_before_markers_is_recognised_by_its_suite_document(
     folder = tmp_path / "suite"
     (folder / "figures").mkdir(parents=True)
     (folder / "report.md").write_text("# Report")
-    (folder / "suite.json").write_text(json.dumps({"suite": "s", "profile": "quick", "cells": [],
-                                                   "dataset_hash": "x"}))
+    (folder / "suite.json").write_text(json.dumps({"suite": "s", "profile": "quick", "cells": [], "dataset_hash": "x"}))
     assert outputs.owned(folder, outputs.SUITE)
     (folder / "suite.json").write_text(json.dumps({"my": "own suite.json"}))
     assert not outputs.owned(folder, outputs.SUITE)

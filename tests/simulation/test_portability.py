@@ -5,6 +5,7 @@ the AVX2 ones, as on a CPU without AVX-512. A dataset generated both ways must b
 bit. Walk 2 of seed 0 is one that used to diverge within its 60 s (numpy's AVX-512 tan rounds some
 slopes differently), so the check covers a case that failed.
 """
+
 import json
 import subprocess
 import sys
@@ -29,8 +30,9 @@ def _avx512_in_use() -> bool:
     return any(features.get(name) for name in _numpy_avx512_targets())
 
 
-needs_avx512 = pytest.mark.skipif(not _avx512_in_use(),
-                                  reason="numpy runs no AVX-512 kernels here: both ways are the same kernels")
+needs_avx512 = pytest.mark.skipif(
+    not _avx512_in_use(), reason="numpy runs no AVX-512 kernels here: both ways are the same kernels"
+)
 
 
 def test_the_walk_s_terrain_never_calls_numpy_s_trigonometry(monkeypatch):
@@ -57,11 +59,14 @@ def test_the_walk_s_terrain_never_calls_numpy_s_trigonometry(monkeypatch):
 def test_a_dataset_is_the_same_with_numpy_s_avx512_kernels_switched_off(tmp_path):
     config = make_config("quick", episodes=3, seconds=60.0, seed=0)
     native = load_manifest(generate(config, tmp_path / "native", jobs=1))
-    code = ("import json, sys; from simulation.dataset import generate, load_manifest, make_config; "
-            "config = make_config('quick', episodes=3, seconds=60.0, seed=0); "
-            "print(json.dumps(load_manifest(generate(config, sys.argv[1], jobs=1))['hash']))")
+    code = (
+        "import json, sys; from simulation.dataset import generate, load_manifest, make_config; "
+        "config = make_config('quick', episodes=3, seconds=60.0, seed=0); "
+        "print(json.dumps(load_manifest(generate(config, sys.argv[1], jobs=1))['hash']))"
+    )
     env = {**__import__("os").environ, "NPY_DISABLE_CPU_FEATURES": " ".join(_numpy_avx512_targets())}
-    result = subprocess.run([sys.executable, "-c", code, str(tmp_path / "avx2")], env=env,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "avx2")], env=env, capture_output=True, text=True, timeout=300
+    )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout.strip().splitlines()[-1]) == native["hash"]

@@ -1,4 +1,5 @@
 """Progress off a terminal: plain lines every 10 % or 30 s, whichever comes first."""
+
 import io
 
 from simulation.progress import PlainProgress, progress_bar

@@ -1,4 +1,5 @@
 """The feature schema and what a dataset holds (section 4.3.1)."""
+
 import numpy as np
 import pandas as pd
 

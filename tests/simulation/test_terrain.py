@@ -1,4 +1,5 @@
 """Terrain: the chunk pattern, the ranges and continuity (section 4.1.2)."""
+
 import numpy as np
 import pytest
 

@@ -1,4 +1,5 @@
 """The walker walks: 20 s on flat ground and over a +-5 degree chunk, forward, without falling."""
+
 import math
 
 import numpy as np
@@ -15,11 +16,14 @@ def _chunked(slope_deg: float, kp: float) -> Terrain:
     return Terrain.from_segments(slopes, np.full(slopes.size, kp), 4.0, -2.0)
 
 
-@pytest.mark.parametrize("terrain", [
-    pytest.param(Terrain.flat(2000.0), id="flat"),
-    pytest.param(_chunked(5.0, 1000.0), id="up-5-soft"),
-    pytest.param(_chunked(-5.0, 3000.0), id="down-5-stiff"),
-])
+@pytest.mark.parametrize(
+    "terrain",
+    [
+        pytest.param(Terrain.flat(2000.0), id="flat"),
+        pytest.param(_chunked(5.0, 1000.0), id="up-5-soft"),
+        pytest.param(_chunked(-5.0, 3000.0), id="down-5-stiff"),
+    ],
+)
 def test_walks_twenty_seconds_forward(terrain):
     walk = simulate(SimConfig(), terrain, 20.0)
     assert not walk.fell

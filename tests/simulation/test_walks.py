@@ -1,4 +1,5 @@
 """An interrupted generation keeps its finished walks; a rerun does only the rest, to the same hash."""
+
 import dataclasses
 
 import numpy as np

@@ -4,6 +4,7 @@ Install it (``pip install ./examples/plugin``) and it appears in ``bench list``,
 ``bench check-estimator ridge`` and runs with ``bench run --estimator ridge`` -- no change to
 walkbench itself.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,0 +1,38 @@
+"""The words the three packages share, each defined here once.
+
+- ``TARGETS``: the labels an estimator predicts, with their units. ``slope`` is the ground's slope
+  under the walker in degrees. ``compliance`` is the thesis's word for the second label, kept as the
+  column name; it holds the ground **stiffness kp in N/m** (larger is harder ground), the kp of the
+  contact springs (section 3.2).
+- ``TARGET_SETS``: what a run's ``targets`` flag may name (``both`` trains one shared model).
+- ``FEATURE_GROUPS``: what a run's ``features`` flag may name (groups of the feature schema).
+- ``META_COLUMNS``: the columns of a split that are neither features nor labels.
+- ``PROFILES``: the named dataset sizes (their values live with the dataset config).
+- ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
+- ``cpu_count()``: the cores this process may use (its affinity where the platform has one).
+"""
+
+from __future__ import annotations
+
+import os
+
+from .config import PROFILES as _PROFILE_SIZES
+
+TARGETS: dict[str, str] = {"slope": "deg", "compliance": "N/m"}
+TARGET_SETS: dict[str, tuple[str, ...]] = {"both": tuple(TARGETS), "slope": ("slope",), "compliance": ("compliance",)}
+FEATURE_GROUPS: tuple[str, ...] = ("all", "state", "forces")
+META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+PROFILES: tuple[str, ...] = tuple(_PROFILE_SIZES)
+BACKENDS: tuple[str, ...] = ("loky", "dask")
+
+
+def label_schema() -> list[dict]:
+    """The manifest's ``labels`` entries: each target's name and unit."""
+    return [{"name": name, "unit": unit} for name, unit in TARGETS.items()]
+
+
+def cpu_count() -> int:
+    """The cores this process may run on (at least 1)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
