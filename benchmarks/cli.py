@@ -126,26 +126,18 @@ def _cache_clear(args) -> int:
 
 def _add_run(sub) -> None:
     run = sub.add_parser("run", help="train and test one estimator (the thesis protocol)")
-    run.add_argument("--estimator", required=True, help="a name from `bench list`")
-    run.add_argument("--window", type=int, default=30, help="samples a window (default 30)")
-    run.add_argument("--width", type=int, default=128, help="units a layer, for the networks (default 128)")
-    run.add_argument("--features", default="all", help="all, state or forces (default all)")
-    run.add_argument("--targets", default="both", help="both (shared model), slope or compliance")
-    run.add_argument("--trials", type=int, default=3)
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--epochs", type=int, help="at most this many epochs (default: 40 on paper)")
-    run.add_argument("--patience", type=int, help="early-stopping patience (default: 10 on paper)")
-    run.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="any other hyperparameter, e.g. lr=5e-4 or C=3 (repeatable)",
-    )
-    run.add_argument("--profile", default="paper", help="quick or paper (default paper)")
-    run.add_argument("--data", help="a dataset folder (default: the profile's dataset, made or reused)")
-    run.add_argument("--threads", type=int, help="torch threads (default: all cores)")
-    run.add_argument("--out", help="the run folder (default: in the cache)")
+    from .harness.spec import run_flags
+
+    for flag in run_flags():  # RunSpec declares them: name, type, default and help
+        declared = flag.declared
+        if declared.repeatable:
+            run.add_argument(flag.option, action="append", default=[], metavar=declared.metavar, help=declared.help)
+        elif flag.required:
+            run.add_argument(flag.option, required=True, type=flag.type, metavar=declared.metavar, help=declared.help)
+        else:
+            run.add_argument(
+                flag.option, type=flag.type, default=flag.default, metavar=declared.metavar, help=declared.help
+            )
     run.set_defaults(func=_run)
     ev = sub.add_parser("eval", help="test a run's saved model on another dataset")
     ev.add_argument("run", help="a run folder written by `bench run`")
@@ -158,39 +150,26 @@ def _add_run(sub) -> None:
 
 
 def _run(args) -> int:
-    from .harness.runner import run, summary_table
-    from .harness.spec import RunSpec, parse_param
+    from .harness.records import RunResult
+    from .harness.runner import run
+    from .harness.spec import from_flags
+    from .harness.summary import summary_table
 
-    spec = RunSpec(
-        estimator=args.estimator,
-        window=args.window,
-        width=args.width,
-        features=args.features,
-        targets=args.targets,
-        trials=args.trials,
-        seed=args.seed,
-        epochs=args.epochs,
-        patience=args.patience,
-        params=dict(parse_param(p) for p in args.param),
-        profile=args.profile,
-        data=args.data,
-        threads=args.threads,
-        out=args.out,
-    )
+    spec = from_flags(vars(args))
     _warn_conflicts(spec.estimator)
     from .report.figures import run_figures
 
     folder = run(spec, progress=True, figures=run_figures)
     import json
 
-    document = json.loads((folder / "metrics.json").read_text())
-    print(summary_table(document))
+    print(summary_table(RunResult.from_document(json.loads((folder / "metrics.json").read_text()))))
     print(f"run folder {folder}")
     return 0
 
 
 def _eval(args) -> int:
-    from .harness.runner import evaluate, number
+    from .harness.runner import evaluate
+    from .harness.summary import number
 
     result = evaluate(args.run, args.data)
     for target, m in result["test"].items():

@@ -13,6 +13,8 @@ from pathlib import Path
 
 from simulation.integrity import file_sha256
 
+from .records import CellRecord
+
 CELL_DOC = "cell.json"
 METRICS_KEYS = ("trials", "selected_trial", "test", "n_test", "n_params")
 
@@ -56,7 +58,7 @@ def _run_is_intact(run: Path, recorded: dict | None) -> bool:
     return True
 
 
-def finished(folder: Path) -> dict | None:
+def finished(folder: Path) -> CellRecord | None:
     """The record of a cell that is done and intact (``ok`` or ``skipped``), else None (run it again)."""
     path = folder / CELL_DOC
     try:
@@ -72,4 +74,4 @@ def finished(folder: Path) -> dict | None:
         return None
     if record["status"] == "ok" and not _run_is_intact(folder / "run", record.get("files")):
         return None
-    return record
+    return CellRecord.from_document(record)

@@ -1,5 +1,8 @@
 """From a dataset folder to the window sets estimators see: feature and target selection, z-scoring.
 
+``open_dataset`` is the harness's one entry: from a run spec to a ``Dataset`` (the folder, made or
+checked, its manifest, the selected schema and the three window sets).
+
 The harness, not the estimator, picks the feature group (``all``, ``state``, ``forces``) and the
 targets (``both``, ``slope``, ``compliance``), reading groups from the manifest's schema, never
 index ranges. Features and targets are z-scored with training statistics (section 4.3.2); a
@@ -8,15 +11,21 @@ constant column (two of the state values are) keeps its mean and gets a standard
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from estimators.windows import WindowSet
-from simulation.dataset import SPLITS, load_manifest, load_split
+from simulation.dataset import SPLITS, generate, load_manifest, load_split, make_config, verify
 from simulation.errors import ConfigError
 from simulation.integrity import check_columns
-from simulation.vocabulary import FEATURE_GROUPS, META_COLUMNS, TARGET_SETS
+from simulation.progress import say
+from simulation.vocabulary import FEATURE_GROUPS, META_COLUMNS, TARGET_SETS, cpu_count
+
+from .spec import RunSpec
 
 
 def select_features(manifest: dict, group: str) -> list[dict]:
@@ -46,7 +55,38 @@ class Splits:
         return getattr(self, split)
 
 
-def _standardise(values: np.ndarray):
+@dataclass(frozen=True)
+class Dataset:
+    """A dataset folder opened for one run: its manifest, the selected features' schema and the splits."""
+
+    folder: Path
+    manifest: dict[str, Any]
+    schema: list[dict[str, Any]]  # the manifest's entries of the selected feature group, in order
+    splits: Splits
+
+    @property
+    def hash(self) -> str:
+        return str(self.manifest["hash"])
+
+
+def profile_dataset(profile: str, *, progress: bool = False) -> Path:
+    """The profile's dataset folder in the cache, generated on all cores unless it is there (then reused)."""
+    return generate(make_config(profile), jobs=cpu_count(), progress=progress, log=say if progress else None)
+
+
+def open_dataset(spec: RunSpec, *, progress: bool = False) -> Dataset:
+    """The dataset a run trains on, ready: ``spec.data`` checked (checksums and schema), or the
+    profile's made or reused, then its window sets for the spec's window, features and targets."""
+    if spec.data is not None:
+        folder = Path(spec.data)
+        manifest = verify(folder)
+    else:
+        folder = profile_dataset(spec.profile, progress=progress)
+        manifest = load_manifest(folder)
+    return load_dataset(folder, window=spec.window, features=spec.features, targets=spec.targets, manifest=manifest)
+
+
+def _standardise(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mean = values.mean(axis=0, dtype=np.float64)
     std = values.std(axis=0, dtype=np.float64)
     std = np.where(std < 1e-8, 1.0, std)  # constant columns: centre them, do not divide by ~0
@@ -54,7 +94,7 @@ def _standardise(values: np.ndarray):
 
 
 def load_splits(
-    folder,
+    folder: str | os.PathLike,
     *,
     window: int,
     features: str = "all",
@@ -64,15 +104,29 @@ def load_splits(
 ) -> Splits:
     """Window sets for train/val/test. ``stats`` (from another dataset's training split) overrides
     the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks."""
+    return load_dataset(folder, window=window, features=features, targets=targets, frames=frames, stats=stats).splits
+
+
+def load_dataset(
+    folder: str | os.PathLike,
+    *,
+    window: int,
+    features: str = "all",
+    targets: str = "both",
+    frames: dict | None = None,
+    stats: dict | None = None,
+    manifest: dict | None = None,
+) -> Dataset:
+    """``load_splits`` with the rest of what it read: the manifest (read here unless given) and schema."""
     if not isinstance(window, int) or window < 1:
         raise ConfigError(f"window must be a whole number >= 1, got {window}")
-    manifest = load_manifest(folder)
+    manifest = manifest if manifest is not None else load_manifest(folder)
     schema = select_features(manifest, features)
     target_names = select_targets(targets)
     names = [f["name"] for f in schema]
     frames = frames or {split: load_split(folder, split) for split in SPLITS}
     for split, frame in frames.items():
-        check_columns(folder, manifest, list(frame.columns), split)
+        check_columns(Path(folder), manifest, list(frame.columns), split)
     if stats is None:
         train = frames["train"]
         f_mean, f_std = _standardise(train[names].to_numpy(np.float64))
@@ -101,7 +155,7 @@ def load_splits(
             manifest=manifest,
             meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame},
         )
-    return Splits(sets["train"], sets["val"], sets["test"], manifest)
+    return Dataset(Path(folder), manifest, schema, Splits(sets["train"], sets["val"], sets["test"], manifest))
 
 
 def stats_of(window_set: WindowSet) -> dict:

@@ -64,7 +64,7 @@ def plugin_digest(cls) -> str:
         for record in sorted(dist.files or [], key=str):
             if record.name in INSTALL_RECORDS or not _is_code_file(Path(str(record))):
                 continue
-            located = Path(dist.locate_file(record))
+            located = Path(str(dist.locate_file(record)))
             if located.is_file():
                 digest.update(f"{record}\n".encode())
                 digest.update(located.read_bytes())

@@ -160,7 +160,8 @@ def current_metrics(folder: Path) -> tuple[dict, dict, str]:
         raise RuntimeError(f"regress cells did not finish: {'; '.join(failed)}")
     frame = pd.read_parquet(folder / RESULTS)
     frame = frame[frame["selected"] == True]  # noqa: E712
-    values, timings = {}, {}
+    values: dict[str, dict[str, float]] = {}
+    timings: dict[str, float] = {}
     for cell, part in frame.groupby("cell"):
         for _, row in part.iterrows():
             if row["metric"] == "train_seconds":

@@ -9,7 +9,6 @@ selected trial's model (``model/``) and three figures as in Fig. 5.3.
 from __future__ import annotations
 
 import hashlib
-import inspect
 import json
 import os
 import shutil
@@ -25,15 +24,15 @@ import numpy as np
 from estimators import registry
 from estimators.base import fit_accepts_progress
 from simulation import cache, jsonio, outputs
-from simulation.dataset import generate, make_config, verify
+from simulation.dataset import make_config, verify
 from simulation.errors import ConfigError, WalkbenchError
-from simulation.progress import progress_bar, say
-from simulation.vocabulary import TARGETS, cpu_count
+from simulation.progress import progress_bar
 
 from . import metrics
-from .data import load_splits, stats_of
-from .plugin_source import plugin_digest
+from .data import Splits, load_splits, open_dataset, stats_of
+from .records import EstimatorInfo, RunResult, TrialResult
 from .spec import RunSpec
+from .versions import code_version
 
 #: Draws a run's figures: ``(folder, metrics document, predictions frame, target names)``.
 Figures = Callable[[Path, dict, Any, list[str]], object]
@@ -106,7 +105,7 @@ def check_window_fits_profile(spec: RunSpec) -> None:
         )
 
 
-def check_windows(splits, window: int) -> None:
+def check_windows(splits: Splits, window: int) -> None:
     """``ConfigError`` when a split has no window of ``window`` samples (every walk is shorter)."""
     for split in ("train", "val", "test"):
         windows = splits[split]
@@ -117,14 +116,6 @@ def check_windows(splits, window: int) -> None:
                 f"no {split} window of {window} samples: the longest {split} walk has {longest} "
                 f"samples; choose a shorter --window or longer walks"
             )
-
-
-def dataset_for(spec: RunSpec, progress: bool = False) -> Path:
-    if spec.data is not None:
-        folder = Path(spec.data)
-        verify(folder)
-        return folder
-    return generate(make_config(spec.profile), jobs=cpu_count(), progress=progress, log=say if progress else None)
 
 
 def _spec_key(spec: RunSpec, dataset_hash: str) -> str:
@@ -174,23 +165,23 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
         import torch
 
         torch.set_num_threads(spec.threads)
-    folder = dataset_for(spec, progress)
-    splits = load_splits(folder, window=spec.window, features=spec.features, targets=spec.targets)
+    dataset = open_dataset(spec, progress=progress)  # made or checked, then its window sets
+    splits = dataset.splits
     check_windows(splits, spec.window)
     log(
         f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
         f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}"
     )  # once the input is checked
-    manifest = splits.manifest
     out = (
         Path(spec.out)
         if spec.out
-        else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, manifest['hash'])}"
+        else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, dataset.hash)}"
     )
     outputs.claim(out, outputs.RUN)
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     val_check = splits.val.evenly_spaced(VAL_WINDOWS)
-    trials, models = [], []
+    trials: list[TrialResult] = []
+    models = []
     label = _label(cls)
     fit_progress = progress_bar if progress else False  # a bar on a terminal, plain lines elsewhere
     for k in range(spec.trials):
@@ -214,45 +205,46 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
         history = estimator.history_ or {}  # the attributes read here are declared on BaseEstimator
         val_last = metrics.last_step_loss(val_prediction, val_check.y)
         best_val = estimator.best_val_loss_
-        trial = {
-            "seed": spec.seed + k,
-            "epochs": len(history.get("val_loss", [])) if cls.trains_in_epochs else None,
-            "best_epoch": history.get("best_epoch"),
-            "best_val_loss": float(best_val) if best_val is not None else val_last,
-            "val_loss_last_step": val_last,
-            "train_seconds": round(train_seconds, 3),
-            "epoch_train_seconds": history.get("train_seconds"),
-            "history": {k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
-            "test": _test_metrics(prediction, test),
-        }
+        trial = TrialResult(
+            seed=spec.seed + k,
+            epochs=len(history.get("val_loss", [])) if cls.trains_in_epochs else None,
+            best_epoch=history.get("best_epoch"),
+            best_val_loss=float(best_val) if best_val is not None else val_last,
+            val_loss_last_step=val_last,
+            train_seconds=round(train_seconds, 3),
+            epoch_train_seconds=history.get("train_seconds"),
+            history={k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
+            test=_test_metrics(prediction, test),
+        )
         trials.append(trial)
         models.append((estimator, prediction))
         log(
-            f"  trial {k + 1}/{spec.trials}: seed {trial['seed']}, val loss {trial['best_val_loss']:.4f}, "
+            f"  trial {k + 1}/{spec.trials}: seed {trial.seed}, val loss {trial.best_val_loss:.4f}, "
             f"{train_seconds:.1f} s"
         )
-    best = metrics.select_trial([t["best_val_loss"] for t in trials])
+    best = metrics.select_trial([t.best_val_loss for t in trials])
     estimator, prediction = models[best]
-    document = {
-        "spec": {**spec.to_dict(), "dataset_hash": manifest["hash"], "dataset": str(folder)},
-        "estimator": {
-            "name": spec.estimator,
-            "class": f"{cls.__module__}:{cls.__qualname__}",
-            "params": {**estimator.get_params()},
-            "not_applicable": not_applicable,
-        },
-        "n_params": estimator.n_params_,
-        "n_params_counting": "PyTorch (LSTM/GRU keep two bias vectors a gate)" if estimator.n_params_ else None,
-        "trials": trials,
-        "selected_trial": best,
-        "test": trials[best]["test"],
-        "n_test": len(test),
-        "predict_us_per_window": round(_streaming_us(estimator, test.X), 1),
-        "scaling": stats_of(splits.train),
-        "code_version": code_version(cls),
-        "notes": null_notes(trials[best]["test"]),
-    }
-    _write_run(out, document, estimator, prediction, test, figures)
+    result = RunResult(
+        spec=spec.to_dict(),
+        dataset_hash=dataset.hash,
+        dataset=str(dataset.folder),
+        estimator=EstimatorInfo(
+            name=spec.estimator,
+            target=f"{cls.__module__}:{cls.__qualname__}",
+            params={**estimator.get_params()},
+            not_applicable=not_applicable,
+        ),
+        n_params=estimator.n_params_,
+        n_params_counting="PyTorch (LSTM/GRU keep two bias vectors a gate)" if estimator.n_params_ else None,
+        trials=tuple(trials),
+        selected_trial=best,
+        n_test=len(test),
+        predict_us_per_window=round(_streaming_us(estimator, test.X), 1),
+        scaling=stats_of(splits.train),
+        code_version=code_version(cls),
+        notes=null_notes(trials[best].test),
+    )
+    _write_run(out, result.to_document(), estimator, prediction, test, figures)
     return out
 
 
@@ -282,26 +274,6 @@ def null_notes(test: dict) -> dict[str, str]:
                     key.removesuffix("_phys"), "not computable on these windows"
                 )
     return notes
-
-
-#: The harness files whose code shapes a run's numbers (reports and the CLI do not).
-RESULT_CODE = ("runner.py", "data.py", "metrics.py", "spec.py")
-
-
-def code_version(cls=None) -> str:
-    """Version of the code behind a run: package version, the simulation, the estimators, the
-    harness files that compute results, and, for a plugin, its whole distribution (``plugin_source``)."""
-    from simulation.version import package_version, source_digest
-
-    root = Path(__file__).resolve().parents[2]
-    digest = hashlib.sha256(source_digest(str(root / "estimators")).encode())
-    for name in RESULT_CODE:
-        digest.update((Path(__file__).parent / name).read_bytes())
-    if cls is not None:
-        source = inspect.getsourcefile(cls)
-        if source and not Path(source).resolve().is_relative_to(root / "estimators"):
-            digest.update(plugin_digest(cls).encode())
-    return f"{package_version()}+sim.{source_digest(str(root / 'simulation'))}+est.{digest.hexdigest()[:12]}"
 
 
 def predictions_frame(prediction: np.ndarray, test):
@@ -399,28 +371,3 @@ def evaluate(run_folder, data, *, log=print) -> dict:
     result["notes"] = null_notes(result["test"])
     jsonio.write(target, result)
     return result
-
-
-def number(value, width: int, digits: int) -> str:
-    """A metric for a table; ``-`` for one that has no value (null in the JSON, NaN in memory)."""
-    if value is None or not np.isfinite(value):
-        return f"{'-':>{width}}"
-    return f"{value:{width}.{digits}f}"
-
-
-def summary_table(document: dict) -> str:
-    """A short plain-text table of a run's selected trial."""
-    rows = [f"{'target':<11} {'mean':>8} {'std':>7} {'std_far':>8} {'std_near':>9} {'std (phys)':>12}"]
-    for target, m in document["test"].items():
-        unit = TARGETS.get(target, "")
-        rows.append(
-            f"{target:<11} {number(m['mean'], 8, 4)} {number(m['std'], 7, 4)} {number(m['std_far'], 8, 4)} "
-            f"{number(m['std_near'], 9, 4)} {number(m['std_phys'], 8, 3)} {unit}"
-        )
-    trial = document["trials"][document["selected_trial"]]
-    rows.append(
-        f"selected trial {document['selected_trial'] + 1} of {len(document['trials'])}: "
-        f"val loss {trial['best_val_loss']:.4f}; n_params {document['n_params']}; "
-        f"{document['n_test']} test windows; predict {document['predict_us_per_window']:.0f} us/window"
-    )
-    return "\n".join(rows)

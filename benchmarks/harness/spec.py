@@ -1,12 +1,23 @@
-"""``RunSpec``: one ``bench run``, as a typed dataclass the CLI flags map onto one to one."""
+"""``RunSpec``: one ``bench run``, declared once. Each field's metadata (``flag``) says what the rest is
+derived from: the ``bench run`` flag (type, default, help), the suite key (``suite=True``) and the
+checks of ``RunSpec.validate`` (bounds, choices from ``simulation.vocabulary``).
+
+``run_flags()`` lists the fields with that metadata, in declaration order; the CLI builds its
+arguments from it, the suite loader its keys and their types, and ``from_flags`` a spec from
+parsed values, so a new field is one line here and reaches all three.
+"""
 
 from __future__ import annotations
 
 import ast
 import dataclasses
+import functools
+import typing
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from types import UnionType
+from typing import Any
 
-from simulation.dataset import MAX_SEED, is_whole
 from simulation.errors import ConfigError
 from simulation.vocabulary import FEATURE_GROUPS, PROFILES, TARGET_SETS
 
@@ -17,55 +28,183 @@ MAX_TRIALS = 100
 MAX_EPOCHS = 100_000
 MAX_THREADS = 1024
 
+_FLAG = "walkbench.flag"  # the metadata key ``flag`` stores its ``Flag`` under
+
+
+@dataclass(frozen=True)
+class Flag:
+    """What a ``RunSpec`` field's metadata declares (see ``flag``)."""
+
+    help: str | None = None  # the CLI's help text (None: argparse shows none)
+    low: int | None = None  # a whole number in [low, high] ...
+    high: int | Callable[[Any], int] | None = None  # ... where high may depend on the spec (the seed's)
+    high_text: str | None = None  # how the error message spells a computed high
+    choices: tuple[str, ...] = ()  # the names the value must be one of ...
+    noun: str | None = None  # ... and what the error message calls it
+    suite: bool = False  # a suite key as well as a flag
+    option: str | None = None  # the flag's name when it is not the field's (``--param`` for params)
+    metavar: str | None = None
+    repeatable: bool = False  # KEY=VALUE, repeatable: the values build the field's dict
+
+
+def flag(**declared: Any) -> dict[str, Flag]:
+    """Field metadata for a ``RunSpec`` field: ``field(default=30, metadata=flag(help=..., low=1))``."""
+    return {_FLAG: Flag(**declared)}
+
+
+@dataclass(frozen=True)
+class RunFlag:
+    """One field of ``RunSpec`` as the CLI and suites see it: its name, value type and declaration."""
+
+    name: str
+    type: type  # int, str or dict (``None`` may also be allowed: see ``optional``)
+    optional: bool  # None is a valid value (the default picks it)
+    default: Any  # dataclasses.MISSING for a required field
+    declared: Flag
+
+    @property
+    def required(self) -> bool:
+        return self.default is dataclasses.MISSING
+
+    @property
+    def option(self) -> str:
+        return f"--{self.declared.option or self.name}"
+
+    @property
+    def dest(self) -> str:
+        """The attribute argparse stores the flag's value under."""
+        return (self.declared.option or self.name).replace("-", "_")
+
 
 @dataclass(frozen=True)
 class RunSpec:
-    """What to train and how; every field is a ``bench run`` flag and a suite key."""
+    """What to train and how; every field is a ``bench run`` flag, and those marked ``suite`` a suite key."""
 
-    estimator: str  # registry name (``bench list``)
-    window: int = 30  # samples a window (30 at 30 Hz: about one second)
-    width: int = 128  # units a layer, for the networks
-    features: str = "all"  # all, state or forces
-    targets: str = "both"  # both (one shared model), slope or compliance
-    trials: int = 3  # models trained with seeds seed, seed+1, ...
-    seed: int = 0  # the first trial's seed
-    epochs: int | None = None  # at most this many epochs (default: 40 on paper, a few on quick)
-    patience: int | None = None  # early-stopping patience in epochs (default: 10 on paper)
-    params: dict = field(default_factory=dict)  # any other hyperparameter, by name
-    profile: str = "paper"  # dataset and training budget: quick or paper
-    data: str | None = None  # a dataset folder (default: the profile's, generated or cached)
-    threads: int | None = None  # torch threads (default: all cores)
-    out: str | None = None  # the run folder (default: in the cache)
+    estimator: str = field(metadata=flag(help="a name from `bench list`", suite=True))  # registry name
+    window: int = field(
+        default=30, metadata=flag(help="samples a window (default 30)", low=1, high=MAX_WINDOW, suite=True)
+    )  # 30 at 30 Hz: about one second
+    width: int = field(
+        default=128,
+        metadata=flag(help="units a layer, for the networks (default 128)", low=1, high=MAX_WIDTH, suite=True),
+    )
+    features: str = field(
+        default="all",
+        metadata=flag(
+            help="all, state or forces (default all)", choices=tuple(FEATURE_GROUPS), noun="feature group", suite=True
+        ),
+    )
+    targets: str = field(
+        default="both",
+        metadata=flag(
+            help="both (shared model), slope or compliance", choices=tuple(TARGET_SETS), noun="targets", suite=True
+        ),
+    )
+    trials: int = field(default=3, metadata=flag(low=1, high=MAX_TRIALS, suite=True))  # seeds seed, seed+1, ...
+    seed: int = field(
+        default=0,
+        metadata=flag(low=0, high=lambda spec: _max_seed() - (spec.trials - 1), high_text="2**32 - trials", suite=True),
+    )  # the first trial's seed
+    epochs: int | None = field(
+        default=None,
+        metadata=flag(help="at most this many epochs (default: 40 on paper)", low=1, high=MAX_EPOCHS, suite=True),
+    )  # a few on quick
+    patience: int | None = field(
+        default=None,
+        metadata=flag(help="early-stopping patience (default: 10 on paper)", low=1, high=MAX_EPOCHS, suite=True),
+    )  # in epochs
+    params: dict = field(
+        default_factory=dict,
+        metadata=flag(
+            help="any other hyperparameter, e.g. lr=5e-4 or C=3 (repeatable)",
+            option="param",
+            metavar="KEY=VALUE",
+            repeatable=True,
+        ),
+    )  # a suite sets them as param.KEY
+    profile: str = field(
+        default="paper",
+        metadata=flag(help="quick or paper (default paper)", choices=tuple(PROFILES), noun="profile"),
+    )  # dataset and training budget
+    data: str | None = field(
+        default=None, metadata=flag(help="a dataset folder (default: the profile's dataset, made or reused)")
+    )
+    threads: int | None = field(
+        default=None, metadata=flag(help="torch threads (default: all cores)", low=1, high=MAX_THREADS)
+    )
+    out: str | None = field(default=None, metadata=flag(help="the run folder (default: in the cache)"))
 
     def validate(self) -> RunSpec:
-        """Check every field's type and range (``ConfigError`` naming it); returns ``self``."""
+        """Check every field's type and range as its metadata declares (``ConfigError`` naming it); returns ``self``."""
         if not isinstance(self.estimator, str) or not self.estimator:
             raise ConfigError(f"estimator must be a name from `bench list`, got {self.estimator!r}")
-        for name, high in (("window", MAX_WINDOW), ("width", MAX_WIDTH), ("trials", MAX_TRIALS)):
-            value = getattr(self, name)
-            if not is_whole(value) or not 1 <= value <= high:
-                raise ConfigError(f"{name} must be a whole number in [1, {high}], got {value!r}")
-        for name, high in (("epochs", MAX_EPOCHS), ("patience", MAX_EPOCHS), ("threads", MAX_THREADS)):
-            value = getattr(self, name)
-            if value is not None and (not is_whole(value) or not 1 <= value <= high):
-                raise ConfigError(f"{name} must be a whole number in [1, {high}], got {value!r}")
-        if not is_whole(self.seed) or not 0 <= self.seed <= MAX_SEED - (self.trials - 1):
-            raise ConfigError(f"seed must be a whole number in [0, 2**32 - trials], got {self.seed!r}")
         if not isinstance(self.params, dict) or not all(isinstance(k, str) for k in self.params):
             raise ConfigError(f"params must map names to values, got {self.params!r}")
-        if self.features not in FEATURE_GROUPS:
-            raise ConfigError(f"unknown feature group {self.features!r}; known: {', '.join(FEATURE_GROUPS)}")
-        if self.targets not in TARGET_SETS:
-            raise ConfigError(f"unknown targets {self.targets!r}; known: {', '.join(TARGET_SETS)}")
-        if self.profile not in PROFILES:
-            raise ConfigError(f"unknown profile {self.profile!r}; known: {', '.join(PROFILES)}")
+        for run_flag in run_flags():
+            _check(self, run_flag)
         return self
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
-    def replace(self, **changes) -> RunSpec:
+    def replace(self, **changes: Any) -> RunSpec:
         return dataclasses.replace(self, **changes)
+
+
+def _max_seed() -> int:
+    from simulation.dataset import MAX_SEED  # here, not on import: the CLI builds its flags from this module
+
+    return MAX_SEED
+
+
+def _check(spec: RunSpec, run_flag: RunFlag) -> None:
+    """One field against its declared bounds or choices (None passes where the field is optional)."""
+    from simulation.dataset import is_whole
+
+    declared, value = run_flag.declared, getattr(spec, run_flag.name)
+    if run_flag.optional and value is None:
+        return
+    if declared.low is not None:
+        high = declared.high(spec) if callable(declared.high) else declared.high
+        if not is_whole(value) or value < declared.low or (high is not None and value > high):
+            shown = declared.high_text or high
+            raise ConfigError(f"{run_flag.name} must be a whole number in [{declared.low}, {shown}], got {value!r}")
+    if declared.choices and value not in declared.choices:
+        raise ConfigError(f"unknown {declared.noun or run_flag.name} {value!r}; known: {', '.join(declared.choices)}")
+
+
+def _value_type(annotation: Any) -> tuple[type, bool]:
+    """``int | None`` -> (int, True); ``int`` -> (int, False)."""
+    if isinstance(annotation, UnionType) or typing.get_origin(annotation) is typing.Union:
+        kinds = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return kinds[0], len(kinds) < len(typing.get_args(annotation))
+    return typing.get_origin(annotation) or annotation, False
+
+
+@functools.cache
+def run_flags() -> tuple[RunFlag, ...]:
+    """``RunSpec``'s fields with their declarations, in declaration order (the CLI's and the help's)."""
+    hints = typing.get_type_hints(RunSpec)
+    flags = []
+    for f in dataclasses.fields(RunSpec):
+        kind, optional = _value_type(hints[f.name])
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        flags.append(RunFlag(f.name, kind, optional, default, f.metadata.get(_FLAG, Flag())))
+    return tuple(flags)
+
+
+def suite_flags() -> tuple[RunFlag, ...]:
+    """The fields a suite sets by key (the rest, profile, data, threads and out, the suite command sets)."""
+    return tuple(f for f in run_flags() if f.declared.suite)
+
+
+def from_flags(values: Mapping[str, Any]) -> RunSpec:
+    """A spec from parsed flag values (argparse's namespace as a dict): KEY=VALUE lists become dicts."""
+    fields: dict[str, Any] = {}
+    for run_flag in run_flags():
+        value = values[run_flag.dest]
+        fields[run_flag.name] = dict(parse_param(p) for p in value) if run_flag.declared.repeatable else value
+    return RunSpec(**fields)
 
 
 def parse_param(text: str) -> tuple[str, object]:

@@ -20,21 +20,11 @@ from pathlib import Path
 
 from simulation.errors import ConfigError
 
-from .spec import RunSpec
+from .spec import RunSpec, suite_flags
 
 SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
-#: Suite keys and the types they take: RunSpec's flags less those the suite command sets itself.
-KEYS = {
-    "estimator": str,
-    "window": int,
-    "width": int,
-    "features": str,
-    "targets": str,
-    "trials": int,
-    "seed": int,
-    "epochs": int,
-    "patience": int,
-}
+#: Suite keys and the types they take: RunSpec's fields marked ``suite`` (not those the suite command sets).
+KEYS: dict[str, type] = {f.name: f.type for f in suite_flags()}
 META_KEYS = {"name", "description", "cells", "param"}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 MAX_CELLS = 1000  # the compare suite has 24; a grid of thousands is a typo more often than a plan
@@ -73,7 +63,8 @@ def resolve(name_or_file: str) -> Path:
     return shipped
 
 
-def _check_value(path: Path, where: str, key: str, value):
+def _check_value(path: Path, where: str, key: str, value: object) -> list:
+    """A key's value, or list of values, of the key's declared type (a grid may not be empty)."""
     expected = KEYS[key]
     values = value if isinstance(value, list) else [value]
     if not values:

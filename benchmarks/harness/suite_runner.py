@@ -14,25 +14,28 @@ import json
 import shutil
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from simulation import cache, jsonio, outputs
-from simulation.dataset import connect, generate, is_whole, load_manifest, make_config, validate_parallel
+from simulation.dataset import connect, is_whole, load_manifest, validate_parallel
 from simulation.errors import ConfigError
-from simulation.progress import say
 from simulation.vocabulary import PROFILES, cpu_count
 
 from . import cell_check
 from . import suite as suite_module
-from .runner import Figures, Skipped, check_window_fits_profile, code_version, estimator_params, resolve_estimator, run
+from .data import profile_dataset
+from .records import CellRecord, ResultRow, RunResult, result_rows
+from .runner import Figures, Skipped, check_window_fits_profile, estimator_params, resolve_estimator, run
+from .spec import RunSpec
+from .suite import Suite
+from .versions import code_version, git_commit
 
 RESULTS = "results.parquet"
 CELL_DOC = cell_check.CELL_DOC
 
 
-def cell_key(spec, dataset_hash: str, version: str, numerics: str | None = None) -> str:
+def cell_key(spec: RunSpec, dataset_hash: str, version: str, numerics: str | None = None) -> str:
     """The cache key of a cell: its spec, the data and the code, and ``numerics`` where a caller
     computes with other kernels than a plain suite's (``bench regress``: pinned, one thread)."""
     core = {k: v for k, v in spec.to_dict().items() if k not in ("out", "threads", "data")}
@@ -41,7 +44,7 @@ def cell_key(spec, dataset_hash: str, version: str, numerics: str | None = None)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def expected_cost(spec) -> float:
+def expected_cost(spec: RunSpec) -> float:
     """A rough relative cost of a cell, only to order the work: trials x window x epochs x width^2 for
     estimators that train in epochs, a small fraction of that for the rest. Run longest first, the
     last cells to start are short ones, so no job runs on alone for long at the end."""
@@ -53,7 +56,7 @@ def expected_cost(spec) -> float:
     return base * (spec.epochs or 40) * (spec.width / 128) ** 2 if epochs_based else base * 0.1
 
 
-def validate_suite(suite, profile: str, data: str | None = None) -> None:
+def validate_suite(suite: Suite, profile: str, data: str | None = None) -> None:
     """Every cell's estimator resolves and its hyperparameters are known, typed and in range, before
     the first cell runs (a skipped combination is not an error: it is recorded with its reason)."""
     for cell in suite.cells:
@@ -73,27 +76,27 @@ def failed_cells(folder: Path) -> list[dict]:
     return [c for c in document["cells"] if c.get("status") == "failed"]
 
 
-def run_cell(name: str, spec, folder: str, figures: Figures | None = None) -> dict:
+def run_cell(name: str, spec: RunSpec, folder: str, figures: Figures | None = None) -> CellRecord:
     """Run one cell into ``folder``; never raises: the outcome is in the returned record."""
-    folder = Path(folder)
+    cell_folder = Path(folder)
     start = time.perf_counter()
-    record = {"name": name, "spec": spec.to_dict(), "key": folder.name}
+    status, reason, error, trace = "ok", None, None, None
     try:
-        run(spec.replace(out=str(folder / "run")), log=lambda *a, **k: None, figures=figures)
-        record.update(status="ok")
+        run(spec.replace(out=str(cell_folder / "run")), log=lambda *a, **k: None, figures=figures)
     except Skipped as exc:
-        record.update(status="skipped", reason=str(exc))
+        status, reason = "skipped", str(exc)
     except Exception as exc:  # noqa: BLE001 - a failed cell is recorded, the suite goes on
-        record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=6))
-    record["seconds"] = round(time.perf_counter() - start, 2)
-    if record["status"] == "ok":
-        record["files"] = cell_check.run_checksums(folder / "run")  # checked before the cell is reused
-    folder.mkdir(parents=True, exist_ok=True)
-    jsonio.write(folder / CELL_DOC, record, default=str)
+        status, error, trace = "failed", f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=6)
+    seconds = round(time.perf_counter() - start, 2)
+    # The run's files are checked against these before the cell is reused.
+    files = cell_check.run_checksums(cell_folder / "run") if status == "ok" else None
+    record = CellRecord(name, spec.to_dict(), cell_folder.name, status, reason, error, trace, seconds, files)
+    cell_folder.mkdir(parents=True, exist_ok=True)
+    jsonio.write(cell_folder / CELL_DOC, record.to_document(), default=str)
     return record
 
 
-def _finished(folder: Path) -> dict | None:
+def _finished(folder: Path) -> CellRecord | None:
     return cell_check.finished(folder)
 
 
@@ -104,14 +107,14 @@ def run_suite(
     jobs: int = 1,
     backend: str = "loky",
     address: str | None = None,
-    out=None,
+    out: str | Path | None = None,
     force: bool = False,
     progress: bool = False,
     data: str | None = None,
     threads: int | None = None,
     numerics: str | None = None,
     figures: Figures | None = None,
-    log=print,
+    log: Callable[..., object] = print,
 ) -> Path:
     """Run a suite; return its folder (``results.parquet``, ``cells/``, then the report).
 
@@ -135,15 +138,12 @@ def run_suite(
         connect(address).close()  # a dead scheduler is one line now, not after the dataset is made
     folder.mkdir(parents=True, exist_ok=True)
     outputs.write_marker(folder, outputs.SUITE)
-    dataset = (
-        Path(data)
-        if data
-        else generate(make_config(profile), jobs=cpu_count(), progress=progress, log=say if progress else None)
-    )
+    dataset = Path(data) if data else profile_dataset(profile, progress=progress)
     dataset_hash = load_manifest(dataset)["hash"]
     version = code_version()
     threads = threads or max(1, cpu_count() // jobs)
-    todo, records = [], {}
+    todo: list[tuple[str, RunSpec, str, Figures | None]] = []
+    records: dict[str, CellRecord] = {}
     for cell in suite.cells:
         spec = cell.spec.replace(profile=profile, data=str(dataset), threads=threads)
         try:
@@ -166,14 +166,14 @@ def run_suite(
     commit = git_commit()  # the checkout that ran, read before anything can change it
     start = time.perf_counter()
     for record in _execute(todo, jobs, backend, address, progress):
-        records[record["name"]] = record
-        if record["status"] == "failed":
-            log(f"  cell {record['name']} failed: {record['error']}")
+        records[record.name] = record
+        if record.status == "failed":
+            log(f"  cell {record.name} failed: {record.error}")
     wall = time.perf_counter() - start
     ordered = [records[c.name] for c in suite.cells]
-    stale = _stale_cells(folder, {r["key"] for r in ordered})
+    stale = _stale_cells(folder, {r.key for r in ordered})
     previous = _previous_run(folder)
-    last_run = {
+    last_run: dict[str, object] = {
         "jobs": jobs,
         "threads": threads,
         "wall_seconds": round(wall, 2),
@@ -190,9 +190,9 @@ def run_suite(
         "dataset_hash": dataset_hash,
         "code_version": version,
         **last_run,
-        "cell_seconds": round(sum(r.get("seconds") or 0 for r in ordered), 1),
+        "cell_seconds": round(sum(r.seconds or 0 for r in ordered), 1),
         "stale_cells": stale,
-        "cells": [{k: r.get(k) for k in ("name", "key", "status", "reason", "error", "seconds")} for r in ordered],
+        "cells": [r.summary() for r in ordered],
     }
     folder.mkdir(parents=True, exist_ok=True)
     jsonio.write(folder / "suite.json", suite_doc)
@@ -246,31 +246,6 @@ def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool)
         bar.close()
 
 
-def git_commit() -> str | None:
-    """The commit of the checkout this code runs from (``+dirty`` with uncommitted changes), if any."""
-    import subprocess
-
-    root = Path(__file__).resolve().parents[2]
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return f"{head}+dirty" if dirty else head
-
-
 def _previous_run(folder: Path) -> dict | None:
     try:
         doc = json.loads((folder / "suite.json").read_text())
@@ -289,30 +264,15 @@ def _stale_cells(folder: Path, current: set[str]) -> list[str]:
     return sorted(p.name for p in cells.iterdir() if p.is_dir() and p.name not in current)
 
 
-def results_table(folder: Path, records: list[dict]):
-    """One row per cell x trial x target x metric, with the spec as columns (long form)."""
+def results_table(folder: Path, records: list[CellRecord]):
+    """One row per cell x trial x target x metric, with the spec as columns (long form: ``ResultRow``)."""
     import pandas as pd
 
-    rows = []
+    rows: list[ResultRow] = []
     for record in records:
-        spec = {k: v for k, v in record["spec"].items() if k not in ("params", "out", "data", "threads")}
-        spec["params"] = json.dumps(record["spec"].get("params", {}), sort_keys=True)
-        base = {"cell": record["name"], "status": record["status"], **spec}
-        if record["status"] != "ok":
-            rows.append({**base, "trial": -1, "target": None, "metric": None, "value": np.nan})
-            continue
-        document = json.loads((folder / "cells" / record["key"] / "run" / "metrics.json").read_text())
-        selected = document["selected_trial"]
-        for k, trial in enumerate(document["trials"]):
-            common = {**base, "trial": k, "selected": k == selected, "seed": trial["seed"]}
-            for metric in ("best_val_loss", "val_loss_last_step", "train_seconds", "epochs"):
-                rows.append({**common, "target": None, "metric": metric, "value": _value(trial.get(metric))})
-            rows.append({**common, "target": None, "metric": "n_params", "value": _value(document["n_params"])})
-            for target, values in trial["test"].items():
-                for metric, value in values.items():  # null in metrics.json (no value) is NaN here
-                    rows.append({**common, "target": target, "metric": metric, "value": _value(value)})
-    return pd.DataFrame(rows)
-
-
-def _value(value) -> float:
-    return np.nan if value is None else float(value)
+        result = None
+        if record.status == "ok":
+            document = json.loads((folder / "cells" / record.key / "run" / "metrics.json").read_text())
+            result = RunResult.from_document(document)
+        rows += result_rows(record, result)
+    return pd.DataFrame([row.to_row() for row in rows])

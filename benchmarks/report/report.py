@@ -480,7 +480,7 @@ def write_report(folder) -> tuple[Path, Path]:
         if cell_total
         else ""
     )
-    from benchmarks.harness.runner import code_version
+    from benchmarks.harness.versions import code_version
 
     current = code_version()
     version_note = (

@@ -156,7 +156,7 @@ PACKAGE = {
 
 
 def test_the_code_version_of_a_plugin_covers_its_whole_distribution(install_plugin):
-    from benchmarks.harness.runner import code_version
+    from benchmarks.harness.versions import code_version
     from estimators import registry
 
     folder = install_plugin("wb-versioned", PACKAGE, {"versioned": "wb_versioned.model:Versioned"})

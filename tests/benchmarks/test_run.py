@@ -198,7 +198,7 @@ def test_out_with_a_metrics_file_walkbench_did_not_write_is_left_alone(capsys, t
 def test_an_impossible_out_fails_before_any_data_or_training(capsys, tmp_path, monkeypatch, where):
     from benchmarks.harness import runner
 
-    monkeypatch.setattr(runner, "dataset_for", lambda *a, **k: pytest.fail("work started before the check"))
+    monkeypatch.setattr(runner, "open_dataset", lambda *a, **k: pytest.fail("work started before the check"))
     (tmp_path / "file").write_text("x")
     out = where if where.startswith("/") else tmp_path / "file" / "run"
     code, _, err = _run(capsys, "run", "--estimator", "lstm", "--profile", "quick", "--out", out)

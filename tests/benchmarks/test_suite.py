@@ -279,7 +279,7 @@ def test_a_suite_named_to_escape_the_cache_writes_nothing(capsys, tmp_path, monk
 
 @pytest.mark.parametrize("where", ["foreign", "/proc/walkbench-test", "under-a-file"])
 def test_suite_out_that_walkbench_cannot_own_fails_before_any_work(capsys, tmp_path, monkeypatch, where):
-    monkeypatch.setattr(suite_runner, "generate", lambda *a, **k: pytest.fail("work started before the check"))
+    monkeypatch.setattr(suite_runner, "profile_dataset", lambda *a, **k: pytest.fail("work started before the check"))
     path = _write(tmp_path, 'estimator = "mean"\n')
     foreign = tmp_path / "foreign"
     foreign.mkdir()

@@ -18,7 +18,7 @@ def _write(tmp_path, text, name="s.toml"):
 
 def _no_cell_may_run(monkeypatch):
     monkeypatch.setattr(suite_runner, "run_cell", lambda *a: pytest.fail("a cell ran"))
-    monkeypatch.setattr(suite_runner, "generate", lambda *a, **k: pytest.fail("a dataset was made"))
+    monkeypatch.setattr(suite_runner, "profile_dataset", lambda *a, **k: pytest.fail("a dataset was made"))
 
 
 @pytest.mark.parametrize(
