@@ -1,9 +1,10 @@
 """Whether a cached suite cell can be reused: its files are read back and checked, not assumed.
 
 A cell counts as done only when its record parses, and for an ``ok`` cell, when the run's
-``metrics.json`` parses with the keys the results table reads, ``predictions.parquet`` reads with
-``n_test`` rows, the model's ``estimator.json`` exists, and every file still has the sha256 recorded
-in ``cell.json`` when the cell finished. Anything else is a broken cell: it is run again.
+``metrics.json`` parses with the keys the results table reads (``RunResult.from_document``),
+``predictions.parquet`` reads with ``n_test`` rows, the model's ``estimator.json`` exists, and every
+file still has the sha256 recorded in ``cell.json`` when the cell finished. Anything else is a
+broken cell: it is run again.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 
 from simulation.integrity import file_sha256
 
-from .records import CellRecord
+from .records import CellRecord, RunResult
 
 CELL_DOC = "cell.json"
 METRICS_KEYS = ("trials", "selected_trial", "test", "n_test", "n_params")
@@ -37,6 +38,10 @@ def _run_is_intact(run: Path, recorded: dict | None) -> bool:
         or not isinstance(document["trials"], list)
         or not isinstance(document["n_test"], int)
     ):
+        return False
+    try:
+        RunResult.from_document(document)  # what the results table reads it as
+    except (KeyError, TypeError, AttributeError, ValueError):
         return False
     if not (run / "model" / "estimator.json").is_file():
         return False

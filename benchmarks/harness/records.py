@@ -143,6 +143,21 @@ class RunResult:
         )
 
 
+@dataclass(frozen=True)
+class EvalResult:
+    """What ``bench eval`` measured: a run's saved model tested on another dataset (``eval-HASH.json``)."""
+
+    run: str
+    data: str
+    dataset_hash: str
+    n_test: int
+    test: dict[str, TargetMetrics]
+    notes: dict[str, str]
+
+    def to_document(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
 #: A cell's outcome: ran (``ok``), declined by the estimator (``skipped``) or raised (``failed``).
 CELL_STATUSES = ("ok", "skipped", "failed")
 

@@ -4,6 +4,9 @@ The thesis protocol (section 5.1): every trial is tested on 2,000 test windows e
 the test walks; the run's result is the trial with the lowest validation loss; every trial's test
 metrics are kept for intervals. The folder holds ``metrics.json``, ``predictions.parquet``, the
 selected trial's model (``model/``) and three figures as in Fig. 5.3.
+
+The run enters the dataset code once (``data.open_dataset``); what it measured is a
+``records.RunResult``, and ``metrics.json`` is that record's document.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from simulation.progress import progress_bar
 
 from . import metrics
 from .data import Splits, load_splits, open_dataset, stats_of
-from .records import EstimatorInfo, RunResult, TrialResult
+from .records import EstimatorInfo, EvalResult, RunResult, TrialResult
 from .spec import RunSpec
 from .versions import code_version
 
@@ -145,7 +148,9 @@ def _streaming_us(estimator, X, n: int = 100) -> float:
     return statistics.median(times) * 1e6
 
 
-def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | None = None) -> Path:
+def run(
+    spec: RunSpec, *, progress: bool = False, log: Callable[..., object] = print, figures: Figures | None = None
+) -> Path:
     """Run ``spec`` and return its run folder. ``figures`` draws the run's figures into the folder
     before it is published (the CLI passes the report package's; the harness draws nothing itself)."""
     spec.validate()
@@ -325,7 +330,7 @@ def _write_run(out: Path, document: dict, estimator, prediction, test, figures: 
             shutil.rmtree(old, ignore_errors=True)
 
 
-def evaluate(run_folder, data, *, log=print) -> dict:
+def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Callable[..., object] = print) -> dict:
     """``bench eval``: test a run's saved model on another dataset's test split.
 
     Everything is checked before the model predicts: the run's files, the dataset (checksums and
@@ -361,13 +366,7 @@ def evaluate(run_folder, data, *, log=print) -> dict:
             f"{run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
             f"non-finite values: the model files are damaged"
         )
-    result = {
-        "run": str(run_folder),
-        "data": str(data),
-        "dataset_hash": splits.manifest["hash"],
-        "n_test": len(test),
-        "test": _test_metrics(prediction, test),
-    }
-    result["notes"] = null_notes(result["test"])
-    jsonio.write(target, result)
-    return result
+    measured = _test_metrics(prediction, test)
+    result = EvalResult(str(run_folder), str(data), splits.manifest["hash"], len(test), measured, null_notes(measured))
+    jsonio.write(target, result.to_document())
+    return result.to_document()

@@ -47,9 +47,21 @@ class Flag:
     repeatable: bool = False  # KEY=VALUE, repeatable: the values build the field's dict
 
 
-def flag(**declared: Any) -> dict[str, Flag]:
+def flag(
+    *,
+    help: str | None = None,  # argparse's word (it shadows the builtin only here)
+    low: int | None = None,
+    high: int | Callable[[Any], int] | None = None,
+    high_text: str | None = None,
+    choices: tuple[str, ...] = (),
+    noun: str | None = None,
+    suite: bool = False,
+    option: str | None = None,
+    metavar: str | None = None,
+    repeatable: bool = False,
+) -> dict[str, Flag]:
     """Field metadata for a ``RunSpec`` field: ``field(default=30, metadata=flag(help=..., low=1))``."""
-    return {_FLAG: Flag(**declared)}
+    return {_FLAG: Flag(help, low, high, high_text, choices, noun, suite, option, metavar, repeatable)}
 
 
 @dataclass(frozen=True)
