@@ -117,6 +117,16 @@ def _wrong_type_in_cell_record(run):
     (run.parent / "cell.json").write_text(json.dumps(record))
 
 
+def _metrics_the_results_table_cannot_read(run):
+    """A run document without its estimator entry, in a cell recorded without checksums."""
+    document = json.loads((run / "metrics.json").read_text())
+    del document["estimator"]
+    (run / "metrics.json").write_text(json.dumps(document))
+    record = json.loads((run.parent / "cell.json").read_text())
+    del record["files"]
+    (run.parent / "cell.json").write_text(json.dumps(record))
+
+
 @pytest.mark.parametrize(
     "damage",
     [
@@ -127,6 +137,7 @@ def _wrong_type_in_cell_record(run):
         _edit_metrics,
         _garble_cell_record,
         _wrong_type_in_cell_record,
+        _metrics_the_results_table_cannot_read,
     ],
 )
 def test_a_broken_cached_cell_is_run_again(done, monkeypatch, damage):
