@@ -8,6 +8,10 @@
   (target: fall rate <= 5 %).
 - Real-time factor of the complete loop (controller, contact, sensors, logging) in one process:
   5 walks of 60 s, min and median (target >= 25).
+- Loop overhead: the episode loop's time a physics step beside a loop that makes only the pybullet
+  calls it cannot avoid (getJointStates, two applyExternalForce, setJointMotorControlArray,
+  stepSimulation) with the same arguments on the same biped for the same steps, in one process,
+  and their ratio, min and median over the repeats (target <= 1.25).
 - Parallel speed-up: the same 16 walks of 60 s with ``--jobs 1`` and ``--jobs 2``, worker start-up
   included (target >= 1.8x).
 - ``--paper``: time to generate the paper dataset with ``--jobs 2`` (target <= 10 min); it lands in
@@ -19,6 +23,7 @@ All walks go through ``simulation.dataset.generate``, the same code as ``bench d
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import statistics
 import sys
@@ -29,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from simulation import jsonio
+from simulation.biped import ACTUATED
 
 
 def _walks(profile_kwargs: dict, jobs: int, out: Path):
@@ -80,6 +86,160 @@ def real_time_factor(repeats: int = 5, seconds: float = 60.0) -> dict:
     }
 
 
+class _Recorder:
+    """pybullet with the loop's unavoidable calls recorded: what a bare loop then replays."""
+
+    def __init__(self, pybullet):
+        self._p = pybullet
+        self.calls: list[tuple] = []
+
+    def __getattr__(self, name):
+        return getattr(self._p, name)
+
+    def applyExternalForce(self, *args, **kwargs):  # noqa: N802 - pybullet's name
+        self.calls.append(("force", args, kwargs))
+        return self._p.applyExternalForce(*args, **kwargs)
+
+    def setJointMotorControlArray(self, *args, **kwargs):  # noqa: N802
+        self.calls.append(("torques", args, kwargs))
+        return self._p.setJointMotorControlArray(*args, **kwargs)
+
+    def stepSimulation(self, *args, **kwargs):  # noqa: N802
+        self.calls.append(("step", args, kwargs))
+        return self._p.stepSimulation(*args, **kwargs)
+
+    def getLinkStates(self, *args, **kwargs):  # noqa: N802
+        self.calls.append(("links", args, kwargs))
+        return self._p.getLinkStates(*args, **kwargs)
+
+
+def _start(config, terrain):
+    """A biped in the pose ``simulate`` starts a walk from, and the pieces it builds."""
+    from simulation import episode
+
+    body = config.body
+    biped = episode.Biped(body)
+    q, qd = episode.initial_pose(config)
+    q[1] = float(terrain.height(0.0)) - episode._sole_offset(q, body) + 0.001
+    biped.reset(q, qd)
+    return biped
+
+
+def _bare_loop(config, terrain, steps: list[list]) -> float:
+    """Seconds for the recorded pybullet calls alone, replayed step by step on a fresh biped.
+
+    Called as the episode loop calls them (the same positional and keyword arguments), so that
+    the difference between the two loops is the episode loop's own Python and compiled maths. The
+    sample's getLinkStates is replayed too, after the step it followed: its forward kinematics
+    refreshes the link transforms that applyExternalForce reads, so without it the replayed walk
+    would be another walk (it falls), with other costs.
+    """
+    biped = _start(config, terrain)
+    try:
+        p, bid, cid, joint_ids = biped.p, biped.id, biped.client, biped.joint_ids
+        get_states, set_torques, step_sim = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
+        apply_force = p.applyExternalForce
+        actuated, torque_mode, world = list(ACTUATED), p.TORQUE_CONTROL, p.WORLD_FRAME
+        states = get_states(bid, joint_ids, physicsClientId=cid)
+        start = time.perf_counter()
+        get_links, links = p.getLinkStates, biped.body_links
+        for forces, taus, sample in steps:
+            for link, force, point in forces:
+                apply_force(bid, link, force, point, world, physicsClientId=cid)
+            set_torques(bid, actuated, torque_mode, forces=taus, physicsClientId=cid)
+            step_sim(physicsClientId=cid)
+            states = get_states(bid, joint_ids, physicsClientId=cid)
+            if sample:
+                get_links(bid, links, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=cid)
+        wall = time.perf_counter() - start
+        del states
+        return wall
+    finally:
+        biped.close()
+
+
+def _steps(calls: list[tuple]) -> list[list]:
+    """The recorded calls a physics step: [[(link, force, point) ...], torques, sampled after it]."""
+    steps: list[list] = []
+    forces: list[tuple] = []
+    taus = None
+    for kind, args, kwargs in calls:
+        if kind == "force":
+            forces.append((args[1], args[2], args[3]))
+        elif kind == "torques":
+            taus = kwargs["forces"]
+        elif kind == "step":
+            steps.append([forces, taus, False])
+            forces, taus = [], None
+        elif steps:  # links: the sample read after the last step
+            steps[-1][2] = True
+    return steps
+
+
+def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
+    """The episode loop's microseconds a physics step beside the bare pybullet calls', and their ratio."""
+    from simulation import episode
+    from simulation.config import SimConfig
+    from simulation.terrain import Terrain
+
+    config = SimConfig()
+    terrain = Terrain.generate(config.terrain, 3 * seconds + 20, np.random.default_rng([7, 0]))
+    episode.simulate(config, Terrain.flat(), 1.0)  # compile / load the kernels first
+    recorder: dict = {}
+    original_biped, original_run = episode.Biped, episode._run
+
+    class RecordingBiped(original_biped):
+        def __init__(self, body):
+            super().__init__(body)
+            self.p = recorder["p"] = _Recorder(self.p)
+
+    episode.Biped = RecordingBiped
+    try:
+        walk = episode.simulate(config, terrain, seconds)
+    finally:
+        episode.Biped = original_biped
+    steps = _steps(recorder.pop("p").calls)
+    n_steps = len(steps)
+    # The recorded steps are many small objects: keep the garbage collector from walking them
+    # during either loop (it would slow whichever loop allocates more, for no reason of its own).
+    gc.collect()
+    gc.freeze()
+    if n_steps != int(round(walk.sim_seconds / config.body.dt)):
+        raise RuntimeError(f"recorded {n_steps} steps, the walk ran {walk.sim_seconds} s")
+    timing: dict = {}
+
+    def timed_run(*args, **kwargs):
+        start = time.perf_counter()
+        result = original_run(*args, **kwargs)
+        timing["loop"] = time.perf_counter() - start
+        return result
+
+    full, bare = [], []
+    for _ in range(repeats):
+        episode._run = timed_run
+        try:
+            again = episode.simulate(config, terrain, seconds)
+        finally:
+            episode._run = original_run
+        if again.sim_seconds != walk.sim_seconds:
+            raise RuntimeError("the timed walk differs from the recorded one")
+        full.append(timing["loop"] / n_steps * 1e6)
+        bare.append(_bare_loop(config, terrain, steps) / n_steps * 1e6)
+    gc.unfreeze()
+    ratios = [f / b for f, b in zip(full, bare)]
+    return {
+        "repeats": repeats,
+        "steps": n_steps,
+        "loop_us_min": round(min(full), 2),
+        "loop_us_median": round(statistics.median(full), 2),
+        "pybullet_us_min": round(min(bare), 2),
+        "pybullet_us_median": round(statistics.median(bare), 2),
+        "ratio_of_min": round(min(full) / min(bare), 3),
+        "ratio_min": round(min(ratios), 3),
+        "ratio_median": round(statistics.median(ratios), 3),
+    }
+
+
 def parallel_speedup(tmp: Path, n: int = 16, seconds: float = 60.0) -> dict:
     _, one = _walks({"episodes": n, "seconds": seconds, "seed": 2000}, 1, tmp / "jobs1")
     _, two = _walks({"episodes": n, "seconds": seconds, "seed": 2000}, 2, tmp / "jobs2")
@@ -118,7 +278,8 @@ def main(argv=None) -> int:
     parser.add_argument("--beyond", type=int, default=20)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--paper", action="store_true", help="also time the paper dataset's generation")
-    parser.add_argument("--only", choices=("rtf", "parallel", "robustness"), help="run one measurement")
+    parser.add_argument("--only", choices=("rtf", "overhead", "parallel", "robustness"), help="run one measurement")
+    parser.add_argument("--repeats", type=int, default=5, help="repeats of the loop-overhead measurement")
     parser.add_argument("--out", help="also write the results as JSON here")
     args = parser.parse_args(argv)
     results = {}
@@ -127,6 +288,9 @@ def main(argv=None) -> int:
         if args.only in (None, "rtf"):
             results["rtf"] = real_time_factor()
             print("real-time factor", json.dumps(results["rtf"]), flush=True)
+        if args.only in (None, "overhead"):
+            results["overhead"] = loop_overhead(args.repeats)
+            print("loop overhead", json.dumps(results["overhead"]), flush=True)
         if args.only in (None, "parallel"):
             results["parallel"] = parallel_speedup(tmp)
             print("parallel", json.dumps(results["parallel"]), flush=True)
