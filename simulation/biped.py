@@ -270,8 +270,6 @@ class Biped:
         states = self.p.getLinkStates(
             self.id, self.body_links, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=self.client
         )
-        com = np.array([[s[0][0], s[0][2]] for s in states])
-        pitch = np.array([2.0 * math.atan2(s[1][1], s[1][3]) for s in states])
-        vel = np.array([[s[6][0], s[6][2]] for s in states])
-        omega = np.array([s[7][1] for s in states])
-        return com, pitch, vel, omega
+        atan2 = math.atan2
+        rows = np.array([(s[0][0], s[0][2], 2.0 * atan2(s[1][1], s[1][3]), s[6][0], s[6][2], s[7][1]) for s in states])
+        return rows[:, 0:2], rows[:, 2], rows[:, 3:5], rows[:, 5]

@@ -119,6 +119,10 @@ def sole_vertices(foot_length: float, heel_behind_ankle: float, foot_height: flo
     return np.stack([x - com_x, np.full(n, -foot_height / 2.0)], axis=1)
 
 
+#: The parts of ``ContactModel.vertex_state``: contact points Cp, vertex forces, their sum over steps.
+ANCHOR, VERTEX_FORCE, FORCE_SUM = 0, 1, 2
+
+
 class ContactModel:
     """Per-walk contact state (anchors, who touches) and reusable buffers for ``contact_forces``."""
 
@@ -129,9 +133,14 @@ class ContactModel:
         self.kd_ratio = float(kd_ratio)
         self.mu = float(mu)
         n_vertices = self.sole.shape[0]
-        self.anchor = np.zeros((n_feet, n_vertices, 2))
+        # The per-vertex arrays in one block (the physics loop passes it to its kernel as one
+        # array): the anchors, the forces, and the forces summed since ``force_sum`` was last
+        # zeroed (the physics loop adds each step's forces for the force sensors).
+        self.vertex_state = np.zeros((3, n_feet, n_vertices, 2))
+        self.anchor = self.vertex_state[ANCHOR]
+        self.vertex_force = self.vertex_state[VERTEX_FORCE]
+        self.force_sum = self.vertex_state[FORCE_SUM]
         self.touching = np.zeros((n_feet, n_vertices), dtype=np.bool_)
-        self.vertex_force = np.zeros((n_feet, n_vertices, 2))
         self.totals = np.zeros((n_feet, 4))
 
     def step(self, com, pitch, vel, omega) -> np.ndarray:

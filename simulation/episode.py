@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
 from numba import njit
 
 from .biped import ACTUATED, Biped, skeleton
-from .config import SimConfig
-from .contact import ContactModel, contact_forces, sole_vertices
-from .controller import Simbicon, advance_fsm, simbicon_torques
+from .config import BodyConfig, SimConfig
+from .contact import ANCHOR, FORCE_SUM, VERTEX_FORCE, ContactModel, contact_forces, sole_vertices
+from .controller import N_PARAMS, Simbicon, advance_fsm, simbicon_torques
 from .kinematics import foot_geometry, foot_states
 from .sensors import force_features, state_features
 from .terrain import Terrain
@@ -76,43 +77,80 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
         biped.close()
 
 
+#: Layout of the physics loop's work array: the joint state (18: positions, then velocities), the
+#: torques (6), the contact force sums (2, 4), then a scratch block (8, 2) whose rows are each
+#: foot's centre of mass (x, z), velocity (x, z) and the point its summed force acts at (x, z),
+#: then both feet's pitch and both feet's pitch rate.
+JS, TORQUES, TOTALS, SCRATCH, WORK_SIZE = 0, 18, 24, 32, 48
+COM, VEL, POINT, PITCH, OMEGA = 0, 2, 4, 6, 7
+#: Layout of its constants array: the controller's parameters, the foot geometry (4), the
+#: terrain's segment length, the contact's kd ratio and friction coefficient, then the sole
+#: vertices (V, 2) row by row.
+GEOMETRY = N_PARAMS
+SEG_LENGTH, KD_RATIO, MU, SOLE = N_PARAMS + 4, N_PARAMS + 5, N_PARAMS + 6, N_PARAMS + 7
+
+
+def loop_constants(controller: Simbicon, body: BodyConfig, terrain: Terrain, contact: ContactModel) -> np.ndarray:
+    """The walk's fixed numbers in one array, laid out as ``physics_step`` reads them."""
+    constants = np.empty(SOLE + contact.sole.size)
+    constants[:N_PARAMS] = controller.params
+    constants[GEOMETRY:SEG_LENGTH] = foot_geometry(body)
+    constants[SEG_LENGTH] = terrain.length
+    constants[KD_RATIO] = contact.kd_ratio
+    constants[MU] = contact.mu
+    constants[SOLE:] = contact.sole.ravel()
+    return constants
+
+
 @njit(cache=True)
-def physics_step(
-    js,
-    fsm,
-    control,
-    geometry,
-    sole,
-    ground,
-    seg_length,
-    kd_ratio,
-    mu,
-    anchor,
-    touching,
-    vertex_force,
-    force_sum,
-    totals,
-    torques,
-):
+def physics_step(positions, velocities, fsm, constants, ground, vertex_state, touching, work):
     """Everything between two pybullet steps that is our own maths, in one compiled call.
 
-    Reads the joint state ``js`` (18,); fills ``totals`` (2, 4) with the contact force sums (see
-    ``contact_forces``) and ``torques`` (6,); adds this step's vertex forces to ``force_sum``;
-    advances the FSM. Returns, as plain floats for the pybullet calls, each foot's summed force
-    (fx, fz), the point where it acts (x, z) and its normal force: one world-frame force there
-    equals the vertex forces (same sum, same moment about the COM; NOTES, pitfall 5); then the 6
-    torques.
+    Reads the 9 joint positions and velocities (tuples, as pybullet gives them) into the work
+    array; computes the contact forces (``contact_forces``: the anchors and touching flags in
+    ``vertex_state`` and ``touching`` are updated) and adds them to the force sum in
+    ``vertex_state`` (see ``ContactModel``); advances the FSM; computes the torques. It takes few
+    arguments because each one costs time at every call. Returns what the pybullet calls take,
+    ready made: for each foot its summed force (fx, 0, fz), the point where it acts (x, 0, z) and
+    whether it touches the ground (a positive normal force); then the 6 torques. One world-frame
+    force at that point equals the foot's vertex forces: the same sum and the same moment about
+    the foot's centre of mass.
     """
-    com = np.empty((2, 2))
-    pitch = np.empty(2)
-    vel = np.empty((2, 2))
-    omega = np.empty(2)
+    control = constants[:N_PARAMS]
+    geometry = constants[GEOMETRY:SEG_LENGTH]
+    js = work[JS:TORQUES]
+    torques = work[TORQUES:TOTALS]
+    totals = work[TOTALS:SCRATCH].reshape(2, 4)
+    scratch = work[SCRATCH:WORK_SIZE].reshape(8, 2)
+    com = scratch[COM : COM + 2]
+    vel = scratch[VEL : VEL + 2]
+    point = scratch[POINT : POINT + 2]
+    pitch = scratch[PITCH]
+    omega = scratch[OMEGA]
+    sole = constants[SOLE:].reshape(-1, 2)
+    anchor = vertex_state[ANCHOR]
+    vertex_force = vertex_state[VERTEX_FORCE]
+    force_sum = vertex_state[FORCE_SUM]
+    for j in range(9):
+        js[j] = positions[j]
+        js[9 + j] = velocities[j]
     foot_states(js, geometry, com, pitch, vel, omega)
     contact_forces(
-        com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu, vertex_force, totals
+        com,
+        pitch,
+        vel,
+        omega,
+        sole,
+        anchor,
+        touching,
+        ground,
+        constants[SEG_LENGTH],
+        constants[KD_RATIO],
+        constants[MU],
+        vertex_force,
+        totals,
     )
     force_sum += vertex_force
-    point = np.empty((2, 2))
     for f in range(2):
         fx, fz, moment = totals[f, 0], totals[f, 1], totals[f, 2]
         norm2 = fx * fx + fz * fz
@@ -125,16 +163,12 @@ def physics_step(
     advance_fsm(fsm, control, totals[swing, 3])
     simbicon_torques(js, fsm, control, torques)
     return (
-        totals[0, 0],
-        totals[0, 1],
-        point[0, 0],
-        point[0, 1],
-        totals[0, 3],
-        totals[1, 0],
-        totals[1, 1],
-        point[1, 0],
-        point[1, 1],
-        totals[1, 3],
+        (totals[0, 0], 0.0, totals[0, 1]),
+        (point[0, 0], 0.0, point[0, 1]),
+        totals[0, 3] > 0.0,
+        (totals[1, 0], 0.0, totals[1, 1]),
+        (point[1, 0], 0.0, point[1, 1]),
+        totals[1, 3] > 0.0,
         (torques[0], torques[1], torques[2], torques[3], torques[4], torques[5]),
     )
 
@@ -146,15 +180,8 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     steps_per_second = 1.0 / dt
     rate = config.sensors.rate_hz
     block = config.sensors.force_block
-    geometry = foot_geometry(body)
-    js = np.zeros(18)
-    torques = np.zeros(6)
-    totals = contact.totals
-    force_sum = np.zeros_like(contact.vertex_force)
+    force_sum = contact.force_sum
     fsm = controller.fsm
-    steps_since_sample = 0
-    next_sample = 1
-    next_sample_step = int(round(next_sample * steps_per_second / rate))
     rows_f, rows_l, rows_meta = [], [], []
     min_hip = falls.min_hip_height
     max_tilt = math.radians(falls.max_torso_tilt)
@@ -165,61 +192,61 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     world, torque_mode = p.WORLD_FRAME, p.TORQUE_CONTROL
     get_states, set_torques, step_sim = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
     apply_force = p.applyExternalForce
+    position, velocity = itemgetter(0), itemgetter(1)
     args = (
-        controller.params,
-        geometry,
-        contact.sole,
+        fsm,
+        loop_constants(controller, body, terrain, contact),
         contact.ground,
-        terrain.length,
-        contact.kd_ratio,
-        contact.mu,
-        contact.anchor,
+        contact.vertex_state,
         contact.touching,
-        contact.vertex_force,
-        force_sum,
-        totals,
-        torques,
+        np.zeros(WORK_SIZE),
     )
     states = get_states(bid, joint_ids, physicsClientId=cid)
     x_start = states[0][0]
     step = 0
-    for step in range(1, n_steps + 1):
-        for j in range(9):
-            js[j] = states[j][0]
-            js[9 + j] = states[j][1]
-        rfx, rfz, rpx, rpz, r_normal, lfx, lfz, lpx, lpz, l_normal, taus = physics_step(js, fsm, *args)
-        if r_normal > 0.0:
-            apply_force(bid, right_foot, (rfx, 0.0, rfz), (rpx, 0.0, rpz), world, physicsClientId=cid)
-        if l_normal > 0.0:
-            apply_force(bid, left_foot, (lfx, 0.0, lfz), (lpx, 0.0, lpz), world, physicsClientId=cid)
-        set_torques(bid, actuated, torque_mode, forces=taus, physicsClientId=cid)
-        step_sim(physicsClientId=cid)
-        states = get_states(bid, joint_ids, physicsClientId=cid)
-        steps_since_sample += 1
-        if step == next_sample_step:
-            t = step * dt
-            hip_x, hip_z, torso_pitch = states[0][0], states[1][0], states[2][0]
-            body_com, body_pitch, body_vel, body_omega = biped.bodies()
-            features = np.concatenate(
-                [
-                    state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
-                    force_features(force_sum, steps_since_sample, block),
-                ]
+    next_sample = 1
+    while step < n_steps:
+        # The steps up to the next sample (or the end), then the sample.
+        sample_step = int(round(next_sample * steps_per_second / rate))
+        first = step + 1
+        last = min(sample_step, n_steps)
+        if last < first:  # a sample rate above the physics rate: no more samples, as before
+            last = n_steps
+        for _ in range(last - first + 1):
+            r_force, r_point, r_touches, l_force, l_point, l_touches, taus = physics_step(
+                tuple(map(position, states)), tuple(map(velocity, states)), *args
             )
-            segment = int(terrain.segment(hip_x))
-            rows_f.append(features)
-            rows_l.append((math.degrees(terrain.slope[segment]), terrain.kp[segment]))
-            rows_meta.append((t, hip_x, segment, float(terrain.boundary_distance(hip_x)), controller.fsm_state()))
-            if record is not None:
-                record(t, biped, contact, controller)
-            force_sum[:] = 0.0
-            steps_since_sample = 0
-            next_sample += 1
-            next_sample_step = int(round(next_sample * steps_per_second / rate))
-            height = hip_z - float(terrain.height(hip_x))
-            if height < min_hip or abs(torso_pitch) > max_tilt or not np.all(np.isfinite(features)):
-                fell, fall_time = True, t
-                break
+            if r_touches:
+                apply_force(bid, right_foot, r_force, r_point, world, physicsClientId=cid)
+            if l_touches:
+                apply_force(bid, left_foot, l_force, l_point, world, physicsClientId=cid)
+            set_torques(bid, actuated, torque_mode, forces=taus, physicsClientId=cid)
+            step_sim(physicsClientId=cid)
+            states = get_states(bid, joint_ids, physicsClientId=cid)
+        step = last
+        if step != sample_step:
+            break  # the walk ended between two samples
+        t = step * dt
+        hip_x, hip_z, torso_pitch = states[0][0], states[1][0], states[2][0]
+        body_com, body_pitch, body_vel, body_omega = biped.bodies()
+        features = np.concatenate(
+            [
+                state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
+                force_features(force_sum, step - first + 1, block),
+            ]
+        )
+        segment, ground, boundary = terrain.locate(hip_x)
+        rows_f.append(features)
+        rows_l.append((math.degrees(terrain.slope[segment]), terrain.kp[segment]))
+        rows_meta.append((t, hip_x, segment, boundary, controller.fsm_state()))
+        if record is not None:
+            record(t, biped, contact, controller)
+        force_sum[:] = 0.0
+        next_sample += 1
+        height = hip_z - ground
+        if height < min_hip or abs(torso_pitch) > max_tilt or not np.all(np.isfinite(features)):
+            fell, fall_time = True, t
+            break
     keep = len(rows_meta)
     if fell:
         keep = sum(1 for m in rows_meta if m[0] <= fall_time - falls.drop_seconds)

@@ -94,6 +94,25 @@ class Terrain:
         i = self.segment(x)
         return self.h0[i] + (np.asarray(x) - self.x0[i]) * self.tan_slope[i]
 
+    def locate(self, x: float) -> tuple[int, float, float]:
+        """``segment``, ``height`` and ``boundary_distance`` at one position, as those give them.
+
+        The same operations in the same order on Python floats, which for one value cost a tenth
+        of numpy's (the walk samples 30 times a simulated second). A position that is not finite
+        goes the numpy way, whose clipping gives it a segment.
+        """
+        if not math.isfinite(x):
+            return int(self.segment(x)), float(self.height(x)), float(self.boundary_distance(x))
+        x0, h0, tan = self._rows
+        length = self.length
+        offset = (x - x0[0]) / length
+        i = min(max(math.floor(offset), 0), len(x0) - 1)
+        return i, h0[i] + (x - x0[i]) * tan[i], (offset - round(offset)) * length
+
+    @functools.cached_property
+    def _rows(self) -> tuple[list[float], list[float], list[float]]:
+        return self.x0.tolist(), self.h0.tolist(), self.tan_slope.tolist()
+
     def boundary_distance(self, x):
         """Signed distance (m) from ``x`` to the nearest segment boundary, negative before it."""
         offset = (np.asarray(x, dtype=np.float64) - self.x0[0]) / self.length

@@ -125,8 +125,18 @@ def _start(config, terrain):
     return biped
 
 
-def _bare_loop(config, terrain, steps: list[list]) -> float:
-    """Seconds for the recorded pybullet calls alone, replayed step by step on a fresh biped.
+def _clock() -> tuple[float, float]:
+    """Wall-clock and this thread's CPU seconds: on a busy machine the CPU time is the steadier one."""
+    return time.perf_counter(), time.thread_time()
+
+
+def _since(start: tuple[float, float]) -> tuple[float, float]:
+    now = _clock()
+    return now[0] - start[0], now[1] - start[1]
+
+
+def _bare_loop(config, terrain, steps: list[list]) -> tuple[float, float]:
+    """Seconds (wall, CPU) for the recorded pybullet calls alone, replayed step by step on a fresh biped.
 
     Called as the episode loop calls them (the same positional and keyword arguments), so that
     the difference between the two loops is the episode loop's own Python and compiled maths. The
@@ -141,7 +151,7 @@ def _bare_loop(config, terrain, steps: list[list]) -> float:
         apply_force = p.applyExternalForce
         actuated, torque_mode, world = list(ACTUATED), p.TORQUE_CONTROL, p.WORLD_FRAME
         states = get_states(bid, joint_ids, physicsClientId=cid)
-        start = time.perf_counter()
+        start = _clock()
         get_links, links = p.getLinkStates, biped.body_links
         for forces, taus, sample in steps:
             for link, force, point in forces:
@@ -151,9 +161,9 @@ def _bare_loop(config, terrain, steps: list[list]) -> float:
             states = get_states(bid, joint_ids, physicsClientId=cid)
             if sample:
                 get_links(bid, links, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=cid)
-        wall = time.perf_counter() - start
+        seconds = _since(start)
         del states
-        return wall
+        return seconds
     finally:
         biped.close()
 
@@ -177,7 +187,12 @@ def _steps(calls: list[tuple]) -> list[list]:
 
 
 def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
-    """The episode loop's microseconds a physics step beside the bare pybullet calls', and their ratio."""
+    """The episode loop's microseconds a physics step beside the bare pybullet calls', and their ratio.
+
+    Each repeat times one walk of the loop, then the replay of its pybullet calls; the ratio is taken
+    a repeat (the pair ran close together) and over the minima. Both the wall clock and the thread's
+    CPU time are given: the target is on the wall clock, on a quiet machine.
+    """
     from simulation import episode
     from simulation.config import SimConfig
     from simulation.terrain import Terrain
@@ -209,12 +224,13 @@ def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
     timing: dict = {}
 
     def timed_run(*args, **kwargs):
-        start = time.perf_counter()
+        start = _clock()
         result = original_run(*args, **kwargs)
-        timing["loop"] = time.perf_counter() - start
+        timing["loop"] = _since(start)
         return result
 
-    full, bare = [], []
+    full: dict[str, list[float]] = {"wall": [], "cpu": []}
+    bare: dict[str, list[float]] = {"wall": [], "cpu": []}
     for _ in range(repeats):
         episode._run = timed_run
         try:
@@ -223,21 +239,25 @@ def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
             episode._run = original_run
         if again.sim_seconds != walk.sim_seconds:
             raise RuntimeError("the timed walk differs from the recorded one")
-        full.append(timing["loop"] / n_steps * 1e6)
-        bare.append(_bare_loop(config, terrain, steps) / n_steps * 1e6)
+        replay = _bare_loop(config, terrain, steps)
+        for k, clock in enumerate(("wall", "cpu")):
+            full[clock].append(timing["loop"][k] / n_steps * 1e6)
+            bare[clock].append(replay[k] / n_steps * 1e6)
     gc.unfreeze()
-    ratios = [f / b for f, b in zip(full, bare)]
-    return {
-        "repeats": repeats,
-        "steps": n_steps,
-        "loop_us_min": round(min(full), 2),
-        "loop_us_median": round(statistics.median(full), 2),
-        "pybullet_us_min": round(min(bare), 2),
-        "pybullet_us_median": round(statistics.median(bare), 2),
-        "ratio_of_min": round(min(full) / min(bare), 3),
-        "ratio_min": round(min(ratios), 3),
-        "ratio_median": round(statistics.median(ratios), 3),
-    }
+    result: dict = {"repeats": repeats, "steps": n_steps}
+    for clock in ("wall", "cpu"):
+        loop, calls = full[clock], bare[clock]
+        ratios = [f / b for f, b in zip(loop, calls)]
+        result[clock] = {
+            "loop_us_min": round(min(loop), 2),
+            "loop_us_median": round(statistics.median(loop), 2),
+            "pybullet_us_min": round(min(calls), 2),
+            "pybullet_us_median": round(statistics.median(calls), 2),
+            "ratio_of_mins": round(min(loop) / min(calls), 3),
+            "ratio_min": round(min(ratios), 3),
+            "ratio_median": round(statistics.median(ratios), 3),
+        }
+    return result
 
 
 def parallel_speedup(tmp: Path, n: int = 16, seconds: float = 60.0) -> dict:

@@ -51,3 +51,23 @@ def test_boundary_distance_is_signed():
     assert terrain.boundary_distance(boundary - 0.3) == pytest.approx(-0.3)
     assert terrain.boundary_distance(boundary + 0.2) == pytest.approx(0.2)
     assert terrain.segment(boundary + 0.2) == 5
+
+
+def test_locate_gives_what_segment_height_and_boundary_distance_give_bit_for_bit():
+    """The physics loop's scalar path must not change a sample: same segment, same bits."""
+    terrain = Terrain.generate(TerrainConfig(slope_max=8.0), 100.0, np.random.default_rng(4))
+    length = terrain.length
+    xs = np.concatenate(
+        [
+            np.random.default_rng(5).uniform(terrain.start - 10.0, terrain.end + 10.0, 2000),
+            terrain.x0,  # on a boundary
+            terrain.x0 + length / 2,  # half way: rounds to even
+            [terrain.start - 1.0, terrain.end + 1.0, float("nan"), float("inf")],
+        ]
+    )
+    with np.errstate(invalid="ignore"):  # numpy's own path for the positions that are not finite
+        for x in xs.tolist():
+            segment, height, boundary = terrain.locate(x)
+            assert segment == int(terrain.segment(x))
+            assert np.float64(height).tobytes() == np.float64(terrain.height(x)).tobytes()
+            assert np.float64(boundary).tobytes() == np.float64(terrain.boundary_distance(x)).tobytes()
