@@ -8,22 +8,25 @@ same content ``hash`` whatever the number of jobs.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import hashlib
 import json
 import math
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from . import cache, integrity, jsonio, lock, outputs
-from .config import PROFILES, DatasetConfig, SimConfig, from_dict
+from .atomic import atomic_folder
+from .config import PROFILES, DatasetConfig, SimConfig
 from .errors import ConfigError, DatasetError, GenerationInterrupted
+from .parallel import connect as connect  # re-exported: the harness checks a dask address with it
+from .parallel import fan_out
 from .sensors import LABELS, META, feature_schema
+from .terrain import walk_terrain
 from .version import code_version
 from .vocabulary import BACKENDS
 from .walks import WalkStore
@@ -139,16 +142,15 @@ def config_key(config: DatasetConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def run_episode(sim_dict: dict, seconds: float, seed: int, episode: int) -> dict:
-    """Simulate walk ``episode`` of a dataset; a plain function so that any worker can run it."""
-    from .episode import simulate
-    from .terrain import Terrain
+def run_episode(sim: SimConfig, seconds: float, seed: int, episode: int) -> dict:
+    """Simulate walk ``episode`` of a dataset; a plain function so that any worker can run it.
 
-    sim = from_dict(SimConfig, sim_dict)
-    rng = np.random.default_rng([seed, episode])
-    # Room for a fast walker: 3 m/s for the whole walk, plus a margin.
-    terrain = Terrain.generate(sim.terrain, 3.0 * seconds + 20.0, rng)
-    walk = simulate(sim, terrain, seconds)
+    ``sim`` travels to the worker as the frozen dataclass itself (it pickles), not rebuilt from a
+    dict a walk.
+    """
+    from .episode import simulate
+
+    walk = simulate(sim, walk_terrain(sim.terrain, seconds, seed, episode), seconds)
     return {
         "episode": episode,
         "features": walk.features.astype(np.float32),
@@ -182,97 +184,19 @@ def _simulate_all(
 ) -> list[dict]:
     """Simulate the walks ``episodes``; ``on_result(walk)`` is called here, in this process, as each
     one arrives (so a killed worker loses only the walk it was simulating)."""
-    sim_dict = dataclasses.asdict(config.sim)
-    args = [(sim_dict, config.seconds, config.seed, e) for e in episodes]
+    args = [(config.sim, config.seconds, config.seed, e) for e in episodes]
     results = []
-    with _progress(len(args), progress, "walks") as bar:
-        if backend == "dask":
-            iterator = _dask_map(args, jobs, address) if args else iter(())
-        elif backend == "loky":
-            if jobs == 1 or len(args) <= 1:
-                iterator = (run_episode(*a) for a in args)
-            else:
-                from joblib import Parallel, delayed
-
-                iterator = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-                    delayed(run_episode)(*a) for a in args
-                )
-        else:
-            raise ConfigError(f"unknown backend {backend!r}; known: loky, dask")
-        try:
-            for result in iterator:
-                if on_result is not None:
-                    on_result(result)
-                results.append(result)
-                bar.update()
-        except BaseException:
-            _stop(iterator, backend)
-            raise
+    jobs = min(jobs, max(len(args), 1))  # one walk (a resumed run's last) runs here
+    with (
+        _progress(len(args), progress, "walks") as bar,
+        contextlib.closing(fan_out(run_episode, args, jobs=jobs, backend=backend, address=address)) as walks,
+    ):
+        for result in walks:
+            if on_result is not None:
+                on_result(result)
+            results.append(result)
+            bar.update()
     return sorted(results, key=lambda r: r["episode"])
-
-
-def _stop(iterator, backend: str) -> None:
-    """Stop the workers of an abandoned map at once, so that none outlives the command."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # joblib warns that the generator was left early: that is the point
-        close = getattr(iterator, "close", None)
-        if close is not None:
-            close()  # joblib aborts its tasks; dask closes its client and cluster
-    if backend == "loky":
-        from joblib.externals.loky import reusable_executor
-
-        executor = getattr(reusable_executor, "_executor", None)
-        if executor is not None:
-            executor.shutdown(wait=False, kill_workers=True)
-
-
-def _dask_map(args, jobs: int, address: str | None):
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:  # pragma: no cover - dask is a dependency
-        raise ConfigError("--backend dask needs the 'distributed' package") from exc
-    cluster = None
-    if address:
-        client = connect(address)
-    else:
-        cluster = LocalCluster(
-            n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-        )
-        client = Client(cluster)
-    try:
-        futures = [client.submit(run_episode, *a, pure=False) for a in args]
-        for future in as_completed(futures):
-            yield future.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
-#: Seconds to wait for a dask scheduler before saying it cannot be reached.
-CONNECT_TIMEOUT = 5
-
-
-def connect(address: str):
-    """A dask ``Client`` for ``address``; ``ConfigError`` in one line when it cannot be reached."""
-    import logging
-
-    from distributed import Client
-
-    quiet = logging.getLogger("distributed")
-    level = quiet.level
-    quiet.setLevel(logging.CRITICAL)  # the connection errors are reported once, below
-    try:
-        return Client(address, timeout=CONNECT_TIMEOUT)
-    except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError for a bad address...
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(
-            f"cannot reach the dask scheduler at {address} within {CONNECT_TIMEOUT} s ({type(exc).__name__}: {message})"
-        ) from None
-    finally:
-        quiet.setLevel(level)
 
 
 def check_usable(config: DatasetConfig, results: list[dict], frames: dict) -> None:
@@ -405,22 +329,13 @@ def _reusable(target: Path, key: str) -> bool:
 def _publish(config: DatasetConfig, key: str, results: list[dict], target: Path) -> bool:
     """Write the dataset beside ``target`` and rename it into place. True if another process got
     there first with the same dataset (which is then reused); ours is discarded."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
     try:
-        _write(config, key, results, staging)
-        try:
-            os.replace(staging, target)  # replaces a missing or empty folder, never a full one
-        except OSError as exc:
-            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                raise
-            shutil.rmtree(staging, ignore_errors=True)
-            if _reusable(target, key):
-                return True
+        with atomic_folder(target) as staging:
+            _write(config, key, results, staging)
+    except OSError as exc:
+        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not _reusable(target, key):
             raise
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+        return True
     return False
 
 

@@ -23,11 +23,10 @@ def _replay(manifest: dict, episode: int, seconds: float):
     """Simulate one walk of a dataset again, recording poses and foot forces at every sample."""
     from .biped import skeleton
     from .episode import simulate
-    from .terrain import Terrain
+    from .terrain import walk_terrain
 
     config = from_dict(DatasetConfig, manifest["config"])
-    rng = np.random.default_rng([config.seed, episode])
-    terrain = Terrain.generate(config.sim.terrain, 3.0 * config.seconds + 20.0, rng)
+    terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, episode)
     frames = []
 
     def record(t, biped, contact, controller):

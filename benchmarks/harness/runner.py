@@ -11,10 +11,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import json
-import os
-import shutil
 import statistics
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -325,32 +322,18 @@ def _write_run(out: Path, document: dict, estimator, prediction, test, figures: 
     """Write into a staging folder and rename: a failed run leaves nothing that looks complete.
 
     An earlier run folder at ``out`` is replaced only if walkbench wrote it (checked again here: the
-    folder may have changed while the run trained); it is moved aside first and removed last.
+    folder may have changed while the run trained); it is moved aside first, put back if the
+    rename fails, and removed last (``simulation.atomic.atomic_folder``).
     """
-    outputs.claim(out, outputs.RUN)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    old = None
-    try:
+    from simulation.atomic import atomic_folder
+
+    with atomic_folder(out, kind=outputs.RUN) as staging:
         estimator.save(staging / "model")
         frame = predictions_frame(prediction, test)
         frame.to_parquet(staging / "predictions.parquet", index=False)
         if figures is not None:
             figures(staging, document, frame, list(test.target_names))
         jsonio.write(staging / "metrics.json", document)
-        outputs.write_marker(staging, outputs.RUN)  # last: a folder without it is never taken for a run
-        if out.is_dir() and any(out.iterdir()):
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.replace(out, old / "run")
-        os.replace(staging, out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        if old is not None and (old / "run").is_dir() and not out.exists():
-            os.replace(old / "run", out)  # put the earlier run back
-        raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
 
 
 def evaluate(run_folder, data, *, log=print) -> dict:

@@ -203,47 +203,19 @@ def run_suite(
 
 
 def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool):
+    """Run the cells ``todo`` (``run_cell``'s arguments each) and yield their records as they finish."""
+    import contextlib
+
+    from simulation.parallel import fan_out
     from simulation.progress import progress_bar
 
-    bar = progress_bar(len(todo), "cells", "cell", enabled=progress)
-    try:
-        if not todo:
-            return
-        if backend == "dask":
-            from distributed import Client, LocalCluster, as_completed
-
-            cluster = (
-                None
-                if address
-                else LocalCluster(
-                    n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-                )
-            )
-            client = connect(address) if address else Client(cluster)
-            try:
-                futures = [client.submit(run_cell, *item, pure=False) for item in todo]
-                for future in as_completed(futures):
-                    bar.update()
-                    yield future.result()
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
-        elif jobs == 1:
-            for item in todo:
-                record = run_cell(*item)
-                bar.update()
-                yield record
-        else:
-            from joblib import Parallel, delayed
-
-            for record in Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-                delayed(run_cell)(*item) for item in todo
-            ):
-                bar.update()
-                yield record
-    finally:
-        bar.close()
+    with (
+        progress_bar(len(todo), "cells", "cell", enabled=progress) as bar,
+        contextlib.closing(fan_out(run_cell, todo, jobs=jobs, backend=backend, address=address)) as records,
+    ):
+        for record in records:
+            bar.update()
+            yield record
 
 
 def git_commit() -> str | None:

@@ -1,6 +1,5 @@
 """An interrupted generation keeps its finished walks; a rerun does only the rest, to the same hash."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -59,7 +58,7 @@ def test_an_interrupted_generation_resumes_to_the_same_hash(monkeypatch, tmp_pat
 def test_a_broken_kept_walk_is_simulated_again(monkeypatch, tmp_path, damage):
     config = _config()
     store = WalkStore(tmp_path / "walks", n_features=45, n_labels=2)
-    walk = dataset.run_episode(dataclasses.asdict(config.sim), 0.5, config.seed, 1)
+    walk = dataset.run_episode(config.sim, 0.5, config.seed, 1)
     store.save(walk)
     loaded = store.load(1)
     assert loaded is not None
