@@ -6,8 +6,10 @@ z (m) and the torso's pitch (rad). All rotations are about +y: hip positive = ex
 positive = flexion, ankle positive = toe down, pitch positive = forward lean.
 
 pybullet's own collision is not used (the bodies have no collision shapes); the ground acts only
-through ``simulation.contact``. Inertias come from the generated model file, and pybullet's default
-joint motors and link damping are switched off (NOTES-simulation.md, pitfalls 1-2).
+through ``simulation.contact``. Inertias come from the generated model file (pybullet would otherwise
+compute its own from collision shapes, which there are none of), and pybullet's default joint motors
+and link damping are switched off (a velocity motor on every joint holds it still, and the damping
+slows every link: both are forces the model does not have).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import math
 import os
 import sys
 import tempfile
+from typing import Any
 
 import numpy as np
 
@@ -159,7 +162,7 @@ def _quiet():
 def load_model(p, client: int, text: str) -> int:
     """Load a model file's text into a client, with inertias from the file and no motors or damping.
 
-    Written to a file of its own each time: processes sharing one file crash loadURDF (NOTES).
+    Written to a file of its own each time: processes sharing one file crash loadURDF.
     """
     with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as handle:
         handle.write(text)
@@ -170,7 +173,7 @@ def load_model(p, client: int, text: str) -> int:
     finally:
         os.unlink(path)
     for j in range(p.getNumJoints(body_id, physicsClientId=client)):
-        # Every joint, the root's too, has a default velocity motor that holds it (pitfall 2).
+        # Every joint, the root's too, has a default velocity motor that holds it.
         p.setJointMotorControl2(body_id, j, p.VELOCITY_CONTROL, force=0, physicsClientId=client)
     for link in range(-1, p.getNumJoints(body_id, physicsClientId=client)):
         p.changeDynamics(body_id, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=client)
@@ -184,7 +187,10 @@ def skeleton(q, body: BodyConfig) -> dict:
     """
     hip = np.array([q[0], q[1]])
     pitch = q[2]
-    points = {"hip": hip, "neck": hip + body.torso_length * np.array([math.sin(pitch), math.cos(pitch)])}
+    points: dict[str, Any] = {
+        "hip": hip,
+        "neck": hip + body.torso_length * np.array([math.sin(pitch), math.cos(pitch)]),
+    }
     x = np.linspace(-body.heel_behind_ankle, body.foot_length - body.heel_behind_ankle, body.n_sole_vertices)
     for side, (j_hip, j_knee, j_ankle) in (("r", (3, 4, 5)), ("l", (6, 7, 8))):
         thigh = pitch + q[j_hip]

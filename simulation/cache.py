@@ -30,7 +30,7 @@ def entries() -> list[dict]:
     """Every cached folder under the cache root: its kind, key, size in bytes, path, and whether
     walkbench wrote it (``ours``). Links are never followed: a linked folder is listed as not ours."""
     root = cache_root()
-    rows = []
+    rows: list[dict] = []
     if not root.is_dir():
         return rows
     for kind_dir in sorted(p for p in root.iterdir() if p.is_dir() or p.is_symlink()):

@@ -53,8 +53,8 @@ class GaitConfig:
 
     Values that differ from Table 4.3, and why: with the table as given the walker falls within a few
     seconds on soft ground (kp near 1000 N/m) and on the random terrain (a prototype saw 20 falls in
-    20 walks; see ``shared/NOTES-simulation.md``). The set below is the one that prototype measured to
-    walk; the fields marked *differs* are the changes.
+    20 walks). The set below is the one that prototype measured to walk; the fields marked *differs*
+    are the changes.
     """
 
     state_duration: float = 0.301  # s, states 1 and 3 (Table 4.3: 0.31) -- differs slightly

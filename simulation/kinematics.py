@@ -2,7 +2,8 @@
 
 Computing the feet from the 9 joint positions and velocities is exact (they are the model's
 generalised coordinates), costs less than asking pybullet for link states, and is never a step
-old (NOTES-simulation.md, pitfall 4).
+old (pybullet's link states are those of its last forward-kinematics pass, the previous step's
+unless it is asked to compute them again).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ local cluster are closed.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from typing import Any
 
 from .errors import ConfigError
@@ -30,7 +30,7 @@ def fan_out(
     jobs: int = 1,
     backend: str = "loky",
     address: str | None = None,
-) -> Iterator[Any]:
+) -> Generator[Any, None, None]:
     """Yield ``fn(*item)`` for each of ``items`` as each finishes; see the module's docstring.
 
     ``fn`` must be a plain module-level function (the workers import it by name). A result is

@@ -1,4 +1,4 @@
-"""Measure the walker and the dataset pipeline against the simulation issue's numbers.
+"""Measure the walker and the dataset pipeline against their targets (given with each measurement).
 
     python benchmarks/perf/simulation_bench.py [--walks 100] [--beyond 20] [--paper] [--out FILE]
 
@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -203,16 +204,16 @@ def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
     recorder: dict = {}
     original_biped, original_run = episode.Biped, episode._run
 
-    class RecordingBiped(original_biped):
+    class RecordingBiped(episode.Biped):
         def __init__(self, body):
             super().__init__(body)
             self.p = recorder["p"] = _Recorder(self.p)
 
-    episode.Biped = RecordingBiped
+    setattr(episode, "Biped", RecordingBiped)  # noqa: B010 - a module's class, swapped for one walk
     try:
         walk = episode.simulate(config, terrain, seconds)
     finally:
-        episode.Biped = original_biped
+        setattr(episode, "Biped", original_biped)  # noqa: B010
     steps = _steps(recorder.pop("p").calls)
     n_steps = len(steps)
     # The recorded steps are many small objects: keep the garbage collector from walking them
@@ -302,9 +303,9 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="repeats of the loop-overhead measurement")
     parser.add_argument("--out", help="also write the results as JSON here")
     args = parser.parse_args(argv)
-    results = {}
-    with tempfile.TemporaryDirectory(prefix="walkbench-simbench-") as tmp:
-        tmp = Path(tmp)
+    results: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="walkbench-simbench-") as scratch:
+        tmp = Path(scratch)
         if args.only in (None, "rtf"):
             results["rtf"] = real_time_factor()
             print("real-time factor", json.dumps(results["rtf"]), flush=True)
