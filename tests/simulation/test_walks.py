@@ -1,6 +1,5 @@
 """An interrupted generation keeps its finished walks; a rerun does only the rest, to the same hash."""
 
-
 import numpy as np
 import pytest
 
