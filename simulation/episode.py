@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import itemgetter
 
 import numpy as np
 from numba import njit
@@ -80,8 +79,8 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
 #: Layout of the physics loop's work array: the joint state (18: positions, then velocities), the
 #: torques (6), the contact force sums (2, 4), then a scratch block (8, 2) whose rows are each
 #: foot's centre of mass (x, z), velocity (x, z) and the point its summed force acts at (x, z),
-#: then both feet's pitch and both feet's pitch rate.
-JS, TORQUES, TOTALS, SCRATCH, WORK_SIZE = 0, 18, 24, 32, 48
+#: then both feet's pitch and both feet's pitch rate; last the controller's FSM state (2).
+JS, TORQUES, TOTALS, SCRATCH, FSM, WORK_SIZE = 0, 18, 24, 32, 48, 50
 COM, VEL, POINT, PITCH, OMEGA = 0, 2, 4, 6, 7
 #: Layout of its constants array: the controller's parameters, the foot geometry (4), the
 #: terrain's segment length, the contact's kd ratio and friction coefficient, then the sole
@@ -103,7 +102,7 @@ def loop_constants(controller: Simbicon, body: BodyConfig, terrain: Terrain, con
 
 
 @njit(cache=True)
-def physics_step(positions, velocities, fsm, constants, ground, vertex_state, touching, work):
+def physics_step(positions, velocities, constants, ground, vertex_state, touching, work):
     """Everything between two pybullet steps that is our own maths, in one compiled call.
 
     Reads the 9 joint positions and velocities (tuples, as pybullet gives them) into the work
@@ -121,7 +120,8 @@ def physics_step(positions, velocities, fsm, constants, ground, vertex_state, to
     js = work[JS:TORQUES]
     torques = work[TORQUES:TOTALS]
     totals = work[TOTALS:SCRATCH].reshape(2, 4)
-    scratch = work[SCRATCH:WORK_SIZE].reshape(8, 2)
+    scratch = work[SCRATCH:FSM].reshape(8, 2)
+    fsm = work[FSM:WORK_SIZE]
     com = scratch[COM : COM + 2]
     vel = scratch[VEL : VEL + 2]
     point = scratch[POINT : POINT + 2]
@@ -181,7 +181,9 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     rate = config.sensors.rate_hz
     block = config.sensors.force_block
     force_sum = contact.force_sum
-    fsm = controller.fsm
+    work = np.zeros(WORK_SIZE)
+    work[FSM:WORK_SIZE] = controller.fsm
+    controller.fsm = work[FSM:WORK_SIZE]  # the FSM state lives in the work array from here on
     rows_f, rows_l, rows_meta = [], [], []
     min_hip = falls.min_hip_height
     max_tilt = math.radians(falls.max_torso_tilt)
@@ -192,14 +194,12 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
     world, torque_mode = p.WORLD_FRAME, p.TORQUE_CONTROL
     get_states, set_torques, step_sim = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
     apply_force = p.applyExternalForce
-    position, velocity = itemgetter(0), itemgetter(1)
     args = (
-        fsm,
         loop_constants(controller, body, terrain, contact),
         contact.ground,
         contact.vertex_state,
         contact.touching,
-        np.zeros(WORK_SIZE),
+        work,
     )
     states = get_states(bid, joint_ids, physicsClientId=cid)
     x_start = states[0][0]
@@ -213,9 +213,8 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
         if last < first:  # a sample rate above the physics rate: no more samples, as before
             last = n_steps
         for _ in range(last - first + 1):
-            r_force, r_point, r_touches, l_force, l_point, l_touches, taus = physics_step(
-                tuple(map(position, states)), tuple(map(velocity, states)), *args
-            )
+            positions, velocities, _, _ = zip(*states)  # pybullet's (position, velocity, reaction, torque)s
+            r_force, r_point, r_touches, l_force, l_point, l_touches, taus = physics_step(positions, velocities, *args)
             if r_touches:
                 apply_force(bid, right_foot, r_force, r_point, world, physicsClientId=cid)
             if l_touches:
