@@ -1,1 +1,1 @@
-"""Terrain estimators that read the walker's sensor stream (the estimators issue builds them)."""
+"""Terrain estimators that read the walker's sensor stream: the contract (``base``), the built-ins, the registry."""

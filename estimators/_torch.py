@@ -7,20 +7,32 @@ validation loss, at most 40 epochs, and the weights with the lowest validation l
 Recurrent nets train many-to-many (the loss over every step of the window) and are tested
 many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
 evenly spaced validation windows (all of them if fewer), summed over the targets.
+
+``threads`` is torch's intra-op thread count while the estimator works: ``fit`` and ``predict`` set
+it, and put the caller's count back when they return, so nothing outside the estimator (another
+estimator of the same process, the caller's own torch code) inherits it. ``None`` leaves torch's
+setting as it is.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
-from .base import BaseEstimator, load_arrays, save_arrays
+from .base import BaseEstimator, Progress, ProgressBar, load_arrays, save_arrays
 from .params import in_range
-from .windows import iter_windows
+from .windows import Windows, WindowSet, iter_windows
+
+#: Most threads ``threads`` may ask for (the run flag ``--threads`` has the same bound).
+MAX_THREADS = 1024
 
 
 class RecurrentNet(nn.Module):
@@ -35,7 +47,7 @@ class RecurrentNet(nn.Module):
             nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 1)) for _ in range(n_targets)
         )
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(batch, window, features) -> (batch, window, targets)."""
         hidden, _ = self.rnn(self.input_dropout(x))
         return torch.cat([head(hidden) for head in self.heads], dim=-1)
@@ -57,10 +69,14 @@ class WindowMLP(nn.Module):
         )
         self.heads = nn.ModuleList(nn.Linear(width, 1) for _ in range(n_targets))
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(batch, window, features) -> (batch, targets): the last step only."""
         hidden = self.body(x)
         return torch.cat([head(hidden) for head in self.heads], dim=-1)
+
+
+#: How ``count_parameters`` counts, written beside the count into ``metrics.json``.
+PARAMETER_COUNTING = "PyTorch (LSTM/GRU keep two bias vectors a gate)"
 
 
 def count_parameters(module: nn.Module) -> int:
@@ -68,7 +84,22 @@ def count_parameters(module: nn.Module) -> int:
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
 
 
-def _loss(prediction, target):
+@contextlib.contextmanager
+def torch_threads(threads: int | None) -> Iterator[None]:
+    """Run the block with torch on ``threads`` intra-op threads and restore the count after
+    (``None``, or the count already in effect: nothing is changed)."""
+    before = torch.get_num_threads()
+    if threads is None or threads == before:
+        yield
+        return
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _loss(prediction: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """MSE over batch (and steps), summed over targets."""
     error = (prediction - target) ** 2
     return error.reshape(-1, error.shape[-1]).mean(dim=0).sum()
@@ -76,8 +107,8 @@ def _loss(prediction, target):
 
 def fit_module(
     module: nn.Module,
-    train,
-    val,
+    train: WindowSet,
+    val: WindowSet,
     *,
     many_to_many: bool,
     epochs: int,
@@ -87,9 +118,9 @@ def fit_module(
     lr: float,
     seed: int,
     val_windows: int,
-    progress=False,
+    progress: Progress = False,
     label: str = "",
-) -> dict:
+) -> dict[str, Any]:
     """Train ``module`` in place; load the best-validation weights; return the history.
     ``progress``: ``False``, ``True`` (a tqdm bar) or the harness's ``progress(total, desc, unit)``."""
     rng = np.random.default_rng(seed)
@@ -97,7 +128,7 @@ def fit_module(
     val_set = val.evenly_spaced(val_windows)
     val_x = torch.from_numpy(np.asarray(val_set.X))
     val_y = torch.from_numpy(np.asarray(val_set.y_seq) if many_to_many else val_set.y)
-    history = {"train_loss": [], "val_loss": [], "train_seconds": [], "val_seconds": []}
+    history: dict[str, Any] = {"train_loss": [], "val_loss": [], "train_seconds": [], "val_seconds": []}
     best, best_state, since_best = float("inf"), None, 0
     bar = _epoch_bar(progress, epochs, label or "epochs")
     for _ in range(epochs):
@@ -136,7 +167,7 @@ def fit_module(
     return history
 
 
-def _epoch_bar(progress, epochs: int, desc: str):
+def _epoch_bar(progress: Progress, epochs: int, desc: str) -> ProgressBar:
     """The harness's bar when it passed one (plain lines off a terminal), else tqdm on or off."""
     if callable(progress):
         return progress(epochs, f"{desc} epochs", "epoch")
@@ -145,15 +176,17 @@ def _epoch_bar(progress, epochs: int, desc: str):
     return tqdm(total=epochs, desc=desc, unit="epoch", disable=not progress, leave=False)
 
 
-def evaluate(module: nn.Module, x, y, chunk: int = 2048) -> float:
+def evaluate(module: nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int = 2048) -> float:
     """The loss over all of ``x`` (in chunks), in eval mode."""
     module.eval()
-    sums = None
+    sums: torch.Tensor | None = None
     with torch.inference_mode():
         for start in range(0, len(x), chunk):
             error = (module(x[start : start + chunk]) - y[start : start + chunk]) ** 2
             part = error.reshape(-1, error.shape[-1]).sum(dim=0)
             sums = part if sums is None else sums + part
+    if sums is None:
+        raise ValueError("no window to compute the validation loss on")
     steps = y[..., 0].numel()
     return float((sums / steps).sum())
 
@@ -162,6 +195,7 @@ class TorchEstimator(BaseEstimator):
     """Shared fit / predict / save for the neural estimators; subclasses build the module."""
 
     trains_in_epochs = True
+    n_params_counting = PARAMETER_COUNTING
     many_to_many = True
     # Upper bounds catch a typo (an extra zero) that would train for days or exhaust memory.
     param_checks = {
@@ -173,6 +207,7 @@ class TorchEstimator(BaseEstimator):
         "epochs": (in_range(1, 100_000), "in [1, 100000]"),
         "patience": (in_range(1, 100_000), "in [1, 100000]"),
         "val_windows": (in_range(1, 10_000_000), "in [1, 10000000]"),
+        "threads": (in_range(1, MAX_THREADS), f"in [1, {MAX_THREADS}]"),
     }
 
     def __init__(
@@ -187,6 +222,7 @@ class TorchEstimator(BaseEstimator):
         patience: int = 10,
         val_windows: int = 4000,
         seed: int = 0,
+        threads: int | None = None,
     ):
         self.width = width
         self.dropout = dropout
@@ -197,29 +233,30 @@ class TorchEstimator(BaseEstimator):
         self.patience = patience
         self.val_windows = val_windows
         self.seed = seed
+        self.threads = threads  # torch threads while fitting and predicting; None: torch's own setting
 
     def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         raise NotImplementedError
 
     @classmethod
-    def test_params(cls) -> dict:
+    def test_params(cls) -> dict[str, Any]:
         return {"width": 8, "epochs": 2, "patience": 2, "batches_per_epoch": 4, "val_windows": 64}
 
     @classmethod
-    def quick_params(cls) -> dict:
+    def quick_params(cls) -> dict[str, Any]:
         return {"epochs": 3, "patience": 3, "batches_per_epoch": 40, "val_windows": 500}
 
-    def skip(self, spec):
+    def skip(self, spec: Any) -> tuple[bool, str | None]:
         width = spec.get("width") if hasattr(spec, "get") else getattr(spec, "width", None)
         if width is not None and width < 1:
             return True, f"width must be at least 1, got {width}"
         return False, None
 
-    def fit(self, train, val, progress=False) -> TorchEstimator:
+    def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> TorchEstimator:
         self.shape_ = (train.window, train.n_features, train.n_targets)
         # Initial weights and dropout masks come from torch's global generator: seed a private
         # fork of it, so the same seed gives the same model and the caller's state is untouched.
-        with torch.random.fork_rng():
+        with torch_threads(self.threads), torch.random.fork_rng():
             torch.manual_seed(self.seed)
             self.module_ = self._build(*self.shape_)
             self.history_ = fit_module(
@@ -246,23 +283,23 @@ class TorchEstimator(BaseEstimator):
         module = getattr(self, "module_", None)
         return None if module is None else count_parameters(module)
 
-    def predict(self, X, return_std: bool = False):
+    def predict(self, X: Windows, return_std: bool = False) -> np.ndarray:
         self._check_fitted()
         if return_std:
             raise NotImplementedError(f"{type(self).__name__} has no predictive sigma")
         outputs = []
-        with torch.inference_mode():
+        with torch_threads(self.threads), torch.inference_mode():
             for chunk in iter_windows(X):
                 out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)))
                 outputs.append((out[:, -1, :] if out.ndim == 3 else out).numpy())
         return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self.shape_[2]))
 
-    def _save_state(self, folder):
+    def _save_state(self, folder: Path) -> dict[str, Any]:
         # Plain arrays in an npz (never a pickle): the state_dict's tensors, by their names.
         save_arrays(folder / WEIGHTS, **{k: v.detach().cpu().numpy() for k, v in self.module_.state_dict().items()})
         return {"shape": list(self.shape_), "history": self.history_}
 
-    def _load_state(self, folder, state):
+    def _load_state(self, folder: Path, state: dict[str, Any]) -> None:
         shape = state.get("shape")
         if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(n, int) and n >= 1 for n in shape)):
             raise ValueError(f"estimator.json: state.shape must be three positive whole numbers, got {shape!r}")
@@ -278,7 +315,7 @@ WEIGHTS = "weights.npz"
 LEGACY_WEIGHTS = "weights.pt"  # runs saved before weights were npz: a torch pickle container
 
 
-def _weights(folder) -> dict:
+def _weights(folder: Path) -> dict[str, torch.Tensor]:
     """The saved state_dict: from the npz (no unpickling at all), or from an older run's ``weights.pt``
     read with ``weights_only=True`` (torch's restricted unpickler, which refuses any other object)."""
     if (folder / WEIGHTS).is_file():

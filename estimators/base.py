@@ -1,19 +1,23 @@
 """The estimator interface, in the spirit of scikit-learn's ``BaseEstimator``.
 
 An estimator keeps its hyperparameters as keyword-only ``__init__`` arguments, stored as given;
-``fit(train, val)`` does the work and returns ``self``; learned state ends in ``_``.
+``fit(train, val, *, progress=False)`` does the work and returns ``self``; learned state ends in ``_``.
 ``predict(X)`` returns ``(n, n_targets)`` for the last step of each window, in normalised units;
 ``predict(X, return_std=True)`` also returns a predictive sigma where the estimator has one.
 
 What the harness hands an estimator is described by ``spec``: a mapping with at least ``window``,
 ``width``, ``features`` (``all``, ``state``, ``forces``) and ``targets`` (``both``, ``slope``,
 ``compliance``). ``skip(spec)`` declines a combination the estimator cannot do, with a reason.
-A flag that does not concern an estimator (``width`` for an SVM) is listed in ``ignores``.
+The run flags ``width``, ``epochs``, ``patience`` and ``threads`` set the hyperparameter of the same
+name where the estimator has one (``param_names``); a flag it has no parameter for is recorded as not
+applicable. Another flag that does not concern it (``window`` or ``features`` for the mean) is listed
+in ``ignores``.
 
 Everything the harness reads from an estimator is declared on ``BaseEstimator`` below, with its
-default: ``name``, ``ignores``, ``trains_in_epochs``, ``fitted_``, ``history_``, ``best_val_loss_``,
-``n_params_``, ``skip``, ``test_params`` / ``quick_params``. The full contract for plugin authors
-is ``docs/plugins.md``.
+default: ``name``, ``ignores``, ``trains_in_epochs``, ``n_params_counting``, ``fitted_``,
+``history_``, ``best_val_loss_``, ``n_params_``, ``param_names``, ``skip``, ``test_params`` /
+``quick_params``; the harness fits through ``fit_estimator``, which passes ``progress`` only to a
+``fit`` that takes it. The full contract for plugin authors is ``docs/plugins.md``.
 """
 
 from __future__ import annotations
@@ -22,12 +26,33 @@ import collections.abc
 import inspect
 import json
 import math
-from collections.abc import Mapping
+import os
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .windows import Windows, WindowSet
+
+E = TypeVar("E", bound="BaseEstimator")
+
+
+class ProgressBar(Protocol):
+    """What the harness's ``progress(total, desc, unit)`` returns (a tqdm bar, or plain lines)."""
+
+    def update(self, n: int = 1) -> object: ...
+
+    def set_postfix(self, **values: Any) -> object: ...
+
+    def close(self) -> object: ...
+
+
+#: ``fit``'s ``progress``: ``False`` (stay quiet), ``True`` (draw your own bar on stderr), or the
+#: harness's factory ``progress(total, desc, unit) -> ProgressBar``.
+Progress = bool | Callable[[int, str, str], ProgressBar]
 
 
 class NotFittedError(RuntimeError):
@@ -43,9 +68,11 @@ class BaseEstimator:
     ignores: ClassVar[tuple[str, ...]] = ()
     #: Whether it trains in epochs (then ``history_`` holds per-epoch losses).
     trains_in_epochs: ClassVar[bool] = False
+    #: How ``n_params_`` counts, written beside it into ``metrics.json`` (``None``: nothing to say).
+    n_params_counting: ClassVar[str | None] = None
     #: Ranges of hyperparameter values, beyond their ``__init__`` annotations: name -> (predicate,
     #: what the value must be). Checked by ``validate_params`` before any work; subclasses add to it.
-    param_checks: ClassVar[dict] = {}
+    param_checks: ClassVar[dict[str, tuple[Callable[[Any], bool], str]]] = {}
 
     # -- learned state the harness reads after ``fit`` (class-level defaults until fit sets them) --
     #: ``fit`` sets it to ``True``; ``predict`` and ``save`` refuse to run before.
@@ -60,7 +87,9 @@ class BaseEstimator:
 
     # -- parameters -------------------------------------------------------------------------
     @classmethod
-    def _param_names(cls) -> list[str]:
+    def param_names(cls) -> list[str]:
+        """The hyperparameters, sorted: the keyword-only arguments of ``__init__`` (``TypeError`` for
+        one that is not keyword-only)."""
         signature = inspect.signature(cls.__init__)
         names = []
         for p in signature.parameters.values():
@@ -72,6 +101,11 @@ class BaseEstimator:
         return sorted(names)
 
     @classmethod
+    def _param_names(cls) -> list[str]:
+        """The earlier, private spelling of ``param_names``, kept for plugins that call it."""
+        return cls.param_names()
+
+    @classmethod
     def validate_params(cls, params: dict[str, Any]) -> None:
         """Raise ``InvalidParameter`` (a ``ValueError``) naming the first value of ``params`` of the
         wrong type (by the ``__init__`` annotations) or out of its ``param_checks`` range."""
@@ -81,10 +115,11 @@ class BaseEstimator:
 
     def get_params(self) -> dict[str, Any]:
         """Every hyperparameter, as given to ``__init__``."""
-        return {name: getattr(self, name) for name in self._param_names()}
+        return {name: getattr(self, name) for name in self.param_names()}
 
-    def set_params(self, **params) -> BaseEstimator:
-        valid = set(self._param_names())
+    def set_params(self: E, **params: Any) -> E:
+        """Set hyperparameters by name (``ValueError`` for a name ``__init__`` does not take)."""
+        valid = set(self.param_names())
         for key, value in params.items():
             if key not in valid:
                 raise ValueError(f"{type(self).__name__} has no parameter {key!r}; it has: {', '.join(sorted(valid))}")
@@ -106,16 +141,20 @@ class BaseEstimator:
         return f"{type(self).__name__}({args})"
 
     # -- the contract -----------------------------------------------------------------------
-    def skip(self, spec) -> tuple[bool, str | None]:
+    def skip(self, spec: Mapping[str, Any]) -> tuple[bool, str | None]:
         """Whether to decline ``spec`` (and why). By default every combination is taken."""
         return False, None
 
-    def fit(self, train, val) -> BaseEstimator:
-        """Learn from ``train`` (select or stop on ``val``); return ``self``. May also take a
-        keyword ``progress`` (see ``fit_accepts_progress``)."""
+    def fit(self: E, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> E:
+        """Learn from ``train`` (select or stop on ``val``); set ``fitted_``; return ``self``.
+
+        A plugin's ``fit`` may leave ``progress`` out (``fit(self, train, val)``): the harness calls
+        ``fit_estimator``, which passes it only to a ``fit`` that takes it."""
         raise NotImplementedError
 
-    def predict(self, X, return_std: bool = False):
+    def predict(self, X: Windows, return_std: bool = False) -> Any:
+        """``(n, n_targets)`` normalised predictions for the last step of each window of ``X``;
+        with ``return_std``, ``(mean, std)`` (``NotImplementedError`` where there is no sigma)."""
         raise NotImplementedError
 
     @property
@@ -128,7 +167,7 @@ class BaseEstimator:
             raise NotFittedError(f"this {type(self).__name__} is not fitted yet: call fit(train, val) first")
 
     # -- persistence (JSON + npz; never a pickle) ----------------------------------------------
-    def save(self, folder) -> Path:
+    def save(self, folder: str | os.PathLike[str]) -> Path:
         """Write the fitted model into ``folder``: ``estimator.json`` and the arrays it needs."""
         self._check_fitted()
         folder = Path(folder)
@@ -145,7 +184,8 @@ class BaseEstimator:
         return folder
 
     @classmethod
-    def load(cls, folder) -> BaseEstimator:
+    def load(cls: type[E], folder: str | os.PathLike[str]) -> E:
+        """The estimator ``save`` wrote into ``folder``, fitted (``ValueError`` for a file that does not hold one)."""
         folder = Path(folder)
         doc = json.loads((folder / "estimator.json").read_text())
         if (
@@ -157,7 +197,7 @@ class BaseEstimator:
         if doc.get("name") not in (None, cls.name):
             raise ValueError(f"estimator.json holds a {doc.get('name')!r} model, not {cls.name!r}")
         params = {k: tuple(v) if isinstance(v, list) else v for k, v in doc["params"].items()}
-        unknown = sorted(set(params) - set(cls._param_names()))
+        unknown = sorted(set(params) - set(cls.param_names()))
         if unknown:
             raise ValueError(f"estimator.json names unknown parameter(s) {', '.join(unknown)}")
         cls.validate_params(params)
@@ -166,11 +206,12 @@ class BaseEstimator:
         estimator.fitted_ = True
         return estimator
 
-    def _save_state(self, folder: Path) -> dict:
+    def _save_state(self, folder: Path) -> dict[str, Any]:
         """Write learned arrays into ``folder``; return small JSON-able state."""
         raise NotImplementedError
 
-    def _load_state(self, folder: Path, state: dict) -> None:
+    def _load_state(self, folder: Path, state: dict[str, Any]) -> None:
+        """Read back what ``_save_state`` wrote (``state``: what it returned)."""
         raise NotImplementedError
 
 
@@ -178,7 +219,7 @@ class BaseEstimator:
 REQUIRED_METHODS = ("fit", "predict", "_save_state", "_load_state")
 
 
-def contract_problems(cls) -> list[str]:
+def contract_problems(cls: object) -> list[str]:
     """What keeps ``cls`` from being an estimator (empty when nothing does), in a few words each."""
     if not isinstance(cls, type):
         return [f"it is a {type(cls).__name__}, not a class"]
@@ -193,13 +234,13 @@ def contract_problems(cls) -> list[str]:
         if getattr(cls, method, None) is getattr(BaseEstimator, method)
     ]
     try:
-        cls._param_names()
+        cls.param_names()
     except TypeError as exc:
         problems.append(str(exc))
     return problems
 
 
-def fit_accepts_progress(estimator) -> bool:
+def fit_accepts_progress(estimator: BaseEstimator) -> bool:
     """Whether ``estimator.fit`` takes a ``progress`` keyword (it is passed only then).
 
     ``progress`` is ``False`` (stay quiet), ``True`` (draw your own progress on stderr) or, from the
@@ -213,8 +254,17 @@ def fit_accepts_progress(estimator) -> bool:
     return "progress" in parameters
 
 
-def save_arrays(path: Path, **arrays) -> None:
-    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+def fit_estimator(estimator: E, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> E:
+    """``estimator.fit(train, val, progress=progress)``, leaving ``progress`` out for a ``fit`` that
+    does not take it (a plugin written to ``fit(self, train, val)``): how the harness fits."""
+    if fit_accepts_progress(estimator):
+        return estimator.fit(train, val, progress=progress)
+    return estimator.fit(train, val)
+
+
+def save_arrays(path: Path, **arrays: Any) -> None:
+    """Write ``arrays`` into one npz (plain arrays: ``load_arrays`` reads it without unpickling)."""
+    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
 
 
 def load_arrays(path: Path) -> dict[str, np.ndarray]:
@@ -222,7 +272,7 @@ def load_arrays(path: Path) -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
-def _jsonable(value):
+def _jsonable(value: Any) -> Any:
     if isinstance(value, collections.abc.Mapping):  # a dict, or the read-only ``history_`` default
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -2,13 +2,18 @@
 
 ``check_estimator(cls, make_data)`` runs every check and raises ``AssertionError`` naming the first
 that fails. ``make_data(window, features, targets) -> (train, val)`` supplies window sets; the
-harness passes a tiny real dataset (``benchmarks.check``), so a plugin is checked on the data it
+harness passes a tiny real dataset (``benchmarks.harness.check``), so a plugin is checked on the data it
 will meet. Each check uses the estimator's ``test_params()`` so the whole suite takes seconds.
 
 The checks run at a spec the estimator accepts: the first of ``CANDIDATE_WINDOWS`` that its
 ``skip`` does not decline (an estimator that needs a long history is checked at a long window), and
 the feature and target variants at that window. ``declined(cls)`` lists what it declined, with the
 reasons; ``NoAcceptedSpec`` is raised when it accepts none of the candidates.
+
+``fit`` is called as the harness calls it, through ``fit_estimator`` with a progress factory like the
+harness's (so a ``fit`` that takes ``progress`` is exercised with one, and a ``fit(train, val)``
+without it still passes), and what the runner reads after ``fit`` is checked against its declared
+types: ``fitted_``, ``history_``, ``best_val_loss_``, ``n_params_`` and ``n_params_counting``.
 """
 
 from __future__ import annotations
@@ -16,11 +21,13 @@ from __future__ import annotations
 import inspect
 import shutil
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .base import NotFittedError, contract_problems
+from .base import BaseEstimator, NotFittedError, contract_problems, fit_estimator
 
 SPEC_DEFAULTS = {"window": 3, "width": 8, "features": "all", "targets": "both"}
 #: Windows tried in order for the spec the checks run at (the first one ``skip`` accepts).
@@ -89,9 +96,61 @@ def _spec(cls, **overrides) -> dict:
 def _make(cls, seed: int = 0, **extra):
     params = dict(cls.test_params())
     params.update(extra)
-    if "seed" in cls._param_names():
+    if "seed" in cls.param_names():
         params["seed"] = seed
     return cls(**params)
+
+
+class _QuietBar:
+    """A progress bar like the harness's, drawing nothing: it counts what it is told."""
+
+    def __init__(self) -> None:
+        self.updates = 0
+        self.closed = False
+
+    def update(self, n: int = 1) -> None:
+        self.updates += n
+
+    def set_postfix(self, **values: Any) -> None:
+        pass
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def _quiet_progress(total: int, desc: str, unit: str) -> _QuietBar:
+    assert isinstance(total, int) and total >= 0, f"progress(total, desc, unit): total must be a count, got {total!r}"
+    assert isinstance(desc, str) and isinstance(unit, str), "progress(total, desc, unit): desc and unit are strings"
+    return _QuietBar()
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _check_declared_state(estimator: BaseEstimator) -> None:
+    """What the runner reads after ``fit`` has the types ``BaseEstimator`` declares."""
+    assert estimator.fitted_ is True, "fit must set fitted_ = True"
+    history = estimator.history_
+    assert isinstance(history, Mapping), f"history_ must be a mapping, got {type(history).__name__}"
+    for key in ("train_loss", "val_loss", "train_seconds"):
+        if key in history:
+            values = history[key]
+            assert isinstance(values, (list, tuple, np.ndarray)), f"history_[{key!r}] must be a list of floats"
+            assert all(_is_number(v) for v in values), f"history_[{key!r}] must hold numbers"
+    if "best_epoch" in history:
+        epoch = history["best_epoch"]
+        assert isinstance(epoch, (int, np.integer)) and epoch >= 1, f"history_['best_epoch'] is 1-based, got {epoch!r}"
+    best = estimator.best_val_loss_
+    assert best is None or _is_number(best), f"best_val_loss_ must be None or a number, got {best!r}"
+    n_params = estimator.n_params_
+    assert n_params is None or (isinstance(n_params, (int, np.integer)) and n_params >= 0), (
+        f"n_params_ must be None or a count, got {n_params!r}"
+    )
+    counting = type(estimator).n_params_counting
+    assert counting is None or (isinstance(counting, str) and counting), (
+        f"n_params_counting must be None or a sentence, got {counting!r}"
+    )
 
 
 def check_init_stores_params(cls, make_data):
@@ -122,7 +181,8 @@ def check_predict_before_fit_raises(cls, make_data):
 def check_fit_returns_self_and_output(cls, make_data):
     train, val = make_data(**_spec(cls))
     estimator = _make(cls)
-    assert estimator.fit(train, val) is estimator, "fit must return self"
+    assert fit_estimator(estimator, train, val, progress=_quiet_progress) is estimator, "fit must return self"
+    _check_declared_state(estimator)
     out = np.asarray(estimator.predict(train.X))
     assert out.shape == (len(train), train.n_targets), f"predict gave shape {out.shape}"
     assert np.isfinite(out).all(), "predict gave non-finite values"

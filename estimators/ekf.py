@@ -28,59 +28,53 @@ The windows are drawn (``seed``) from 4 * fit_windows random ones; three filter 
 take ~5 s whatever the size of the split.
 R = r_inflation * (a + b F^2) a block, a = (40 N)^2, b = 0.1: the model's residuals at the true
 state on a simulated walk (R fitted per block with slope and kp held at their labels made kp
-worse: the free h absorbs part of the mismatch). Prior and Q come from the manifest's terrain
+worse: the free h absorbs part of the mismatch). Prior and Q come from the dataset's terrain
 (slopes U[-m, m] in chunks m, 0, -m; kp U[lo, hi]); a Gaussian sum of ``n_models`` EKFs, weighted
 by their innovation likelihoods, spans the kp range. The posterior sigma is read from P.
+
+The walker's geometry, the sampling rate, the contact damping and the terrain ranges are the
+dataset's: ``fit`` reads them from ``train.info`` (a ``DatasetInfo`` the harness builds from the
+manifest), never from the manifest itself.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from threadpoolctl import threadpool_limits
 
-from .base import BaseEstimator, load_arrays, save_arrays
+from .base import BaseEstimator, Progress, load_arrays, save_arrays
+from .dataset_info import DatasetInfo
 from .params import in_range, positive
-from .windows import iter_windows
+from .windows import Windows, WindowSet, iter_windows
 
-# simulation.config's defaults, for a manifest that lacks them (never imported: STYLE.md).
-DEFAULT_PHYSICS = {"rate_hz": 30.0, "sole_vertices": 22, "kd_ratio": 0.1}
-DEFAULT_BODY = {
-    "torso_length": 0.48,
-    "upper_leg_length": 0.45,
-    "lower_leg_length": 0.45,
-    "foot_length": 0.25,
-    "foot_height": 0.05,
-    "heel_behind_ankle": 0.06,
-}
-DEFAULT_TERRAIN = {"segment_length": 4.0, "slope_max": 5.0, "stiffness": (1000.0, 3000.0)}
 FEET = ("r", "l")
 SLOPE, LOG_KP, HEIGHT = range(3)
 R_FLOOR, R_RELATIVE = 40.0**2, 0.1  # N^2, -: a block's model error, R = a + b F^2
 BOUNDS = np.array([[-0.35, math.log(50.0), 0.2], [0.35, math.log(1e6), 1.5]])  # a guard, not a prior
 
 
-def model_constants(manifest: dict) -> dict:
-    """What the model needs from the manifest: geometry (m), kd_ratio (s), dt (s), terrain prior."""
-    physics = {**DEFAULT_PHYSICS, **manifest.get("physics", {})}
-    sim = manifest.get("config", {}).get("sim", {})
-    body = {**DEFAULT_BODY, **sim.get("body", {})}
-    terrain = {**DEFAULT_TERRAIN, **sim.get("terrain", {})}
-    slope_max = math.radians(terrain["slope_max"])
-    ln_mean, ln_var = ln_uniform_moments(*terrain["stiffness"])
-    heel, length = body["heel_behind_ankle"], body["foot_length"]
+def model_constants(info: DatasetInfo) -> dict[str, Any]:
+    """What the model needs from the dataset: geometry (m), kd_ratio (s), dt (s), terrain prior.
+
+    A plain JSON-able dict: it is saved with the model (``state.const``) and read back by ``load``."""
+    slope_max = math.radians(info.slope_max)
+    ln_mean, ln_var = ln_uniform_moments(*info.stiffness)
+    heel, length = info.heel_behind_ankle, info.foot_length
     return {
-        "dt": 1.0 / physics["rate_hz"],
-        "kd_ratio": float(physics["kd_ratio"]),
-        "torso_com": body["torso_length"] / 2.0,
-        "thigh": body["upper_leg_length"],
-        "shin": body["lower_leg_length"],
-        "sole_z": -body["foot_height"],
-        "sole_x": np.linspace(-heel, length - heel, int(physics["sole_vertices"])).tolist(),
-        "segment_length": float(terrain["segment_length"]),
-        "kp_range": list(terrain["stiffness"]),
+        "dt": info.dt,
+        "kd_ratio": float(info.kd_ratio),
+        "torso_com": info.torso_length / 2.0,
+        "thigh": info.upper_leg_length,
+        "shin": info.lower_leg_length,
+        "sole_z": -info.foot_height,
+        "sole_x": np.linspace(-heel, length - heel, int(info.sole_vertices)).tolist(),
+        "segment_length": float(info.segment_length),
+        "kp_range": list(info.stiffness),
         # Slopes m, 0, -m with m ~ U[-s, s]: E[slope^2] = 2/9 s^2; a switch changes the slope by
         # m, m or m + m', E[change^2] = 4/9 s^2. kp ~ U[lo, hi] afresh on every segment.
         "prior_mean": [0.0, ln_mean],
@@ -118,7 +112,7 @@ def sole_kinematics(phys: np.ndarray, col: dict, const: dict, n_sub: int) -> dic
         axis=-1,
     )
     x, z = np.asarray(const["sole_x"]), const["sole_z"]
-    rel, vel = [], []
+    rels, vels = [], []
     for foot in FEET:
         a1, w1 = get(f"{foot}_upper_leg_angle")[..., None], get(f"{foot}_upper_leg_angvel")[..., None]
         a2, w2 = get(f"{foot}_lower_leg_angle")[..., None], get(f"{foot}_lower_leg_angvel")[..., None]
@@ -128,10 +122,10 @@ def sole_kinematics(phys: np.ndarray, col: dict, const: dict, n_sub: int) -> dic
         ankle_z = -const["thigh"] * np.cos(a1) - const["shin"] * np.cos(a2)
         ankle_vx = -const["thigh"] * np.cos(a1) * w1 - const["shin"] * np.cos(a2) * w2
         ankle_vz = const["thigh"] * np.sin(a1) * w1 + const["shin"] * np.sin(a2) * w2
-        rel.append(np.stack([ankle_x + x * c3 + z * s3, ankle_z - x * s3 + z * c3], axis=-1))
-        vel.append(np.stack([ankle_vx + w3 * (-x * s3 + z * c3), ankle_vz + w3 * (-x * c3 - z * s3)], axis=-1))
-    rel = np.concatenate(rel, axis=-2)  # (n, window, 2V, 2)
-    vel = np.concatenate(vel, axis=-2) + hip_v[..., None, :]
+        rels.append(np.stack([ankle_x + x * c3 + z * s3, ankle_z - x * s3 + z * c3], axis=-1))
+        vels.append(np.stack([ankle_vx + w3 * (-x * s3 + z * c3), ankle_vz + w3 * (-x * c3 - z * s3)], axis=-1))
+    rel = np.concatenate(rels, axis=-2)  # (n, window, 2V, 2)
+    vel = np.concatenate(vels, axis=-2) + hip_v[..., None, :]
     hip = np.concatenate([hip_v[:, :1], (hip_v[:, 1:] + hip_v[:, :-1]) / 2], axis=1) * dt
     start = np.concatenate([rel[:, :1] - vel[:, :1] * dt, rel[:, :-1] - hip[:, 1:, None]], axis=1)
     start_v = np.concatenate([vel[:, :1], vel[:, :-1]], axis=1)
@@ -205,7 +199,6 @@ class EKF(BaseEstimator):
     """Slope and stiffness from the soles' force against their sinkage into one ground line."""
 
     name = "ekf"
-    ignores = ("width",)
     trains_in_epochs = False
     param_checks = {
         "n_sub": (in_range(1, 100), "in [1, 100]"),
@@ -239,16 +232,21 @@ class EKF(BaseEstimator):
         self.seed = seed
 
     @classmethod
-    def test_params(cls) -> dict:
+    def test_params(cls) -> dict[str, Any]:
         return {"fit_windows": 12, "n_models": 1}
 
-    def skip(self, spec):
+    def skip(self, spec: Any) -> tuple[bool, str | None]:
         if spec["features"] != "all":
             return True, "the EKF needs both feature groups: state (kinematics) and forces"
         return False, None
 
     # -- fitting ------------------------------------------------------------------------------
-    def fit(self, train, val=None) -> EKF:
+    def fit(self, train: WindowSet, val: WindowSet | None = None, *, progress: Progress = False) -> EKF:
+        if train.info is None:
+            raise ValueError(
+                "the EKF needs the dataset's physical constants (train.info, a DatasetInfo); "
+                "window sets from benchmarks.harness.data.load_splits carry them"
+            )
         names = train.feature_names
         needed = ["torso_vx", "torso_vz", "torso_angle", "torso_angvel"]
         needed += [
@@ -262,7 +260,7 @@ class EKF(BaseEstimator):
         self.columns_ = np.array([names.index(n) for n in self.column_names_])
         self.feature_mean_ = np.asarray(train.feature_mean, dtype=np.float64)[self.columns_]
         self.feature_std_ = np.asarray(train.feature_std, dtype=np.float64)[self.columns_]
-        self.const_ = model_constants(train.manifest)
+        self.const_ = model_constants(train.info)
         self.target_names_ = list(train.target_names)
         self.target_mean_ = np.asarray(train.target_mean, dtype=np.float64)
         self.target_std_ = np.asarray(train.target_std, dtype=np.float64)
@@ -278,7 +276,7 @@ class EKF(BaseEstimator):
         self.fitted_ = True
         return self
 
-    def _one_segment_windows(self, train, rng):
+    def _one_segment_windows(self, train: WindowSet, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Up to ``fit_windows`` training windows on one segment and their labels (n, 2), NaN if absent."""
         pick = rng.permutation(len(train))[: 4 * self.fit_windows]
         seq = train.y_seq[pick].astype(np.float64)
@@ -293,7 +291,7 @@ class EKF(BaseEstimator):
         return pick, labels
 
     # -- the filter ---------------------------------------------------------------------------
-    def _run(self, X):
+    def _run(self, X: Windows) -> tuple[np.ndarray, np.ndarray]:
         """Filter every window of X; posterior means and variances of (slope, ln kp), (n, 2) each."""
         const, col = self.const_, {name: i for i, name in enumerate(self.column_names_)}
         n_blocks = self.n_blocks_
@@ -346,18 +344,19 @@ class EKF(BaseEstimator):
                 variances.append(weight @ (np.array([np.diag(e.P)[:2] for e in bank]) + (x - mean) ** 2))
         return np.array(means).reshape(-1, 2), np.array(variances).reshape(-1, 2)
 
-    def _bank(self):
+    def _bank(self) -> tuple[np.ndarray, np.ndarray]:
         """Start means (M, 2) and variances (M, 2) of the Gaussian sum: M slices of the kp range."""
         const, models = self.const_, self.n_models
         if models == 1:
             return np.array([const["prior_mean"]]), np.array([const["prior_var"]])
-        edges = np.linspace(*np.log(const["kp_range"]), models + 1)
+        ln_lo, ln_hi = np.log(const["kp_range"])
+        edges = np.linspace(ln_lo, ln_hi, models + 1)
         mean = np.stack([np.full(models, const["prior_mean"][0]), (edges[1:] + edges[:-1]) / 2], axis=1)
         var = np.stack([np.full(models, const["prior_var"][0]), np.diff(edges) ** 2 / 3 + 1e-6], axis=1)
         return mean, var
 
     # -- prediction ---------------------------------------------------------------------------
-    def predict(self, X, return_std: bool = False):
+    def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
         with threadpool_limits(1):  # a threaded inverse of the 22 x 22 S costs ~1 ms a step
             state, var = self._run(X)
@@ -373,7 +372,7 @@ class EKF(BaseEstimator):
         return mean, np.stack([phys[n][1] / s for n, s in zip(self.target_names_, self.target_std_)], axis=1)
 
     # -- persistence --------------------------------------------------------------------------
-    def _save_state(self, folder):
+    def _save_state(self, folder: Path) -> dict[str, Any]:
         save_arrays(
             folder / "state.npz",
             columns=self.columns_,
@@ -390,7 +389,7 @@ class EKF(BaseEstimator):
             "n_blocks": self.n_blocks_,
         }
 
-    def _load_state(self, folder, state):
+    def _load_state(self, folder: Path, state: dict[str, Any]) -> None:
         arrays = load_arrays(folder / "state.npz")
         self.columns_, self.n_blocks_ = arrays["columns"], int(state["n_blocks"])
         self.feature_mean_, self.feature_std_ = arrays["feature_mean"], arrays["feature_std"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from torch import nn
+
 from ._torch import RecurrentNet, TorchEstimator
 
 
@@ -10,5 +12,5 @@ class GRU(TorchEstimator):
 
     name = "gru"
 
-    def _build(self, window, n_features, n_targets):
+    def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         return RecurrentNet("gru", n_features, self.width, n_targets, self.dropout)

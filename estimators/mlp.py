@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from torch import nn
+
 from ._torch import TorchEstimator, WindowMLP
 
 
@@ -14,5 +16,5 @@ class MLP(TorchEstimator):
     name = "mlp"
     many_to_many = False
 
-    def _build(self, window, n_features, n_targets):
+    def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         return WindowMLP(window, n_features, self.width, n_targets, self.dropout)

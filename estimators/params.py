@@ -67,8 +67,13 @@ def _allowed(annotation) -> tuple | None:
     """The plain types an annotation allows, or None when it says nothing checkable."""
     origin = typing.get_origin(annotation)
     if origin in (typing.Union, types.UnionType):
-        parts = [_allowed(a) for a in typing.get_args(annotation)]
-        return None if any(p is None for p in parts) else tuple(t for p in parts for t in p)
+        allowed: list[type] = []
+        for part in typing.get_args(annotation):
+            kinds = _allowed(part)
+            if kinds is None:
+                return None
+            allowed += kinds
+        return tuple(allowed)
     if annotation is type(None) or annotation is None:
         return (type(None),)
     if annotation in (int, float, str, bool):

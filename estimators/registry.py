@@ -56,7 +56,9 @@ class Plugin:
 def plugins() -> list[Plugin]:
     """Every entry point of the group, in discovery order, each with why it is refused (if it is).
     The same entry point seen twice (one distribution on two path entries) is listed once."""
-    found, taken, seen = [], {}, set()
+    found: list[Plugin] = []
+    taken: dict[str, Plugin] = {}
+    seen: set[tuple[str, str]] = set()
     for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
         if (entry.name, entry.value) in seen:
             continue
@@ -113,6 +115,8 @@ def load(name: str):
     if name in BUILTIN:
         return resolve(names[name])
     entry = plugin(name)
+    if entry is None:  # the name was listed but its plugin is gone (uninstalled meanwhile)
+        raise UnknownEstimator(f"unknown estimator {name!r}; known: {', '.join(names)}")
     try:
         cls = resolve(entry.target)
     except ImportError as exc:

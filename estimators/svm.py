@@ -4,8 +4,8 @@ Two window representations are tried: the flattened window (window x features va
 summary statistics of each feature over the window (mean, std, min, max, last value). On a small
 subsample both are fitted and scored on validation windows; the better one is then fitted on the
 full training subsample. SVR's fit cost grows as n^2, so training uses at most ``max_train``
-windows evenly spaced over the training walks (NOTES-simulation.md: 17,000 windows took ~29 s per
-target on the summary features and ~206 s on the flattened window here).
+windows evenly spaced over the training walks (measured once: 17,000 windows took ~29 s per target
+on the summary features and ~206 s on the flattened window).
 
 Prediction evaluates the RBF expansion from the stored support vectors with numpy, so a saved
 model is plain arrays (npz) and loads without pickle.
@@ -13,11 +13,14 @@ model is plain arrays (npz) and loads without pickle.
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
-from .base import BaseEstimator, load_arrays, save_arrays
+from .base import BaseEstimator, Progress, load_arrays, save_arrays
 from .params import at_least, in_range, positive
-from .windows import iter_windows
+from .windows import Windows, WindowSet, iter_windows
 
 REPRESENTATIONS = ("auto", "flat", "summary")
 
@@ -33,7 +36,6 @@ def window_features(windows: np.ndarray, representation: str) -> np.ndarray:
 
 class SVM(BaseEstimator):
     name = "svm"
-    ignores = ("width",)
     param_checks = {
         "C": (positive, "> 0"),
         "epsilon": (at_least(0), ">= 0"),
@@ -67,19 +69,19 @@ class SVM(BaseEstimator):
         self.seed = seed
 
     @classmethod
-    def test_params(cls) -> dict:
+    def test_params(cls) -> dict[str, Any]:
         return {"max_train": 150, "select_train": 80, "select_val": 60}
 
     @classmethod
-    def quick_params(cls) -> dict:
+    def quick_params(cls) -> dict[str, Any]:
         return {"max_train": 1500, "select_train": 500, "select_val": 300}
 
-    def skip(self, spec):
+    def skip(self, spec: Any) -> tuple[bool, str | None]:
         if self.representation not in REPRESENTATIONS:
             return True, f"representation must be one of {', '.join(REPRESENTATIONS)}"
         return False, None
 
-    def _fit_targets(self, x: np.ndarray, y: np.ndarray):
+    def _fit_targets(self, x: np.ndarray, y: np.ndarray) -> list[Any]:
         from sklearn.svm import SVR
 
         models = []
@@ -89,7 +91,7 @@ class SVM(BaseEstimator):
             models.append(model)
         return models
 
-    def _score(self, train, val, representation: str) -> float:
+    def _score(self, train: WindowSet, val: WindowSet, representation: str) -> float:
         sub = train.evenly_spaced(self.select_train)
         x, mean, std = self._standardised(window_features(np.asarray(sub.X), representation))
         models = self._fit_targets(x, sub.y)
@@ -99,16 +101,16 @@ class SVM(BaseEstimator):
         return float(((prediction - check.y) ** 2).mean(axis=0).sum())
 
     @staticmethod
-    def _standardised(x: np.ndarray):
+    def _standardised(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         mean = x.mean(axis=0)
         std = x.std(axis=0)
         std = np.where(std < 1e-8, 1.0, std)
         return (x - mean) / std, mean, std
 
-    def fit(self, train, val) -> SVM:
+    def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> SVM:
         if self.representation == "auto":
             self.selection_ = {rep: self._score(train, val, rep) for rep in ("flat", "summary")}
-            self.representation_ = min(self.selection_, key=self.selection_.get)
+            self.representation_ = min(self.selection_, key=self.selection_.__getitem__)
         else:
             self.selection_ = {}
             self.representation_ = self.representation
@@ -119,11 +121,11 @@ class SVM(BaseEstimator):
         self.dual_coef_ = [m.dual_coef_.ravel().astype(np.float64) for m in models]
         self.intercept_ = np.array([float(m.intercept_[0]) for m in models])
         self.gamma_ = np.array([float(m._gamma) for m in models])
-        self.n_train_ = len(sub)
+        self.n_train_: int | None = len(sub)
         self.fitted_ = True
         return self
 
-    def predict(self, X, return_std: bool = False):
+    def predict(self, X: Windows, return_std: bool = False) -> np.ndarray:
         self._check_fitted()
         if return_std:
             raise NotImplementedError("SVR has no predictive sigma")
@@ -137,7 +139,7 @@ class SVM(BaseEstimator):
             outputs.append(np.column_stack(columns))
         return np.concatenate(outputs) if outputs else np.zeros((0, len(self.intercept_)))
 
-    def _save_state(self, folder):
+    def _save_state(self, folder: Path) -> dict[str, Any]:
         arrays = {"x_mean": self.x_mean_, "x_std": self.x_std_, "intercept": self.intercept_, "gamma": self.gamma_}
         for k, (sv, coef) in enumerate(zip(self.support_, self.dual_coef_)):
             arrays[f"support_{k}"] = sv
@@ -150,7 +152,7 @@ class SVM(BaseEstimator):
             "n_targets": len(self.support_),
         }
 
-    def _load_state(self, folder, state):
+    def _load_state(self, folder: Path, state: dict[str, Any]) -> None:
         arrays = load_arrays(folder / "state.npz")
         self.representation_ = state["representation"]
         self.selection_ = state.get("selection", {})

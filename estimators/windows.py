@@ -8,9 +8,13 @@ crosses two walks. Features and targets are already selected and z-scored by the
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+from .dataset_info import DatasetInfo
 
 
 class WindowView:
@@ -27,27 +31,31 @@ class WindowView:
         return (len(self._ends), self.window, self._samples.shape[1])
 
     @property
-    def dtype(self):
+    def dtype(self) -> np.dtype:
         return self._samples.dtype
 
     def __len__(self) -> int:
         return len(self._ends)
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> np.ndarray:
         """``view[i]`` is ``(window, width)``; ``view[array]`` or ``view[slice]`` is ``(k, window, width)``."""
         ends = self._ends[index]
         if np.ndim(ends) == 0:
             return self._samples[ends + self._offsets]
         return self._samples[ends[:, None] + self._offsets]
 
-    def __array__(self, dtype=None, copy=None):
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> np.ndarray:
         out = self[np.arange(len(self))]
         return out.astype(dtype) if dtype is not None else out
 
-    def batches(self, size: int = 4096):
+    def batches(self, size: int = 4096) -> Iterator[np.ndarray]:
         """Consecutive ``(k, window, width)`` chunks, for predicting over a large set."""
         for start in range(0, len(self), size):
             yield self[slice(start, start + size)]
+
+
+#: What ``predict`` takes: a ``WindowView``, an ``(n, window, f)`` array or one ``(window, f)`` window.
+Windows = WindowView | np.ndarray
 
 
 @dataclass
@@ -59,25 +67,28 @@ class WindowSet:
     each window (all valid ones unless a subset was taken). ``schema`` lists the selected features
     (``name``, ``group``, ``unit``), ``target_names`` the targets. ``feature_mean`` / ``feature_std``
     and ``target_mean`` / ``target_std`` are the training statistics used for the z-scoring (an
-    estimator with a physical model, the EKF, undoes it with them). ``manifest`` is the dataset's.
-    ``meta`` holds per-sample arrays the harness uses (``boundary_dist``, ``episode``, ...).
+    estimator with a physical model, the EKF, undoes it with them). ``manifest`` is the dataset's;
+    ``info`` its physical constants, typed (``DatasetInfo``: what a physical model reads, built once by
+    the harness from the manifest; ``None`` for a set made without one). ``meta`` holds per-sample
+    arrays the harness uses (``boundary_dist``, ``episode``, ...).
     """
 
     features: np.ndarray
     targets: np.ndarray
     walk_starts: np.ndarray
     window: int
-    schema: list
-    target_names: list
+    schema: list[dict[str, Any]]
+    target_names: list[str]
     feature_mean: np.ndarray
     feature_std: np.ndarray
     target_mean: np.ndarray
     target_std: np.ndarray
-    manifest: dict = field(default_factory=dict)
-    meta: dict = field(default_factory=dict)
-    ends: np.ndarray | None = None
+    manifest: dict[str, Any] = field(default_factory=dict)
+    meta: dict[str, np.ndarray] = field(default_factory=dict)
+    ends: np.ndarray = None  # type: ignore[assignment]  # None: every valid window (set in __post_init__)
+    info: DatasetInfo | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.window < 1:
             raise ValueError(f"window must be at least 1, got {self.window}")
         self.features = np.ascontiguousarray(self.features, dtype=np.float32)
@@ -120,7 +131,7 @@ class WindowSet:
         """Indices of ``size`` windows drawn uniformly (so walks weigh by their length)."""
         return rng.integers(0, len(self.ends), size=size)
 
-    def subset(self, index) -> WindowSet:
+    def subset(self, index: Any) -> WindowSet:
         """The same walks with only some windows (index into ``range(len(self))``)."""
         return WindowSet(
             self.features,
@@ -136,6 +147,7 @@ class WindowSet:
             self.manifest,
             self.meta,
             ends=self.ends[np.asarray(index)],
+            info=self.info,
         )
 
     def evenly_spaced(self, n: int) -> WindowSet:
@@ -159,6 +171,7 @@ class WindowSet:
             self.target_std,
             self.manifest,
             self.meta,
+            info=self.info,
         )
 
     def walk_of(self) -> np.ndarray:
@@ -176,7 +189,7 @@ def valid_ends(walk_starts: np.ndarray, window: int) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
-def as_array(X) -> np.ndarray:
+def as_array(X: Windows) -> np.ndarray:
     """Windows as a float32 ndarray ``(n, window, f)``, from a ``WindowView`` or any array-like."""
     if isinstance(X, WindowView):
         return X[np.arange(len(X))]
@@ -188,7 +201,7 @@ def as_array(X) -> np.ndarray:
     return array
 
 
-def n_windows(X) -> int:
+def n_windows(X: Windows) -> int:
     """How many windows ``X`` holds (a single ``(window, f)`` array counts as one)."""
     if isinstance(X, WindowView):
         return len(X)
@@ -196,7 +209,7 @@ def n_windows(X) -> int:
     return 1 if len(shape) == 2 else shape[0]
 
 
-def iter_windows(X, size: int = 4096):
+def iter_windows(X: Windows, size: int = 4096) -> Iterator[np.ndarray]:
     """Chunks of ``(k, window, f)`` float32 arrays from a ``WindowView`` or an array."""
     if isinstance(X, WindowView):
         yield from X.batches(size)

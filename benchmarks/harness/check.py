@@ -9,7 +9,7 @@ from simulation.dataset import generate, make_config
 from simulation.errors import ConfigError
 
 from .data import load_splits
-from .runner import resolve_estimator
+from .estimator_params import resolve_estimator
 
 
 @functools.cache

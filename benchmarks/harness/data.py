@@ -18,6 +18,8 @@ from simulation.errors import ConfigError
 from simulation.integrity import check_columns
 from simulation.vocabulary import FEATURE_GROUPS, META_COLUMNS, TARGET_SETS
 
+from .dataset_info import dataset_info
+
 
 def select_features(manifest: dict, group: str) -> list[dict]:
     """The schema entries of a feature group."""
@@ -67,6 +69,7 @@ def load_splits(
     if not isinstance(window, int) or window < 1:
         raise ConfigError(f"window must be a whole number >= 1, got {window}")
     manifest = load_manifest(folder)
+    info = dataset_info(manifest)
     schema = select_features(manifest, features)
     target_names = select_targets(targets)
     names = [f["name"] for f in schema]
@@ -100,6 +103,7 @@ def load_splits(
             target_std=t_std,
             manifest=manifest,
             meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame},
+            info=info,
         )
     return Splits(sets["train"], sets["val"], sets["test"], manifest)
 

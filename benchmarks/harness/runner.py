@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from estimators import registry
-from estimators.base import fit_accepts_progress
+from estimators.base import fit_estimator
 from simulation import cache, jsonio, outputs
 from simulation.dataset import generate, make_config, verify
 from simulation.errors import ConfigError, WalkbenchError
@@ -32,6 +32,7 @@ from simulation.vocabulary import TARGETS, cpu_count
 
 from . import metrics
 from .data import load_splits, stats_of
+from .estimator_params import estimator_params, resolve_estimator
 from .plugin_source import plugin_digest
 from .spec import RunSpec
 
@@ -49,50 +50,6 @@ class Skipped(ConfigError):
 
 class EstimatorFailed(WalkbenchError):
     """An estimator raised inside fit or predict (exit code 1: not the user's input)."""
-
-
-def resolve_estimator(name: str):
-    try:
-        return registry.load(name)
-    except (registry.UnknownEstimator, registry.BadPlugin) as exc:
-        raise ConfigError(str(exc)) from None
-
-
-def estimator_params(cls, spec: RunSpec) -> tuple[dict, list[str]]:
-    """The hyperparameters a trial gets, and the spec flags that do not apply to this estimator."""
-    names = set(cls._param_names())
-    if "seed" in spec.params:
-        raise ConfigError(
-            "--param seed: the seed is a flag of its own (--seed, or seed in a suite); trials take seed, seed + 1, ..."
-        )
-    unknown = sorted(set(spec.params) - names)
-    if unknown:
-        raise ConfigError(
-            f"unknown --param {', '.join(unknown)} for {spec.estimator}; "
-            f"it takes: {', '.join(sorted(names - {'seed'})) or 'none'}"
-        )
-    params = dict(cls.quick_params()) if spec.profile == "quick" else {}
-    not_applicable = []
-    for flag in ("width", "epochs", "patience"):
-        value = getattr(spec, flag)
-        if flag in names and flag not in cls.ignores:
-            if value is not None:
-                params[flag] = value
-        elif flag == "width" or value is not None:
-            not_applicable.append(flag)
-    not_applicable += [flag for flag in ("window", "features") if flag in cls.ignores]
-    params.update(spec.params)
-    params = {k: v for k, v in params.items() if k in names}
-    check_params(cls, {**params, **({"seed": spec.seed + spec.trials - 1} if "seed" in names else {})})
-    return params, not_applicable
-
-
-def check_params(cls, params: dict) -> None:
-    """The estimator's own check of hyperparameter types and ranges, as a ``ConfigError``."""
-    try:
-        cls.validate_params(params)  # every registered class derives from BaseEstimator
-    except ValueError as exc:
-        raise ConfigError(f"--param: {exc}") from None
 
 
 def check_window_fits_profile(spec: RunSpec) -> None:
@@ -170,10 +127,6 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
         raise Skipped(f"{spec.estimator} skips this combination: {reason}")
     if spec.data is None:
         check_window_fits_profile(spec)
-    if spec.threads is not None:
-        import torch
-
-        torch.set_num_threads(spec.threads)
     folder = dataset_for(spec, progress)
     splits = load_splits(folder, window=spec.window, features=spec.features, targets=spec.targets)
     check_windows(splits, spec.window)
@@ -194,12 +147,10 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
     label = _label(cls)
     fit_progress = progress_bar if progress else False  # a bar on a terminal, plain lines elsewhere
     for k in range(spec.trials):
-        estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls._param_names() else {})})
+        estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls.param_names() else {})})
         start = time.perf_counter()
         try:
-            estimator.fit(
-                splits.train, splits.val, **({"progress": fit_progress} if fit_accepts_progress(estimator) else {})
-            )
+            fit_estimator(estimator, splits.train, splits.val, progress=fit_progress)
             train_seconds = time.perf_counter() - start
             prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
             val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
@@ -242,7 +193,7 @@ def run(spec: RunSpec, *, progress: bool = False, log=print, figures: Figures | 
             "not_applicable": not_applicable,
         },
         "n_params": estimator.n_params_,
-        "n_params_counting": "PyTorch (LSTM/GRU keep two bias vectors a gate)" if estimator.n_params_ else None,
+        "n_params_counting": estimator.n_params_counting if estimator.n_params_ else None,
         "trials": trials,
         "selected_trial": best,
         "test": trials[best]["test"],
@@ -285,7 +236,7 @@ def null_notes(test: dict) -> dict[str, str]:
 
 
 #: The harness files whose code shapes a run's numbers (reports and the CLI do not).
-RESULT_CODE = ("runner.py", "data.py", "metrics.py", "spec.py")
+RESULT_CODE = ("runner.py", "data.py", "dataset_info.py", "estimator_params.py", "metrics.py", "spec.py")
 
 
 def code_version(cls=None) -> str:

@@ -87,13 +87,13 @@ def main(argv=None) -> int:
     one = [np.asarray(test.X[k])[None] for k in range(len(test))]
     tensors = [torch.from_numpy(w) for w in one]
     ours_us, bare_us = [], []
-    module = estimator.module_
+    fitted = estimator.module_
     for window, tensor in zip(one, tensors):
         start = time.perf_counter()
         estimator.predict(window)
         middle = time.perf_counter()
         with torch.inference_mode():
-            module(tensor)
+            fitted(tensor)
         ours_us.append((middle - start) * 1e6)
         bare_us.append((time.perf_counter() - middle) * 1e6)
     ratio = statistics.median(ours_us) / statistics.median(bare_us)

@@ -74,6 +74,7 @@ def test_plugin_is_listed_checked_and_run(plugin_path, tmp_path):
     assert ran.returncode == 0, ran.stderr
     document = json.loads((out / "metrics.json").read_text())
     assert document["estimator"]["class"] == "walkbench_ridge:Ridge"
+    assert document["estimator"]["not_applicable"] == ["width"]  # no width parameter, nothing in ignores
     assert document["test"]["slope"]["std"] < 1.0  # it learns something
 
 

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from benchmarks.harness.data import load_splits
+from benchmarks.harness.dataset_info import dataset_info
+from estimators.dataset_info import DatasetInfo
 from estimators.ekf import EKF, model_constants
 from estimators.windows import WindowSet
 
@@ -69,7 +71,7 @@ def test_the_same_seed_gives_the_same_bytes(splits):
 
 def test_skips_a_single_feature_group_and_refuses_to_fit_one(ekf_data):
     estimator = EKF()
-    assert estimator.ignores == ("width",) and not estimator.trains_in_epochs
+    assert "width" not in estimator.param_names() and not estimator.trains_in_epochs
     for group in ("state", "forces"):
         skipped, reason = estimator.skip({"window": 30, "width": 8, "features": group, "targets": "both"})
         assert skipped and "both feature groups" in reason
@@ -86,9 +88,9 @@ def test_one_target_at_a_time(ekf_data):
         assert out.shape == std.shape == (10, 1) and np.isfinite(out).all()
 
 
-def test_a_manifest_without_physics_falls_back_to_the_simulator_defaults(splits):
-    train = splits.train
-    bare = WindowSet(
+def _without_info(train, info=None):
+    """``train``'s windows with no manifest, and ``info`` as the dataset's constants."""
+    return WindowSet(
         train.features,
         train.targets,
         train.walk_starts,
@@ -100,10 +102,45 @@ def test_a_manifest_without_physics_falls_back_to_the_simulator_defaults(splits)
         train.target_mean,
         train.target_std,
         manifest={},
+        info=info,
     )
-    assert model_constants({}) == model_constants({"physics": {}, "config": {"sim": {}}})
-    out = EKF(**EKF.test_params()).fit(bare, splits.val).predict(splits.test.evenly_spaced(10).X)
-    assert np.isfinite(out).all()
+
+
+def test_the_constants_come_from_the_typed_info_the_harness_built(splits, ekf_data):
+    from simulation.dataset import load_manifest
+
+    info = splits.train.info
+    assert isinstance(info, DatasetInfo) and info == dataset_info(load_manifest(ekf_data))
+    assert (
+        splits.val.info is info
+        and splits.train.subset([0, 1]).info is info
+        and splits.train.with_window(5).info is info
+    )
+    const = model_constants(info)
+    assert const["dt"] == 1 / 30 and const["kd_ratio"] == 0.1 and len(const["sole_x"]) == 22
+    assert const["sole_x"][0] == -0.06 and const["sole_x"][-1] == pytest.approx(0.19)
+    assert const["kp_range"] == [1000.0, 3000.0] and const["segment_length"] == 4.0
+
+
+def test_a_manifest_without_physics_falls_back_to_the_simulator_defaults(splits):
+    from simulation.config import SimConfig
+
+    defaults = SimConfig()
+    bare = dataset_info({})
+    assert bare == dataset_info({"physics": {}, "config": {"sim": {}}})
+    assert bare.rate_hz == defaults.sensors.rate_hz and bare.sole_vertices == defaults.body.n_sole_vertices
+    assert bare.kd_ratio == defaults.contact.kd_ratio and bare.stiffness == defaults.terrain.stiffness
+    assert bare.foot_length == defaults.body.foot_length and bare.slope_max == defaults.terrain.slope_max
+    # the physics block is read first, then the config
+    assert dataset_info({"physics": {"rate_hz": 60.0}, "config": {"sim": {"sensors": {"rate_hz": 50.0}}}}).rate_hz == 60
+    assert dataset_info({"config": {"sim": {"sensors": {"rate_hz": 50.0}}}}).rate_hz == 50
+    out = EKF(**EKF.test_params()).fit(_without_info(splits.train, bare), splits.val)
+    assert np.isfinite(out.predict(splits.test.evenly_spaced(10).X)).all()
+
+
+def test_a_window_set_without_info_is_refused_in_words(splits):
+    with pytest.raises(ValueError, match="physical constants"):
+        EKF(**EKF.test_params()).fit(_without_info(splits.train), splits.val)
 
 
 def test_beats_the_mean_on_both_targets(splits):

@@ -20,8 +20,12 @@ def _summary(windows: np.ndarray) -> np.ndarray:
 
 
 class Ridge(BaseEstimator):
+    """Ridge regression of the last step's targets on the window's summary features.
+
+    It has no ``width``, ``epochs`` or ``patience`` parameter, so those run flags are recorded as
+    not applicable; it reads every window and feature group, so it ignores nothing."""
+
     name = "ridge"
-    ignores = ("width",)
 
     def __init__(self, *, alpha: float = 1.0, max_train: int = 20000, seed: int = 0):
         self.alpha = alpha
@@ -32,7 +36,7 @@ class Ridge(BaseEstimator):
     def test_params(cls):
         return {"max_train": 200}
 
-    def fit(self, train, val):
+    def fit(self, train, val, *, progress=False):
         rng = np.random.default_rng(self.seed)
         index = rng.choice(len(train), size=min(self.max_train, len(train)), replace=False)
         x = _summary(np.asarray(train.X[np.sort(index)], dtype=np.float64))
