@@ -25,6 +25,7 @@ from simulation.integrity import check_columns
 from simulation.progress import say
 from simulation.vocabulary import FEATURE_GROUPS, META_COLUMNS, TARGET_SETS, cpu_count
 
+from .dataset_info import dataset_info
 from .spec import RunSpec
 
 
@@ -121,6 +122,7 @@ def load_dataset(
     if not isinstance(window, int) or window < 1:
         raise ConfigError(f"window must be a whole number >= 1, got {window}")
     manifest = manifest if manifest is not None else load_manifest(folder)
+    info = dataset_info(manifest)
     schema = select_features(manifest, features)
     target_names = select_targets(targets)
     names = [f["name"] for f in schema]
@@ -154,6 +156,7 @@ def load_dataset(
             target_std=t_std,
             manifest=manifest,
             meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame},
+            info=info,
         )
     return Dataset(Path(folder), manifest, schema, Splits(sets["train"], sets["val"], sets["test"], manifest))
 
