@@ -1,28 +1,26 @@
-"""Figures. Plotting never computes: every number drawn comes from a metrics document or a frame."""
+"""Figures. Plotting never computes: every number drawn comes from a metrics document or a frame.
+
+Figures are drawn on ``matplotlib.figure.Figure`` objects and written with ``Figure.savefig``: no
+pyplot, so no global backend is chosen and no figure is left registered in the process.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-from simulation.vocabulary import TARGETS
+from simulation.vocabulary import FEATURE_GROUPS, TARGETS
 
-from . import ranking
-
-UNITS = TARGETS  # target -> unit, as the report prints them
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from . import ranking, thesis
+from .aggregate import BoundarySeries, CellDocument, CellRow
 
 
-def validation_curves(ax, trials: list[dict], title: str = "") -> None:
+def validation_curves(ax: Axes, trials: list[dict[str, Any]], title: str = "") -> None:
     """Validation loss per epoch per trial, each minimum marked (Fig. 5.3a)."""
     for k, trial in enumerate(trials):
         losses = trial.get("history", {}).get("val_loss") or []
@@ -47,21 +45,22 @@ def validation_curves(ax, trials: list[dict], title: str = "") -> None:
     ax.legend(fontsize=7)
 
 
-def run_figures(folder: Path, document: dict, frame, targets: list[str], stretch: int = 150) -> list[Path]:
+def run_figures(
+    folder: Path, document: dict[str, Any], frame: pd.DataFrame, targets: list[str], stretch: int = 150
+) -> list[Path]:
     """The three figures of a run (Fig. 5.3 a-c): validation loss, a stretch of predictions, histograms."""
-    plt = _pyplot()
     name = document["spec"]["estimator"]
     paths = []
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    validation_curves(ax, document["trials"], f"{name}: validation loss per trial")
+    fig = Figure(figsize=(6, 4))
+    validation_curves(fig.subplots(), document["trials"], f"{name}: validation loss per trial")
     fig.tight_layout()
     paths.append(folder / "validation_loss.png")
     fig.savefig(paths[-1], dpi=90)
-    plt.close(fig)
 
     part = frame.iloc[:stretch]
-    fig, axes = plt.subplots(len(targets), 1, figsize=(9, 2.8 * len(targets)), squeeze=False)
+    fig = Figure(figsize=(9, 2.8 * len(targets)))
+    axes = fig.subplots(len(targets), 1, squeeze=False)
     for ax, target in zip(axes[:, 0], targets):
         x = np.arange(len(part))
         truth, prediction = part[f"{target}_true"].to_numpy(), part[f"{target}_pred"].to_numpy()
@@ -75,9 +74,9 @@ def run_figures(folder: Path, document: dict, frame, targets: list[str], stretch
     fig.tight_layout()
     paths.append(folder / "test_predictions.png")
     fig.savefig(paths[-1], dpi=90)
-    plt.close(fig)
 
-    fig, axes = plt.subplots(1, len(targets), figsize=(5 * len(targets), 3.6), squeeze=False)
+    fig = Figure(figsize=(5 * len(targets), 3.6))
+    axes = fig.subplots(1, len(targets), squeeze=False)
     for ax, target in zip(axes[0], targets):
         error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
         stats = document["test"][target]
@@ -87,39 +86,38 @@ def run_figures(folder: Path, document: dict, frame, targets: list[str], stretch
     fig.tight_layout()
     paths.append(folder / "error_histograms.png")
     fig.savefig(paths[-1], dpi=90)
-    plt.close(fig)
     return paths
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return path
 
 
-def _interval(row: dict, target: str) -> tuple[float, float, float]:
-    t = row[target]
-    lo, hi = t["std_ci"]
-    return t["std"], t["std"] - min(lo, t["std"]), max(hi, t["std"]) - t["std"]
+def _interval(row: CellRow, target: str) -> tuple[float, float, float]:
+    t = row.errors[target]
+    lo, hi = t.std_ci
+    return t.std, t.std - min(lo, t.std), max(hi, t.std) - t.std
 
 
-def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) -> list[tuple[Path, str]]:
-    """Every figure of a suite report; ``boundary`` maps target -> {cell: (bin centres, sigma)}."""
-    plt = _pyplot()
-    ok = [r for r in rows if r["status"] == "ok"]
-    out = []
+def suite_figures(
+    folder: Path, rows: list[CellRow], docs: dict[str, CellDocument], boundary: BoundarySeries
+) -> list[tuple[Path, str]]:
+    """Every figure of a suite report, with its caption; ``boundary`` maps target -> {line label:
+    (bin centres, sigma)}."""
+    ok = [r for r in rows if r.ok]
+    out: list[tuple[Path, str]] = []
     if not ok:
         return out
     n = len(ok)
     cols = min(3, n)
     nrows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.0 * nrows), squeeze=False)
+    fig = Figure(figsize=(4.2 * cols, 3.0 * nrows))
+    axes = fig.subplots(nrows, cols, squeeze=False)
     for ax, row in zip(axes.ravel(), ok):
-        validation_curves(ax, docs[row["cell"]]["metrics"]["trials"], row["cell"])
+        validation_curves(ax, docs[row.cell].metrics["trials"], row.cell)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     out.append(
@@ -129,26 +127,28 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
         )
     )
 
-    for target in tuple(TARGETS):
-        cells = [r for r in ok if r.get(target)]
+    for target in TARGETS:
+        cells = [r for r in ok if target in r.errors]  # the cells that estimate this target
         if not cells:
             continue
         cols = min(3, len(cells))
         nrows = int(np.ceil(len(cells) / cols))
-        fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 2.8 * nrows), squeeze=False)
+        fig = Figure(figsize=(4.2 * cols, 2.8 * nrows))
+        axes = fig.subplots(nrows, cols, squeeze=False)
         for ax, row in zip(axes.ravel(), cells):
-            frame = docs[row["cell"]]["predictions"]
+            frame = docs[row.cell].predictions
             error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
             ax.hist(error, bins=60, color="tab:blue", alpha=0.8)
-            ax.set_title(f"{row['cell']}: μ {row[target]['mean']:.3f}, σ {row[target]['std']:.3f}", fontsize=8)
+            errors = row.errors[target]
+            ax.set_title(f"{row.cell}: μ {errors.mean:.3f}, σ {errors.std:.3f}", fontsize=8)
         for ax in axes.ravel()[len(cells) :]:
             ax.axis("off")
         out.append(
             (_save(fig, folder / f"histograms_{target}.png"), f"Test error histograms for {target} (normalised).")
         )
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-    for ax, target in zip(axes, tuple(TARGETS)):
+    fig = Figure(figsize=(11, 3.8))
+    for ax, target in zip(fig.subplots(1, len(TARGETS), squeeze=False)[0], TARGETS):
         for k, (cell, (centres, sigma)) in enumerate(boundary.get(target, {}).items()):
             ax.plot(centres, sigma, marker="o", ms=3, color=f"C{k % 10}", label=cell)
         ax.axvline(0, color="gray", lw=0.8)
@@ -164,16 +164,15 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
     )
 
     table = ranking.comparable(ok)
-    if any(len(windows) > 1 for windows in table.values()):
-        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-        for ax, target in zip(axes, tuple(TARGETS)):
-            for k, (estimator, windows) in enumerate(sorted(table.items())):
+    _, multi = ranking.window_table(table)  # the estimators run at two windows or more
+    if multi:
+        fig = Figure(figsize=(11, 3.8))
+        for ax, target in zip(fig.subplots(1, len(TARGETS), squeeze=False)[0], TARGETS):
+            for k, (estimator, windows) in enumerate(sorted(multi.items())):
                 cells = [windows[w] for w in sorted(windows)]
-                if len(cells) < 2:
-                    continue
                 values = [_interval(c, target) for c in cells]
                 ax.errorbar(
-                    [c["window"] for c in cells],
+                    sorted(windows),
                     [v[0] for v in values],
                     yerr=[[v[1] for v in values], [v[2] for v in values]],
                     marker="o",
@@ -187,16 +186,13 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
             ax.legend(fontsize=7)
         out.append((_save(fig, folder / "sigma_vs_window.png"), "Test error σ against window size per target."))
 
-    ablation = {
-        r["features"]: r
-        for r in ok
-        if r["estimator"] == "lstm" and r["window"] == 30 and r["targets"] == "both" and r["width"] == 128
-    }
+    ablation = {r.features: r for r in thesis.ablation(ok, "features")}
     if len(ablation) > 1:
-        fig, ax = plt.subplots(figsize=(6, 3.8))
-        groups = [g for g in ("all", "state", "forces") if g in ablation]
+        fig = Figure(figsize=(6, 3.8))
+        ax = fig.subplots()
+        groups = [g for g in FEATURE_GROUPS if g in ablation]
         x = np.arange(len(groups))
-        for k, target in enumerate(tuple(TARGETS)):
+        for k, target in enumerate(TARGETS):
             values = [_interval(ablation[g], target) for g in groups]
             ax.bar(
                 x + (k - 0.5) * 0.38,
@@ -208,7 +204,7 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
             )
         ax.set_xticks(x, [f"{g} features" for g in groups])
         ax.set_ylabel("test error σ (normalised)")
-        ax.set_title("Feature ablation (LSTM, window 30)", fontsize=9)
+        ax.set_title(f"Feature ablation ({thesis.NETWORK.upper()}, window {thesis.SPEC.window})", fontsize=9)
         ax.legend(fontsize=7)
         out.append(
             (_save(fig, folder / "feature_ablation.png"), "Which sensors carry which target: σ per feature group.")
@@ -216,11 +212,12 @@ def suite_figures(folder: Path, rows: list[dict], docs: dict, boundary: dict) ->
 
     window = ranking.ranking_window(table)
     if window is not None:
-        fig, ax = plt.subplots(figsize=(7, 3.8))
+        fig = Figure(figsize=(7, 3.8))
+        ax = fig.subplots()
         order = ranking.ranked(table, window)
-        names = [r["estimator"] for r in order]
+        names = [str(r.estimator) for r in order]
         x = np.arange(len(names))
-        for k, target in enumerate(tuple(TARGETS)):
+        for k, target in enumerate(TARGETS):
             values = [_interval(r, target) for r in order]
             ax.bar(
                 x + (k - 0.5) * 0.38,

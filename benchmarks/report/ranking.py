@@ -1,38 +1,49 @@
 """Estimators ranked against each other: which to trust, and with what window.
 
-Pure functions over the report's cell rows (``report.cell_rows``) and the cells' test predictions;
-``report`` prints what they return. Two estimators are compared on the *same* test windows, so the
+Pure functions over the report's cell rows (``aggregate.CellRow``) and the cells' test predictions;
+``tables`` and ``report`` print what they return. Two estimators are compared on the *same* test windows, so the
 interval of a difference comes from a paired bootstrap over those windows (the spread between
 trials, 1-3 of them, is too thin to separate two estimators).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import pandas as pd
 
 from benchmarks.harness.spec import RunSpec
 from simulation.vocabulary import TARGETS
 
-_DEFAULT = RunSpec(estimator="-")
+from .aggregate import CellRow
+
+#: The spec's defaults: the features, targets and width the compared cells share.
+DEFAULT = RunSpec(estimator="-")
+
+#: estimator -> window -> row
+Table = dict[str, dict[int, CellRow]]
 
 
-def comparable(rows: list[dict]) -> dict[str, dict[int, dict]]:
+def comparable(rows: list[CellRow]) -> Table:
     """estimator -> window -> row, for the finished cells that differ only in estimator and window
     (all features, both targets, the default width)."""
-    out: dict[str, dict[int, dict]] = {}
+    out: Table = {}
     for row in rows:
         if (
-            row["status"] == "ok"
-            and row["features"] == _DEFAULT.features
-            and row["targets"] == _DEFAULT.targets
-            and row["width"] == _DEFAULT.width
-            and all(row.get(t) for t in TARGETS)
+            row.ok
+            and row.estimator is not None
+            and row.window is not None
+            and row.features == DEFAULT.features
+            and row.targets == DEFAULT.targets
+            and row.width == DEFAULT.width
+            and all(row.errors.get(t) for t in TARGETS)
         ):
-            out.setdefault(row["estimator"], {})[int(row["window"])] = row
+            out.setdefault(row.estimator, {})[int(row.window)] = row
     return out
 
 
-def ranking_window(table: dict[str, dict[int, dict]]) -> int | None:
+def ranking_window(table: Table) -> int | None:
     """The window most estimators share (the default window on a tie); None with fewer than two."""
     counts: dict[int, int] = {}
     for windows in table.values():
@@ -40,22 +51,38 @@ def ranking_window(table: dict[str, dict[int, dict]]) -> int | None:
             counts[window] = counts.get(window, 0) + 1
     if not counts or max(counts.values()) < 2:
         return None
-    return max(counts, key=lambda w: (counts[w], w == _DEFAULT.window, w))
+    return max(counts, key=lambda w: (counts[w], w == DEFAULT.window, w))
 
 
-def score(row: dict) -> float:
+def score(row: CellRow) -> float:
     """What the ranking sorts by: the test error σ averaged over the targets (normalised units)."""
-    return float(np.mean([row[t]["std"] for t in TARGETS]))
+    return float(np.mean([row.errors[t].std for t in TARGETS]))
 
 
-def ranked(table: dict[str, dict[int, dict]], window: int) -> list[dict]:
+def ranked(table: Table, window: int) -> list[CellRow]:
     """The rows at ``window``, best (lowest mean σ) first."""
     return sorted((w[window] for w in table.values() if window in w), key=score)
 
 
+def boundary_lines(rows: list[CellRow]) -> list[tuple[str, CellRow]]:
+    """The lines of the error-against-boundary figure, labelled: with estimators to rank, one per
+    estimator at the ranking window (a line per cell would hide each other); otherwise one per cell."""
+    table = comparable(rows)
+    window = ranking_window(table)
+    if window is not None:
+        return [(f"{r.estimator} (window {window})", r) for r in ranked(table, window)]
+    return [(r.cell, r) for r in rows if r.ok]
+
+
 def paired_sigma_difference(
-    frame_a, frame_b, target: str, *, level: float = 0.95, n_resamples: int = 2000, seed: int = 0
-) -> dict:
+    frame_a: pd.DataFrame,
+    frame_b: pd.DataFrame,
+    target: str,
+    *,
+    level: float = 0.95,
+    n_resamples: int = 2000,
+    seed: int = 0,
+) -> dict[str, Any]:
     """σ(error of a) − σ(error of b) on the test windows both were scored on (matched by episode
     and time), with a percentile bootstrap interval over those windows resampled jointly."""
     a = frame_a.set_index(["episode", "t"])
@@ -80,23 +107,27 @@ def paired_sigma_difference(
     }
 
 
-def neighbour_differences(order: list[dict], predictions: dict) -> list[dict]:
+def neighbour_differences(order: list[CellRow], predictions: dict[str, pd.DataFrame]) -> list[dict[str, Any]]:
     """Each estimator against the next in the ranking, per target: the paired σ difference."""
     out = []
     for first, second in zip(order, order[1:]):
         for target in TARGETS:
-            d = paired_sigma_difference(predictions[first["cell"]], predictions[second["cell"]], target)
-            out.append({"a": first["estimator"], "b": second["estimator"], "target": target, **d})
+            d = paired_sigma_difference(predictions[first.cell], predictions[second.cell], target)
+            out.append({"a": first.estimator, "b": second.estimator, "target": target, **d})
     return out
 
 
-def window_table(table: dict[str, dict[int, dict]]) -> tuple[list[int], dict[str, dict[int, dict]]]:
+def window_table(table: Table) -> tuple[list[int], Table]:
     """The windows any estimator was run at, and the estimators run at two or more of them."""
     windows = sorted({w for v in table.values() for w in v})
     return windows, {e: v for e, v in table.items() if len(v) >= 2}
 
 
-def findings(table: dict[str, dict[int, dict]], predictions: dict) -> list[str]:
+#: Decimals of a physical σ in the findings' sentences, per target.
+FINDING_DIGITS: dict[str, int] = dict(zip(TARGETS, (2, 0)))
+
+
+def findings(table: Table, predictions: dict[str, pd.DataFrame]) -> list[str]:
     """Which estimator to trust and with what window, computed from the numbers."""
     window = ranking_window(table)
     if window is None:
@@ -104,11 +135,10 @@ def findings(table: dict[str, dict[int, dict]], predictions: dict) -> list[str]:
     order = ranked(table, window)
     out = []
     for target in TARGETS:
-        best = min(order, key=lambda r: r[target]["std"])
-        physical = f"{best[target]['std_phys']:.2f} deg" if target == "slope" else f"{best[target]['std_phys']:.0f} N/m"
-        out.append(
-            f"Best on {target} at window {window}: {best['estimator']} (σ {best[target]['std']:.3f}, {physical})."
-        )
+        best = min(order, key=lambda r: r.errors[target].std)
+        errors = best.errors[target]
+        physical = f"{errors.std_phys:.{FINDING_DIGITS[target]}f} {TARGETS[target]}"
+        out.append(f"Best on {target} at window {window}: {best.estimator} (σ {errors.std:.3f}, {physical}).")
     for d in neighbour_differences(order, predictions):
         if not np.isfinite(d["diff"]):
             continue
@@ -120,23 +150,24 @@ def findings(table: dict[str, dict[int, dict]], predictions: dict) -> list[str]:
             f"{d['a']} vs {d['b']} on {d['target']}: σ difference {d['diff']:+.3f} "
             f"[{d['lo']:+.3f}, {d['hi']:+.3f}] over {d['n']} paired test windows: {verdict}."
         )
-    by_name = {r["estimator"]: r for r in order}
+    by_name = {r.estimator: r for r in order}
     recurrent = [by_name[e] for e in ("lstm", "gru") if e in by_name]
     if recurrent and "mlp" in by_name:
-        holds = all(min(r[t]["std"] for r in recurrent) < by_name["mlp"][t]["std"] for t in TARGETS)
+        holds = all(min(r.errors[t].std for r in recurrent) < by_name["mlp"].errors[t].std for t in TARGETS)
         out.append(
             f"A recurrent net beats the windowed feed-forward net on both targets: "
             f"{'holds' if holds else 'does not hold'} ("
             + "; ".join(
-                f"{t} σ {min(r[t]['std'] for r in recurrent):.3f} vs {by_name['mlp'][t]['std']:.3f}" for t in TARGETS
+                f"{t} σ {min(r.errors[t].std for r in recurrent):.3f} vs {by_name['mlp'].errors[t].std:.3f}"
+                for t in TARGETS
             )
             + ")."
         )
     if "mean" in by_name:
         losers = [
-            r["estimator"]
+            str(r.estimator)
             for r in order
-            if r["estimator"] != "mean" and any(r[t]["std"] >= by_name["mean"][t]["std"] for t in TARGETS)
+            if r.estimator != "mean" and any(r.errors[t].std >= by_name["mean"].errors[t].std for t in TARGETS)
         ]
         out.append(
             "Every estimator beats the mean-label baseline on both targets: "
@@ -149,7 +180,7 @@ def findings(table: dict[str, dict[int, dict]], predictions: dict) -> list[str]:
         steps = sorted(windows)
         parts = []
         for target in TARGETS:
-            series = [windows[w][target]["std"] for w in steps]
+            series = [windows[w].errors[target].std for w in steps]
             monotone = all(b <= a for a, b in zip(series, series[1:]))
             parts.append(
                 f"{target} {'holds' if monotone else 'does not hold'} "

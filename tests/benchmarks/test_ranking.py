@@ -1,29 +1,32 @@
 """Ranking estimators: the comparable cells, the paired bootstrap, the computed findings."""
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.report.report import ranking
+from benchmarks.report import ranking
+from benchmarks.report.aggregate import CellRow, TargetErrors
+from simulation.vocabulary import TARGETS
 
 
 def _row(estimator, window=30, slope=0.1, compliance=0.1, features="all", width=128):
     def target(sigma):
-        return {"mean": 0.0, "std": sigma, "std_ci": (sigma, sigma), "std_phys": sigma * 2.4}
+        return TargetErrors(mean=0.0, std=sigma, std_ci=(sigma, sigma), std_phys=sigma * 2.4)
 
-    return {
-        "cell": f"{estimator}@{window}",
-        "status": "ok",
-        "estimator": estimator,
-        "window": window,
-        "width": width,
-        "features": features,
-        "targets": "both",
-        "val_min": 0.1,
-        "val_trials": [0.1],
-        "slope": target(slope),
-        "compliance": target(compliance),
-    }
+    return CellRow(
+        cell=f"{estimator}@{window}",
+        status="ok",
+        estimator=estimator,
+        window=window,
+        width=width,
+        features=features,
+        targets="both",
+        val_min=0.1,
+        val_trials=(0.1,),
+        errors={"slope": target(slope), "compliance": target(compliance)},
+    )
 
 
 def _frame(sigmas, n=800, seed=0, noise=None):
@@ -31,7 +34,7 @@ def _frame(sigmas, n=800, seed=0, noise=None):
     truth = rng.normal(size=(n, 2))
     noise = rng.normal(size=(n, 2)) if noise is None else noise
     columns = {"episode": np.repeat(np.arange(n // 100), 100), "t": np.tile(np.arange(100) / 30, n // 100)}
-    for k, target in enumerate(ranking.TARGETS):
+    for k, target in enumerate(TARGETS):
         columns[f"{target}_true"] = truth[:, k]
         columns[f"{target}_pred"] = truth[:, k] + sigmas[k] * noise[:, k]
     return pd.DataFrame(columns)
@@ -44,7 +47,7 @@ def test_only_cells_that_differ_in_estimator_and_window_are_compared():
         _row("lstm", window=7),
         _row("lstm", features="state"),
         _row("lstm", width=64),
-        {**_row("mlp"), "status": "failed"},
+        replace(_row("mlp"), status="failed"),
     ]
     table = ranking.comparable(rows)
     assert {e: sorted(w) for e, w in table.items()} == {"lstm": [7, 30], "gru": [30]}
@@ -58,7 +61,7 @@ def test_ranking_sorts_by_mean_sigma():
         _row("b", slope=0.1, compliance=0.2),
         _row("c", slope=0.5, compliance=0.5),
     ]
-    assert [r["estimator"] for r in ranking.ranked(ranking.comparable(rows), 30)] == ["b", "a", "c"]
+    assert [r.estimator for r in ranking.ranked(ranking.comparable(rows), 30)] == ["b", "a", "c"]
 
 
 def test_paired_difference_separates_a_better_estimator_and_not_an_equal_one():

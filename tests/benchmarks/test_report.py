@@ -1,12 +1,21 @@
 """`bench report`: which cached folder a suite name means, and what a quick-profile report leaves out."""
 
 import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from benchmarks.cli import main
 from benchmarks.harness import suite_runner
+from benchmarks.report import report, tables
+from benchmarks.report.aggregate import cell_rows
 from benchmarks.report.report import QUICK_BANNER, write_report
+from simulation.vocabulary import TARGETS
 
 # Cells named as the thesis's experiments, run by the cheapest estimator: the report would set them
 # beside the thesis's figures if it were not the quick profile.
@@ -83,3 +92,79 @@ def test_report_by_name_without_a_single_match_is_one_line_and_exit_2(
     assert main(["report", str(path), *argv]) == 2
     [line] = capsys.readouterr().err.strip().splitlines()
     assert needle in line
+
+
+def test_the_report_is_written_again_when_any_module_of_the_report_package_changes(quick_suite, tmp_path, monkeypatch):
+    _, folder, _ = quick_suite
+    package = Path(report.__file__).parent
+    copy = tmp_path / "report"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(report, "__file__", str(copy / "report.py"))
+    before = report.code_digest()
+    assert before == report.code_digest()  # read when asked, the same while the code is
+    for module in sorted(copy.glob("*.py")):  # every module counts, not a chosen few
+        module.write_text(module.read_text() + "\n")
+        after = report.code_digest()
+        assert after != before, module.name
+        before = after
+    write_report(folder)
+    stamp = (folder / ".report-inputs").read_text()
+    (copy / "thesis.py").write_text((copy / "thesis.py").read_text() + "\n")
+    write_report(folder)
+    assert (folder / ".report-inputs").read_text() != stamp
+
+
+def test_cell_rows_are_typed_and_a_cell_without_results_prints_its_status():
+    rows = []
+    for trial, (val, sigma) in enumerate([(0.3, 0.5), (0.2, 0.4)]):
+        common = {"cell": "a", "estimator": "gru", "window": 7, "width": 64, "features": "all", "targets": "both"}
+        common |= {"trial": trial, "selected": trial == 1}
+        rows += [{**common, "target": None, "metric": "best_val_loss", "value": val}]
+        rows += [{**common, "target": None, "metric": "n_params", "value": 1234.0}]
+        rows += [{**common, "target": None, "metric": "train_seconds", "value": 2.0 + trial}]
+        for target in TARGETS:
+            rows += [{**common, "target": target, "metric": "mean", "value": 0.01}]
+            rows += [{**common, "target": target, "metric": "std", "value": sigma}]
+            rows += [{**common, "target": target, "metric": "std_phys", "value": sigma * 10}]
+    suite_doc = {"cells": [{"name": "a", "status": "ok"}, {"name": "b", "status": "failed", "error": "boom"}]}
+    a, b = cell_rows(pd.DataFrame(rows), suite_doc)
+    assert (a.estimator, a.window, a.width, a.val_trials, a.val_min, a.n_params) == (
+        "gru",
+        7,
+        64,
+        (0.3, 0.2),
+        0.2,
+        1234,
+    )
+    assert a.train_seconds == pytest.approx(2.5) and a.val_mean == pytest.approx(0.25)
+    assert set(a.errors) == set(TARGETS) and a.errors["slope"].std == 0.4 and a.errors["slope"].std_trials == (0.5, 0.4)
+    assert np.isnan(a.errors["slope"].std_far)  # not in these results: printed as a dash
+    assert not b.ok and b.estimator is None and b.errors == {}
+    header, body = tables.cells_table([a, b])
+    assert len(body[0]) == len(body[1]) == len(header)
+    assert body[0][:3] == ["a", "gru", "7"] and body[0][header.index("slope σ (deg)")] == "4.000"
+    assert body[0][header.index("compliance σ (N/m)")] == "4.0" and body[0][header.index("params")] == "1,234"
+    assert body[1][:3] == ["b", "", ""] and body[1][-1] == "failed: boom" and set(body[1][6:-1]) == {"–"}
+
+
+def test_figures_choose_no_backend_and_never_load_pyplot(tmp_path):
+    script = f"""
+import sys
+import numpy as np, pandas as pd, matplotlib
+def refuse(*args, **kwargs):
+    raise AssertionError("a library function chose the process's backend")
+matplotlib.use = refuse
+from benchmarks.report import figures
+frame = pd.DataFrame({{"slope_true": np.zeros(20), "slope_pred": np.linspace(-1, 1, 20)}})
+trial = {{"best_val_loss": 0.5, "history": {{"val_loss": [0.9, 0.5, 0.6]}}}}
+doc = {{"spec": {{"estimator": "x"}}, "trials": [trial], "test": {{"slope": {{"mean": 0.0, "std": 0.6}}}}}}
+paths = figures.run_figures(__import__("pathlib").Path({str(tmp_path)!r}), doc, frame, ["slope"])
+assert all(p.stat().st_size > 0 for p in paths), paths
+assert "matplotlib.pyplot" not in sys.modules
+"""
+    subprocess.run([sys.executable, "-c", script], check=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "error_histograms.png",
+        "test_predictions.png",
+        "validation_loss.png",
+    ]

@@ -8,7 +8,9 @@ import pytest
 from benchmarks.cli import main
 from benchmarks.harness import suite_runner
 from benchmarks.harness.suite import load
-from benchmarks.report.report import findings, write_report
+from benchmarks.report.aggregate import CellRow, TargetErrors
+from benchmarks.report.report import write_report
+from benchmarks.report.thesis import findings
 from simulation.errors import ConfigError
 
 
@@ -222,21 +224,20 @@ def test_report_is_written_with_embedded_figures(small_suite):
 
 def _row(cell, window=30, features="all", targets="both", width=128, slope=0.1, compliance=0.1, val=0.05):
     def target(sigma):
-        return {"mean": 0.0, "std": sigma, "std_ci": (sigma, sigma)}
+        return TargetErrors(mean=0.0, std=sigma, std_ci=(sigma, sigma))
 
-    return {
-        "cell": cell,
-        "status": "ok",
-        "estimator": "lstm",
-        "window": window,
-        "width": width,
-        "features": features,
-        "targets": targets,
-        "val_min": val,
-        "val_trials": [val],
-        "slope": target(slope),
-        "compliance": target(compliance),
-    }
+    return CellRow(
+        cell=cell,
+        status="ok",
+        estimator="lstm",
+        window=window,
+        width=width,
+        features=features,
+        targets=targets,
+        val_min=val,
+        val_trials=(val,),
+        errors={"slope": target(slope), "compliance": target(compliance)},
+    )
 
 
 def test_findings_are_computed_from_the_numbers():

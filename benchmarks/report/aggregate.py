@@ -1,0 +1,173 @@
+"""From a finished suite folder's results to one typed row per cell, and the cells' own documents.
+
+``cell_rows`` condenses the long-form ``results.parquet`` (one value a row) into a ``CellRow`` per
+cell: the validation losses of its trials and, per target, the selected trial's test errors with the
+trials' spread. Ranking, tables, the thesis comparison and the figures all read these rows, so the
+shape of a row is declared here once. ``cell_documents`` reads what the rows do not hold (each
+finished cell's ``metrics.json`` and test predictions), through ``benchmarks.harness.suite_files``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.harness import metrics, suite_files
+from simulation.vocabulary import TARGETS
+
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class TargetErrors:
+    """One target's test errors in a cell. ``mean``, ``std`` (normalised by the training labels' σ),
+    ``std_phys`` (in the target's unit) and ``std_far``/``std_near`` (away from / near a segment
+    boundary) are the selected trial's; ``std_trials`` is every trial's σ and ``std_ci`` a bootstrap
+    interval of their mean. A metric the results do not hold reads as nan (printed as "–")."""
+
+    mean: float
+    std: float
+    std_phys: float = NAN
+    std_far: float = NAN
+    std_near: float = NAN
+    std_trials: tuple[float, ...] = ()
+    std_ci: tuple[float, float] = (NAN, NAN)
+
+
+@dataclass(frozen=True)
+class CellRow:
+    """One cell of a suite, summarised. ``note`` says why a cell did not finish. The spec fields
+    (estimator … targets) are None for a cell with no rows in the results; the numbers are nan and
+    ``errors`` empty for a cell that did not finish. ``errors`` holds the targets the cell estimates."""
+
+    cell: str
+    status: str
+    note: str = ""
+    estimator: str | None = None
+    window: int | None = None
+    width: int | None = None
+    features: str | None = None
+    targets: str | None = None
+    val_trials: tuple[float, ...] = ()
+    val_min: float = NAN
+    val_mean: float = NAN
+    val_ci: tuple[float, float] = (NAN, NAN)
+    n_params: float = NAN
+    train_seconds: float = NAN
+    errors: dict[str, TargetErrors] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """Whether the cell finished (only finished cells have numbers)."""
+        return self.status == "ok"
+
+
+@dataclass(frozen=True)
+class CellDocument:
+    """A finished cell's run: its ``metrics.json`` and its test predictions (one row a test window)."""
+
+    metrics: dict[str, Any]
+    predictions: pd.DataFrame
+
+
+#: target -> {line label: (bin centres, error σ per bin)}
+BoundarySeries = dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
+
+
+def finished(rows: list[CellRow]) -> dict[str, CellRow]:
+    """The finished cells by name, in the suite's order."""
+    return {r.cell: r for r in rows if r.ok}
+
+
+def _int(value: Any) -> int | None:
+    return None if value is None or pd.isna(value) else int(value)
+
+
+def _str(value: Any) -> str | None:
+    return None if value is None or (isinstance(value, float) and np.isnan(value)) else str(value)
+
+
+def _target_errors(part: pd.DataFrame, selected: pd.DataFrame, target: str) -> TargetErrors | None:
+    target_rows = selected[selected["target"] == target]
+    if target_rows.empty:
+        return None
+    values = dict(zip(target_rows["metric"], target_rows["value"]))
+    trials = part[(part["target"] == target) & (part["metric"] == "std")]["value"].to_numpy()
+    return TargetErrors(
+        mean=values["mean"],
+        std=values["std"],
+        std_phys=values.get("std_phys", NAN),
+        std_far=values.get("std_far", NAN),
+        std_near=values.get("std_near", NAN),
+        std_trials=tuple(trials.tolist()),
+        std_ci=metrics.bootstrap_ci(trials),
+    )
+
+
+def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
+    """One cell's row from its entry in ``suite.json`` and its rows of the long-form results."""
+    spec: dict[str, Any] = {}
+    if not part.empty:
+        first = part.iloc[0]
+        spec = {
+            "estimator": _str(first["estimator"]),
+            "window": _int(first["window"]),
+            "width": _int(first["width"]),
+            "features": _str(first["features"]),
+            "targets": _str(first["targets"]),
+        }
+    row = CellRow(cell=cell["name"], status=cell["status"], note=cell.get("reason") or cell.get("error") or "", **spec)
+    if not row.ok:
+        return row
+    val = part[part["metric"] == "best_val_loss"].sort_values("trial")["value"].to_numpy()
+    selected = part[part["selected"] == True]  # noqa: E712 - pandas boolean mask
+    errors = {t: e for t in TARGETS if (e := _target_errors(part, selected, t)) is not None}
+    return replace(
+        row,
+        errors=errors,
+        val_trials=tuple(val.tolist()),
+        val_min=float(np.min(val)),
+        val_mean=float(np.mean(val)),
+        val_ci=metrics.bootstrap_ci(val),
+        n_params=float(selected.loc[selected["metric"] == "n_params", "value"].iloc[0]),
+        train_seconds=float(part.loc[part["metric"] == "train_seconds", "value"].mean()),
+    )
+
+
+def cell_rows(results: pd.DataFrame, suite_doc: dict[str, Any]) -> list[CellRow]:
+    """One summary row per cell of ``suite.json``, in its order, from the long-form results."""
+    return [cell_row(cell, results[results["cell"] == cell["name"]]) for cell in suite_doc["cells"]]
+
+
+def cell_documents(folder: Path, suite_doc: dict[str, Any]) -> dict[str, CellDocument]:
+    """Each finished cell's metrics and predictions, by cell name."""
+    out = {}
+    for cell in suite_doc["cells"]:
+        if cell["status"] == "ok":
+            doc = suite_files.read_cell_run(folder, cell)
+            out[cell["name"]] = CellDocument(metrics=doc["metrics"], predictions=doc["predictions"])
+    return out
+
+
+BOUNDARY_EDGES = np.arange(-2.0, 2.0001, 0.25)
+
+
+def boundary_series(labelled: list[tuple[str, CellRow]], docs: dict[str, CellDocument]) -> BoundarySeries:
+    """target -> {label: (bin centres, error σ)} over the hip-to-boundary distance, one line per
+    labelled row (``report`` chooses which rows: one per estimator when there is a ranking)."""
+    centres = (BOUNDARY_EDGES[:-1] + BOUNDARY_EDGES[1:]) / 2
+    out: BoundarySeries = {t: {} for t in TARGETS}
+    for label, row in labelled:
+        frame = docs[row.cell].predictions
+        for target in TARGETS:
+            if f"{target}_pred" in frame:
+                error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
+                out[target][label] = (
+                    centres,
+                    metrics.binned_std(error, frame["boundary_dist"].to_numpy(), BOUNDARY_EDGES),
+                )
+    return out

@@ -1,0 +1,111 @@
+"""The report's tables as (header, body) of strings: the cells, the ranking and σ against window.
+
+Each function formats rows that ``aggregate`` and ``ranking`` computed; nothing here computes a
+number beyond a mean of trials. ``render`` turns a table into markdown or HTML.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from simulation.vocabulary import TARGETS
+
+from . import ranking
+from .aggregate import CellDocument, CellRow
+
+#: A table: its header and its rows, every cell a string.
+Table = tuple[list[str], list[list[str]]]
+
+#: Decimals of a physical σ in the tables, per target in TARGETS' order (degrees, then N/m).
+PHYSICAL_DIGITS: dict[str, int] = dict(zip(TARGETS, (3, 1)))
+
+DASH = "–"
+
+
+def fmt(value: float | None, digits: int = 4) -> str:
+    """A number as the tables print it: "–" for none or not finite, thousands separators for an
+    integer count above 100, else ``digits`` decimals."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return DASH
+    if isinstance(value, (int, np.integer)) or (isinstance(value, float) and value.is_integer() and abs(value) > 100):
+        return f"{int(value):,}"
+    return f"{value:.{digits}f}"
+
+
+def _text(value: object) -> str:
+    return "" if value is None else str(value)
+
+
+def cells_table(rows: list[CellRow]) -> Table:
+    """Every cell: its spec, validation losses, each target's test errors, size, cost and status."""
+    header = ["cell", "estimator", "window", "width", "features", "targets", "val loss min", "val loss mean [95% CI]"]
+    for target, unit in TARGETS.items():
+        header += [f"{target} μ", f"{target} σ", f"{target} σ ({unit})"]
+    header += ["params", "train s/trial", "status"]
+    spec = ("estimator", "window", "width", "features", "targets")
+    body = []
+    for r in rows:
+        if not r.ok:
+            named = [r.cell] + [_text(getattr(r, k)) for k in spec]
+            body.append(named + [DASH] * (len(header) - len(named) - 1) + [f"{r.status}: {r.note}"])
+            continue
+        lo, hi = r.val_ci
+        cells = [r.cell] + [_text(getattr(r, k)) for k in spec]
+        cells += [fmt(r.val_min), f"{fmt(r.val_mean)} [{fmt(lo)}, {fmt(hi)}]"]
+        for target in TARGETS:
+            t = r.errors.get(target)
+            cells += [fmt(t.mean), fmt(t.std), fmt(t.std_phys, PHYSICAL_DIGITS[target])] if t else [DASH] * 3
+        cells += [fmt(r.n_params), fmt(r.train_seconds, 1), "ok"]
+        body.append(cells)
+    return header, body
+
+
+def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[str, Table] | None:
+    """The estimators ranked at the shared window, with its title; None with nothing to rank."""
+    table = ranking.comparable(rows)
+    window = ranking.ranking_window(table)
+    if window is None:
+        return None
+    header = ["rank", "estimator", "mean σ"]
+    for target, unit in TARGETS.items():
+        header += [f"{target} σ", f"{target} σ ({unit})", f"{target} σ, trials' mean [95% CI]"]
+    header += [f"σ far / near {target}" for target in TARGETS]
+    header += ["val loss min", "trials", "params", "train s/trial", "predict µs/window"]
+    body = []
+    for k, r in enumerate(ranking.ranked(table, window), start=1):
+        line = [str(k), str(r.estimator), fmt(ranking.score(r))]
+        for target in TARGETS:
+            t = r.errors[target]
+            lo, hi = t.std_ci
+            trials = float(np.mean(t.std_trials)) if t.std_trials else float("nan")
+            line += [
+                fmt(t.std),
+                fmt(t.std_phys, PHYSICAL_DIGITS[target]),
+                f"{fmt(trials)} [{fmt(lo)}, {fmt(hi)}]",
+            ]
+        line += [f"{fmt(r.errors[t].std_far, 3)} / {fmt(r.errors[t].std_near, 3)}" for t in TARGETS]
+        predict = docs[r.cell].metrics.get("predict_us_per_window")
+        line += [
+            fmt(r.val_min),
+            str(len(r.val_trials)),
+            fmt(r.n_params) if r.n_params else DASH,
+            fmt(r.train_seconds, 1),
+            f"{predict:,.0f}" if predict is not None else DASH,
+        ]
+        body.append(line)
+    return f"Estimators ranked at window {window}", (header, body)
+
+
+def window_table(rows: list[CellRow]) -> Table | None:
+    """σ per target at each window, for the estimators run at two windows or more; None without."""
+    windows, multi = ranking.window_table(ranking.comparable(rows))
+    if not multi:
+        return None
+    header = ["estimator"] + [f"{t} σ @ {w}" for t in TARGETS for w in windows]
+    body = [
+        [name] + [fmt(cells[w].errors[t].std, 3) if w in cells else DASH for t in TARGETS for w in windows]
+        for name, cells in sorted(multi.items(), key=lambda kv: ranking.score(kv[1][max(kv[1])]))
+    ]
+    return header, body

@@ -1,0 +1,200 @@
+"""Everything the report says about the thesis: its published figures, our numbers beside them, its
+Table 5.1 on our data, and its chapter-5 conclusions checked against our numbers.
+
+``PUBLISHED`` holds the thesis's own numbers (Table 5.1 and the captions of Figs. 5.3-5.11), not
+ours: the report prints them beside our measurements and the ratio ours / thesis. ``val_loss`` is the
+lowest validation loss quoted in the text (sections 5.2-5.6) or, where the text gives none, Table 5.1
+or the author's code's logs; ``mu`` / ``sigma`` are test errors in normalised units. Cells are matched
+to the thesis's experiments by name (the cells of the ``thesis`` suite).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from benchmarks.harness.spec import RunSpec
+from simulation.vocabulary import TARGETS
+
+from .aggregate import CellRow, finished
+from .tables import DASH, Table, fmt
+
+
+@dataclass(frozen=True)
+class Published:
+    """One experiment's figures as the thesis publishes them; ``mu``/``sigma`` per target it estimates."""
+
+    figure: str
+    val_loss: float
+    mu: dict[str, float]
+    sigma: dict[str, float]
+    val_trials: tuple[float, ...] = ()
+
+
+def _both(
+    figure: str,
+    val_loss: float,
+    mu: tuple[float, float],
+    sigma: tuple[float, float],
+    val_trials: tuple[float, ...] = (),
+) -> Published:
+    """An experiment on both targets; ``mu`` and ``sigma`` in TARGETS' order."""
+    return Published(figure, val_loss, dict(zip(TARGETS, mu)), dict(zip(TARGETS, sigma)), val_trials)
+
+
+_SLOPE, _COMPLIANCE = TARGETS
+
+#: cell name in the ``thesis`` suite -> published figures (mu, sigma pairs in TARGETS' order).
+PUBLISHED: dict[str, Published] = {
+    "shared": _both("5.3", 0.0481, (0.006, -0.001), (0.084, 0.113), (0.0453, 0.0482, 0.0509)),
+    "separate_slope": Published("5.5", 0.015, {_SLOPE: -0.002}, {_SLOPE: 0.072}, (0.0169, 0.0177, 0.0159)),
+    "separate_compliance": Published(
+        "5.4", 0.031, {_COMPLIANCE: 0.027}, {_COMPLIANCE: 0.118}, (0.0314, 0.0329, 0.0320)
+    ),
+    "half_width": _both("5.6", 0.053, (0.008, -0.020), (0.094, 0.124)),
+    "window[window=15]": _both("5.7", 0.057, (0.001, -0.009), (0.144, 0.235)),
+    "window[window=7]": _both("5.8", 0.080, (0.016, 0.025), (0.151, 0.242)),
+    "window[window=3]": _both("5.9", 0.17, (-0.131, 0.161), (0.334, 0.406)),
+    "state_only": _both("5.10", 0.111, (0.00178, -0.005), (0.120, 0.152)),
+    "forces_only": _both("5.11", 0.100, (0.028, -0.014), (0.146, 0.140)),
+}
+
+#: The mean-label baseline's validation loss in the thesis (section 5.2.1), summed over both targets.
+MEAN_BASELINE_VAL_LOSS = 1.892
+
+#: The thesis's network; its ablations vary one of the spec's defaults at a time.
+NETWORK = "lstm"
+#: The spec of the thesis's network at the defaults its ablations start from.
+SPEC = RunSpec(estimator=NETWORK)
+_VARIED = ("window", "width", "features", "targets")
+
+
+def ablation(rows: list[CellRow], varied: str) -> list[CellRow]:
+    """The finished cells of the thesis's network at the spec's defaults except for ``varied``."""
+    return [
+        r
+        for r in rows
+        if r.ok and r.estimator == NETWORK and all(getattr(r, k) == getattr(SPEC, k) for k in _VARIED if k != varied)
+    ]
+
+
+def comparison_table(rows: list[CellRow]) -> Table | None:
+    """Our lowest validation loss and test σ beside the thesis's, with the ratios; None when no cell
+    is named as one of the thesis's experiments."""
+    by_name = finished(rows)
+    present = [name for name in PUBLISHED if name in by_name]
+    if not present:
+        return None
+    header = ["cell (thesis figure)", "val loss ours", "thesis", "ratio"]
+    for target in TARGETS:
+        header += [f"{target} σ ours", "thesis", "ratio"]
+    body = []
+    for name in present:
+        ours, ref = by_name[name], PUBLISHED[name]
+        line = [
+            f"{name} (Fig. {ref.figure})",
+            fmt(ours.val_min),
+            fmt(ref.val_loss),
+            fmt(ours.val_min / ref.val_loss, 2),
+        ]
+        for target in TARGETS:
+            errors = ours.errors.get(target)
+            if target in ref.sigma and errors:
+                line += [fmt(errors.std), fmt(ref.sigma[target]), fmt(errors.std / ref.sigma[target], 2)]
+            else:
+                line += [DASH] * 3
+        body.append(line)
+    return header, body
+
+
+#: Table 5.1's rows: its label -> the cell of the thesis suite.
+_TABLE_5_1 = {"Slope": "separate_slope", "Compliance": "separate_compliance", "Shared": "shared"}
+
+
+def table_5_1(rows: list[CellRow], with_thesis: bool = True) -> Table | None:
+    """Table 5.1 on our data: each trial's validation loss for the shared and the separate networks,
+    and the separate ones summed; the thesis's trials in a last column unless ``with_thesis`` is off.
+    None unless the three cells finished."""
+    by_name = finished(rows)
+    if not all(n in by_name for n in _TABLE_5_1.values()):
+        return None
+    trials = max(len(by_name[n].val_trials) for n in _TABLE_5_1.values())
+    header = ["test"] + [f"trial {k + 1}" for k in range(trials)] + ["thesis trials"]
+    body = []
+
+    def line(label: str, ours: list[float], theirs: list[float]) -> list[str]:
+        return [label] + [fmt(v) for v in ours] + [DASH] * (trials - len(ours)) + [", ".join(fmt(v) for v in theirs)]
+
+    for label, name in _TABLE_5_1.items():
+        body.append(line(label, list(by_name[name].val_trials), list(PUBLISHED[name].val_trials)))
+    first, second = _TABLE_5_1["Slope"], _TABLE_5_1["Compliance"]
+    summed = [a + b for a, b in zip(by_name[first].val_trials, by_name[second].val_trials)]
+    published = [a + b for a, b in zip(PUBLISHED[first].val_trials, PUBLISHED[second].val_trials)]
+    body.append(line("Slope + Compliance", summed, published))
+    if not with_thesis:
+        return header[:-1], [row[:-1] for row in body]
+    return header, body
+
+
+def _verdict(holds: bool) -> str:
+    return "holds" if holds else "does not hold"
+
+
+def findings(rows: list[CellRow]) -> list[str]:
+    """The thesis's conclusions, each checked against our numbers (section 5.7). Its sentences name
+    the two targets, as the thesis does."""
+    ok = finished(rows)
+    out = []
+    slope, compliance = TARGETS
+
+    def sigma(name: str, target: str) -> float | None:
+        errors = ok[name].errors.get(target) if name in ok else None
+        return errors.std if errors else None
+
+    def known(name: str, target: str) -> float:
+        value = sigma(name, target)
+        if value is None:  # a thesis cell run on the other target only: there is no conclusion to check
+            raise ValueError(f"cell {name!r} has no {target} errors to set beside the thesis's conclusions")
+        return value
+
+    windows = sorted(ablation(rows, "window"), key=lambda r: r.window or 0)
+    if len({r.window for r in windows}) >= 2:
+        for target in TARGETS:
+            series = [(r.window, r.errors[target].std) for r in windows if r.errors.get(target)]
+            monotone = all(b[1] <= a[1] for a, b in zip(series, series[1:]))
+            out.append(
+                f"Longer windows estimate {target} better: {_verdict(monotone)} "
+                f"(σ by window: {', '.join(f'{w}: {s:.3f}' for w, s in series)})."
+            )
+    if "shared" in ok and "half_width" in ok:
+        worse = all((sigma("half_width", t) or 0) >= (sigma("shared", t) or 0) for t in TARGETS)
+        out.append(
+            f"Half width is worse: {_verdict(worse)} (σ "
+            + ", ".join(f"{t} {known('half_width', t):.3f} vs {known('shared', t):.3f}" for t in TARGETS)
+            + f"; val loss {ok['half_width'].val_min:.4f} vs {ok['shared'].val_min:.4f})."
+        )
+    if "state_only" in ok and "forces_only" in ok:
+        s_state, s_forces = known("state_only", slope), known("forces_only", slope)
+        c_state, c_forces = known("state_only", compliance), known("forces_only", compliance)
+        out.append(
+            f"State features carry {slope} better than foot forces: {_verdict(s_state < s_forces)} "
+            f"({slope} σ {s_state:.3f} from state vs {s_forces:.3f} from forces)."
+        )
+        out.append(
+            f"Foot forces carry {compliance} better than state: {_verdict(c_forces < c_state)} "
+            f"({compliance} σ {c_forces:.3f} from forces vs {c_state:.3f} from state)."
+        )
+        if "shared" in ok:
+            better = all(known("shared", t) < min(known("state_only", t), known("forces_only", t)) for t in TARGETS)
+            out.append(
+                f"All features beat either group alone: {_verdict(better)} ("
+                + ", ".join(f"{t} σ {known('shared', t):.3f}" for t in TARGETS)
+                + " with all features)."
+            )
+    if all(n in ok for n in ("shared", "separate_slope", "separate_compliance")):
+        ratios = [known("shared", t) / known(f"separate_{t}", t) for t in TARGETS]
+        about = all(r <= 1.15 for r in ratios)
+        out.append(
+            f"A shared network does about as well as separate ones (within 15 %): {_verdict(about)} "
+            "(σ shared / separate: " + ", ".join(f"{t} {r:.2f}" for t, r in zip(TARGETS, ratios)) + ")."
+        )
+    return out
