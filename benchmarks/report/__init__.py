@@ -7,6 +7,7 @@
 - ``thesis``: everything about the thesis: its published figures beside ours, Table 5.1 on our data,
   its conclusions checked against our numbers.
 - ``figures``: the run's and the suite's PNG figures (matplotlib's Figure API; no pyplot).
+- ``contents``: what a report says, in order (notes, table sections, findings), as a document.
 - ``render``: the report as markdown and as one self-contained HTML page.
 - ``report``: ``write_report`` and ``find_suite_folder``, which put them together.
 """

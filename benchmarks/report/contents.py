@@ -1,0 +1,149 @@
+"""What a report says, as a ``render.Document``: the notes under its title (which suite, data and code
+made the results; where the cells' time went; whether other code made them), its table sections in
+order, and its lists of findings. Every sentence's numbers come from the rows and documents given."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from benchmarks.harness import metrics
+
+from . import ranking, render, tables, thesis
+from .aggregate import CellDocument, CellRow
+
+#: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
+QUICK_BANNER = (
+    "quick profile: a smoke test of the pipeline, not a result; the thesis comparison is left out "
+    "(run the suite on the paper profile for that)"
+)
+
+
+def document(
+    suite_doc: dict[str, Any],
+    results: pd.DataFrame,
+    rows: list[CellRow],
+    docs: dict[str, CellDocument],
+    drawn: list[tuple[Path, str]],
+) -> render.Document:
+    """The report of a suite: ``suite.json``'s document, the long-form results, the cell rows and
+    documents made from them, and the figures drawn from them (files and captions)."""
+    # A quick profile is a smoke test of the pipeline: its numbers mean nothing beside the thesis's.
+    smoke_test = suite_doc.get("profile") == "quick"
+    compared = ranking.findings(ranking.comparable(rows), {n: d.predictions for n, d in docs.items()})
+    return render.Document(
+        title=f"Report: {suite_doc['suite']}",
+        banner=QUICK_BANNER if smoke_test else "",
+        notes=[_stamp(suite_doc), _cost(results, suite_doc), _version_note(suite_doc)],
+        sections=_sections(rows, docs, smoke_test),
+        lists=[
+            ("Estimators compared (computed from the numbers above)", compared),
+            (
+                "The thesis's conclusions on our data (computed from the numbers above)",
+                [] if smoke_test else thesis.findings(rows),
+            ),
+        ],
+        closing=(
+            [f"{len(suite_doc['stale_cells'])} cell folder(s) from another code version or spec are not included."]
+            if suite_doc.get("stale_cells")
+            else []
+        ),
+        figures=drawn,
+    )
+
+
+def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bool) -> list[render.Section]:
+    """The table sections in the report's order: the ranking, σ against window, the cells, then the
+    thesis's Table 5.1 and (not for a smoke test) its published figures."""
+    out = []
+    ranked = tables.ranking_table(rows, docs)
+    if ranked:
+        out.append(
+            render.Section(
+                ranked[0],
+                ranked[1],
+                "Sorted by the mean over targets of the selected trial's test σ "
+                "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
+                "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
+                f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
+                "median time to estimate one window at a time, as a walking agent would.",
+            )
+        )
+    by_window = tables.window_table(rows)
+    if by_window:
+        out.append(
+            render.Section(
+                "σ against window, per estimator",
+                by_window,
+                "The selected trial's test σ (normalised) at each window it was run at.",
+            )
+        )
+    n_test = next(iter(docs.values())).metrics["n_test"] if docs else 0
+    out.append(
+        render.Section(
+            "Cells",
+            tables.cells_table(rows),
+            "Validation loss: lowest over trials, and the mean over trials with a "
+            "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
+            f"{n_test} test windows, normalised by the training labels' σ, and σ in physical units.",
+        )
+    )
+    table_5_1 = thesis.table_5_1(rows, with_thesis=not smoke_test)
+    if table_5_1:
+        out.append(
+            render.Section(
+                "Table 5.1 on our data: validation losses per trial, shared against separate",
+                table_5_1,
+                "" if smoke_test else "The last column is the thesis's own Table 5.1.",
+            )
+        )
+    published = None if smoke_test else thesis.comparison_table(rows)
+    if published:
+        out.append(
+            render.Section(
+                "Beside the thesis's published figures",
+                published,
+                "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
+                f"(normalised units). The thesis's mean-label validation loss was {thesis.MEAN_BASELINE_VAL_LOSS}.",
+            )
+        )
+    return out
+
+
+def _stamp(suite_doc: dict[str, Any]) -> str:
+    """Which suite, data, code and command made these results."""
+    commit = suite_doc.get("commit") or "not recorded"
+    return (
+        f"Suite `{suite_doc['suite']}` on the `{suite_doc['profile']}` profile, "
+        f"dataset {suite_doc['dataset_hash'][:16]}, "
+        f"code {suite_doc['code_version']}, commit {commit}; produced by `bench suite {suite_doc['suite']} --profile "
+        f"{suite_doc['profile']} --jobs {suite_doc['jobs']}` ({suite_doc['wall_seconds']:.0f} s wall for the "
+        f"{suite_doc['cells_run']} cells it ran; {suite_doc['cell_seconds']:.0f} s in cells in all)."
+    )
+
+
+def _cost(results: pd.DataFrame, suite_doc: dict[str, Any]) -> str:
+    """How the cells' time splits between the estimators' fit() and the harness ("" with no time)."""
+    train_total = float(results.loc[results["metric"] == "train_seconds", "value"].sum())
+    cell_total = float(sum(c.get("seconds") or 0 for c in suite_doc["cells"]))
+    if not cell_total:
+        return ""
+    return (
+        f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
+        f"estimators' fit(); the rest is the harness (data loading, testing, writing)."
+    )
+
+
+def _version_note(suite_doc: dict[str, Any]) -> str:
+    """A note when the code reading the results is not the code that made them ("" when it is)."""
+    from benchmarks.harness.runner import code_version
+
+    current = code_version()
+    if current == suite_doc["code_version"]:
+        return ""
+    return (
+        f"These results were made by code version {suite_doc['code_version']}; the code reading them "
+        f"now is {current}. A rerun of the suite would run its cells again."
+    )
