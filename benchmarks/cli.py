@@ -194,7 +194,7 @@ def _list(args) -> int:
 
 
 def _check(args) -> int:
-    from .harness.check import check
+    from .check import check
 
     _warn_conflicts(args.name)
     passed, declined = check(args.name)
@@ -233,7 +233,7 @@ def _add_suite(sub) -> None:
     report.add_argument("--profile", help="with a suite name: which profile's folder (default: the one there is)")
     report.set_defaults(func=_report)
     reg = sub.add_parser("regress", help="compare a quick suite's accuracy with the committed baseline")
-    reg.add_argument("--baseline", default="results/baseline/quick.json")
+    reg.add_argument("--baseline", help="the baseline file (default: results/baseline/quick.json of this checkout)")
     reg.add_argument("--update", action="store_true", help="rewrite the baseline, showing the diff")
     reg.add_argument("--out", help="the regress suite's folder (default: in the cache)")
     reg.add_argument("--suite", default="regress", help="the suite to run against the baseline (default: regress)")

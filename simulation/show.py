@@ -79,11 +79,15 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
         outputs.check_location(target, "the figures folder")
     else:
         outputs.claim(target, outputs.FIGURES, "--out" if out is not None else "the figures folder")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # Figures drawn on their own Agg canvas: no pyplot state, no process-wide backend switch.
     from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    def new_figure(figsize: tuple[float, float]) -> Figure:
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig
 
     frame = load_split(folder, split)
     if frame.empty:
@@ -97,7 +101,8 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     written = []
 
     # Fig. 1.1: chosen features against time, with the labels.
-    fig, axes = plt.subplots(len(FEATURES_SHOWN) + 2, 1, figsize=(9, 11), sharex=True)
+    fig = new_figure((9, 11))
+    axes = fig.subplots(len(FEATURES_SHOWN) + 2, 1, sharex=True)
     for ax, name in zip(axes, FEATURES_SHOWN):
         ax.plot(walk["t"], walk[name], lw=0.8)
         ax.set_ylabel(f"{name}\n[{units[name]}]", fontsize=8)
@@ -110,7 +115,6 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     fig.tight_layout()
     written.append(out / "features.png")
     fig.savefig(written[-1], dpi=90)
-    plt.close(fig)
 
     # Fig. 1.2: the walker at several instants, foot forces drawn; and the GIF.
     terrain, frames, replay = _replay(manifest, episode, gif_seconds)
@@ -123,7 +127,8 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     ):
         raise DatasetError(f"walk {episode} does not replay to the stored samples (made by other code?)")
     picks = np.linspace(0, len(frames) - 1, 6).astype(int)
-    fig, axes = plt.subplots(2, 3, figsize=(10, 6.5))
+    fig = new_figure((10, 6.5))
+    axes = fig.subplots(2, 3)
     for ax, k in zip(axes.ravel(), picks):
         _draw_walker(ax, terrain, frames[k])
         ax.set_title(f"t = {frames[k]['t']:.2f} s, state {frames[k]['state']}", fontsize=9)
@@ -131,9 +136,9 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     fig.tight_layout()
     written.append(out / "walker.png")
     fig.savefig(written[-1], dpi=90)
-    plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 4))
+    fig = new_figure((5, 4))
+    ax = fig.subplots()
     step = 2  # 15 frames a second
 
     def draw(k):
@@ -144,5 +149,4 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     animation = FuncAnimation(fig, draw, frames=range(0, len(frames), step))
     written.append(out / "walk.gif")
     animation.save(written[-1], writer=PillowWriter(fps=15), dpi=60)
-    plt.close(fig)
     return written

@@ -35,7 +35,8 @@ from simulation.errors import ConfigError, WalkbenchError
 from . import numerics
 from .suite_runner import RESULTS
 
-DEFAULT_BASELINE = Path("results/baseline/quick.json")
+#: The committed baseline of the checkout this code runs from (not of the working directory).
+DEFAULT_BASELINE = Path(__file__).resolve().parents[2] / "results" / "baseline" / "quick.json"
 SUITE = "regress"
 GATED = ("best_val_loss", "std", "rmse", "mae")
 NUMERICS = "numerics.json"  # what the run's process computed with, written beside its suite.json
@@ -290,9 +291,11 @@ def default_folder(suite: str) -> Path:
     return cache.cache_root() / "regress" / f"{Path(suite).stem}-quick"
 
 
-def regress(baseline_path=DEFAULT_BASELINE, *, update: bool = False, out=None, suite: str = SUITE, log=print) -> int:
+def regress(
+    baseline_path: str | Path | None = None, *, update: bool = False, out=None, suite: str = SUITE, log=print
+) -> int:
     """Run the regress suite with pinned numerics, compare (or ``update`` the baseline); return the exit code."""
-    baseline_path = Path(baseline_path)
+    baseline_path = Path(baseline_path) if baseline_path is not None else DEFAULT_BASELINE
     baseline = _replaceable_baseline(baseline_path) if update else load_baseline(baseline_path)
     from .suite import load
 

@@ -41,7 +41,6 @@ Figures = Callable[[Path, dict, Any, list[str]], object]
 
 TEST_WINDOWS = 2000
 VAL_WINDOWS = 4000
-SPEC_FLAGS = ("window", "width", "features", "targets", "epochs", "patience")
 
 
 class Skipped(ConfigError):

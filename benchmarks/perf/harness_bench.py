@@ -3,7 +3,7 @@ and one streaming ``predict`` against the bare model's forward call, timed side 
 
     python benchmarks/perf/harness_bench.py [--data DIR] [--repeats 3] [--threads 2]
 
-Targets (the estimators issue): epoch ratio <= 1.1, streaming ratio <= 2. Both loops train the
+Targets: epoch ratio <= 1.1, streaming ratio <= 2. Both loops train the
 same model (2 x LSTM 128 + two heads) on batches of 32 windows of 30 samples, 530 batches; the
 bare loop draws its batches from windows materialised up front as one tensor, so it pays nothing
 for windowing. The harness epoch is timed without its validation pass (reported separately).

@@ -242,3 +242,12 @@ def test_an_interrupted_regress_stops_its_child(processes):
 
     left = [p for p in processes.descendants(os.getpid()) if b"walkbench-test-child" in cmdline(p)]
     assert not left, "the child outlived the interrupt"
+
+
+def test_the_default_baseline_is_the_checkouts_whatever_the_working_directory(tmp_path, monkeypatch):
+    from benchmarks.harness import regress
+
+    monkeypatch.chdir(tmp_path)  # no results/ here: a path relative to the working directory would miss
+    root = Path(regress.__file__).resolve().parents[2]
+    assert regress.DEFAULT_BASELINE == root / "results" / "baseline" / "quick.json"
+    assert regress.load_baseline(regress.DEFAULT_BASELINE)["suite"] == "regress"

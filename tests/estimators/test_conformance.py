@@ -2,7 +2,7 @@
 
 import pytest
 
-from benchmarks.harness.check import assert_conforms
+from benchmarks.check import assert_conforms
 from estimators import registry
 
 

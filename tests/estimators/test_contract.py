@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from benchmarks.harness.check import make_data
+from benchmarks.check import make_data
 from benchmarks.harness.estimator_params import estimator_params
 from benchmarks.harness.spec import RunSpec
 from estimators import registry
@@ -167,7 +167,7 @@ def test_the_runner_and_the_svm_never_import_torch():
     code = (
         "import sys\n"
         "import benchmarks.harness.runner, benchmarks.harness.estimator_params\n"
-        "from benchmarks.harness.check import make_data\n"
+        "from benchmarks.check import make_data\n"
         "from estimators.svm import SVM\n"
         "train, val = make_data(window=3)\n"
         "SVM(**SVM.test_params()).fit(train, val).predict(train.X)\n"

@@ -51,9 +51,9 @@ def test_two_plugins_of_one_name_the_second_is_refused(install_plugin):
 
 def test_a_shadowing_plugin_warns_on_check_estimator(install_plugin, capsys, monkeypatch):
     install_plugin("wb-shadow2", {"wb_shadow2.py": GOOD.format(name="mean")}, {"mean": "wb_shadow2:Good"})
-    import benchmarks.harness.check
+    import benchmarks.check
 
-    monkeypatch.setattr(benchmarks.harness.check, "check", lambda name: (["check_x"], []))
+    monkeypatch.setattr(benchmarks.check, "check", lambda name: (["check_x"], []))
     assert main(["check-estimator", "mean"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("bench: warning: plugin estimator 'mean' (wb_shadow2:Good")
