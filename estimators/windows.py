@@ -8,6 +8,7 @@ crosses two walks. Features and targets are already selected and z-scored by the
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -133,22 +134,7 @@ class WindowSet:
 
     def subset(self, index: Any) -> WindowSet:
         """The same walks with only some windows (index into ``range(len(self))``)."""
-        return WindowSet(
-            self.features,
-            self.targets,
-            self.walk_starts,
-            self.window,
-            self.schema,
-            self.target_names,
-            self.feature_mean,
-            self.feature_std,
-            self.target_mean,
-            self.target_std,
-            self.manifest,
-            self.meta,
-            ends=self.ends[np.asarray(index)],
-            info=self.info,
-        )
+        return dataclasses.replace(self, ends=self.ends[np.asarray(index)])
 
     def evenly_spaced(self, n: int) -> WindowSet:
         """``n`` windows evenly spaced over the set (all of them if there are fewer)."""
@@ -158,21 +144,7 @@ class WindowSet:
 
     def with_window(self, window: int) -> WindowSet:
         """The same samples cut into windows of another length."""
-        return WindowSet(
-            self.features,
-            self.targets,
-            self.walk_starts,
-            window,
-            self.schema,
-            self.target_names,
-            self.feature_mean,
-            self.feature_std,
-            self.target_mean,
-            self.target_std,
-            self.manifest,
-            self.meta,
-            info=self.info,
-        )
+        return dataclasses.replace(self, window=window, ends=None)  # type: ignore[arg-type]  # recomputed
 
     def walk_of(self) -> np.ndarray:
         """Which walk (0-based, in this set) each window's last sample belongs to, ``(n,)``."""

@@ -44,8 +44,7 @@ class TrialResult:
 
     @classmethod
     def from_document(cls, document: Mapping[str, Any]) -> TrialResult:
-        values: dict[str, Any] = {f.name: document.get(f.name) for f in dataclasses.fields(cls)}
-        return cls(**values)
+        return cls(**_field_values(cls, document))
 
 
 @dataclass(frozen=True)
@@ -187,8 +186,7 @@ class CellRecord:
 
     @classmethod
     def from_document(cls, document: Mapping[str, Any]) -> CellRecord:
-        values: dict[str, Any] = {f.name: document.get(f.name) for f in dataclasses.fields(cls)}
-        return cls(**values)
+        return cls(**_field_values(cls, document))
 
 
 @dataclass(frozen=True)
@@ -256,3 +254,8 @@ def result_rows(cell: CellRecord, result: RunResult | None) -> list[ResultRow]:
             for target, metric, value in numbers
         ]
     return rows
+
+
+def _field_values(cls: type, document: Mapping[str, Any]) -> dict[str, Any]:
+    """A record's fields from a document, None for each one it lacks."""
+    return {f.name: document.get(f.name) for f in dataclasses.fields(cls)}
