@@ -18,6 +18,23 @@ def tiny_dataset():
     return generate(make_config("quick", episodes=3, seconds=4.0, seed=11))
 
 
+#: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model.
+NETWORK_SMALL = ("--width", "8", "--epochs", "1", "--param", "batches_per_epoch=4", "--param", "val_windows=64")
+SMALL = {"ekf": ("--param", "n_models=1")}
+
+
+@pytest.fixture(scope="session")
+def small_settings():
+    """``small_settings(name)``: the ``bench run`` flags that make a run of estimator ``name`` small and fast
+    (the full-width networks run in the conformance test of the thesis's LSTM and in ``slow`` tests)."""
+    from estimators import registry
+
+    def flags(name: str) -> tuple[str, ...]:
+        return NETWORK_SMALL if registry.load(name).trains_in_epochs else SMALL.get(name, ())
+
+    return flags
+
+
 def write_distribution(folder, dist: str, modules: dict, entry_points: dict, version: str = "0.1"):
     """An installed distribution in ``folder``, as pip would leave it: the modules (``{"pkg/__init__.py":
     source}``), a dist-info with METADATA, ``walkbench.estimators`` entry points and a RECORD."""

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from benchmarks.cli import main
+from estimators import registry
 from simulation.dataset import generate, make_config
 
 TINY = [
@@ -61,6 +62,26 @@ def test_weights_are_plain_arrays_and_eval_of_the_same_data_works(capsys, traine
     code, stdout, err = _run(capsys, "eval", trained, "--data", tiny_dataset)
     assert code == 0, err
     assert "test windows" in stdout
+
+
+@pytest.mark.parametrize("name", sorted(registry.BUILTIN))
+def test_eval_on_the_run_s_own_data_reproduces_its_test_metrics(capsys, tmp_path, tiny_dataset, small_settings, name):
+    """The saved model, loaded again, gives the run's own test metrics on the run's own dataset, bit for bit."""
+    run = tmp_path / name
+    argv = ["run", "--estimator", name, "--profile", "quick", "--window", "5", "--trials", "2"]
+    assert main([*argv, *small_settings(name), "--data", str(tiny_dataset), "--out", str(run)]) == 0
+    document = json.loads((run / "metrics.json").read_text())
+    code, stdout, err = _run(capsys, "eval", run, "--data", tiny_dataset)
+    assert code == 0, err
+    [path] = run.glob("eval-*.json")
+    result = json.loads(path.read_text())
+    assert path.name == f"eval-{document['spec']['dataset_hash'][:12]}.json"
+    assert result["dataset_hash"] == document["spec"]["dataset_hash"]
+    assert result["n_test"] == document["n_test"] > 0
+    assert result["test"] == document["test"]  # every metric, exactly (JSON floats round-trip)
+    assert result["test"] == document["trials"][document["selected_trial"]]["test"]
+    assert result["notes"] == document["notes"]
+    assert f"{document['n_test']} test windows" in stdout
 
 
 def test_a_dataset_with_other_features_is_refused_naming_them(capsys, trained, tmp_path):

@@ -24,10 +24,28 @@ def quick_data():
     return generate(make_config("quick"), jobs=1)
 
 
-@pytest.mark.parametrize("name", sorted(registry.BUILTIN))
-def test_quick_run_of_every_estimator_writes_the_contract(capsys, tmp_path, quick_data, name):
+#: Each built-in estimator twice: small settings on the tiny dataset, and (slow) the quick profile's own
+#: settings on its own dataset (networks 128 wide).
+CONTRACT_CASES = [
+    case
+    for name in sorted(registry.BUILTIN)
+    for case in (
+        pytest.param(name, "small", id=name),
+        pytest.param(name, "quick", id=f"{name}-quick-settings", marks=pytest.mark.slow),
+    )
+]
+
+
+@pytest.mark.parametrize("name, settings", CONTRACT_CASES)
+def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_path, small_settings, name, settings):
+    """The small variant runs on the tiny dataset with small settings; the slow one is the quick profile as is."""
     out = tmp_path / name
-    code, stdout, err = _run(capsys, "run", "--estimator", name, "--profile", "quick", "--trials", 2, "--out", out)
+    if settings == "small":
+        extra = ("--data", request.getfixturevalue("tiny_dataset"), *small_settings(name))
+    else:
+        extra = ("--data", request.getfixturevalue("quick_data"))
+    argv = ("run", "--estimator", name, "--profile", "quick", "--trials", 2, *extra, "--out", out)
+    code, stdout, err = _run(capsys, *argv)
     assert code == 0, err
     document = json.loads((out / "metrics.json").read_text())
     for key in ("spec", "n_params", "trials", "test", "n_test", "predict_us_per_window"):
@@ -56,22 +74,35 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, tmp_path, quic
         assert predictions["slope_pred"].abs().max() < 1e-4
         assert document["test"]["slope"]["std"] == pytest.approx(predictions["slope_true"].std(ddof=0))
     if name in ("lstm", "gru", "mlp"):
-        assert document["trials"][0]["epochs"] >= 1 and document["n_params"] > 0
+        width = 8 if settings == "small" else 128
+        epochs = 1 if settings == "small" else registry.load(name).quick_params()["epochs"]
+        assert document["estimator"]["params"]["width"] == width
+        assert [t["epochs"] for t in document["trials"]] == [epochs, epochs]  # patience never stops it sooner
+        assert document["n_params"] == _network_parameters(name, width, document["spec"]["window"])
     else:
         assert document["trials"][0]["epochs"] is None
     if name in ("svm", "ekf", "mean"):
         assert "width" in document["estimator"]["not_applicable"]
 
 
-def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data):
+def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, small_settings):
     from simulation.dataset import generate, make_config
 
     out = tmp_path / "run"
-    assert _run(capsys, "run", "--estimator", "lstm", "--profile", "quick", "--trials", 1, "--out", out)[0] == 0
+    argv = ("run", "--estimator", "lstm", "--profile", "quick", "--trials", 1, *small_settings("lstm"), "--out", out)
+    assert _run(capsys, *argv)[0] == 0
     other = generate(make_config("quick", episodes=3, seconds=6.0, seed=9, slope_max=8.0), tmp_path / "steep")
     code, stdout, err = _run(capsys, "eval", out, "--data", other)
     assert code == 0, err
     assert "slope" in stdout and list(out.glob("eval-*.json"))
+
+
+def _network_parameters(name: str, width: int, window: int) -> int:
+    """PyTorch's parameter count of the built-in network ``name`` on 45 features and both targets."""
+    from estimators._torch import RecurrentNet, WindowMLP, count_parameters
+
+    net = WindowMLP(window, 45, width, 2, 0.2) if name == "mlp" else RecurrentNet(name, 45, width, 2, 0.2)
+    return count_parameters(net)
 
 
 def test_list_names_every_builtin_without_importing_torch():

@@ -4,12 +4,40 @@ import pytest
 
 from benchmarks.harness.check import assert_conforms
 from estimators import registry
+from estimators.conformance import CHECKS
+
+#: Every check of the suite, in its order: an estimator passes all of them or fails the suite.
+ALL_CHECKS = [check.__name__ for check in CHECKS]
+
+
+def test_the_suite_holds_the_seven_checks():
+    assert ALL_CHECKS == [
+        "check_init_stores_params",
+        "check_get_params_round_trip",
+        "check_predict_before_fit_raises",
+        "check_fit_returns_self_and_output",
+        "check_same_seed_same_predictions",
+        "check_save_load_round_trip",
+        "check_windows_features_and_targets",
+    ]
 
 
 @pytest.mark.parametrize("name", sorted(registry.available()))
 def test_registered_estimator_conforms(name):
-    passed = assert_conforms(name)
-    assert len(passed) >= 7
+    assert assert_conforms(name) == ALL_CHECKS
+
+
+def test_the_thesis_lstm_conforms_at_full_width():
+    """The one conformance run at the thesis's width, 128 units a layer (the other runs are 8 wide)."""
+    from estimators.lstm import LSTM
+
+    class FullWidthLSTM(LSTM):
+        @classmethod
+        def test_params(cls):
+            return {**LSTM.test_params(), "width": 128}
+
+    assert FullWidthLSTM.test_params()["width"] == LSTM().get_params()["width"] == 128
+    assert assert_conforms(FullWidthLSTM) == ALL_CHECKS
 
 
 def test_a_broken_estimator_fails_the_suite():

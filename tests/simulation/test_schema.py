@@ -2,8 +2,9 @@
 
 import numpy as np
 import pandas as pd
+import pytest
 
-from simulation.dataset import load_manifest, load_split
+from simulation.dataset import load_manifest, load_split, make_config
 from simulation.sensors import LABELS, feature_schema, force_features
 
 
@@ -39,7 +40,16 @@ def test_dataset_columns_labels_and_ranges(tiny_dataset):
     # 30 Hz sampling
     t = frames[0].loc[frames[0]["episode"] == frames[0]["episode"].iloc[0], "t"].to_numpy()
     assert np.allclose(np.diff(t), 1 / 30, atol=0.0006)
-    # Foot forces respond to contact: the stance foot carries roughly body weight (~883 N).
-    vertical = data[[f"r_foot_force{k}" for k in range(11)] + [f"l_foot_force{k}" for k in range(11)]]
-    assert vertical.to_numpy().max() > 10.0
+    # The ground carries the walker's weight: a force feature is the mean of 4 components (two vertices'
+    # fx and fz), so 4 x the sum of a sample's 22 is the total ground force, fx + fz. Over a walk the
+    # vertical part averages m g (90 kg, ~883 N) and the horizontal part little (the speed barely changes).
+    body = make_config("quick").sim.body
+    weight = (body.torso_mass + 2 * (body.upper_leg_mass + body.lower_leg_mass + body.foot_mass)) * body.gravity
+    assert weight == pytest.approx(882.9)
+    forces = data[[f"{foot}_foot_force{k}" for foot in ("r", "l") for k in range(11)]]
+    total = 4.0 * forces.sum(axis=1)
+    per_walk = total.groupby(data["episode"]).mean()
+    assert len(per_walk) == 3
+    assert ((per_walk > 0.95 * weight) & (per_walk < 1.05 * weight)).all(), per_walk.to_dict()
+    assert total.max() > 1.5 * weight  # heel strikes: the landing foot's impact exceeds the weight
     assert np.isfinite(data.select_dtypes("number").to_numpy()).all()
