@@ -19,11 +19,15 @@ def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
     monkeypatch.setenv("WALKBENCH_CACHE", str(tmp_path / "cache"))
     args = ("data", "generate", "--profile", "quick", "--episodes", "3", "--seconds", "2", "--jobs", "1")
     code, out, _ = _run(capsys, *args)
-    assert code == 0 and "train" in out and "falls 0" in out
+    # 2 s at 30 Hz: 60 samples a walk, one walk a split.
+    splits = "train 60 samples / 1 walks, val 60 samples / 1 walks, test 60 samples / 1 walks; falls 0;"
+    assert code == 0 and splits in out
+    folder = out.splitlines()[0].removeprefix("dataset ")
+    assert folder.startswith(str(tmp_path / "cache" / "datasets"))
     code, again, _ = _run(capsys, *args)
     assert code == 0 and again.splitlines()[0] == out.splitlines()[0]
     code, listing, _ = _run(capsys, "cache", "list")
-    assert code == 0 and "datasets" in listing
+    assert code == 0 and any(line.split()[0] == "datasets" and line.endswith(folder) for line in listing.splitlines())
     code, cleared, _ = _run(capsys, "cache", "clear")
     assert code == 0 and "removed 1" in cleared
     assert not list((tmp_path / "cache" / "datasets").iterdir())

@@ -86,7 +86,8 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_p
 
 
 def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, small_settings):
-    from simulation.dataset import generate, make_config
+    from benchmarks.harness.data import load_splits
+    from simulation.dataset import generate, load_manifest, make_config
 
     out = tmp_path / "run"
     argv = ("run", "--estimator", "lstm", "--profile", "quick", "--trials", 1, *small_settings("lstm"), "--out", out)
@@ -94,7 +95,16 @@ def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, s
     other = generate(make_config("quick", episodes=3, seconds=6.0, seed=9, slope_max=8.0), tmp_path / "steep")
     code, stdout, err = _run(capsys, "eval", out, "--data", other)
     assert code == 0, err
-    assert "slope" in stdout and list(out.glob("eval-*.json"))
+    other_hash = load_manifest(other)["hash"]
+    assert other_hash != json.loads((out / "metrics.json").read_text())["spec"]["dataset_hash"]
+    [path] = out.glob("eval-*.json")
+    assert path.name == f"eval-{other_hash[:12]}.json"
+    result = json.loads(path.read_text())
+    assert result["dataset_hash"] == other_hash and result["data"] == str(other)
+    # Every window of the other dataset's one test walk (fewer than the 2,000 a run tests on).
+    assert result["n_test"] == len(load_splits(other, window=30).test) < 2000
+    assert set(result["test"]) == {"slope", "compliance"}
+    assert [line.split()[0] for line in stdout.splitlines()] == ["slope", "compliance", str(result["n_test"])]
 
 
 def _network_parameters(name: str, width: int, window: int) -> int:

@@ -207,6 +207,15 @@ def test_dask_local_cluster_runs_cells(tmp_path):
     )
     doc = json.loads((folder / "suite.json").read_text())
     assert [c["status"] for c in doc["cells"]] == ["ok", "ok"]
+    # The cells run on the dask workers give the test metrics that the same cells run here give.
+    here = suite_runner.run_suite(str(path), profile="quick", jobs=1, out=tmp_path / "here", log=lambda *a: None)
+
+    def test_metrics(suite_folder):
+        rows = pd.read_parquet(suite_folder / "results.parquet")
+        return rows[rows["target"].notna()][["cell", "trial", "target", "metric", "value"]].reset_index(drop=True)
+
+    assert len(test_metrics(here)) > 0
+    pd.testing.assert_frame_equal(test_metrics(folder), test_metrics(here))
 
 
 def test_report_is_written_with_embedded_figures(small_suite):
