@@ -81,7 +81,7 @@ class _Processes:
         """Process ids of every live descendant of ``pid``, read from /proc."""
         import os
 
-        parents = {}
+        parents: dict[int, list[int]] = {}
         for entry in os.listdir("/proc"):
             if entry.isdigit():
                 try:
