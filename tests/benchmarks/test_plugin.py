@@ -64,7 +64,8 @@ def _bench(plugin_path, *args, cache=None):
 
 
 def _truth_spread(run, target: str) -> float:
-    """The test labels' spread (normalised): the error sigma of predicting the training mean, which is 0."""
+    """The test labels' spread (normalised): the error sigma of predicting the training mean, 0 (on the quick
+    profile 1.37 for slope; the example plugins reach 0.59 and 0.75)."""
     import pandas as pd
 
     return float(pd.read_parquet(run / "predictions.parquet")[f"{target}_true"].std(ddof=0))
@@ -81,7 +82,7 @@ def test_plugin_is_listed_checked_and_run(plugin_path, tmp_path):
     assert ran.returncode == 0, ran.stderr
     document = json.loads((out / "metrics.json").read_text())
     assert document["estimator"]["class"] == "walkbench_ridge:Ridge"
-    assert document["test"]["slope"]["std"] < 0.9 * _truth_spread(out, "slope")  # it learns something
+    assert document["test"]["slope"]["std"] < 0.7 * _truth_spread(out, "slope")  # it learns something
 
 
 def test_a_plugin_that_raises_in_fit_is_named_and_leaves_nothing(plugin_path, tmp_path):
@@ -152,7 +153,7 @@ def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys
     trial = document["trials"][0]
     assert trial["history"] == {} and trial["epochs"] is None and trial["best_epoch"] is None
     assert trial["best_val_loss"] == trial["val_loss_last_step"]  # no best_val_loss_: the runner's own
-    assert document["test"]["slope"]["std"] < 0.9 * _truth_spread(out, "slope")
+    assert document["test"]["slope"]["std"] < 0.7 * _truth_spread(out, "slope")
 
 
 PACKAGE = {
