@@ -38,19 +38,23 @@ CONTRACT_CASES = [
 
 @pytest.mark.parametrize("name, settings", CONTRACT_CASES)
 def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_path, small_settings, name, settings):
-    """The small variant runs on the tiny dataset with small settings; the slow one is the quick profile as is."""
+    """The small variant runs on the tiny dataset with small settings; the slow one is the quick profile as is
+    (its dataset made from the profile, the one ``quick_data`` made already)."""
+    from simulation.dataset import load_manifest
+
     out = tmp_path / name
     if settings == "small":
-        extra = ("--data", request.getfixturevalue("tiny_dataset"), *small_settings(name))
+        data = request.getfixturevalue("tiny_dataset")
+        extra = ("--data", data, *small_settings(name))
     else:
-        extra = ("--data", request.getfixturevalue("quick_data"))
+        data, extra = request.getfixturevalue("quick_data"), ()
     argv = ("run", "--estimator", name, "--profile", "quick", "--trials", 2, *extra, "--out", out)
     code, stdout, err = _run(capsys, *argv)
     assert code == 0, err
     document = json.loads((out / "metrics.json").read_text())
     for key in ("spec", "n_params", "trials", "test", "n_test", "predict_us_per_window"):
         assert key in document
-    assert document["spec"]["dataset_hash"]
+    assert document["spec"]["dataset_hash"] == load_manifest(data)["hash"]
     assert [t["seed"] for t in document["trials"]] == [0, 1]
     losses = [t["best_val_loss"] for t in document["trials"]]
     assert document["selected_trial"] == losses.index(min(losses))
