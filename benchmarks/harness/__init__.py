@@ -1,11 +1,19 @@
 """The harness: from a run spec and a dataset folder to run and suite folders of measured numbers.
 
-Data flows one way through it: ``spec`` (what to run; its fields declare the CLI flags and suite
-keys) -> ``data`` (``open_dataset``: the dataset and its window sets) -> an estimator's
-``fit``/``predict`` -> ``metrics`` -> ``runner`` (one run folder) -> ``suite_runner`` (a suite
-folder of cells) -> ``regress`` (CI's comparison with the committed baseline). What they write is
-typed in ``records`` (a run's metrics, a cell, a results row) and labelled by ``versions`` (the
-code version, the git commit); ``summary`` prints a run for the terminal. The files of those
-folders are read back through ``records``, ``run_folder``, ``cell_check`` and ``suite_files``. Nothing here
-imports a plotting library: a caller that wants a run's figures passes a function that draws them.
+Data flows one way through it:
+
+- ``spec``: what to run; its fields declare the ``bench run`` flags and the suite keys.
+- ``data``: ``open_dataset``, the dataset made or checked and its z-scored window sets;
+  ``dataset_info`` the physical constants estimators get in place of the manifest.
+- ``estimator_params``: an estimator by name and the hyperparameters a spec gives it.
+- ``metrics``: error metrics, pure functions of arrays.
+- ``runner``: one run folder (``bench run``) and ``bench eval``.
+- ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells.
+- ``regress``: CI's comparison with the committed baseline, under ``numerics``' pinned kernels.
+
+What they write is typed in ``records`` (a run's metrics, a cell, a results row) and labelled by
+``versions`` (the code version, with ``plugin_source`` for a plugin; the git commit); ``summary``
+prints a run for the terminal. The files of those folders are read back through ``records``,
+``run_folder``, ``cell_check`` and ``suite_files``. Nothing here imports a plotting library: a
+caller that wants a run's figures passes a function that draws them.
 """

@@ -96,6 +96,20 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def _paired_bars(ax, x: np.ndarray, rows: list[CellRow]) -> None:
+    """One bar per target at each x, side by side: a row's σ with its interval as error bars."""
+    for k, target in enumerate(TARGETS):
+        values = [_interval(row, target) for row in rows]
+        ax.bar(
+            x + (k - 0.5) * 0.38,
+            [v[0] for v in values],
+            width=0.38,
+            label=target,
+            yerr=[[v[1] for v in values], [v[2] for v in values]],
+            capsize=3,
+        )
+
+
 def _interval(row: CellRow, target: str) -> tuple[float, float, float]:
     t = row.errors[target]
     lo, hi = t.std_ci
@@ -192,16 +206,7 @@ def suite_figures(
         ax = fig.subplots()
         groups = [g for g in FEATURE_GROUPS if g in ablation]
         x = np.arange(len(groups))
-        for k, target in enumerate(TARGETS):
-            values = [_interval(ablation[g], target) for g in groups]
-            ax.bar(
-                x + (k - 0.5) * 0.38,
-                [v[0] for v in values],
-                width=0.38,
-                label=target,
-                yerr=[[v[1] for v in values], [v[2] for v in values]],
-                capsize=3,
-            )
+        _paired_bars(ax, x, [ablation[g] for g in groups])
         ax.set_xticks(x, [f"{g} features" for g in groups])
         ax.set_ylabel("test error σ (normalised)")
         ax.set_title(f"Feature ablation ({thesis.NETWORK.upper()}, window {thesis.SPEC.window})", fontsize=9)
@@ -217,16 +222,7 @@ def suite_figures(
         order = ranking.ranked(table, window)
         names = [str(r.estimator) for r in order]
         x = np.arange(len(names))
-        for k, target in enumerate(TARGETS):
-            values = [_interval(r, target) for r in order]
-            ax.bar(
-                x + (k - 0.5) * 0.38,
-                [v[0] for v in values],
-                width=0.38,
-                label=target,
-                yerr=[[v[1] for v in values], [v[2] for v in values]],
-                capsize=3,
-            )
+        _paired_bars(ax, x, order)
         ax.set_xticks(x, names)
         ax.set_ylabel("test error σ (normalised)")
         ax.set_title(f"σ per target per estimator (window {window}; 95 % interval over trials)", fontsize=9)
