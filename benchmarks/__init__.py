@@ -18,9 +18,9 @@ import importlib
 _API = {
     "RunSpec": "benchmarks.harness.spec",
     "load_splits": "benchmarks.harness.data",
-    "run": "benchmarks.harness.runner",
+    "run": "benchmarks.api",
     "evaluate": "benchmarks.harness.runner",
-    "run_suite": "benchmarks.harness.suite_runner",
+    "run_suite": "benchmarks.api",
     "write_report": "benchmarks.report.report",
 }
 __all__ = sorted(_API)

@@ -150,16 +150,14 @@ def _add_run(sub) -> None:
 
 
 def _run(args) -> int:
+    from .api import run
     from .harness.records import RunResult
-    from .harness.runner import run
     from .harness.spec import from_flags
     from .harness.summary import summary_table
 
     spec = from_flags(vars(args))
     _warn_conflicts(spec.estimator)
-    from .report.figures import run_figures
-
-    folder = run(spec, progress=True, figures=run_figures)
+    folder = run(spec, progress=True)
     import json
 
     print(summary_table(RunResult.from_document(json.loads((folder / "metrics.json").read_text()))))
@@ -241,8 +239,7 @@ def _add_suite(sub) -> None:
 
 
 def _suite(args) -> int:
-    from .harness.suite_runner import run_suite
-    from .report.figures import run_figures
+    from .api import run_suite
 
     folder = run_suite(
         args.suite,
@@ -253,7 +250,6 @@ def _suite(args) -> int:
         out=args.out,
         force=args.force,
         progress=True,
-        figures=run_figures,
     )
     from .report.report import write_report  # imported after the checks: it pulls in the plotting libraries
 

@@ -2,7 +2,7 @@
 
 ``check_estimator(cls, make_data)`` runs every check and raises ``AssertionError`` naming the first
 that fails. ``make_data(window, features, targets) -> (train, val)`` supplies window sets; the
-harness passes a tiny real dataset (``benchmarks.harness.check``), so a plugin is checked on the data it
+harness passes a tiny real dataset (``benchmarks.check``), so a plugin is checked on the data it
 will meet. Each check uses the estimator's ``test_params()`` so the whole suite takes seconds.
 
 The checks run at a spec the estimator accepts: the first of ``CANDIDATE_WINDOWS`` that its
@@ -128,9 +128,19 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
+def _as_float(value: Any) -> float | None:
+    """``float(value)`` where the runner can read it so (a 0-d array or tensor too), else None."""
+    if isinstance(value, bool):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
 def _check_declared_state(estimator: BaseEstimator) -> None:
     """What the runner reads after ``fit`` has the types ``BaseEstimator`` declares."""
-    assert estimator.fitted_ is True, "fit must set fitted_ = True"
+    assert estimator.fitted_, "fit must set fitted_ = True"
     history = estimator.history_
     assert isinstance(history, Mapping), f"history_ must be a mapping, got {type(history).__name__}"
     for key in ("train_loss", "val_loss", "train_seconds"):
@@ -142,7 +152,7 @@ def _check_declared_state(estimator: BaseEstimator) -> None:
         epoch = history["best_epoch"]
         assert isinstance(epoch, (int, np.integer)) and epoch >= 1, f"history_['best_epoch'] is 1-based, got {epoch!r}"
     best = estimator.best_val_loss_
-    assert best is None or _is_number(best), f"best_val_loss_ must be None or a number, got {best!r}"
+    assert best is None or _as_float(best) is not None, f"best_val_loss_ must be None or a number, got {best!r}"
     n_params = estimator.n_params_
     assert n_params is None or (isinstance(n_params, (int, np.integer)) and n_params >= 0), (
         f"n_params_ must be None or a count, got {n_params!r}"

@@ -43,6 +43,8 @@ def estimator_params(cls: type[BaseEstimator], spec: RunSpec) -> tuple[dict[str,
         raise ConfigError(
             "--param seed: the seed is a flag of its own (--seed, or seed in a suite); trials take seed, seed + 1, ..."
         )
+    if "threads" in spec.params:
+        raise ConfigError("--param threads: the thread count is a flag of its own (--threads)")
     unknown = sorted(set(spec.params) - names)
     if unknown:
         raise ConfigError(

@@ -6,7 +6,7 @@ another order), and training amplifies them: a quick LSTM's error sigma moves in
 Two things keep an honest rounding difference from failing:
 
 1. Pinned numerics. Every regress run is a fresh process with torch and numpy held to their AVX2
-   kernels (``benchmarks.numerics``) and one torch thread, so an AVX-512 machine computes what an
+   kernels (``benchmarks.harness.numerics``) and one torch thread, so an AVX-512 machine computes what an
    AVX2 machine does, whatever its core count. The data is the same on every x86-64 CPU anyway.
 2. Tolerances from measured noise. ``--update`` runs the suite again under perturbed numerics
    (``NOISE_RUNS``: another thread count, the native kernels) and stores, per metric, its rounding
@@ -33,10 +33,12 @@ from simulation import cache, jsonio, outputs
 from simulation.errors import ConfigError, WalkbenchError
 
 from . import numerics
-from .suite_runner import RESULTS
+from .suite_files import RESULTS
 
-#: The committed baseline of the checkout this code runs from (not of the working directory).
-DEFAULT_BASELINE = Path(__file__).resolve().parents[2] / "results" / "baseline" / "quick.json"
+_CHECKOUT = Path(__file__).resolve().parents[2]
+#: The committed baseline of the checkout this code runs from, whatever the working directory; an
+#: install that is not a checkout (no ``results/`` beside the packages) looks in the working directory.
+DEFAULT_BASELINE = (_CHECKOUT if (_CHECKOUT / "results").is_dir() else Path()) / "results" / "baseline" / "quick.json"
 SUITE = "regress"
 GATED = ("best_val_loss", "std", "rmse", "mae")
 NUMERICS = "numerics.json"  # what the run's process computed with, written beside its suite.json

@@ -15,6 +15,7 @@ import hashlib
 import json
 import os
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -84,6 +85,15 @@ def _spec_key(spec: RunSpec, dataset_hash: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def _limit_loaded_torch(threads: int) -> None:
+    """``--threads`` for an estimator without a ``threads`` parameter (a plugin): torch's process-wide
+    intra-op thread count, as runs have always set it, where torch is loaded (the harness never
+    imports it: an estimator that does not use torch pays nothing)."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(threads)
+
+
 def _label(cls) -> str:
     name = cls.name
     target = f"{cls.__module__}:{cls.__qualname__}"
@@ -138,6 +148,8 @@ def run(
     trials: list[TrialResult] = []
     models = []
     label = _label(cls)
+    if spec.threads is not None and "threads" not in cls.param_names():
+        _limit_loaded_torch(spec.threads)
     fit_progress = progress_bar if progress else False  # a bar on a terminal, plain lines elsewhere
     for k in range(spec.trials):
         estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls.param_names() else {})})

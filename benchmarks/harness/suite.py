@@ -25,7 +25,6 @@ from .spec import RunSpec, suite_flags
 SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
 #: Suite keys and the types they take: RunSpec's fields marked ``suite`` (not those the suite command sets).
 KEYS: dict[str, type] = {f.name: f.type for f in suite_flags()}
-META_KEYS = {"name", "description", "cells", "param"}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 MAX_CELLS = 1000  # the compare suite has 24; a grid of thousands is a typo more often than a plan
 
@@ -85,6 +84,8 @@ def _check_table(path: Path, table: dict, where: str) -> dict:
             if not isinstance(value, dict):
                 raise ConfigError(f"{path}: {where}param must be a table of hyperparameters (param.KEY = VALUE)")
             for pkey, pvalue in value.items():
+                if pvalue == []:
+                    raise ConfigError(f"{path}: {where}param.{pkey}: an empty list expands to no cell")
                 out[f"param.{pkey}"] = pvalue if isinstance(pvalue, list) else [pvalue]
             continue
         if key in ("name", "description", "cells") and not where:

@@ -22,6 +22,8 @@ SUITE_KEYS = {
     "cell_seconds": Number,
 }
 CELL_KEYS = {"name": str, "key": str, "status": str}
+#: The suite folder's long-form results table.
+RESULTS = "results.parquet"
 RESULT_COLUMNS = ("cell", "status", "trial", "target", "metric", "value")
 
 

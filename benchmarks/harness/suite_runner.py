@@ -29,9 +29,9 @@ from .records import CellRecord, ResultRow, RunResult, result_rows
 from .runner import Figures, Skipped, check_window_fits_profile, estimator_params, resolve_estimator, run
 from .spec import RunSpec
 from .suite import Suite
+from .suite_files import RESULTS
 from .versions import code_version, git_commit
 
-RESULTS = "results.parquet"
 CELL_DOC = cell_check.CELL_DOC
 
 
@@ -96,10 +96,6 @@ def run_cell(name: str, spec: RunSpec, folder: str, figures: Figures | None = No
     return record
 
 
-def _finished(folder: Path) -> CellRecord | None:
-    return cell_check.finished(folder)
-
-
 def run_suite(
     name_or_file: str,
     *,
@@ -151,7 +147,7 @@ def run_suite(
         except ConfigError:
             cell_version = version  # an unknown estimator: the cell will record the error
         cell_folder = folder / "cells" / cell_key(spec, dataset_hash, cell_version, numerics)
-        done = None if force else _finished(cell_folder)
+        done = None if force else cell_check.finished(cell_folder)
         if done is not None:
             records[cell.name] = done
         else:

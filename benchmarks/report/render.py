@@ -1,5 +1,5 @@
 """A report's content, rendered twice: as markdown (``report.md``) and as one self-contained HTML page
-(``report.html``, its figures embedded as base64 PNGs). ``report`` fills a ``Document``; the two
+(``report.html``, its figures embedded as base64 PNGs). ``contents`` fills a ``Document``; the two
 renderers only lay it out, so both files always say the same."""
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.harness import suite_files
-from benchmarks.harness.suite_runner import RESULTS
+from benchmarks.harness.suite_files import RESULTS
 from simulation.errors import ConfigError
 from simulation.vocabulary import PROFILES
 

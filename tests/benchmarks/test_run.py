@@ -160,6 +160,7 @@ def test_list_names_every_builtin_without_importing_torch():
         (["--estimator", "gru", "--param", "dropout=1.0"], "dropout=1.0: must be in [0, 1)"),
         (["--estimator", "mlp", "--param", "val_windows=True"], "val_windows=True: expected a whole number"),
         (["--estimator", "lstm", "--param", "seed=3"], "--param seed"),
+        (["--estimator", "lstm", "--param", "threads=2"], "--param threads"),
         (["--estimator", "svm", "--param", "C=0"], "C=0: must be > 0"),
         (["--estimator", "svm", "--param", "C=[1]"], "C=[1]: expected a finite number"),
         (["--estimator", "svm", "--param", "gamma=fast"], "gamma='fast': must be"),
@@ -356,3 +357,17 @@ def test_a_name_too_long_for_the_file_system_is_one_line_and_exit_2(capsys, tmp_
     code, out, err = _run(capsys, *command, "--out", tmp_path / ("x" * 300))
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert "too long" in err and out == ""
+
+
+def test_the_python_api_writes_the_figures_a_bench_run_does(tmp_path, tiny_dataset):
+    import benchmarks
+    from benchmarks.runner import run as run_by_old_name
+
+    assert run_by_old_name is benchmarks.run
+    spec = benchmarks.RunSpec(estimator="mean", window=5, trials=1, profile="quick", data=tiny_dataset)
+    folder = benchmarks.run(spec.replace(out=str(tmp_path / "api")), log=lambda *a: None)
+    assert sorted(p.name for p in folder.glob("*.png")) == [
+        "error_histograms.png",
+        "test_predictions.png",
+        "validation_loss.png",
+    ]

@@ -262,3 +262,12 @@ def test_a_grid_of_thousands_of_cells_is_refused_before_any_cell(capsys, tmp_pat
     err = capsys.readouterr().err
     assert "1100 cells, more than 1000" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_an_empty_hyperparameter_list_is_refused_before_any_work(capsys, tmp_path):
+    path = tmp_path / "empty.toml"
+    path.write_text('estimator = "mlp"\n[param]\nlr = []\n')
+    assert main(["suite", str(path), "--profile", "quick", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"bench: error: {path}: param.lr: an empty list expands to no cell"]
+    assert not (tmp_path / "out").exists()
