@@ -1,5 +1,16 @@
 """The walker and its world: a planar SIMBICON biped on sloped, compliant ground, and the dataset it makes.
 
+- The walk: ``config`` (every setting, as frozen dataclasses), ``biped`` and ``kinematics`` (the
+  body in pybullet), ``controller`` (SIMBICON), ``contact`` (the compiled spring-damper sole),
+  ``terrain`` (segments and the per-walk recipe), ``sensors`` (the 30 Hz features), ``episode``
+  (one walk's loop).
+- The dataset: ``dataset`` (generate, verify, load), ``walks`` (finished walks kept for a resume),
+  ``parallel`` (the one fan-out over processes), ``integrity`` (checksums and schema hash),
+  ``show`` (figures of a dataset).
+- The files: ``cache``, ``outputs`` (where walkbench may write), ``atomic`` (folders published
+  whole), ``jsonio``, ``lock``, ``progress``, ``version``, ``errors``.
+- ``vocabulary``: the words the three packages share (targets and units, groups, profiles, ...).
+
 Import-light on purpose: pybullet and numba load only when a walk is simulated.
 """
 
