@@ -31,7 +31,7 @@ from simulation.errors import ConfigError, WalkbenchError
 from simulation.progress import progress_bar
 
 from . import metrics
-from .data import Splits, load_splits, open_dataset, stats_of
+from .data import Splits, load_dataset, open_dataset, stats_of
 from .estimator_params import estimator_params, resolve_estimator
 from .records import EstimatorInfo, EvalResult, RunResult, TrialResult
 from .spec import RunSpec
@@ -302,7 +302,9 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
             f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
         )
     estimator = load_model(cls, run_folder / "model")
-    splits = load_splits(data, window=spec["window"], features=spec["features"], targets=spec["targets"], stats=scaling)
+    selection = {"window": spec["window"], "features": spec["features"], "targets": spec["targets"]}
+    # The manifest ``verify`` read above is passed on, not read again.
+    splits = load_dataset(data, **selection, stats=scaling, manifest=manifest).splits
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     if len(test) == 0:
         raise ConfigError(f"{data} has no test window of {spec['window']} samples (its test walks are shorter)")
