@@ -17,7 +17,10 @@ Everything the harness reads from an estimator is declared on ``BaseEstimator`` 
 default: ``name``, ``ignores``, ``trains_in_epochs``, ``n_params_counting``, ``fitted_``,
 ``history_``, ``best_val_loss_``, ``n_params_``, ``param_names``, ``skip``, ``test_params`` /
 ``quick_params``; the harness fits through ``fit_estimator``, which passes ``progress`` only to a
-``fit`` that takes it. The full contract for plugin authors is ``docs/plugins.md``.
+``fit`` that takes it and records ``input_shape_``. Online use goes through ``stream(mode)``
+(``estimators.stream``): ``exact`` for every estimator, ``stateful`` where one has a recursive form;
+``stream_modes`` lists the modes it is meant to run online in. The full contract for plugin authors
+is ``docs/plugins.md``.
 """
 
 from __future__ import annotations
@@ -34,7 +37,10 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
 
+from .stream import InputShape
+
 if TYPE_CHECKING:
+    from .stream import Streamer
     from .windows import Windows, WindowSet
 
 E = TypeVar("E", bound="BaseEstimator")
@@ -73,6 +79,8 @@ class BaseEstimator:
     #: Ranges of hyperparameter values, beyond their ``__init__`` annotations: name -> (predicate,
     #: what the value must be). Checked by ``validate_params`` before any work; subclasses add to it.
     param_checks: ClassVar[dict[str, tuple[Callable[[Any], bool], str]]] = {}
+    #: The modes it runs online in (``bench run`` measures each; see ``estimators.stream``).
+    stream_modes: ClassVar[tuple[str, ...]] = ("exact",)
 
     # -- learned state the harness reads after ``fit`` (class-level defaults until fit sets them) --
     #: ``fit`` sets it to ``True``; ``predict`` and ``save`` refuse to run before.
@@ -84,6 +92,9 @@ class BaseEstimator:
     #: The lowest validation loss seen while training (MSE summed over targets, normalised units).
     #: ``None``: the runner computes the validation loss of the last step itself and selects on that.
     best_val_loss_: float | None = None
+    #: What it was fitted on (window, features, targets): set by ``fit_estimator`` (or ``fit``),
+    #: saved and loaded with the model; ``stream`` sizes its buffer by it.
+    input_shape_: InputShape | None = None
 
     # -- parameters -------------------------------------------------------------------------
     @classmethod
@@ -162,6 +173,31 @@ class BaseEstimator:
         """Trainable parameter count; ``None`` where the notion means nothing."""
         return None
 
+    # -- online -----------------------------------------------------------------------------
+    def stream(self, mode: str = "exact") -> Streamer:
+        """A streamer that takes one z-scored sample at a time (``estimators.stream``).
+
+        ``exact`` works for every fitted estimator; another mode must be in ``stream_modes``."""
+        from .stream import MODES, WindowStreamer
+
+        self._check_fitted()
+        if mode != "exact" and mode not in self.stream_modes:
+            offered = ", ".join(dict.fromkeys(("exact", *self.stream_modes)))
+            known = "" if mode in MODES else f" (modes are {', '.join(MODES)})"
+            raise ValueError(f"{type(self).__name__} has no {mode!r} mode{known}; it has: {offered}")
+        if self.input_shape_ is None:
+            raise ValueError(
+                f"this {type(self).__name__} does not know the shape it was fitted on: fit it through "
+                "estimators.base.fit_estimator (the harness does) or set input_shape_"
+            )
+        if mode == "exact":
+            return WindowStreamer(self, InputShape(*self.input_shape_))
+        return self._stream(mode)
+
+    def _stream(self, mode: str) -> Streamer:
+        """The streamer of a mode of ``stream_modes`` other than ``exact`` (subclasses that list one)."""
+        raise NotImplementedError(f"{type(self).__name__} lists {mode!r} in stream_modes but does not define it")
+
     def _check_fitted(self) -> None:
         if not self.fitted_:
             raise NotFittedError(f"this {type(self).__name__} is not fitted yet: call fit(train, val) first")
@@ -179,6 +215,8 @@ class BaseEstimator:
             "params": _jsonable(self.get_params()),
             "state": _jsonable(state),
         }
+        if self.input_shape_ is not None:
+            doc["input"] = dict(InputShape(*self.input_shape_)._asdict())
         # Strict JSON: a non-finite float (a loss that diverged) is written as null, never NaN.
         (folder / "estimator.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
         return folder
@@ -203,6 +241,7 @@ class BaseEstimator:
         cls.validate_params(params)
         estimator = cls(**params)
         estimator._load_state(folder, doc.get("state", {}))
+        estimator.input_shape_ = _input_shape(doc.get("input"))
         estimator.fitted_ = True
         return estimator
 
@@ -256,10 +295,26 @@ def fit_accepts_progress(estimator: BaseEstimator) -> bool:
 
 def fit_estimator(estimator: E, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> E:
     """``estimator.fit(train, val, progress=progress)``, leaving ``progress`` out for a ``fit`` that
-    does not take it (a plugin written to ``fit(self, train, val)``): how the harness fits."""
+    does not take it (a plugin written to ``fit(self, train, val)``): how the harness fits. Records
+    ``input_shape_`` (what ``stream`` needs) from ``train``."""
     if fit_accepts_progress(estimator):
-        return estimator.fit(train, val, progress=progress)
-    return estimator.fit(train, val)
+        fitted = estimator.fit(train, val, progress=progress)
+    else:
+        fitted = estimator.fit(train, val)
+    if all(hasattr(train, key) for key in ("window", "n_features", "n_targets")):
+        estimator.input_shape_ = InputShape(train.window, train.n_features, train.n_targets)
+    return fitted
+
+
+def _input_shape(value: Any) -> InputShape | None:
+    """``estimator.json``'s ``input`` table as an ``InputShape`` (``None`` for a model saved without one)."""
+    if value is None:
+        return None
+    if not isinstance(value, dict) or sorted(value) != sorted(InputShape._fields):
+        raise ValueError(f"estimator.json: input must name {', '.join(InputShape._fields)}, got {value!r}")
+    if not all(isinstance(value[k], int) and not isinstance(value[k], bool) and value[k] >= 1 for k in value):
+        raise ValueError(f"estimator.json: input must hold positive whole numbers, got {value!r}")
+    return InputShape(**value)
 
 
 def save_arrays(path: Path, **arrays: Any) -> None:

@@ -6,7 +6,13 @@
   contact springs (section 3.2).
 - ``TARGET_SETS``: what a run's ``targets`` flag may name (``both`` trains one shared model).
 - ``FEATURE_GROUPS``: what a run's ``features`` flag may name (groups of the feature schema).
-- ``META_COLUMNS``: the columns of a split that are neither features nor labels.
+- ``LABEL_SOURCES``: which segment a sample is labelled with (a run's ``label`` flag): ``hip``, the
+  segment under the hip (the thesis's label, columns ``slope`` and ``compliance``), or ``stance``,
+  the segment under the current stance foot (columns ``slope_stance`` and ``compliance_stance``).
+  ``label_columns(source)`` maps each target to its column.
+- ``META_COLUMNS``: the columns of a split that are neither features nor labels. ``label_seen`` says
+  whether a sole vertex of either foot touches, or has touched since the hip entered it, the
+  segment under the hip: whether the ``hip`` label could be sensed at all.
 - ``PROFILES``: the named dataset sizes (their values live with the dataset config).
 - ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
 - ``cpu_count()``: the cores this process may use (its affinity where the platform has one).
@@ -21,7 +27,18 @@ from .config import PROFILES as _PROFILE_SIZES
 TARGETS: dict[str, str] = {"slope": "deg", "compliance": "N/m"}
 TARGET_SETS: dict[str, tuple[str, ...]] = {"both": tuple(TARGETS), "slope": ("slope",), "compliance": ("compliance",)}
 FEATURE_GROUPS: tuple[str, ...] = ("all", "state", "forces")
+LABEL_SOURCES: tuple[str, ...] = ("hip", "stance")
 META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+
+
+def label_columns(source: str = "hip") -> dict[str, str]:
+    """Target name -> the split column holding its label from ``source`` (``hip`` or ``stance``)."""
+    if source not in LABEL_SOURCES:
+        raise ValueError(f"unknown label source {source!r}; known: {', '.join(LABEL_SOURCES)}")
+    suffix = "" if source == "hip" else f"_{source}"
+    return {name: f"{name}{suffix}" for name in TARGETS}
+
+
 PROFILES: tuple[str, ...] = tuple(_PROFILE_SIZES)
 BACKENDS: tuple[str, ...] = ("loky", "dask")
 

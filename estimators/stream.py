@@ -1,0 +1,115 @@
+"""Estimators online: one estimate at every 30 Hz sample, from the stream of samples as it arrives.
+
+``estimator.stream(mode)`` returns a ``Streamer``: ``reset()`` forgets the walk so far (call it when
+a walk starts); ``update(sample)`` takes one sample, ``(n_features,)`` of the selected, z-scored
+features the estimator was fitted on, and returns an ``Estimate``: ``mean`` ``(n_targets,)`` in
+normalised units and ``std`` ``(n_targets,)``, the predictive sigma, where the estimator has one
+(``None`` where it has none).
+
+Modes:
+
+- ``exact`` (every estimator, plugins included, with nothing to write): a ring buffer of the last
+  ``window`` samples, handed to ``predict`` as one window. Its estimate is ``predict``'s on the same
+  window, bit for bit. Until ``window`` samples have arrived since ``reset`` it returns NaN: there
+  is no window yet.
+- ``stateful`` (an estimator that has a recursive form of its own): one step a sample, carrying its
+  state from sample to sample and never resetting it inside a walk. The recurrent nets carry their
+  hidden state (one LSTM step a sample instead of ``window``); the EKF steps its filters. It answers
+  from the first sample on.
+
+An estimator lists the modes it is meant to run online in as ``stream_modes`` (``bench run``
+measures each); ``exact`` is there for every estimator even where it is not listed.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .base import BaseEstimator
+
+#: Every mode name a streamer may have.
+MODES = ("exact", "stateful")
+
+
+class Estimate(NamedTuple):
+    """One sample's estimate: ``mean`` (n_targets,) and ``std`` (n_targets,) or ``None``, normalised."""
+
+    mean: np.ndarray
+    std: np.ndarray | None
+
+
+class Streamer(Protocol):
+    """What ``stream`` returns."""
+
+    #: The mode (``exact`` or ``stateful``).
+    mode: str
+
+    def reset(self) -> None:
+        """Forget every sample so far (a new walk starts)."""
+
+    def update(self, sample: np.ndarray) -> Estimate:
+        """Take one z-scored sample ``(n_features,)``; return the estimate at it."""
+        ...
+
+
+class InputShape(NamedTuple):
+    """What an estimator was fitted on: the window length and how many features and targets."""
+
+    window: int
+    n_features: int
+    n_targets: int
+
+
+def check_sample(sample: np.ndarray, n_features: int) -> np.ndarray:
+    """``sample`` as a float32 vector of ``n_features`` (``ValueError`` for another shape)."""
+    x = np.asarray(sample, dtype=np.float32)
+    if x.shape != (n_features,):
+        raise ValueError(f"a sample is ({n_features},) features, got shape {x.shape}")
+    return x
+
+
+class WindowStreamer:
+    """The ``exact`` mode: ``predict`` on a ring buffer of the last ``window`` samples.
+
+    The buffer holds every sample twice, at ``i`` and ``i + window``, so the last ``window``
+    samples are always one contiguous slice: no copy a sample beyond the one row written.
+    """
+
+    mode = "exact"
+
+    def __init__(self, estimator: BaseEstimator, shape: InputShape):
+        self.estimator = estimator
+        self.shape = shape
+        self._buffer = np.zeros((2 * shape.window, shape.n_features), dtype=np.float32)
+        self._nan = np.full(shape.n_targets, np.nan)
+        self._with_std: bool | None = None  # learnt at the first full window
+        self._count = 0
+
+    def reset(self) -> None:
+        self._count = 0
+
+    def update(self, sample: np.ndarray) -> Estimate:
+        x = check_sample(sample, self.shape.n_features)
+        window = self.shape.window
+        slot = self._count % window
+        self._buffer[slot] = x
+        self._buffer[slot + window] = x
+        self._count += 1
+        if self._count < window:
+            return Estimate(self._nan.copy(), None if self._with_std is False else self._nan.copy())
+        start = self._count % window
+        return self._predict(self._buffer[None, start : start + window])
+
+    def _predict(self, X: np.ndarray) -> Estimate:
+        if self._with_std is not False:
+            try:
+                mean, std = self.estimator.predict(X, return_std=True)
+            except NotImplementedError:
+                self._with_std = False
+            else:
+                self._with_std = True
+                return Estimate(np.asarray(mean, np.float64)[0], np.asarray(std, np.float64)[0])
+        return Estimate(np.asarray(self.estimator.predict(X), np.float64)[0], None)
