@@ -113,3 +113,27 @@ class WindowStreamer:
                 self._with_std = True
                 return Estimate(np.asarray(mean, np.float64)[0], np.asarray(std, np.float64)[0])
         return Estimate(np.asarray(self.estimator.predict(X), np.float64)[0], None)
+
+
+def latency_us(streamer: Streamer, samples: np.ndarray, *, warmup: int = 50) -> np.ndarray:
+    """Microseconds each ``update`` took, ``(len(samples) - warmup,)``, after ``warmup`` untimed ones.
+
+    ``samples`` ``(n, n_features)``: consecutive z-scored samples of one walk, fed in order after a
+    ``reset`` (so an ``exact`` streamer's buffer is full once ``warmup`` reaches its window). The
+    caller sets the threads (a latency is quoted for one thread).
+    """
+    import time
+
+    samples = np.asarray(samples, dtype=np.float32)
+    if len(samples) <= warmup:
+        raise ValueError(f"{len(samples)} samples leave none to time after a warm-up of {warmup}")
+    streamer.reset()
+    for sample in samples[:warmup]:
+        streamer.update(sample)
+    clock = time.perf_counter_ns
+    times = np.empty(len(samples) - warmup)
+    for k, sample in enumerate(samples[warmup:]):
+        start = clock()
+        streamer.update(sample)
+        times[k] = clock() - start
+    return times / 1e3

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -40,6 +42,27 @@ class Walk:
     sim_seconds: float  # simulated time actually run
 
 
+class Sample(NamedTuple):
+    """One 30 Hz sample as the walk produces it, handed to ``simulate``'s ``on_sample``.
+
+    ``features`` (45,) in physical units, in the dataset's feature order; ``slope`` (deg) and ``kp``
+    (N/m) the labels under the hip; ``hip_x`` and ``boundary_dist`` m.
+    """
+
+    t: float
+    features: np.ndarray
+    hip_x: float
+    segment: int
+    boundary_dist: float
+    fsm_state: int
+    slope: float
+    kp: float
+
+
+#: ``simulate``'s per-sample callback.
+OnSample = Callable[[Sample], object]
+
+
 def initial_pose(config: SimConfig):
     """Joint positions and velocities at t = 0: right stance, left leg behind, moving forward."""
     q = [0.0] * 9
@@ -56,11 +79,15 @@ def _sole_offset(q, body) -> float:
     return min(points[side]["sole"][:, 1].min() for side in ("r", "l")) - q[1]
 
 
-def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -> Walk:
+def simulate(
+    config: SimConfig, terrain: Terrain, seconds: float, record=None, on_sample: OnSample | None = None
+) -> Walk:
     """Walk for ``seconds`` of simulated time over ``terrain`` and return its 30 Hz samples.
 
     ``record``, when given, is called at every sample with the biped and the contact model (used
-    to draw the walker); it must not change either.
+    to draw the walker); it must not change either. ``on_sample``, when given, is called with each
+    ``Sample`` as it is produced, while the walk goes on (an estimator in the loop reads the stream
+    through it); it must not change the sample's arrays.
     """
     body = config.body
     biped = Biped(body)
@@ -71,7 +98,7 @@ def simulate(config: SimConfig, terrain: Terrain, seconds: float, record=None) -
         q, qd = initial_pose(config)
         q[1] = float(terrain.height(0.0)) - _sole_offset(q, body) + 0.001
         biped.reset(q, qd)
-        return _run(config, terrain, seconds, biped, controller, contact, record)
+        return _run(config, terrain, seconds, biped, controller, contact, record, on_sample)
     finally:
         biped.close()
 
@@ -173,7 +200,7 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
     )
 
 
-def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
+def _run(config, terrain, seconds, biped, controller, contact, record, on_sample) -> Walk:
     body, falls = config.body, config.falls
     dt = body.dt
     n_steps = int(round(seconds / dt))
@@ -235,11 +262,15 @@ def _run(config, terrain, seconds, biped, controller, contact, record) -> Walk:
             ]
         )
         segment, ground, boundary = terrain.locate(hip_x)
+        labels = (math.degrees(terrain.slope[segment]), terrain.kp[segment])
+        fsm_state = controller.fsm_state()
         rows_f.append(features)
-        rows_l.append((math.degrees(terrain.slope[segment]), terrain.kp[segment]))
-        rows_meta.append((t, hip_x, segment, boundary, controller.fsm_state()))
+        rows_l.append(labels)
+        rows_meta.append((t, hip_x, segment, boundary, fsm_state))
         if record is not None:
             record(t, biped, contact, controller)
+        if on_sample is not None:
+            on_sample(Sample(t, features, hip_x, int(segment), float(boundary), int(fsm_state), *labels))
         force_sum[:] = 0.0
         next_sample += 1
         height = hip_z - ground
