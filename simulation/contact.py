@@ -23,9 +23,23 @@ from numba import njit
 
 @njit(cache=True)
 def contact_forces(
-    com, pitch, vel, omega, sole, anchor, touching, ground, seg_length, kd_ratio, mu, vertex_force, totals
+    com,
+    pitch,
+    vel,
+    omega,
+    sole,
+    anchor,
+    touching,
+    ground,
+    seg_length,
+    kd_ratio,
+    mu,
+    vertex_force,
+    totals,
+    touched,
+    step,
 ):
-    """Compute and sum the vertex forces of every foot for one physics step.
+    """Compute and sum the vertex forces of every foot for one physics step, and note which segments are touched.
 
     Shapes (``F`` feet, ``V`` vertices a sole, ``S`` terrain segments):
     com (F, 2) foot centre of mass (x, z) in m; pitch (F,) rad; vel (F, 2) m/s; omega (F,) rad/s;
@@ -34,6 +48,8 @@ def contact_forces(
     ground (6, S) the terrain's segments, as ``ground_rows`` lays them out.
     Outputs, overwritten: vertex_force (F, V, 2) world-frame (fx, fz) in N;
     totals (F, 4): summed fx, fz (N), torque about the centre of mass (N*m, about +y), normal force (N).
+    touched (S,): ``step`` is written at every segment a vertex touches (is below its ground) in
+    this step, so it holds the last step each segment was touched (the walk's label observability).
     """
     n_feet = com.shape[0]
     n_vertices = sole.shape[0]
@@ -69,6 +85,7 @@ def contact_forces(
                 vertex_force[f, v, 0] = 0.0
                 vertex_force[f, v, 1] = 0.0
                 continue
+            touched[i] = step
             if not touching[f, v]:
                 # Point of first contact: the vertex projected onto the ground.
                 anchor[f, v, 0] = px + depth * st
@@ -142,9 +159,13 @@ class ContactModel:
         self.force_sum = self.vertex_state[FORCE_SUM]
         self.touching = np.zeros((n_feet, n_vertices), dtype=np.bool_)
         self.totals = np.zeros((n_feet, 4))
+        # The last step (counted by ``step`` calls) a vertex touched each segment; -1: never.
+        self.touched = np.full(self.ground.shape[1], -1.0)
+        self.steps = 0
 
     def step(self, com, pitch, vel, omega) -> np.ndarray:
         """Forces for the current foot states; returns ``totals`` (F, 4), see ``contact_forces``."""
+        self.steps += 1
         contact_forces(
             com,
             pitch,
@@ -159,5 +180,7 @@ class ContactModel:
             self.mu,
             self.vertex_force,
             self.totals,
+            self.touched,
+            float(self.steps),
         )
         return self.totals

@@ -1,9 +1,14 @@
 """The shared dataset: many walks, split by walk into train/val/test, written as parquet files.
 
 A dataset folder holds ``manifest.json`` and ``train.parquet``, ``val.parquet``, ``test.parquet``.
-A parquet row is one 30 Hz sample: ``episode``, ``t``, the 45 features, the 2 labels and the meta
-columns ``hip_x``, ``segment``, ``boundary_dist``, ``fsm_state``. The same config and seed give the
-same content ``hash`` whatever the number of jobs.
+A parquet row is one 30 Hz sample: ``episode``, ``t``, the 45 features, the 2 labels under the hip
+(``slope``, ``compliance``), the 2 under the stance foot (``slope_stance``, ``compliance_stance``)
+and the meta columns ``hip_x``, ``segment``, ``boundary_dist``, ``fsm_state``, ``label_seen``. The
+same config and seed give the same content ``hash`` whatever the number of jobs.
+
+Format 2 (this code) added the stance labels and ``label_seen``; the manifest names them
+(``label_columns``, ``meta``). A format-1 folder (made by earlier code) still verifies and loads,
+its splits without those columns: ``label_sources`` and ``has_observability`` tell the two apart.
 """
 
 from __future__ import annotations
@@ -28,12 +33,13 @@ from .parallel import fan_out
 from .sensors import LABELS, META, feature_schema
 from .terrain import walk_terrain
 from .version import code_version
-from .vocabulary import BACKENDS
+from .vocabulary import BACKENDS, LABEL_SOURCES, label_columns
 from .walks import WalkStore
 
 SPLITS = ("train", "val", "test")
 MANIFEST = "manifest.json"
-FORMAT = 1  # dataset folder layout version
+FORMAT = 2  # dataset folder layout version: 2 added the stance labels and label_seen
+FORMATS = (1, 2)  # the layouts this code reads
 
 
 def make_config(
@@ -160,6 +166,8 @@ def run_episode(sim: SimConfig, seconds: float, seed: int, episode: int) -> dict
         "segment": walk.segment,
         "boundary_dist": walk.boundary_dist,
         "fsm_state": walk.fsm_state,
+        "label_seen": walk.label_seen,
+        "stance_labels": walk.stance_labels,
         "fell": walk.fell,
         "fall_time": walk.fall_time,
         "distance": walk.distance,
@@ -229,9 +237,11 @@ def _frame(results: list[dict], episodes: list[int], schema: list[dict]):
     features = np.concatenate([r["features"] for r in parts]).reshape(-1, len(schema))
     for k, f in enumerate(schema):
         columns[f["name"]] = features[:, k]
-    labels = np.concatenate([r["labels"] for r in parts]).reshape(-1, len(LABELS))
-    for k, label in enumerate(LABELS):
-        columns[label["name"]] = labels[:, k]
+    for source, key in zip(LABEL_SOURCES, ("labels", "stance_labels")):
+        labels = np.concatenate([r[key] for r in parts]).reshape(-1, len(LABELS))
+        names = label_columns(source)
+        for k, label in enumerate(LABELS):
+            columns[names[label["name"]]] = labels[:, k]
     for name in META[2:]:
         columns[name] = np.concatenate([r[name] for r in parts])
     return pd.DataFrame(columns)
@@ -384,6 +394,7 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
         "hash": content_hash(frames),
         "features": schema,
         "labels": list(LABELS),
+        "label_columns": {source: label_columns(source) for source in LABEL_SOURCES},
         "meta": list(META),
         "splits": {
             s: {
@@ -444,6 +455,23 @@ def _check_manifest_types(path: Path, manifest: dict) -> None:
         raise DatasetError(f"{path}: hash must be a string and config a table")
 
 
+def label_sources(manifest: dict) -> tuple[str, ...]:
+    """The label sources (``vocabulary.LABEL_SOURCES``) whose columns a dataset's splits hold.
+
+    A format-2 manifest lists them under ``label_columns``; a format-1 folder has the hip labels only.
+    """
+    recorded = manifest.get("label_columns")
+    if not isinstance(recorded, dict):
+        return ("hip",)
+    return tuple(source for source in LABEL_SOURCES if recorded.get(source) == label_columns(source))
+
+
+def has_observability(manifest: dict) -> bool:
+    """Whether a dataset's splits hold the ``label_seen`` column (format 2 on; not format 1)."""
+    meta = manifest.get("meta")
+    return isinstance(meta, list) and "label_seen" in meta
+
+
 def load_split(folder: str | os.PathLike, split: str):
     """One split as a pandas DataFrame."""
     import pandas as pd
@@ -470,6 +498,11 @@ def verify(folder: str | os.PathLike) -> dict:
     folder = Path(folder)
     manifest = load_manifest(folder)
     integrity.check_schema(folder, manifest)
+    if manifest["format"] not in FORMATS:
+        raise DatasetError(
+            f"{folder} has dataset format {manifest['format']!r}; this walkbench reads formats "
+            f"{', '.join(map(str, FORMATS))} (made by newer code?)"
+        )
     if "files" in manifest:  # written with checksums: then its schema_hash was written too
         if "schema_hash" not in manifest:
             raise DatasetError(

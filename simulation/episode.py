@@ -10,7 +10,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .biped import ACTUATED, Biped, skeleton
+from .biped import ACTUATED, BODIES, Biped, skeleton
 from .config import BodyConfig, SimConfig
 from .contact import ANCHOR, FORCE_SUM, VERTEX_FORCE, ContactModel, contact_forces, sole_vertices
 from .controller import N_PARAMS, Simbicon, advance_fsm, simbicon_torques
@@ -25,6 +25,10 @@ class Walk:
 
     ``features`` (n, 45); ``labels`` (n, 2) slope (deg) and stiffness (N/m) under the hip;
     ``t`` (n,) s; ``hip_x``, ``boundary_dist`` (n,) m; ``segment``, ``fsm_state`` (n,) int.
+    ``label_seen`` (n,) bool: whether a sole vertex of either foot touches, or has touched since
+    the hip entered it, the segment under the hip (whether the hip label could be sensed yet).
+    ``stance_labels`` (n, 2) slope (deg) and stiffness (N/m) of the segment under the stance foot's
+    centre of mass (the right foot in FSM states 1-2, the left in 3-4).
     ``fell`` and ``fall_time`` say whether and when it fell; samples in the last
     ``falls.drop_seconds`` before a fall are already removed.
     """
@@ -40,13 +44,16 @@ class Walk:
     fall_time: float | None
     distance: float  # m walked forward (hip x at the end minus at the start)
     sim_seconds: float  # simulated time actually run
+    label_seen: np.ndarray
+    stance_labels: np.ndarray
 
 
 class Sample(NamedTuple):
     """One 30 Hz sample as the walk produces it, handed to ``simulate``'s ``on_sample``.
 
     ``features`` (45,) in physical units, in the dataset's feature order; ``slope`` (deg) and ``kp``
-    (N/m) the labels under the hip; ``hip_x`` and ``boundary_dist`` m.
+    (N/m) the labels under the hip; ``hip_x`` and ``boundary_dist`` m; ``label_seen``,
+    ``slope_stance`` (deg) and ``kp_stance`` (N/m) as in ``Walk``.
     """
 
     t: float
@@ -57,6 +64,9 @@ class Sample(NamedTuple):
     fsm_state: int
     slope: float
     kp: float
+    label_seen: bool
+    slope_stance: float
+    kp_stance: float
 
 
 #: ``simulate``'s per-sample callback.
@@ -106,8 +116,11 @@ def simulate(
 #: Layout of the physics loop's work array: the joint state (18: positions, then velocities), the
 #: torques (6), the contact force sums (2, 4), then a scratch block (8, 2) whose rows are each
 #: foot's centre of mass (x, z), velocity (x, z) and the point its summed force acts at (x, z),
-#: then both feet's pitch and both feet's pitch rate; last the controller's FSM state (2).
-JS, TORQUES, TOTALS, SCRATCH, FSM, WORK_SIZE = 0, 18, 24, 32, 48, 50
+#: then both feet's pitch and both feet's pitch rate; then the controller's FSM state (2); then
+#: the label observability's bookkeeping: the physics steps taken, the hip's segment at the last
+#: step and the step it entered it; last, one entry a terrain segment, the last step a sole
+#: vertex touched it (-1: never; ``contact_forces``'s ``touched``).
+JS, TORQUES, TOTALS, SCRATCH, FSM, STEPS, HIP_SEGMENT, HIP_ENTRY, TOUCHED = 0, 18, 24, 32, 48, 50, 51, 52, 53
 COM, VEL, POINT, PITCH, OMEGA = 0, 2, 4, 6, 7
 #: Layout of its constants array: the controller's parameters, the foot geometry (4), the
 #: terrain's segment length, the contact's kd ratio and friction coefficient, then the sole
@@ -135,8 +148,11 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
     Reads the 9 joint positions and velocities (tuples, as pybullet gives them) into the work
     array; computes the contact forces (``contact_forces``: the anchors and touching flags in
     ``vertex_state`` and ``touching`` are updated) and adds them to the force sum in
-    ``vertex_state`` (see ``ContactModel``); advances the FSM; computes the torques. It takes few
-    arguments because each one costs time at every call. Returns what the pybullet calls take,
+    ``vertex_state`` (see ``ContactModel``); counts the step and notes which segments the soles
+    touch and when the hip entered its segment (the work array's bookkeeping, read at each sample
+    for ``label_seen``; it feeds nothing back into the physics); advances the FSM; computes the
+    torques. It takes few arguments because each one costs time at every call (the bookkeeping
+    lives in the work array for that reason). Returns what the pybullet calls take,
     ready made: for each foot its summed force (fx, 0, fz), the point where it acts (x, 0, z) and
     whether it touches the ground (a positive normal force); then the 6 torques. One world-frame
     force at that point equals the foot's vertex forces: the same sum and the same moment about
@@ -148,7 +164,7 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
     torques = work[TORQUES:TOTALS]
     totals = work[TOTALS:SCRATCH].reshape(2, 4)
     scratch = work[SCRATCH:FSM].reshape(8, 2)
-    fsm = work[FSM:WORK_SIZE]
+    fsm = work[FSM:STEPS]
     com = scratch[COM : COM + 2]
     vel = scratch[VEL : VEL + 2]
     point = scratch[POINT : POINT + 2]
@@ -161,6 +177,14 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
     for j in range(9):
         js[j] = positions[j]
         js[9 + j] = velocities[j]
+    step = work[STEPS] + 1.0
+    work[STEPS] = step
+    # The hip's segment, as Terrain.segment finds it; a new one is entered at this step.
+    hip_segment = math.floor((js[0] - ground[0, 0]) / constants[SEG_LENGTH])
+    hip_segment = min(max(hip_segment, 0), ground.shape[1] - 1)
+    if hip_segment != work[HIP_SEGMENT]:
+        work[HIP_SEGMENT] = hip_segment
+        work[HIP_ENTRY] = step
     foot_states(js, geometry, com, pitch, vel, omega)
     contact_forces(
         com,
@@ -176,6 +200,8 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
         constants[MU],
         vertex_force,
         totals,
+        work[TOUCHED:],
+        step,
     )
     force_sum += vertex_force
     for f in range(2):
@@ -208,10 +234,15 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
     rate = config.sensors.rate_hz
     block = config.sensors.force_block
     force_sum = contact.force_sum
-    work = np.zeros(WORK_SIZE)
-    work[FSM:WORK_SIZE] = controller.fsm
-    controller.fsm = work[FSM:WORK_SIZE]  # the FSM state lives in the work array from here on
-    rows_f, rows_l, rows_meta = [], [], []
+    work = np.zeros(TOUCHED + terrain.x0.size)
+    work[FSM:STEPS] = controller.fsm
+    controller.fsm = work[FSM:STEPS]  # the FSM state lives in the work array from here on
+    work[HIP_SEGMENT] = -1.0  # no segment yet: the first step enters the hip's
+    work[TOUCHED:] = -1.0
+    contact.touched = touched = work[TOUCHED:]  # as does the contact's record of touched segments
+    kp, slope_deg = terrain.kp.tolist(), [math.degrees(a) for a in terrain.slope.tolist()]
+    stance_body = (BODIES.index("r_foot"), BODIES.index("l_foot"))
+    rows_f, rows_l, rows_meta, rows_seen, rows_stance = [], [], [], [], []
     min_hip = falls.min_hip_height
     max_tilt = math.radians(falls.max_torso_tilt)
     fell, fall_time = False, None
@@ -264,13 +295,23 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
         segment, ground, boundary = terrain.locate(hip_x)
         labels = (math.degrees(terrain.slope[segment]), terrain.kp[segment])
         fsm_state = controller.fsm_state()
+        # The hip entered its segment at the recorded step, or, if the last step took it across a
+        # boundary (the loop saw its position before that step), at the last step.
+        entry = work[HIP_ENTRY] if work[HIP_SEGMENT] == segment else step
+        label_seen = bool(touched[segment] >= entry)
+        stance_x = body_com[stance_body[0 if fsm_state <= 2 else 1], 0]
+        stance_segment = terrain.locate(stance_x)[0]
+        stance_labels = (slope_deg[stance_segment], kp[stance_segment])
         rows_f.append(features)
         rows_l.append(labels)
         rows_meta.append((t, hip_x, segment, boundary, fsm_state))
+        rows_seen.append(label_seen)
+        rows_stance.append(stance_labels)
         if record is not None:
             record(t, biped, contact, controller)
         if on_sample is not None:
-            on_sample(Sample(t, features, hip_x, int(segment), float(boundary), int(fsm_state), *labels))
+            where = (hip_x, int(segment), float(boundary), int(fsm_state))
+            on_sample(Sample(t, features, *where, *labels, label_seen, *stance_labels))
         force_sum[:] = 0.0
         next_sample += 1
         height = hip_z - ground
@@ -294,4 +335,6 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
         fall_time=fall_time,
         distance=states[0][0] - x_start,
         sim_seconds=step * dt,
+        label_seen=np.array(rows_seen[:keep], dtype=np.bool_),
+        stance_labels=np.array(rows_stance[:keep], dtype=np.float64).reshape(-1, 2),
     )

@@ -81,11 +81,19 @@ def check_files(folder: Path, files: dict, expected: tuple[str, ...]) -> None:
 
 
 def check_columns(folder: Path, manifest: dict, columns: list[str], split: str) -> None:
-    """The manifest's feature and label names against one split's parquet columns (names and order)."""
+    """The manifest's feature, label and meta names against one split's parquet columns (names, and
+    the features' order). Label columns are those of ``labels`` and, from format 2, of every source in
+    ``label_columns``; meta columns those of ``meta`` (format 1 lists only those it wrote)."""
     names = [f.get("name") if isinstance(f, dict) else f for f in manifest.get("features", [])]
-    labels = [lab.get("name") if isinstance(lab, dict) else lab for lab in manifest.get("labels", [])]
+    others = [lab.get("name") if isinstance(lab, dict) else lab for lab in manifest.get("labels", [])]
+    sources = manifest.get("label_columns")
+    if isinstance(sources, dict):
+        others += [c for source in sources.values() if isinstance(source, dict) for c in source.values()]
+    meta = manifest.get("meta")
+    if isinstance(meta, list):
+        others += meta
     present = set(columns)
-    missing = [n for n in names + labels if n not in present]
+    missing = [n for n in names + others if n not in present]
     if missing:
         raise DatasetError(
             f"{folder}/manifest.json names column(s) {', '.join(map(str, missing[:5]))} that "

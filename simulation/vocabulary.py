@@ -8,11 +8,13 @@
 - ``FEATURE_GROUPS``: what a run's ``features`` flag may name (groups of the feature schema).
 - ``LABEL_SOURCES``: which segment a sample is labelled with (a run's ``label`` flag): ``hip``, the
   segment under the hip (the thesis's label, columns ``slope`` and ``compliance``), or ``stance``,
-  the segment under the current stance foot (columns ``slope_stance`` and ``compliance_stance``).
-  ``label_columns(source)`` maps each target to its column.
+  the segment under the current stance foot's centre of mass (columns ``slope_stance`` and
+  ``compliance_stance``; the right foot in FSM states 1-2, the left in 3-4). ``label_columns(source)``
+  maps each target to its column. A format-1 dataset has only the ``hip`` columns.
 - ``META_COLUMNS``: the columns of a split that are neither features nor labels. ``label_seen`` says
   whether a sole vertex of either foot touches, or has touched since the hip entered it, the
-  segment under the hip: whether the ``hip`` label could be sensed at all.
+  segment under the hip: whether the ``hip`` label could be sensed at all (format 2; a format-1
+  dataset lacks the column).
 - ``PROFILES``: the named dataset sizes (their values live with the dataset config).
 - ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
 - ``cpu_count()``: the cores this process may use (its affinity where the platform has one).
@@ -28,7 +30,7 @@ TARGETS: dict[str, str] = {"slope": "deg", "compliance": "N/m"}
 TARGET_SETS: dict[str, tuple[str, ...]] = {"both": tuple(TARGETS), "slope": ("slope",), "compliance": ("compliance",)}
 FEATURE_GROUPS: tuple[str, ...] = ("all", "state", "forces")
 LABEL_SOURCES: tuple[str, ...] = ("hip", "stance")
-META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen")
 
 
 def label_columns(source: str = "hip") -> dict[str, str]:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 #: The arrays of a walk (``run_episode``'s result), all with one row a sample.
-ARRAYS = ("features", "labels", "t", "hip_x", "segment", "boundary_dist", "fsm_state")
+ARRAYS = ("features", "labels", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen", "stance_labels")
 #: The scalars of a walk, kept as JSON beside the arrays (``fall_time`` may be None).
 SCALARS = ("episode", "fell", "fall_time", "distance", "sim_seconds")
 
@@ -65,9 +65,11 @@ class WalkStore:
         if set(walk) != set(ARRAYS) | set(SCALARS) or walk["episode"] != episode:
             return False
         n = len(walk["t"])
-        if walk["features"].shape != (n, self.n_features) or walk["labels"].shape != (n, self.n_labels):
+        if walk["features"].shape != (n, self.n_features):
             return False
-        return all(walk[k].shape == (n,) for k in ARRAYS if k not in ("features", "labels"))
+        if walk["labels"].shape != (n, self.n_labels) or walk["stance_labels"].shape != (n, self.n_labels):
+            return False
+        return all(walk[k].shape == (n,) for k in ARRAYS if k not in ("features", "labels", "stance_labels"))
 
     def load_all(self, episodes) -> dict[int, dict]:
         """Every sound kept walk among ``episodes``, by episode."""

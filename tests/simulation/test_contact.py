@@ -123,6 +123,8 @@ def test_sliding_vertex_is_resisted_and_its_anchor_trails():
             0.5,
             force,
             totals,
+            np.full(terrain.x0.size, -1.0),
+            float(k),
         )
     assert force[0, 0, 1] == pytest.approx(2000.0 * 0.01)  # kp * depth
     assert force[0, 0, 0] == pytest.approx(-0.5 * force[0, 0, 1])
