@@ -226,6 +226,17 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
     )
 
 
+def seen_since_entry(work: np.ndarray, segment: int, step: int) -> bool:
+    """Whether a sole vertex touched ``segment``, the hip's now, at a step since the hip entered it.
+
+    ``work`` holds ``physics_step``'s bookkeeping after ``step`` steps. It saw the hip's position
+    before each step: if the hip's segment there is not ``segment``, the last step took the hip
+    across the boundary, and only the touches of that step count.
+    """
+    entry = work[HIP_ENTRY] if work[HIP_SEGMENT] == segment else step
+    return bool(work[TOUCHED + segment] >= entry)
+
+
 def _run(config, terrain, seconds, biped, controller, contact, record, on_sample) -> Walk:
     body, falls = config.body, config.falls
     dt = body.dt
@@ -239,7 +250,7 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
     controller.fsm = work[FSM:STEPS]  # the FSM state lives in the work array from here on
     work[HIP_SEGMENT] = -1.0  # no segment yet: the first step enters the hip's
     work[TOUCHED:] = -1.0
-    contact.touched = touched = work[TOUCHED:]  # as does the contact's record of touched segments
+    contact.touched = work[TOUCHED:]  # as does the contact's record of touched segments
     kp, slope_deg = terrain.kp.tolist(), [math.degrees(a) for a in terrain.slope.tolist()]
     stance_body = (BODIES.index("r_foot"), BODIES.index("l_foot"))
     rows_f, rows_l, rows_meta, rows_seen, rows_stance = [], [], [], [], []
@@ -295,10 +306,7 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
         segment, ground, boundary = terrain.locate(hip_x)
         labels = (math.degrees(terrain.slope[segment]), terrain.kp[segment])
         fsm_state = controller.fsm_state()
-        # The hip entered its segment at the recorded step, or, if the last step took it across a
-        # boundary (the loop saw its position before that step), at the last step.
-        entry = work[HIP_ENTRY] if work[HIP_SEGMENT] == segment else step
-        label_seen = bool(touched[segment] >= entry)
+        label_seen = seen_since_entry(work, segment, step)
         stance_x = body_com[stance_body[0 if fsm_state <= 2 else 1], 0]
         stance_segment = terrain.locate(stance_x)[0]
         stance_labels = (slope_deg[stance_segment], kp[stance_segment])
