@@ -20,6 +20,7 @@ _API = {
     "load_splits": "benchmarks.harness.data",
     "run": "benchmarks.api",
     "evaluate": "benchmarks.harness.runner",
+    "load_streamer": "benchmarks.harness.online_model",
     "run_suite": "benchmarks.api",
     "write_report": "benchmarks.report.report",
 }

@@ -216,6 +216,85 @@ def _warn_conflicts(name: str) -> None:
         )
 
 
+def _add_online(sub) -> None:
+    from .harness.walk import WalkSpec
+
+    default = WalkSpec()
+    stream = sub.add_parser("stream", help="replay a dataset's test walks sample by sample through a run's model")
+    stream.add_argument("run", help="a run folder written by `bench run`")
+    stream.add_argument("--data", required=True, help="a dataset folder")
+    stream.add_argument("--mode", help="exact or stateful (default: exact and every mode of the estimator)")
+    stream.set_defaults(func=_stream)
+    walk = sub.add_parser("walk", help="simulate a new walk with a run's model estimating in the loop (GIF)")
+    walk.add_argument("run", help="a run folder written by `bench run`")
+    walk.add_argument("--mode", default=default.mode, help="exact (default) or one of the estimator's modes")
+    walk.add_argument("--seconds", type=float, default=default.seconds, help="simulated seconds (default 20)")
+    walk.add_argument("--seed", type=int, default=default.seed, help="the seed of the new ground (default 0)")
+    walk.add_argument("--slope-max", type=float, help="largest slope magnitude in degrees (default: the dataset's)")
+    walk.add_argument(
+        "--stiffness",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="stiffness range kp in N/m (default: the dataset's)",
+    )
+    walk.add_argument("--out", help="the walk folder (default: a new walk-seedK-MODE-N folder in the run folder)")
+    walk.set_defaults(func=_walk)
+
+
+def _stream(args) -> int:
+    from .harness.online_model import replay_test
+    from .harness.summary import number
+
+    document, results = replay_test(args.run, args.data, args.mode)
+    print(f"bench stream: {document['estimator']['name']} run {args.run} on the test walks of {args.data}")
+    for result in results:
+        print(
+            f"mode {result.mode}: latency p50 {number(result.latency_p50_us, 1, 1)} us, p99 "
+            f"{number(result.latency_p99_us, 1, 1)} us an update (one thread, {result.timed_updates} updates "
+            f"after {result.warmup} untimed)"
+        )
+        for error in result.errors:
+            print(
+                f"  {error.target:<11} error sigma {number(error.std, 7, 4)} normalised, "
+                f"{number(error.std_phys, 9, 3)} {error.unit:<4} over {error.samples} samples"
+            )
+    return 0
+
+
+def _walk(args) -> int:
+    import time
+
+    from .harness.walk import WalkSpec, walk
+
+    spec = WalkSpec(
+        mode=args.mode,
+        seconds=args.seconds,
+        seed=args.seed,
+        slope_max=args.slope_max,
+        stiffness=tuple(args.stiffness) if args.stiffness is not None else None,
+        out=args.out,
+    )
+    result = walk(args.run, spec)
+    fell = f", fell at {result.walk.fall_time:.2f} s" if result.walk.fell else ""
+    print(
+        f"bench walk: {result.estimator} ({result.mode}) in the loop, {result.walk.sim_seconds:.1f} s on new "
+        f"ground (seed {result.seed}, {result.config_source}){fell}"
+    )
+    print(
+        f"real-time factor {result.real_time_factor:.1f}x (estimator {100 * result.estimator_share:.1f} % of "
+        f"the loop; {result.samples} samples)"
+    )
+    from .report.walk_figure import write_walk_figure  # after the walk: it pulls in the plotting libraries
+
+    start = time.perf_counter()
+    written = [result.folder / "estimates.parquet", *write_walk_figure(result.folder, result)]
+    print(f"drawn in {time.perf_counter() - start:.1f} s")
+    for path in written:
+        print(path)
+    return 0
+
+
 def _add_suite(sub) -> None:
     suite = sub.add_parser("suite", help="run a suite of cells (cached, resumable) and write its report")
     suite.add_argument("suite", help="thesis, compare, regress, or a suite .toml file")
@@ -287,6 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run(sub)
+    _add_online(sub)
     _add_suite(sub)
     _add_data(sub)
     _add_cache(sub)

@@ -1,0 +1,264 @@
+"""A saved run used online, as a controller would: raw physical samples in, physical estimates out.
+
+``load_streamer(run_folder, mode)`` wraps the run's saved estimator (``estimators.stream``) in the
+run's own feature selection and z-scoring (``metrics.json`` ``scaling``), so that a caller hands it
+what the simulator measures and gets slope (deg) and stiffness kp (N/m) back.
+
+A raw sample is one row of a dataset's feature columns, in physical units, in the order of the
+dataset's manifest ``features`` (``simulation.sensors.feature_schema``: the order of
+``simulation.episode.Sample.features``). Which order that is comes from the run's dataset manifest
+when it can be read, else from the default simulator config; a caller whose samples come from
+elsewhere (another dataset) passes the names in its order as ``raw_features``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import cast
+
+import numpy as np
+
+from estimators.stream import InputShape, Streamer
+from simulation.errors import ConfigError, WalkbenchError
+from simulation.vocabulary import TARGETS
+
+
+@dataclass(frozen=True)
+class OnlineEstimate:
+    """One sample's estimate in physical units: ``mean`` (n_targets,), ``std`` (n_targets,) or ``None``
+    (an estimator without a predictive sigma); NaN until the estimator has enough samples."""
+
+    mean: np.ndarray
+    std: np.ndarray | None
+    targets: tuple[str, ...]  # the target names, in the order of ``mean``
+    units: tuple[str, ...]  # each target's unit (``simulation.vocabulary.TARGETS``)
+
+
+class OnlineStreamer:
+    """A streamer in physical units: selects and z-scores a raw sample, steps the estimator's
+    streamer, scales its estimate back. ``reset()`` starts a walk."""
+
+    def __init__(self, inner: Streamer, raw_features: Sequence[str], scaling: dict):
+        self.inner = inner
+        self.mode = inner.mode
+        self.raw_features = tuple(raw_features)
+        self.features = tuple(scaling["features"])  # the ones the model reads, in its order
+        self.targets = tuple(scaling["targets"])
+        self.units = tuple(TARGETS.get(t, "") for t in self.targets)
+        position = {name: k for k, name in enumerate(self.raw_features)}
+        self._select = np.array([position[name] for name in self.features], dtype=np.int64)
+        self._feature_mean = np.asarray(scaling["feature_mean"], np.float64)
+        self._feature_std = np.asarray(scaling["feature_std"], np.float64)
+        self._target_mean = np.asarray(scaling["target_mean"], np.float64)
+        self._target_std = np.asarray(scaling["target_std"], np.float64)
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def normalise(self, raw: np.ndarray) -> np.ndarray:
+        """The model's input for a raw sample ``(n_raw,)``: the selected features, z-scored, ``(n_features,)``."""
+        x = np.asarray(raw, dtype=np.float64)
+        if x.shape != (len(self.raw_features),):
+            raise ValueError(
+                f"a raw sample is ({len(self.raw_features)},) features in the dataset's order, got shape {x.shape}"
+            )
+        return ((x[self._select] - self._feature_mean) / self._feature_std).astype(np.float32)
+
+    def update(self, raw: np.ndarray) -> OnlineEstimate:
+        """Take one raw sample ``(n_raw,)`` in physical units; return the estimate at it."""
+        estimate = self.inner.update(self.normalise(raw))
+        mean = np.asarray(estimate.mean, np.float64) * self._target_std + self._target_mean
+        std = None if estimate.std is None else np.asarray(estimate.std, np.float64) * self._target_std
+        return OnlineEstimate(mean, std, self.targets, self.units)
+
+
+def stream_modes(cls) -> tuple[str, ...]:
+    """The modes an estimator class streams in: ``exact``, then its ``stream_modes``."""
+    return tuple(dict.fromkeys(("exact", *cls.stream_modes)))
+
+
+def check_mode(cls, mode: str) -> None:
+    """``ConfigError`` naming the estimator's modes unless ``mode`` is one of them."""
+    modes = stream_modes(cls)
+    if mode not in modes:
+        raise ConfigError(f"unknown mode {mode!r} for estimator {cls.name}; its modes: {', '.join(modes)}")
+
+
+def run_raw_features(document: dict) -> list[str]:
+    """The raw sample order of a run: its dataset manifest's features, else the default simulator's."""
+    from simulation.dataset import load_manifest
+
+    folder = document.get("spec", {}).get("dataset")
+    if isinstance(folder, str) and folder:
+        try:
+            manifest = load_manifest(folder)
+            return [str(f["name"]) for f in manifest["features"]]
+        except (WalkbenchError, OSError, KeyError, TypeError):
+            pass  # the dataset moved or was removed: the simulator's default order
+    from simulation.config import SimConfig
+
+    return simulator_features(SimConfig())
+
+
+def simulator_features(sim) -> list[str]:
+    """The names of ``Sample.features`` for a ``SimConfig`` (``simulation.sensors.feature_schema``)."""
+    from simulation.sensors import feature_schema
+
+    return [f["name"] for f in feature_schema(sim.body.n_sole_vertices, sim.sensors.force_block)]
+
+
+def load_streamer(
+    run_folder: str | os.PathLike,
+    mode: str = "exact",
+    *,
+    raw_features: Sequence[str] | None = None,
+    threads: int | None = 1,
+) -> OnlineStreamer:
+    """A streamer of a run's saved model in physical units (``OnlineStreamer``).
+
+    ``mode``: ``exact`` (any estimator) or one of the estimator's ``stream_modes``. ``raw_features``:
+    the names of a raw sample's entries in order (default: the run's dataset order, see the module
+    doc). ``threads``: torch threads while it predicts (one: a controller's one sample at a time).
+    A folder without a model, a damaged ``metrics.json`` or an unknown mode is a ``ConfigError``.
+    """
+    from .estimator_params import resolve_estimator
+    from .run_folder import load_model, read_document
+
+    run_folder = Path(run_folder)
+    document = read_document(run_folder)
+    spec, scaling = document["spec"], document["scaling"]
+    cls = resolve_estimator(document["estimator"]["name"])
+    check_mode(cls, mode)
+    names = list(raw_features) if raw_features is not None else run_raw_features(document)
+    missing = [str(f) for f in scaling["features"] if f not in names]
+    if missing:
+        raise ConfigError(
+            f"the raw samples lack {len(missing)} feature(s) the model of {run_folder} reads "
+            f"({', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''})"
+        )
+    estimator = load_model(cls, run_folder / "model")
+    if estimator.input_shape_ is None:  # saved before models recorded it: the run's spec and scaling say it
+        estimator.input_shape_ = InputShape(int(spec["window"]), len(scaling["features"]), len(scaling["targets"]))
+    if threads is not None:
+        if "threads" in cls.param_names():
+            estimator.set_params(threads=threads)
+        torch = sys.modules.get("torch")
+        if torch is not None:
+            torch.set_num_threads(threads)
+    return OnlineStreamer(estimator.stream(mode), names, scaling)
+
+
+@dataclass(frozen=True)
+class TargetError:
+    """One target's error over a replay: sigma normalised (by the training sigma) and physical."""
+
+    target: str
+    unit: str
+    std: float  # sigma of estimate - truth, normalised units
+    std_phys: float  # the same in the target's unit
+    samples: int  # samples with a finite estimate
+
+
+@dataclass(frozen=True)
+class StreamResult:
+    """What ``bench stream`` measured for one mode."""
+
+    mode: str
+    latency_p50_us: float  # median microseconds an update, one thread, after warm-up (NaN: too short)
+    latency_p99_us: float
+    timed_updates: int  # updates timed (of the longest test walk, after the warm-up)
+    warmup: int  # untimed updates before them
+    errors: tuple[TargetError, ...]
+
+
+def replay_test(
+    run_folder: str | os.PathLike, data: str | os.PathLike, mode: str | None = None
+) -> tuple[dict, list[StreamResult]]:
+    """``bench stream``: replay a dataset's test walks sample by sample through ``load_streamer``.
+
+    Checks everything first (the run, the mode, the dataset's checksums and schema, its features
+    against the model's), then, for ``mode`` (or ``exact`` and every mode of the estimator), times
+    the updates of the longest test walk (``estimators.stream.latency_us``) and measures each
+    target's error over every test sample where the estimate is finite. Returns the run's
+    ``metrics.json`` document and one result a mode.
+    """
+    from estimators.stream import latency_us
+    from simulation.dataset import load_split, verify
+    from simulation.integrity import check_columns
+    from simulation.vocabulary import label_columns
+
+    from . import metrics
+    from .data import select_features
+    from .estimator_params import resolve_estimator
+    from .run_folder import feature_difference, read_document
+
+    run_folder, data = Path(run_folder), Path(data)
+    document = read_document(run_folder)
+    spec, scaling = document["spec"], document["scaling"]
+    cls = resolve_estimator(document["estimator"]["name"])
+    if mode is not None:
+        check_mode(cls, mode)
+    modes = [mode] if mode is not None else list(stream_modes(cls))
+    manifest = verify(data)
+    difference = feature_difference(
+        scaling.get("feature_schema") or scaling["features"], select_features(manifest, spec["features"])
+    )
+    if difference:
+        raise ConfigError(
+            f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
+        )
+    frame = load_split(data, "test")
+    check_columns(data, manifest, list(frame.columns), "test")
+    label = str(spec.get("label", "hip"))
+    columns = label_columns(label) if label in ("hip", "stance") else label_columns("hip")
+    truth_columns = [columns.get(t, t) for t in scaling["targets"]]
+    absent = [c for c in truth_columns if c not in frame.columns]
+    if absent or frame.empty:
+        raise ConfigError(
+            f"{data}/test.parquet has no {'samples' if frame.empty else 'column ' + ', '.join(absent)}"
+            f" (the run's labels are {label}'s)"
+        )
+    raw_names = [str(f["name"]) for f in manifest["features"]]
+    streamers = [load_streamer(run_folder, m, raw_features=raw_names) for m in modes]
+    raw = frame[raw_names].to_numpy(np.float64)
+    truth = frame[truth_columns].to_numpy(np.float64)
+    episode = frame["episode"].to_numpy()
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(episode)) + 1, [len(frame)]])
+    longest = int(np.argmax(np.diff(starts)))
+    warmup = max(50, int(spec["window"]))
+    target_std = np.asarray(scaling["target_std"], np.float64)
+    results = []
+    for streamer in streamers:
+        estimates = np.full(truth.shape, np.nan)
+        for begin, end in zip(starts[:-1], starts[1:]):
+            streamer.reset()
+            for k in range(begin, end):
+                estimates[k] = streamer.update(raw[k]).mean
+        walk = raw[starts[longest] : starts[longest + 1]]
+        # latency_us only resets the streamer and times its updates: the physical one is timed whole.
+        timed = cast(Streamer, streamer)
+        times = latency_us(timed, walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
+        errors = []
+        for j, target in enumerate(streamer.targets):
+            finite = np.isfinite(estimates[:, j])
+            summary = metrics.error_summary(estimates[finite, j] - truth[finite, j])
+            errors.append(
+                TargetError(
+                    target, streamer.units[j], summary["std"] / target_std[j], summary["std"], int(finite.sum())
+                )
+            )
+        results.append(
+            StreamResult(
+                streamer.mode,
+                float(np.percentile(times, 50)),
+                float(np.percentile(times, 99)),
+                int(np.isfinite(times).sum()),
+                warmup,
+                tuple(errors),
+            )
+        )
+    return document, results

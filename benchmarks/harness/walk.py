@@ -1,0 +1,209 @@
+"""``bench walk``: a new walk in the simulator with a run's saved estimator in the loop.
+
+The walker walks new ground (``simulation.terrain.walk_terrain``) under the config of the run's
+dataset, with optional overrides; at each 30 Hz sample ``simulate`` hands the sample to
+``on_sample``, which steps the run's streamer (``online_model.load_streamer``), so the estimate of
+a sample exists before the walk goes on, as it would for a controller. The estimator only reads the
+samples: the walk is the same with it and without it. ``record`` keeps the poses and foot forces for
+the drawing (``benchmarks.report.walk_figure``); the harness itself draws nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simulation import outputs
+from simulation.config import DatasetConfig, from_dict
+from simulation.dataset import MAX_EPISODES, load_manifest, validate_config
+from simulation.errors import WalkbenchError
+from simulation.outputs import FolderKind
+
+from .online_model import OnlineStreamer, load_streamer, simulator_features
+from .run_folder import read_document
+
+#: What a walk folder holds: the estimates, the GIF and, where ffmpeg is installed, an MP4.
+WALK = FolderKind("walk", ("estimates.parquet", "walk.gif", "walk.mp4"))
+#: The episode index of a new walk's ground: datasets number their walks from 0 to at most
+#: ``MAX_EPISODES - 1``, so the ground is never one of a dataset's walks.
+NEW_WALK = MAX_EPISODES
+#: Which ``Sample`` field holds each target's label, by label source (``hip`` is the thesis's).
+LABEL_FIELDS = {
+    "hip": {"slope": "slope", "compliance": "kp"},
+    "stance": {"slope": "slope_stance", "compliance": "kp_stance"},
+}
+
+
+@dataclass(frozen=True)
+class WalkSpec:
+    """One ``bench walk``: the flags, one a field."""
+
+    mode: str = "exact"  # the streamer's mode: exact, or one of the estimator's stream_modes
+    seconds: float = 20.0  # simulated seconds
+    seed: int = 0  # the seed of the new walk's ground
+    slope_max: float | None = None  # largest slope magnitude in degrees (default: the dataset's)
+    stiffness: tuple[float, float] | None = None  # stiffness range kp in N/m (default: the dataset's)
+    out: str | None = None  # the walk folder (default: a new walk-seedK-MODE-N folder in the run folder)
+
+
+@dataclass
+class InLoopWalk:
+    """A walk with its estimates: the table written, the poses for drawing and the timings."""
+
+    folder: Path
+    estimates: Any  # pandas DataFrame: one row a sample, physical units (see ``estimates_frame``)
+    frames: list[dict]  # a pose a sample: t, points (``simulation.biped.skeleton``), forces (2, V, 2) N, state
+    terrain: Any  # simulation.terrain.Terrain
+    walk: Any  # simulation.episode.Walk
+    estimator: str  # the run's estimator name
+    seed: int  # the seed of the ground
+    targets: tuple[str, ...]
+    units: tuple[str, ...]
+    mode: str
+    config_source: str  # where the SimConfig came from
+    loop_seconds: float  # wall seconds of the simulate call, less the pose recording for the drawing
+    estimator_seconds: float  # wall seconds inside the streamer's update
+    samples: int  # samples the walk produced (estimated)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second of the loop, estimator included."""
+        return float(self.walk.sim_seconds / self.loop_seconds) if self.loop_seconds > 0 else float("inf")
+
+    @property
+    def estimator_share(self) -> float:
+        """The estimator's share of the loop's wall time (0..1)."""
+        return self.estimator_seconds / self.loop_seconds if self.loop_seconds > 0 else 0.0
+
+
+def walk_config(document: dict, spec: WalkSpec) -> tuple[DatasetConfig, str]:
+    """The walk's config (validated) and where it came from: the run's dataset manifest, else the default."""
+    folder = document.get("spec", {}).get("dataset")
+    base, source = DatasetConfig(), "the default config"
+    if isinstance(folder, str) and folder:
+        try:
+            base = from_dict(DatasetConfig, load_manifest(folder)["config"])
+            source = f"the config of {folder}"
+        except (WalkbenchError, OSError, KeyError, TypeError):
+            source = f"the default config ({folder} cannot be read)"
+    terrain = base.sim.terrain
+    if spec.slope_max is not None:
+        terrain = dataclasses.replace(terrain, slope_max=spec.slope_max)
+    if spec.stiffness is not None:
+        lo, hi = spec.stiffness
+        terrain = dataclasses.replace(terrain, stiffness=(float(lo), float(hi)))
+    config = dataclasses.replace(
+        base, seconds=spec.seconds, seed=spec.seed, sim=dataclasses.replace(base.sim, terrain=terrain)
+    )
+    validate_config(config)
+    return config, source
+
+
+def default_out(run_folder: Path, spec: WalkSpec) -> Path:
+    """The first ``walk-seedK-MODE-N`` folder of the run folder that does not exist yet."""
+    n = 1
+    while (run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}").exists():
+        n += 1
+    return run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}"
+
+
+def prepare(run_folder: str | os.PathLike, spec: WalkSpec) -> tuple[dict, DatasetConfig, str, OnlineStreamer, Path]:
+    """Every check before the walk: the run, the config with its overrides, the mode, the output folder."""
+    run_folder = Path(run_folder)
+    document = read_document(run_folder)
+    config, source = walk_config(document, spec)
+    streamer = load_streamer(run_folder, spec.mode, raw_features=simulator_features(config.sim))
+    out = Path(spec.out) if spec.out is not None else default_out(run_folder, spec)
+    outputs.claim(out, WALK, "--out" if spec.out is not None else "the walk folder")
+    return document, config, source, streamer, out
+
+
+def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], with_std: bool):
+    """The ``estimates.parquet`` table: t, hip_x, each target's truth, then each ``_est``, then each ``_std``."""
+    import pandas as pd
+
+    columns: dict[str, np.ndarray] = {"t": np.asarray(rows["t"]), "hip_x": np.asarray(rows["hip_x"])}
+    suffixes = ("", "_est", "_std") if with_std else ("", "_est")
+    for suffix in suffixes:
+        for target in targets:
+            columns[f"{target}{suffix}"] = np.asarray(rows[f"{target}{suffix}"], np.float64)
+    return pd.DataFrame(columns)
+
+
+def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
+    """Check everything, then walk ``spec.seconds`` with the estimator in the loop and write
+    ``estimates.parquet`` into the walk folder (the caller draws ``walk.gif`` from the result)."""
+    from simulation.biped import skeleton
+    from simulation.episode import Sample, simulate
+    from simulation.terrain import walk_terrain
+
+    document, config, source, streamer, out = prepare(run_folder, spec)
+    label = str(document["spec"].get("label", "hip"))
+    fields = LABEL_FIELDS.get(label, LABEL_FIELDS["hip"])
+    targets = streamer.targets
+    terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, NEW_WALK)
+    rows: dict[str, list] = {"t": [], "hip_x": []}
+    for target in targets:
+        rows.update({target: [], f"{target}_est": [], f"{target}_std": []})
+    frames: list[dict] = []
+    clock = time.perf_counter
+    spent = {"estimator": 0.0, "record": 0.0}
+    # Whether the estimator has a sigma: known from its last estimate (an exact streamer answers
+    # NaN sigmas until its window fills, before it has asked the estimator).
+    with_std = [False]
+
+    def record(t, biped, contact, controller) -> None:
+        start = clock()
+        q, _ = biped.joint_states()
+        frames.append(
+            {
+                "t": t,
+                "points": skeleton(q, config.sim.body),
+                "forces": contact.vertex_force.copy(),
+                "state": controller.fsm_state(),
+            }
+        )
+        spent["record"] += clock() - start
+
+    def on_sample(sample: Sample) -> None:
+        start = clock()
+        estimate = streamer.update(sample.features)
+        spent["estimator"] += clock() - start
+        rows["t"].append(sample.t)
+        rows["hip_x"].append(sample.hip_x)
+        for k, target in enumerate(targets):
+            rows[target].append(getattr(sample, fields.get(target, target), np.nan))
+            rows[f"{target}_est"].append(estimate.mean[k])
+            rows[f"{target}_std"].append(np.nan if estimate.std is None else estimate.std[k])
+        with_std[0] = estimate.std is not None
+
+    streamer.reset()
+    start = clock()
+    result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=on_sample)
+    loop_seconds = clock() - start - spent["record"]
+    frame = estimates_frame(rows, targets, with_std[0])
+    out.mkdir(parents=True, exist_ok=True)
+    outputs.write_marker(out, WALK)
+    frame.to_parquet(out / "estimates.parquet", index=False)
+    return InLoopWalk(
+        folder=out,
+        estimates=frame,
+        frames=frames,
+        terrain=terrain,
+        walk=result,
+        estimator=str(document["estimator"]["name"]),
+        seed=config.seed,
+        targets=targets,
+        units=streamer.units,
+        mode=streamer.mode,
+        config_source=source,
+        loop_seconds=loop_seconds,
+        estimator_seconds=spent["estimator"],
+        samples=len(frame),
+    )
