@@ -1,0 +1,254 @@
+"""A saved run online: ``load_streamer`` in physical units, ``bench stream`` and ``bench walk``."""
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmarks import load_streamer
+from benchmarks.cli import main
+from simulation.errors import ConfigError
+
+TINY = [
+    "--profile",
+    "quick",
+    "--window",
+    "5",
+    "--trials",
+    "1",
+    "--epochs",
+    "1",
+    "--param",
+    "batches_per_epoch=2",
+    "--param",
+    "val_windows=16",
+]
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _one_line_exit_2(code, err, needle):
+    assert code == 2, err
+    assert needle in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, tiny_dataset):
+    """An MLP run (no predictive sigma, both targets) on the tiny dataset."""
+    out = tmp_path_factory.mktemp("online") / "run"
+    assert main(["run", "--estimator", "mlp", *TINY, "--data", str(tiny_dataset), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def slope_only(tmp_path_factory, tiny_dataset):
+    """A run of the training-mean estimator (it has a sigma) for the slope alone."""
+    out = tmp_path_factory.mktemp("online") / "mean"
+    argv = ["run", "--estimator", "mean", "--profile", "quick", "--window", "5", "--targets", "slope"]
+    assert main([*argv, "--data", str(tiny_dataset), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture()
+def run_copy(trained, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(trained, copy)
+    return copy
+
+
+def _test_walks(tiny_dataset):
+    from simulation.dataset import load_manifest, load_split
+
+    names = [f["name"] for f in load_manifest(tiny_dataset)["features"]]
+    frame = load_split(tiny_dataset, "test")
+    return frame, names
+
+
+def _replay(streamer, frame, names):
+    """Every test sample's physical estimate ``(n, targets)``, each walk from a reset."""
+    estimates = []
+    for _, walk in frame.groupby("episode", sort=False):
+        streamer.reset()
+        estimates += [streamer.update(row).mean for row in walk[names].to_numpy()]
+    return np.array(estimates)
+
+
+def test_physical_estimates_are_the_run_s_normalised_predictions_scaled_back(trained, tiny_dataset):
+    frame, names = _test_walks(tiny_dataset)
+    streamer = load_streamer(trained)
+    estimates = _replay(streamer, frame, names)
+    assert streamer.targets == ("slope", "compliance") and streamer.units == ("deg", "N/m")
+    predictions = pd.read_parquet(trained / "predictions.parquet")
+    # predictions.parquet: the run's normalised predictions at its test windows, scaled back there.
+    row_of = {(e, t): k for k, (e, t) in enumerate(zip(frame["episode"], frame["t"]))}
+    rows = [row_of[(e, t)] for e, t in zip(predictions["episode"], predictions["t"])]
+    for j, target in enumerate(streamer.targets):
+        np.testing.assert_allclose(estimates[rows, j], predictions[f"{target}_pred_phys"], rtol=1e-5, atol=1e-4)
+    window = json.loads((trained / "metrics.json").read_text())["spec"]["window"]
+    assert np.isnan(estimates[: window - 1]).all() and np.isfinite(estimates[window - 1 :]).all()
+
+
+def test_a_raw_sample_of_another_length_is_refused(trained):
+    streamer = load_streamer(trained)
+    with pytest.raises(ValueError, match=r"\(45,\) features in the dataset's order"):
+        streamer.update(np.zeros(44))
+
+
+def test_an_unknown_mode_names_the_estimator_s_modes(trained):
+    with pytest.raises(ConfigError, match="unknown mode 'stateful' for estimator mlp; its modes: exact"):
+        load_streamer(trained, "stateful")
+
+
+def test_a_run_without_a_model_or_with_a_damaged_metrics_json_is_a_config_error(trained, run_copy):
+    (run_copy / "metrics.json").write_text("[]")
+    with pytest.raises(ConfigError, match="is malformed"):
+        load_streamer(run_copy)
+    (run_copy / "metrics.json").write_text((trained / "metrics.json").read_text())
+    shutil.rmtree(run_copy / "model")
+    with pytest.raises(ConfigError, match="no saved model"):
+        load_streamer(run_copy)
+
+
+def test_a_model_saved_without_its_input_shape_gets_it_from_the_run(trained, run_copy, tiny_dataset):
+    path = run_copy / "model" / "estimator.json"
+    document = json.loads(path.read_text())
+    assert document.pop("input")
+    path.write_text(json.dumps(document))
+    frame, names = _test_walks(tiny_dataset)
+    np.testing.assert_array_equal(
+        _replay(load_streamer(run_copy), frame, names), _replay(load_streamer(trained), frame, names)
+    )
+
+
+def test_stream_prints_latency_and_the_error_sigma_of_every_finite_estimate(capsys, trained, tiny_dataset):
+    from benchmarks.harness.data import load_dataset
+    from benchmarks.harness.run_folder import load_model
+    from estimators import registry
+
+    code, out, err = _run(capsys, "stream", trained, "--data", tiny_dataset)
+    assert code == 0, err
+    assert "mode exact: latency p50" in out and "us an update (one thread" in out
+    # The same sigma from the batch path: every test window predicted at once, errors in physical units.
+    document = json.loads((trained / "metrics.json").read_text())
+    spec, scaling = document["spec"], document["scaling"]
+    test = load_dataset(tiny_dataset, window=spec["window"], stats=scaling).splits.test
+    prediction = load_model(registry.load("mlp"), trained / "model").predict(test.X)
+    for j, target in enumerate(scaling["targets"]):
+        error = (prediction[:, j] - test.y[:, j]) * scaling["target_std"][j]
+        line = next(line for line in out.splitlines() if line.strip().startswith(target))
+        assert f"{error.std() / scaling['target_std'][j]:.4f} normalised" in line, line
+        assert f"{error.std():.3f}" in line and f"over {len(test)} samples" in line, line
+
+
+def _tampered_dataset(tiny_dataset, tmp_path):
+    copy = tmp_path / "data"
+    shutil.copytree(tiny_dataset, copy)
+    with open(copy / "test.parquet", "ab") as handle:
+        handle.write(b"\0")
+    return copy
+
+
+@pytest.mark.parametrize("case", ["no model", "other features", "unknown mode", "tampered dataset"])
+def test_stream_refuses_bad_input_in_one_line(capsys, run_copy, tiny_dataset, tmp_path, case):
+    data, extra = tiny_dataset, []
+    if case == "no model":
+        shutil.rmtree(run_copy / "model")
+        needle = "no saved model"
+    elif case == "other features":
+        path = run_copy / "metrics.json"
+        document = json.loads(path.read_text())
+        document["scaling"].pop("feature_schema", None)
+        document["scaling"]["features"].reverse()
+        path.write_text(json.dumps(document))
+        needle = "does not have the features the model was trained on"
+    elif case == "unknown mode":
+        extra, needle = ["--mode", "fast"], "unknown mode 'fast'"
+    else:
+        data, needle = _tampered_dataset(tiny_dataset, tmp_path), "test.parquet"
+    code, out, err = _run(capsys, "stream", run_copy, "--data", data, *extra)
+    _one_line_exit_2(code, err, needle)
+    assert out == ""
+
+
+def test_walk_writes_estimates_and_a_gif(capsys, trained, tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "walk"
+    code, printed, err = _run(capsys, "walk", trained, "--seconds", "3", "--seed", "4", "--out", out)
+    assert code == 0, err
+    assert "real-time factor" in printed and "% of the loop" in printed
+    table = pd.read_parquet(out / "estimates.parquet")
+    assert list(table.columns) == ["t", "hip_x", "slope", "compliance", "slope_est", "compliance_est"]
+    assert len(table) == 90 and np.allclose(np.diff(table["t"]), 1 / 30, atol=1e-3)
+    window = json.loads((trained / "metrics.json").read_text())["spec"]["window"]
+    assert table["slope_est"].isna().sum() == window - 1 and table["compliance"].between(1000, 3000).all()
+    with Image.open(out / "walk.gif") as gif:
+        assert gif.n_frames == 30  # 3 s at 10 frames a second
+    assert (out / "walk.gif").stat().st_size < 3e6
+
+
+def test_walk_of_a_single_target_with_a_sigma_writes_only_its_columns(capsys, slope_only, tmp_path):
+    out = tmp_path / "walk"
+    code, _, err = _run(capsys, "walk", slope_only, "--seconds", "1", "--out", out)
+    assert code == 0, err
+    table = pd.read_parquet(out / "estimates.parquet")
+    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_std"]
+    assert (table["slope_std"].dropna() > 0).all() and table["slope_std"].notna().sum() == len(table) - 4
+
+
+def test_the_estimator_in_the_loop_only_reads_the_walk(trained, tmp_path):
+    from benchmarks.harness.walk import NEW_WALK, WalkSpec, walk
+    from simulation.config import DatasetConfig, from_dict
+    from simulation.dataset import load_manifest
+    from simulation.episode import simulate
+    from simulation.terrain import walk_terrain
+
+    result = walk(trained, WalkSpec(seconds=2.0, seed=3, out=str(tmp_path / "walk")))
+    dataset = json.loads((trained / "metrics.json").read_text())["spec"]["dataset"]
+    sim = from_dict(DatasetConfig, load_manifest(dataset)["config"]).sim
+    alone = simulate(sim, walk_terrain(sim.terrain, 2.0, 3, NEW_WALK), 2.0)
+    np.testing.assert_array_equal(result.walk.features, alone.features)
+    assert len(result.frames) == len(result.estimates) == len(alone.t) == 60
+
+
+def test_the_default_walk_folder_is_a_new_one_in_the_run_folder(capsys, run_copy):
+    first = run_copy / "walk-seed0-exact-1"
+    first.mkdir()
+    code, printed, err = _run(capsys, "walk", run_copy, "--seconds", "0.5")
+    assert code == 0, err
+    assert str(run_copy / "walk-seed0-exact-2" / "walk.gif") in printed
+    assert not any(first.iterdir())
+
+
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--seconds", "0"], "seconds must be positive"),
+        (["--seconds", "5000"], "seconds must be between"),
+        (["--stiffness", "3000", "1000"], "stiffness must be LO HI"),
+        (["--slope-max", "50"], "slope-max must be in [0, 45)"),
+        (["--mode", "stateful"], "unknown mode 'stateful'"),
+        (["--out", "FOREIGN"], "holds something other than a walk folder"),
+        (["--no-model"], "no saved model"),
+    ],
+)
+def test_walk_refuses_bad_input_in_one_line_before_walking(capsys, run_copy, tmp_path, flags, needle):
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("the user's")
+    if flags == ["--no-model"]:
+        shutil.rmtree(run_copy / "model")
+        flags = []
+    flags = [str(foreign) if f == "FOREIGN" else f for f in flags]
+    code, out, err = _run(capsys, "walk", run_copy, *flags)
+    _one_line_exit_2(code, err, needle)
+    assert out == ""
+    assert (foreign / "notes.txt").read_text() == "the user's" and len(list(foreign.iterdir())) == 1
+    assert not list(run_copy.glob("walk-*"))
