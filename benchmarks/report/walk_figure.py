@@ -111,7 +111,7 @@ class WalkAnimation:
             ax.set_ylabel(f"{TARGET_LABELS.get(target, target)}\n[{unit}]", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.set_xlim(t[0], t[-1])
-            ax.legend(loc="upper right", fontsize=6, ncol=3, frameon=False)
+            ax.legend(loc="best", fontsize=6, ncol=3, framealpha=0.8)
         #: The artists that move from frame to frame in the lower panels.
         self.moving = [
             (ax, artist)
