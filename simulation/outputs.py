@@ -37,7 +37,7 @@ class FolderKind:
 
 RUN = FolderKind(
     "run",
-    ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json"),
+    ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json", "walk-*/"),  # walk-*: bench walk
     "metrics.json",
     ("spec", "estimator", "trials", "test"),
 )

@@ -225,6 +225,10 @@ def test_the_default_walk_folder_is_a_new_one_in_the_run_folder(capsys, run_copy
     assert code == 0, err
     assert str(run_copy / "walk-seed0-exact-2" / "walk.gif") in printed
     assert not any(first.iterdir())
+    # A run folder holding walks is still walkbench's own: a rerun may replace it, the cache clear it.
+    from simulation import outputs
+
+    assert outputs.owned(run_copy, outputs.RUN)
 
 
 @pytest.mark.parametrize(
