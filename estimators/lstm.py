@@ -5,6 +5,7 @@ from __future__ import annotations
 from torch import nn
 
 from ._torch import RecurrentNet, TorchEstimator
+from .recurrent_stream import RecurrentStreamer
 
 
 class LSTM(TorchEstimator):
@@ -15,6 +16,11 @@ class LSTM(TorchEstimator):
     """
 
     name = "lstm"
+    stream_modes = ("exact", "stateful")
 
     def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         return RecurrentNet("lstm", n_features, self.width, n_targets, self.dropout)
+
+    def _stream(self, mode: str) -> RecurrentStreamer:
+        """``stateful``: one LSTM step a sample, the hidden state carried (``estimators.recurrent_stream``)."""
+        return RecurrentStreamer(self.module_, "lstm")
