@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -50,7 +50,11 @@ from threadpoolctl import threadpool_limits
 from .base import BaseEstimator, Progress, load_arrays, save_arrays
 from .dataset_info import DatasetInfo
 from .params import in_range, positive
+from .stream import InputShape
 from .windows import Windows, WindowSet, iter_windows
+
+if TYPE_CHECKING:
+    from .stream import Streamer
 
 FEET = ("r", "l")
 SLOPE, LOG_KP, HEIGHT = range(3)
@@ -200,6 +204,8 @@ class EKF(BaseEstimator):
 
     name = "ekf"
     trains_in_epochs = False
+    #: A filter: it streams one step a sample (``predict`` re-runs a whole window from the prior).
+    stream_modes = ("stateful",)
     param_checks = {
         "n_sub": (in_range(1, 100), "in [1, 100]"),
         "smooth": (positive, "> 0 (m)"),
@@ -360,6 +366,12 @@ class EKF(BaseEstimator):
         self._check_fitted()
         with threadpool_limits(1):  # a threaded inverse of the 22 x 22 S costs ~1 ms a step
             state, var = self._run(X)
+        mean, std = self._normalised(state, var)
+        return (mean, std) if return_std else mean
+
+    def _normalised(self, state: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior means and variances of (slope, ln kp), (n, 2) each, as the targets' normalised
+        means and sigmas, (n, n_targets) each."""
         slope_deg, slope_sd = np.degrees(state[:, SLOPE]), np.degrees(np.sqrt(var[:, SLOPE]))
         # ln kp ~ N(m, v): kp has mean exp(m + v/2) and sd mean * sqrt(exp(v) - 1).
         kp = np.exp(state[:, LOG_KP] + var[:, LOG_KP] / 2)
@@ -367,9 +379,14 @@ class EKF(BaseEstimator):
         phys = {"slope": (slope_deg, slope_sd), "compliance": (kp, kp_sd)}
         scaled = zip(self.target_names_, self.target_mean_, self.target_std_)
         mean = np.stack([(phys[n][0] - m) / s for n, m, s in scaled], axis=1)
-        if not return_std:
-            return mean
         return mean, np.stack([phys[n][1] / s for n, s in zip(self.target_names_, self.target_std_)], axis=1)
+
+    def _stream(self, mode: str) -> Streamer:
+        """``stateful``: the filters stepped once a sample and carried (``estimators.ekf_stream``)."""
+        from .ekf_stream import EKFStreamer
+
+        assert self.input_shape_ is not None  # stream() checked it
+        return EKFStreamer(self, InputShape(*self.input_shape_))
 
     # -- persistence --------------------------------------------------------------------------
     def _save_state(self, folder: Path) -> dict[str, Any]:

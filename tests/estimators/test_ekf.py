@@ -153,3 +153,61 @@ def test_beats_the_mean_on_both_targets(splits):
     rmse, mean_rmse = np.sqrt((error**2).mean(axis=0)), np.sqrt((windows.y**2).mean(axis=0))
     assert error.std(axis=0)[0] < 0.6 and rmse[0] < 0.6 * mean_rmse[0], (rmse, mean_rmse)
     assert error.std(axis=0)[1] < 0.9 and rmse[1] < 0.9 * mean_rmse[1], (rmse, mean_rmse)
+
+
+# -- the stateful streamer -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def streaming(splits):
+    """The three-model EKF fitted as the harness fits it (``input_shape_`` recorded), and a test walk."""
+    from estimators.base import fit_estimator
+
+    estimator = fit_estimator(EKF(fit_windows=12), splits.train, splits.val)
+    test = splits.test
+    return estimator, test.features[test.walk_starts[0] : test.walk_starts[1]]
+
+
+def test_the_ekf_streams_statefully_and_exactly(streaming):
+    estimator, walk = streaming
+    assert EKF.stream_modes == ("stateful",)
+    assert estimator.stream("stateful").mode == "stateful" and estimator.stream("exact").mode == "exact"
+
+
+def test_without_forgetting_a_stream_from_the_walks_start_is_the_window_filter(streaming):
+    """The lean update equals filterpy's to rounding: k samples streamed are predict on those k samples."""
+    import math
+
+    from estimators.ekf_stream import EKFStreamer
+
+    estimator, walk = streaming
+    streamer = EKFStreamer(estimator, estimator.input_shape_, weight_memory=math.inf)
+    streamer.reset()
+    out = [streamer.update(sample) for sample in walk[:30]]
+    for k in (1, 2, 7, 30):
+        mean, std = estimator.predict(walk[None, :k], return_std=True)
+        assert np.abs(out[k - 1].mean - mean[0]).max() < 1e-9
+        assert np.abs(out[k - 1].std - std[0]).max() < 1e-9
+
+
+def test_a_whole_walk_streams_finite_estimates_with_bounded_weights_and_follows_the_ground(streaming, splits):
+    estimator, walk = streaming
+    streamer = estimator.stream("stateful")
+    streamer.reset()
+    estimates, lowest = [], []
+    for sample in walk:
+        estimates.append(streamer.update(sample))
+        lowest.append(streamer.log_weight.min())
+    mean = np.array([e.mean for e in estimates])
+    std = np.array([e.std for e in estimates])
+    assert mean.shape == std.shape == (len(walk), 2) and np.isfinite(mean).all()
+    assert np.isfinite(std).all() and (std > 0).all()
+    # Forgetting bounds the log-weights (without it they part by the walk's whole evidence).
+    assert len(streamer.log_weight) == 3 and max(lowest) <= 0.0 and min(lowest) > -50
+    # It tracks the terrain through the walk's segment changes: its error sigma is the window
+    # filter's (~0.3 slope, ~0.75 kp here), far below the mean's ~1.
+    error = mean - splits.test.targets[: len(walk)]
+    assert error.std(axis=0)[0] < 0.6 and error.std(axis=0)[1] < 0.9, error.std(axis=0)
+    streamer.reset()
+    again = [streamer.update(sample) for sample in walk[:20]]
+    assert all(np.array_equal(a.mean, b.mean) and np.array_equal(a.std, b.std) for a, b in zip(again, estimates))
