@@ -14,6 +14,10 @@ reasons; ``NoAcceptedSpec`` is raised when it accepts none of the candidates.
 harness's (so a ``fit`` that takes ``progress`` is exercised with one, and a ``fit(train, val)``
 without it still passes), and what the runner reads after ``fit`` is checked against its declared
 types: ``fitted_``, ``history_``, ``best_val_loss_``, ``n_params_`` and ``n_params_counting``.
+
+Streaming (``estimators.stream``) comes with the contract: ``stream("exact")`` over whole walks is
+``predict`` on the same windows, every mode of ``stream_modes`` answers finite estimates, and a
+loaded model streams as the saved one.
 """
 
 from __future__ import annotations
@@ -257,6 +261,104 @@ def check_windows_features_and_targets(cls, make_data):
         assert np.isfinite(out).all(), f"{overrides}: non-finite predictions"
 
 
+def _fitted(cls, make_data) -> tuple[BaseEstimator, Any]:
+    """A fitted estimator at the base spec, fitted as the harness fits it (``input_shape_`` recorded),
+    and its training set."""
+    train, val = make_data(**_spec(cls))
+    return fit_estimator(_make(cls), train, val), train
+
+
+def _walks(train, most: int = 2) -> list[np.ndarray]:
+    """The first ``most`` walks of ``train``, each ``(n, n_features)``: what a streamer meets."""
+    starts = train.walk_starts
+    return [train.features[a:b] for a, b in list(zip(starts[:-1], starts[1:]))[:most] if b > a]
+
+
+def _streamed(streamer, walk: np.ndarray) -> list:
+    streamer.reset()
+    return [streamer.update(sample) for sample in walk]
+
+
+def check_stream_exact_equals_predict(cls, make_data):
+    """``stream("exact")`` over whole walks is ``predict`` on the same windows: one at a time exactly,
+    batched within 1e-5; NaN until the window fills; ``reset`` starts over."""
+    estimator, train = _fitted(cls, make_data)
+    window = train.window
+    streamer = estimator.stream("exact")
+    assert streamer.mode == "exact", f"stream('exact') gave a streamer of mode {streamer.mode!r}"
+    for walk in _walks(train):
+        out = _streamed(streamer, walk)
+        for k, estimate in enumerate(out[: window - 1]):
+            assert np.isnan(estimate.mean).all(), f"sample {k}: an estimate before the first full window"
+        if len(walk) < window:
+            continue
+        windows = np.lib.stride_tricks.sliding_window_view(walk, window, axis=0).transpose(0, 2, 1)
+        batched = np.asarray(estimator.predict(np.ascontiguousarray(windows)), dtype=np.float64)
+        streamed = np.array([e.mean for e in out[window - 1 :]])
+        assert streamed.shape == batched.shape, f"streamed {streamed.shape} against predict's {batched.shape}"
+        assert np.allclose(streamed, batched, rtol=0, atol=1e-5), (
+            f"exact streaming differs from batched predict by {np.abs(streamed - batched).max():.3g}"
+        )
+        for k in range(window - 1, len(walk)):
+            single = np.asarray(estimator.predict(walk[None, k - window + 1 : k + 1]), dtype=np.float64)[0]
+            assert np.array_equal(out[k].mean, single), f"sample {k}: exact streaming is not predict bit for bit"
+        again = _streamed(streamer, walk[: window + 2])
+        assert all(np.array_equal(a.mean, b.mean, equal_nan=True) for a, b in zip(again, out)), (
+            "reset() must start the walk over"
+        )
+
+
+def check_stream_modes(cls, make_data):
+    """Every mode of ``stream_modes`` (and ``exact``) gives finite ``(n_targets,)`` estimates from its first
+    full window (``exact``) or sample (the others), sigma ``None`` or the same shape and >= 0; an
+    unknown mode is a ``ValueError``."""
+    from .stream import MODES
+
+    estimator, train = _fitted(cls, make_data)
+    modes = tuple(dict.fromkeys(("exact", *cls.stream_modes)))
+    unknown = [m for m in modes if m not in MODES]
+    assert not unknown, f"stream_modes lists {unknown}; the modes are {', '.join(MODES)}"
+    for mode in modes:
+        streamer = estimator.stream(mode)
+        first = train.window - 1 if mode == "exact" else 0
+        for walk in _walks(train):
+            for k, estimate in enumerate(_streamed(streamer, walk)[first:], start=first):
+                mean, std = np.asarray(estimate.mean), estimate.std
+                assert mean.shape == (train.n_targets,), f"{mode}: sample {k}: mean of shape {mean.shape}"
+                assert np.isfinite(mean).all(), f"{mode}: sample {k}: a non-finite estimate"
+                if std is not None:
+                    std = np.asarray(std)
+                    assert std.shape == mean.shape, f"{mode}: sample {k}: std of shape {std.shape}"
+                    assert np.isfinite(std).all() and (std >= 0).all(), f"{mode}: sample {k}: sigma must be >= 0"
+    try:
+        estimator.stream("no-such-mode")
+    except ValueError:
+        pass
+    else:
+        raise AssertionError("stream() of an unknown mode must raise ValueError")
+
+
+def check_stream_after_save_load(cls, make_data):
+    """A saved and loaded model knows its input shape and streams the same numbers in every mode."""
+    estimator, train = _fitted(cls, make_data)
+    folder = Path(tempfile.mkdtemp(prefix="walkbench-check-"))
+    try:
+        estimator.save(folder)
+        again = cls.load(folder)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    assert again.input_shape_ == estimator.input_shape_, (
+        f"input_shape_ must survive save and load: {again.input_shape_} != {estimator.input_shape_}"
+    )
+    walk = _walks(train, most=1)[0]
+    for mode in dict.fromkeys(("exact", *cls.stream_modes)):
+        for a, b in zip(_streamed(estimator.stream(mode), walk), _streamed(again.stream(mode), walk)):
+            assert np.allclose(a.mean, b.mean, atol=1e-6, equal_nan=True), f"{mode}: a loaded model streams otherwise"
+            assert (a.std is None) == (b.std is None), f"{mode}: a loaded model's sigma differs"
+            if a.std is not None:
+                assert np.allclose(a.std, b.std, atol=1e-6, equal_nan=True), f"{mode}: a loaded model's sigma differs"
+
+
 CHECKS = (
     check_init_stores_params,
     check_get_params_round_trip,
@@ -265,6 +367,9 @@ CHECKS = (
     check_same_seed_same_predictions,
     check_save_load_round_trip,
     check_windows_features_and_targets,
+    check_stream_exact_equals_predict,
+    check_stream_modes,
+    check_stream_after_save_load,
 )
 
 

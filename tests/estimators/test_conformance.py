@@ -1,5 +1,6 @@
 """Every registered estimator passes the conformance suite (found automatically, as plugins are)."""
 
+import numpy as np
 import pytest
 
 from benchmarks.check import assert_conforms
@@ -10,7 +11,7 @@ from estimators.conformance import CHECKS
 ALL_CHECKS = [check.__name__ for check in CHECKS]
 
 
-def test_the_suite_holds_the_seven_checks():
+def test_the_suite_holds_the_ten_checks():
     assert ALL_CHECKS == [
         "check_init_stores_params",
         "check_get_params_round_trip",
@@ -19,6 +20,9 @@ def test_the_suite_holds_the_seven_checks():
         "check_same_seed_same_predictions",
         "check_save_load_round_trip",
         "check_windows_features_and_targets",
+        "check_stream_exact_equals_predict",
+        "check_stream_modes",
+        "check_stream_after_save_load",
     ]
 
 
@@ -101,3 +105,71 @@ def test_an_estimator_that_accepts_no_candidate_spec_is_one_line_and_exit_2(inst
     [line] = captured.err.strip().splitlines()
     assert "declines every spec" in line and "window=30 (needs a window of at least 16, got 30)" in line
     assert "ok" not in captured.out
+
+
+class _Constant:
+    """A streamer that ignores the walk: its estimates are not ``predict``'s."""
+
+    def __init__(self, mode, n_targets, value):
+        self.mode, self.n_targets, self.value = mode, n_targets, value
+
+    def reset(self):
+        pass
+
+    def update(self, sample):
+        from estimators.stream import Estimate
+
+        return Estimate(np.full(self.n_targets, self.value), None)
+
+
+def _mean_with(**members):
+    from estimators.mean import Mean
+
+    return type("Streaming", (Mean,), {"name": "streaming", **members})
+
+
+@pytest.mark.parametrize(
+    "members, check, message",
+    [
+        # an exact mode of its own that is not predict's ring buffer
+        (
+            {"stream": lambda self, mode="exact": _Constant(mode, self.input_shape_.n_targets, 0.0)},
+            "check_stream_exact_equals_predict",
+            "bit for bit|before the first full window|batched",
+        ),
+        # a stateful mode that answers NaN
+        (
+            {
+                "stream_modes": ("exact", "stateful"),
+                "_stream": lambda self, mode: _Constant(mode, self.input_shape_.n_targets, np.nan),
+            },
+            "check_stream_modes",
+            "stateful: sample 0: a non-finite estimate",
+        ),
+        # a mode the streaming interface does not know
+        ({"stream_modes": ("exact", "fast")}, "check_stream_modes", "stream_modes lists \\['fast'\\]"),
+    ],
+)
+def test_a_broken_streamer_fails_its_check(members, check, message):
+    from benchmarks.check import make_data
+    from estimators.conformance import check_estimator
+
+    cls = _mean_with(**members)
+    chosen = tuple(c for c in CHECKS if c.__name__ == check)
+    with pytest.raises(AssertionError, match=message):
+        check_estimator(cls, make_data, checks=chosen)
+
+
+def test_a_model_that_forgets_its_input_shape_on_load_fails():
+    from benchmarks.check import make_data
+    from estimators.conformance import check_estimator, check_stream_after_save_load
+    from estimators.mean import Mean
+
+    def load(cls, folder):
+        estimator = Mean.load.__func__(cls, folder)
+        estimator.input_shape_ = estimator.input_shape_._replace(window=estimator.input_shape_.window + 1)
+        return estimator
+
+    cls = _mean_with(load=classmethod(load))
+    with pytest.raises(AssertionError, match="input_shape_ must survive save and load"):
+        check_estimator(cls, make_data, checks=(check_stream_after_save_load,))
