@@ -16,8 +16,8 @@ Each layer is one matvec of ``[x, h]`` against its weights stacked side by side 
 ``W_in x`` and ``W_hn h`` as separate rows, as ``r`` multiplies only the latter). A logistic is
 computed as ``0.5 + 0.5 tanh(a / 2)``, the halving folded into the weights, so each layer makes one
 ``tanh`` call over all its gates. The heads (Linear-ReLU-Linear a target) are two matvecs: the first
-layers stacked, the second block-diagonal. Arithmetic is float32 (as the module's); every buffer is
-allocated once.
+layers stacked, the second block-diagonal. Arithmetic is float32, as the module's (float64 took
+twice as long a step at width 128); every buffer is allocated once.
 """
 
 from __future__ import annotations

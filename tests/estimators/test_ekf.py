@@ -5,6 +5,7 @@ import pytest
 
 from benchmarks.harness.data import load_splits
 from benchmarks.harness.dataset_info import dataset_info
+from estimators.base import fit_estimator
 from estimators.dataset_info import DatasetInfo
 from estimators.ekf import EKF, model_constants
 from estimators.windows import WindowSet
@@ -84,8 +85,12 @@ def test_skips_a_single_feature_group_and_refuses_to_fit_one(ekf_data):
 def test_one_target_at_a_time(ekf_data):
     for targets in ("slope", "compliance"):
         s = load_splits(ekf_data, window=10, features="all", targets=targets)
-        out, std = EKF(**EKF.test_params()).fit(s.train, s.val).predict(s.test.evenly_spaced(10).X, return_std=True)
+        estimator = fit_estimator(EKF(**EKF.test_params()), s.train, s.val)
+        out, std = estimator.predict(s.test.evenly_spaced(10).X, return_std=True)
         assert out.shape == std.shape == (10, 1) and np.isfinite(out).all()
+        streamer = estimator.stream("stateful")
+        streamed = [streamer.update(sample) for sample in s.test.features[:10]]
+        assert all(e.mean.shape == e.std.shape == (1,) and np.isfinite(e.mean).all() for e in streamed)
 
 
 def _without_info(train, info=None):
@@ -161,8 +166,6 @@ def test_beats_the_mean_on_both_targets(splits):
 @pytest.fixture(scope="module")
 def streaming(splits):
     """The three-model EKF fitted as the harness fits it (``input_shape_`` recorded), and a test walk."""
-    from estimators.base import fit_estimator
-
     estimator = fit_estimator(EKF(fit_windows=12), splits.train, splits.val)
     test = splits.test
     return estimator, test.features[test.walk_starts[0] : test.walk_starts[1]]
