@@ -147,7 +147,7 @@ def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys
     install_plugin("wb-laststep", {"wb_laststep.py": OLD_STYLE}, {"laststep": "wb_laststep:LastStep"})
     assert main(["check-estimator", "laststep"]) == 0
     checked = capsys.readouterr().out
-    assert "7 checks passed" in checked and "declined: features=state (needs the foot forces)" in checked
+    assert "10 checks passed" in checked and "declined: features=state (needs the foot forces)" in checked
     out = tmp_path / "laststep-run"
     assert main(["run", "--estimator", "laststep", "--profile", "quick", "--trials", "1", "--out", str(out)]) == 0
     document = json.loads((out / "metrics.json").read_text())
