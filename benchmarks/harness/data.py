@@ -7,6 +7,9 @@ The harness, not the estimator, picks the feature group (``all``, ``state``, ``f
 targets (``both``, ``slope``, ``compliance``), reading groups from the manifest's schema, never
 index ranges. Features and targets are z-scored with training statistics (section 4.3.2); a
 constant column (two of the state values are) keeps its mean and gets a standard deviation of 1.
+
+A run's ``label`` picks which columns hold the targets' labels (``vocabulary.label_columns``): the
+window sets' targets keep their names (``slope``, ``compliance``) whichever segment labels them.
 """
 
 from __future__ import annotations
@@ -23,10 +26,16 @@ from simulation.dataset import SPLITS, generate, load_manifest, load_split, make
 from simulation.errors import ConfigError
 from simulation.integrity import check_columns
 from simulation.progress import say
-from simulation.vocabulary import FEATURE_GROUPS, META_COLUMNS, TARGET_SETS, cpu_count
+from simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, META_COLUMNS, TARGET_SETS, cpu_count, label_columns
 
 from .dataset_info import dataset_info
 from .spec import RunSpec
+
+#: Whether the hip's label could be sensed at each sample (a meta column a dataset may lack: those
+#: made by an older walkbench have none).
+LABEL_SEEN = "label_seen"
+#: The meta columns a window set carries where the split has them.
+_META = tuple(dict.fromkeys((*META_COLUMNS, LABEL_SEEN)))
 
 
 def select_features(manifest: dict, group: str) -> list[dict]:
@@ -41,6 +50,21 @@ def select_targets(targets: str) -> list[str]:
     if targets not in TARGET_SETS:
         raise ConfigError(f"unknown targets {targets!r}; known: {', '.join(TARGET_SETS)}")
     return list(TARGET_SETS[targets])
+
+
+def label_sources(label: str, target_names: list[str], columns: list[str], folder: str | os.PathLike) -> list[str]:
+    """The split columns holding ``target_names``' labels from ``label`` (``ConfigError`` when the
+    dataset lacks them: the ``stance`` labels exist only in datasets made by a newer walkbench)."""
+    if label not in LABEL_SOURCES:
+        raise ConfigError(f"unknown label source {label!r}; known: {', '.join(LABEL_SOURCES)}")
+    sources = [label_columns(label)[name] for name in target_names]
+    missing = [c for c in sources if c not in columns]
+    if missing:
+        raise ConfigError(
+            f"{folder} has no {', '.join(missing)} column (made by an older walkbench): --label {label} needs "
+            f"a dataset that labels it; use --label hip or make the dataset again"
+        )
+    return sources
 
 
 @dataclass
@@ -84,7 +108,9 @@ def open_dataset(spec: RunSpec, *, progress: bool = False) -> Dataset:
     else:
         folder = profile_dataset(spec.profile, progress=progress)
         manifest = load_manifest(folder)
-    return load_dataset(folder, window=spec.window, features=spec.features, targets=spec.targets, manifest=manifest)
+    return load_dataset(
+        folder, window=spec.window, features=spec.features, targets=spec.targets, label=spec.label, manifest=manifest
+    )
 
 
 def _standardise(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,10 +128,13 @@ def load_splits(
     targets: str = "both",
     frames: dict | None = None,
     stats: dict | None = None,
+    label: str = "hip",
 ) -> Splits:
     """Window sets for train/val/test. ``stats`` (from another dataset's training split) overrides
     the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks."""
-    return load_dataset(folder, window=window, features=features, targets=targets, frames=frames, stats=stats).splits
+    return load_dataset(
+        folder, window=window, features=features, targets=targets, frames=frames, stats=stats, label=label
+    ).splits
 
 
 def load_dataset(
@@ -117,8 +146,10 @@ def load_dataset(
     frames: dict | None = None,
     stats: dict | None = None,
     manifest: dict | None = None,
+    label: str = "hip",
 ) -> Dataset:
-    """``load_splits`` with the rest of what it read: the manifest (read here unless given) and schema."""
+    """``load_splits`` with the rest of what it read: the manifest (read here unless given) and schema.
+    ``label`` (``hip`` or ``stance``) names the segment each sample's targets are labelled with."""
     if not isinstance(window, int) or window < 1:
         raise ConfigError(f"window must be a whole number >= 1, got {window}")
     manifest = manifest if manifest is not None else load_manifest(folder)
@@ -129,10 +160,11 @@ def load_dataset(
     frames = frames or {split: load_split(folder, split) for split in SPLITS}
     for split, frame in frames.items():
         check_columns(Path(folder), manifest, list(frame.columns), split)
+        sources = label_sources(label, target_names, list(frame.columns), folder)
     if stats is None:
         train = frames["train"]
         f_mean, f_std = _standardise(train[names].to_numpy(np.float64))
-        t_mean, t_std = _standardise(train[target_names].to_numpy(np.float64))
+        t_mean, t_std = _standardise(train[sources].to_numpy(np.float64))
     else:
         f_mean, f_std, t_mean, t_std = (
             np.asarray(stats[k]) for k in ("feature_mean", "feature_std", "target_mean", "target_std")
@@ -145,7 +177,7 @@ def load_dataset(
         walk_starts = np.concatenate([[0], change, [len(frame)]]).astype(np.int64)
         sets[split] = WindowSet(
             features=((frame[names].to_numpy(np.float64) - f_mean) / f_std).astype(np.float32),
-            targets=((frame[target_names].to_numpy(np.float64) - t_mean) / t_std).astype(np.float32),
+            targets=((frame[sources].to_numpy(np.float64) - t_mean) / t_std).astype(np.float32),
             walk_starts=walk_starts,
             window=window,
             schema=schema,
@@ -155,7 +187,7 @@ def load_dataset(
             target_mean=t_mean,
             target_std=t_std,
             manifest=manifest,
-            meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame},
+            meta={c: frame[c].to_numpy() for c in _META if c in frame},
             info=info,
         )
     return Dataset(Path(folder), manifest, schema, Splits(sets["train"], sets["val"], sets["test"], manifest))

@@ -20,9 +20,17 @@ def error_summary(error: np.ndarray) -> dict[str, float]:
     }
 
 
-def target_metrics(prediction: np.ndarray, truth: np.ndarray, scale: float, boundary_dist: np.ndarray) -> dict:
-    """Metrics of one target: normalised errors ``(n,)``, the target's training sigma ``scale`` and
-    each window's hip-to-boundary distance ``(n,)`` (m). Physical errors are normalised * scale."""
+def target_metrics(
+    prediction: np.ndarray,
+    truth: np.ndarray,
+    scale: float,
+    boundary_dist: np.ndarray,
+    label_seen: np.ndarray | None = None,
+) -> dict:
+    """Metrics of one target: normalised errors ``(n,)``, the target's training sigma ``scale``,
+    each window's hip-to-boundary distance ``(n,)`` (m) and whether its label was seen ``(n,)``
+    (``observability``; None: the dataset does not say, and those metrics are NaN). Physical errors
+    are normalised * scale."""
     error = np.asarray(prediction, np.float64) - np.asarray(truth, np.float64)
     out = error_summary(error)
     out.update({f"{k}_phys": v * scale for k, v in error_summary(error).items()})
@@ -32,7 +40,32 @@ def target_metrics(prediction: np.ndarray, truth: np.ndarray, scale: float, boun
     out["std_far_phys"] = out["std_far"] * scale
     out["std_near_phys"] = out["std_near"] * scale
     out["share_near"] = float(near.mean()) if near.size else float("nan")
+    if label_seen is None:
+        out.update(dict.fromkeys(OBSERVABILITY, float("nan")))
+    else:
+        out.update(observability(error, label_seen, scale))
     return out
+
+
+def observability(error: np.ndarray, label_seen: np.ndarray, scale: float) -> dict[str, float]:
+    """How the error splits between windows whose label could be sensed and those whose could not.
+
+    ``error`` ``(n,)`` normalised errors, ``label_seen`` ``(n,)`` bool at each window's last sample
+    (whether a sole vertex touches, or has touched since the hip entered it, the segment under the
+    hip), ``scale`` the target's training sigma. ``std_seen`` / ``std_unseen`` (NaN for an empty
+    group), their ``_phys`` variants, and ``share_unseen``, the fraction of windows not seen (NaN
+    with no window)."""
+    error = np.asarray(error, dtype=np.float64)
+    seen = np.asarray(label_seen, dtype=bool)
+    out = {"std_seen": error_summary(error[seen])["std"], "std_unseen": error_summary(error[~seen])["std"]}
+    out["std_seen_phys"] = out["std_seen"] * scale
+    out["std_unseen_phys"] = out["std_unseen"] * scale
+    out["share_unseen"] = float((~seen).mean()) if seen.size else float("nan")
+    return out
+
+
+#: The metrics ``observability`` computes (null, with a reason, for a dataset without ``label_seen``).
+OBSERVABILITY = ("std_seen", "std_unseen", "std_seen_phys", "std_unseen_phys", "share_unseen")
 
 
 def last_step_loss(prediction: np.ndarray, truth: np.ndarray) -> float:

@@ -70,11 +70,63 @@ class EstimatorInfo:
 
 
 @dataclass(frozen=True)
+class OnlineMode:
+    """One streaming mode of the selected model on the test walks (``metrics.json``'s ``online.MODE``).
+
+    ``latency_us``: ``p50``/``p99`` of one ``update`` on one thread (µs; never gated, times vary by
+    machine). ``detection_delay_s``: per target, ``online.DetectionDelays``' document. ``std``: per
+    target, the normalised error sigma of the dense estimates where finite. ``std_by_time_since_boundary``:
+    ``edges_s`` and, per target, the sigma in each bin of time since the last boundary.
+    """
+
+    latency_us: dict[str, float | None]
+    detection_delay_s: dict[str, dict[str, float | int | None]]
+    std: dict[str, float | None]
+    std_by_time_since_boundary: dict[str, list[float | None]]
+
+    def to_document(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_document(cls, document: Mapping[str, Any]) -> OnlineMode:
+        return cls(**{f.name: dict(document.get(f.name) or {}) for f in dataclasses.fields(cls)})
+
+
+@dataclass(frozen=True)
+class OnlineResult:
+    """The selected model streamed over the test walks, in each of its ``stream_modes``; ``budget_us``
+    is one sample's time at 30 Hz, what a latency is set against."""
+
+    modes: tuple[str, ...]
+    by_mode: dict[str, OnlineMode]
+    budget_us: float
+
+    def to_document(self) -> dict[str, Any]:
+        return {
+            "modes": list(self.modes),
+            "budget_us": self.budget_us,
+            **{mode: self.by_mode[mode].to_document() for mode in self.modes},
+        }
+
+    @classmethod
+    def from_document(cls, document: Mapping[str, Any]) -> OnlineResult:
+        modes = tuple(document.get("modes") or ())
+        by_mode = {m: OnlineMode.from_document(document[m]) for m in modes if isinstance(document.get(m), Mapping)}
+        return cls(
+            modes=tuple(m for m in modes if m in by_mode),
+            by_mode=by_mode,
+            budget_us=float(document.get("budget_us") or "nan"),
+        )
+
+
+@dataclass(frozen=True)
 class RunResult:
     """What ``bench run`` measured: the document ``metrics.json`` holds.
 
     ``spec`` is the run's spec as a dict (``RunSpec.to_dict()``) so that a document written by
-    another version reads back; ``test`` and ``notes`` are the selected trial's.
+    another version reads back; ``test`` and ``notes`` are the selected trial's; ``online`` the
+    selected model streamed over the test walks (None: not measured, or its streamer raised, the
+    reason in ``notes["online"]``).
     """
 
     spec: dict[str, Any]
@@ -90,6 +142,7 @@ class RunResult:
     code_version: str
     notes: dict[str, str]  # ``target.metric`` -> why it has no value
     n_params_counting: str | None = field(default=None)
+    online: OnlineResult | None = field(default=None)
 
     @property
     def test(self) -> dict[str, TargetMetrics]:
@@ -118,6 +171,7 @@ class RunResult:
             "scaling": self.scaling,
             "code_version": self.code_version,
             "notes": self.notes,
+            "online": self.online.to_document() if self.online is not None else None,
         }
 
     @classmethod
@@ -139,6 +193,7 @@ class RunResult:
             scaling=dict(document.get("scaling") or {}),
             code_version=document.get("code_version", ""),
             notes=dict(document.get("notes") or {}),
+            online=OnlineResult.from_document(document["online"]) if document.get("online") else None,
         )
 
 

@@ -31,9 +31,9 @@ from simulation.errors import ConfigError, WalkbenchError
 from simulation.progress import progress_bar
 
 from . import metrics
-from .data import Splits, load_dataset, open_dataset, stats_of
+from .data import LABEL_SEEN, Splits, load_dataset, open_dataset, stats_of
 from .estimator_params import estimator_params, resolve_estimator
-from .records import EstimatorInfo, EvalResult, RunResult, TrialResult
+from .records import EstimatorInfo, EvalResult, OnlineResult, RunResult, TrialResult
 from .spec import RunSpec
 from .versions import code_version
 
@@ -189,6 +189,7 @@ def run(
         )
     best = metrics.select_trial([t.best_val_loss for t in trials])
     estimator, prediction = models[best]
+    online, online_note = _online(estimator, splits.test, label)
     result = RunResult(
         spec=spec.to_dict(),
         dataset_hash=dataset.hash,
@@ -207,16 +208,31 @@ def run(
         predict_us_per_window=round(_streaming_us(estimator, test.X), 1),
         scaling=stats_of(splits.train),
         code_version=code_version(cls),
-        notes=null_notes(trials[best].test),
+        notes={**null_notes(trials[best].test, label_seen=LABEL_SEEN in test.meta), **online_note},
+        online=online,
     )
     _write_run(out, result.to_document(), estimator, prediction, test, figures)
     return out
 
 
+def _online(estimator, test, label: str) -> tuple[OnlineResult | None, dict[str, str]]:
+    """The selected model streamed over every test walk (``online_measure``); a streamer that raises
+    leaves ``online`` null with the reason in the notes instead of failing the run."""
+    from . import online_measure
+
+    try:
+        return online_measure.measure(estimator, test), {}
+    except WalkbenchError:
+        raise
+    except Exception as exc:
+        return None, {"online": f"{label} could not stream: {type(exc).__name__}: {exc}"}
+
+
 def _test_metrics(prediction: np.ndarray, test) -> dict:
     boundary = test.meta["boundary_dist"][test.ends]
+    seen = test.meta[LABEL_SEEN][test.ends] if LABEL_SEEN in test.meta else None
     return {
-        name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary)
+        name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary, seen)
         for k, name in enumerate(test.target_names)
     }
 
@@ -226,18 +242,24 @@ NULL_REASONS = {
     "std_near": f"no test window within {metrics.NEAR_BOUNDARY_M} m of a segment boundary",
     "std_far": f"no test window farther than {metrics.NEAR_BOUNDARY_M} m from a segment boundary",
     "share_near": "no test window",
+    "std_seen": "no test window whose label was seen at its last sample",
+    "std_unseen": "no test window whose label was unseen at its last sample",
+    "share_unseen": "no test window",
 }
+#: Why the observability metrics have no value on a dataset that does not say what was seen.
+NO_LABEL_SEEN = f"the dataset has no {LABEL_SEEN} column (made by an older walkbench)"
 
 
-def null_notes(test: dict) -> dict[str, str]:
-    """``target.metric`` -> reason, for every metric without a finite value (JSON has no NaN)."""
+def null_notes(test: dict, *, label_seen: bool = True) -> dict[str, str]:
+    """``target.metric`` -> reason, for every metric without a finite value (JSON has no NaN);
+    ``label_seen`` off: the dataset had no ``label_seen`` column, the reason of the metrics it feeds."""
     notes = {}
     for target, values in test.items():
         for key, value in values.items():
             if value is None or not np.isfinite(value):
-                notes[f"{target}.{key}"] = NULL_REASONS.get(
-                    key.removesuffix("_phys"), "not computable on these windows"
-                )
+                base = key.removesuffix("_phys")
+                reason = NO_LABEL_SEEN if not label_seen and key in metrics.OBSERVABILITY else None
+                notes[f"{target}.{key}"] = reason or NULL_REASONS.get(base, "not computable on these windows")
     return notes
 
 
@@ -302,7 +324,12 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
             f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
         )
     estimator = load_model(cls, run_folder / "model")
-    selection = {"window": spec["window"], "features": spec["features"], "targets": spec["targets"]}
+    selection = {
+        "window": spec["window"],
+        "features": spec["features"],
+        "targets": spec["targets"],
+        "label": spec.get("label", "hip"),  # a run made before labels had a source used the hip's
+    }
     # The manifest ``verify`` read above is passed on, not read again.
     splits = load_dataset(data, **selection, stats=scaling, manifest=manifest).splits
     test = splits.test.evenly_spaced(TEST_WINDOWS)
@@ -315,6 +342,7 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
             f"non-finite values: the model files are damaged"
         )
     measured = _test_metrics(prediction, test)
-    result = EvalResult(str(run_folder), str(data), splits.manifest["hash"], len(test), measured, null_notes(measured))
+    notes = null_notes(measured, label_seen=LABEL_SEEN in test.meta)
+    result = EvalResult(str(run_folder), str(data), splits.manifest["hash"], len(test), measured, notes)
     jsonio.write(target, result.to_document())
     return result.to_document()

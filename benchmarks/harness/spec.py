@@ -19,7 +19,7 @@ from types import UnionType
 from typing import Any
 
 from simulation.errors import ConfigError
-from simulation.vocabulary import FEATURE_GROUPS, PROFILES, TARGET_SETS
+from simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, PROFILES, TARGET_SETS
 
 #: Upper bounds: beyond them a typo (an extra zero) would run for days or exhaust memory.
 MAX_WINDOW = 10_000  # samples (over 5 minutes at 30 Hz)
@@ -112,6 +112,15 @@ class RunSpec:
             help="both (shared model), slope or compliance", choices=tuple(TARGET_SETS), noun="targets", suite=True
         ),
     )
+    label: str = field(
+        default="hip",
+        metadata=flag(
+            help="hip (the segment under the hip, the thesis's) or stance (under the stance foot) (default hip)",
+            choices=tuple(LABEL_SOURCES),
+            noun="label source",
+            suite=True,
+        ),
+    )  # which segment each sample is labelled with
     trials: int = field(default=3, metadata=flag(low=1, high=MAX_TRIALS, suite=True))  # seeds seed, seed+1, ...
     seed: int = field(
         default=0,

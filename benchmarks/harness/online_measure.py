@@ -1,0 +1,112 @@
+"""The selected model streamed over the test walks, in each of its ``stream_modes``: ``metrics.json``'s
+``online``.
+
+Per mode: the latency of one ``update`` on one thread, timed on the first test walk; and dense
+estimates, one a sample of every test walk, from which ``online`` computes the detection delays and
+the error sigma against the time since the last boundary. ``exact`` estimates are ``predict`` on
+every window of every walk, in chunks (the conformance suite checks that the exact streamer gives
+``predict``'s estimate); any other mode runs its streamer over each walk from ``reset()``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterator
+
+import numpy as np
+
+from estimators.stream import latency_us
+from estimators.windows import WindowSet, WindowView, valid_ends
+
+from . import online
+from .records import OnlineMode, OnlineResult
+
+#: One sample's time at 30 Hz (µs): what an update's latency is set against.
+BUDGET_US = 1e6 / 30
+#: Updates timed after the warm-up.
+TIMED_UPDATES = 300
+#: Untimed updates first (at least the window, so an exact streamer's buffer is full).
+MIN_WARMUP = 50
+#: Windows a ``predict`` call at a time for the dense exact estimates.
+CHUNK = 4096
+
+
+@contextlib.contextmanager
+def one_thread(estimator) -> Iterator[None]:
+    """The block on one thread: the estimator's ``threads`` parameter where it has one, else torch's
+    process-wide count where torch is loaded; BLAS pools held to one thread as well."""
+    from threadpoolctl import threadpool_limits
+
+    own = "threads" in estimator.param_names()
+    torch = None if own else sys.modules.get("torch")
+    saved = estimator.threads if own else (torch.get_num_threads() if torch is not None else None)
+    if own:
+        estimator.set_params(threads=1)
+    elif torch is not None:
+        torch.set_num_threads(1)
+    try:
+        with threadpool_limits(1):
+            yield
+    finally:
+        if own:
+            estimator.set_params(threads=saved)
+        elif torch is not None:
+            torch.set_num_threads(saved)
+
+
+def update_latency(estimator, mode: str, test: WindowSet) -> dict[str, float | None]:
+    """``p50``/``p99`` µs of one update in ``mode``, timed on ``TIMED_UPDATES`` samples of the split's
+    start (the first test walk, and the next where it is shorter) after the warm-up."""
+    warmup = max(MIN_WARMUP, test.window)
+    samples = test.features[: warmup + TIMED_UPDATES]
+    warmup = min(warmup, len(samples) // 2)
+    with one_thread(estimator):
+        times = latency_us(estimator.stream(mode), samples, warmup=warmup)
+    return online.latency_summary(times)
+
+
+def dense_estimates(estimator, mode: str, test: WindowSet) -> np.ndarray:
+    """One estimate a sample of the split, ``(N, n_targets)`` normalised; NaN where there is none
+    (``exact`` before a walk's first full window)."""
+    out = np.full((len(test.features), test.n_targets), np.nan)
+    if mode == "exact":
+        ends = valid_ends(test.walk_starts, test.window)
+        view = WindowView(test.features, ends, test.window)
+        for start in range(0, len(ends), CHUNK):
+            chunk = slice(start, start + CHUNK)
+            out[ends[chunk]] = np.asarray(estimator.predict(view[chunk]), dtype=np.float64)
+        return out
+    streamer = estimator.stream(mode)
+    for start, stop in zip(test.walk_starts[:-1], test.walk_starts[1:]):
+        streamer.reset()
+        for k in range(start, stop):
+            out[k] = streamer.update(test.features[k]).mean
+    return out
+
+
+def mode_metrics(estimate: np.ndarray, test: WindowSet) -> tuple[dict, dict, dict]:
+    """Per target from dense estimates ``(N, n_targets)``: detection delays, sigma and sigma by time
+    since the last boundary (with its ``edges_s``)."""
+    t, segment, starts = test.meta["t"], test.meta["segment"], test.walk_starts
+    since = online.time_since_boundary(t, segment, starts)
+    delays, sigma = {}, {}
+    by_time: dict[str, list] = {"edges_s": online.SINCE_BOUNDARY_EDGES_S.tolist()}
+    for k, name in enumerate(test.target_names):
+        label = test.targets[:, k].astype(np.float64)
+        delays[name] = online.detection_delays(t, estimate[:, k], label, segment, starts).to_document()
+        error = estimate[:, k] - label
+        sigma[name] = online.finite_std(error)
+        by_time[name] = online.std_by_time_since_boundary(error, since).tolist()
+    return delays, sigma, by_time
+
+
+def measure(estimator, test: WindowSet) -> OnlineResult:
+    """Every mode of ``estimator.stream_modes`` on the test split (all its walks, every sample)."""
+    modes = tuple(dict.fromkeys(estimator.stream_modes))
+    by_mode = {}
+    for mode in modes:
+        latency = update_latency(estimator, mode, test)
+        delays, sigma, by_time = mode_metrics(dense_estimates(estimator, mode, test), test)
+        by_mode[mode] = OnlineMode(latency, delays, sigma, by_time)
+    return OnlineResult(modes, by_mode, BUDGET_US)
