@@ -27,7 +27,9 @@ class TargetErrors:
     """One target's test errors in a cell. ``mean``, ``std`` (normalised by the training labels' σ),
     ``std_phys`` (in the target's unit) and ``std_far``/``std_near`` (away from / near a segment
     boundary) are the selected trial's; ``std_trials`` is every trial's σ and ``std_ci`` a bootstrap
-    interval of their mean. A metric the results do not hold reads as nan (printed as "–")."""
+    interval of their mean; ``std_seen``/``std_unseen`` (windows whose label could / could not be
+    sensed) and ``share_unseen`` the selected trial's. A metric the results do not hold reads as nan
+    (printed as "–")."""
 
     mean: float
     std: float
@@ -36,6 +38,9 @@ class TargetErrors:
     std_near: float = NAN
     std_trials: tuple[float, ...] = ()
     std_ci: tuple[float, float] = (NAN, NAN)
+    std_seen: float = NAN
+    std_unseen: float = NAN
+    share_unseen: float = NAN
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,7 @@ class CellRow:
     width: int | None = None
     features: str | None = None
     targets: str | None = None
+    label: str | None = None  # None: results made before runs had a label source (the hip's)
     val_trials: tuple[float, ...] = ()
     val_min: float = NAN
     val_mean: float = NAN
@@ -105,6 +111,9 @@ def _target_errors(part: pd.DataFrame, selected: pd.DataFrame, target: str) -> T
         std_near=values.get("std_near", NAN),
         std_trials=tuple(trials.tolist()),
         std_ci=metrics.bootstrap_ci(trials),
+        std_seen=values.get("std_seen", NAN),
+        std_unseen=values.get("std_unseen", NAN),
+        share_unseen=values.get("share_unseen", NAN),
     )
 
 
@@ -119,6 +128,7 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
             "width": _int(first["width"]),
             "features": _str(first["features"]),
             "targets": _str(first["targets"]),
+            "label": _str(first["label"]) if "label" in part else None,
         }
     row = CellRow(cell=cell["name"], status=cell["status"], note=cell.get("reason") or cell.get("error") or "", **spec)
     if not row.ok:

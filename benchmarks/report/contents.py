@@ -10,6 +10,7 @@ from typing import Any
 import pandas as pd
 
 from benchmarks.harness import metrics
+from benchmarks.harness import online as online_metrics
 
 from . import ranking, render, tables, thesis
 from .aggregate import CellDocument, CellRow
@@ -42,7 +43,7 @@ def document(
             ("Estimators compared (computed from the numbers above)", compared),
             (
                 "The thesis's conclusions on our data (computed from the numbers above)",
-                [] if smoke_test else thesis.findings(rows),
+                [] if smoke_test else [*thesis.findings(rows), *thesis.unseen_findings(rows)],
             ),
         ],
         closing=(
@@ -68,7 +69,13 @@ def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bo
                 "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
                 "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
                 f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
-                "median time to estimate one window at a time, as a walking agent would.",
+                "median time to estimate one window at a time, as a walking agent would. Update p50: the median "
+                "time of one streaming update on one thread in the estimator's first online mode, against the "
+                "33 ms a sample takes at 30 Hz. Delay median: over the boundaries of every test walk, the time from "
+                "the hip crossing a boundary until the online estimate stays within "
+                f"{online_metrics.DETECTION_TOLERANCE:.0%} of the label's jump of the new label for "
+                f"{online_metrics.DETECTION_HOLD_S} s (one that never does counts until the next boundary, "
+                "'unsettled'); n/a: a run made without online metrics.",
             )
         )
     by_window = tables.window_table(rows)
@@ -97,6 +104,17 @@ def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bo
                 "Table 5.1 on our data: validation losses per trial, shared against separate",
                 table_5_1,
                 "" if smoke_test else "The last column is the thesis's own Table 5.1.",
+            )
+        )
+    observed = None if smoke_test else thesis.observability_table(rows)
+    if observed:
+        out.append(
+            render.Section(
+                "Seen and unseen labels",
+                observed,
+                "The selected trial's test σ (normalised) over the windows whose label could be sensed at "
+                "their last sample (a sole vertex touches, or has touched since the hip entered it, the segment "
+                "under the hip) and over those whose could not, and the share of the latter.",
             )
         )
     published = None if smoke_test else thesis.comparison_table(rows)

@@ -117,10 +117,15 @@ def _interval(row: CellRow, target: str) -> tuple[float, float, float]:
 
 
 def suite_figures(
-    folder: Path, rows: list[CellRow], docs: dict[str, CellDocument], boundary: BoundarySeries
+    folder: Path,
+    rows: list[CellRow],
+    docs: dict[str, CellDocument],
+    boundary: BoundarySeries,
+    since: BoundarySeries | None = None,
 ) -> list[tuple[Path, str]]:
     """Every figure of a suite report, with its caption; ``boundary`` maps target -> {line label:
-    (bin centres, sigma)}."""
+    (bin centres, sigma)} over the distance to a boundary, ``since`` the same over the time since
+    the last boundary (the online metrics; no figure without a line)."""
     ok = [r for r in rows if r.ok]
     out: list[tuple[Path, str]] = []
     if not ok:
@@ -177,6 +182,15 @@ def suite_figures(
         )
     )
 
+    if since and any(since.values()):
+        out.append(
+            (
+                _since_boundary_figure(folder / "sigma_vs_time_since_boundary.png", since),
+                "Online error σ against the time since the hip crossed the last segment boundary (0.1 s bins; "
+                f"every sample of the test walks, in each estimator's first online mode; window {thesis.SPEC.window}).",
+            )
+        )
+
     table = ranking.comparable(ok)
     _, multi = ranking.window_table(table)  # the estimators run at two windows or more
     if multi:
@@ -229,3 +243,16 @@ def suite_figures(
         ax.legend(fontsize=7)
         out.append((_save(fig, folder / "sigma_per_estimator.png"), "Test error σ per target per estimator."))
     return out
+
+
+def _since_boundary_figure(path: Path, since: BoundarySeries) -> Path:
+    """One panel per target: each line's error sigma against the time since the last boundary."""
+    fig = Figure(figsize=(11, 3.8))
+    for ax, target in zip(fig.subplots(1, len(TARGETS), squeeze=False)[0], TARGETS):
+        for k, (label, (centres, sigma)) in enumerate(since.get(target, {}).items()):
+            ax.plot(centres, sigma, marker="o", ms=3, color=f"C{k % 10}", label=label)
+        ax.set_xlabel("time since the hip crossed the last segment boundary (s)")
+        ax.set_ylabel(f"{target} error σ (normalised)")
+        ax.set_title(f"{target}: online error after a boundary", fontsize=9)
+        ax.legend(fontsize=6)
+    return _save(fig, path)

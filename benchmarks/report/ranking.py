@@ -27,7 +27,7 @@ Table = dict[str, dict[int, CellRow]]
 
 def comparable(rows: list[CellRow]) -> Table:
     """estimator -> window -> row, for the finished cells that differ only in estimator and window
-    (all features, both targets, the default width)."""
+    (all features, both targets, the default width, the hip's labels)."""
     out: Table = {}
     for row in rows:
         if (
@@ -37,6 +37,7 @@ def comparable(rows: list[CellRow]) -> Table:
             and row.features == DEFAULT.features
             and row.targets == DEFAULT.targets
             and row.width == DEFAULT.width
+            and (row.label or DEFAULT.label) == DEFAULT.label
             and all(row.errors.get(t) for t in TARGETS)
         ):
             out.setdefault(row.estimator, {})[int(row.window)] = row

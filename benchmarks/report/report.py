@@ -20,7 +20,7 @@ from benchmarks.harness.suite_files import RESULTS
 from simulation.errors import ConfigError
 from simulation.vocabulary import PROFILES
 
-from . import aggregate, contents, figures, ranking, render
+from . import aggregate, contents, figures, online, ranking, render
 
 QUICK_BANNER = contents.QUICK_BANNER
 
@@ -68,7 +68,8 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     rows = aggregate.cell_rows(results, suite_doc)
     docs = aggregate.cell_documents(folder, suite_doc)
     boundary = aggregate.boundary_series(ranking.boundary_lines(rows), docs)
-    drawn = figures.suite_figures(folder / "figures", rows, docs, boundary)
+    since = online.since_boundary_series(online.window_lines(rows), docs)
+    drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since)
     content = contents.document(suite_doc, results, rows, docs, drawn)
     md_path.write_text(render.markdown(content))
     html_path.write_text(render.html_page(content, suite_doc["suite"]))

@@ -12,7 +12,7 @@ import numpy as np
 
 from simulation.vocabulary import TARGETS
 
-from . import ranking
+from . import online, ranking
 from .aggregate import CellDocument, CellRow
 
 #: A table: its header and its rows, every cell a string.
@@ -73,6 +73,7 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
         header += [f"{target} σ", f"{target} σ ({unit})", f"{target} σ, trials' mean [95% CI]"]
     header += [f"σ far / near {target}" for target in TARGETS]
     header += ["val loss min", "trials", "params", "train s/trial", "predict µs/window"]
+    header += ["update p50 (online mode)"] + [f"{target} delay median" for target in TARGETS]
     body = []
     for k, r in enumerate(ranking.ranked(table, window), start=1):
         line = [str(k), str(r.estimator), fmt(ranking.score(r))]
@@ -94,6 +95,8 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
             fmt(r.train_seconds, 1),
             f"{predict:,.0f}" if predict is not None else DASH,
         ]
+        found = online.summary(docs[r.cell].metrics)
+        line += [online.latency_text(found)] + [online.delay_text(found, t) for t in TARGETS]
         body.append(line)
     return f"Estimators ranked at window {window}", (header, body)
 

@@ -10,6 +10,7 @@ to the thesis's experiments by name (the cells of the ``thesis`` suite).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from benchmarks.harness.spec import RunSpec
@@ -104,6 +105,68 @@ def comparison_table(rows: list[CellRow]) -> Table | None:
                 line += [DASH] * 3
         body.append(line)
     return header, body
+
+
+def observability_table(rows: list[CellRow]) -> Table | None:
+    """Each thesis cell's test σ split by whether the window's label could be sensed at its last
+    sample (seen / unseen) and the share unseen, per target; None when no thesis cell has them."""
+    by_name = finished(rows)
+    present = [n for n in PUBLISHED if n in by_name and _has_observability(by_name[n])]
+    if not present:
+        return None
+    header = ["cell (thesis figure)"]
+    for target in TARGETS:
+        header += [f"{target} σ", "σ seen", "σ unseen", "share unseen"]
+    body = []
+    for name in present:
+        line = [f"{name} (Fig. {PUBLISHED[name].figure})"]
+        for target in TARGETS:
+            e = by_name[name].errors.get(target)
+            line += [fmt(e.std), fmt(e.std_seen), fmt(e.std_unseen), fmt(e.share_unseen, 3)] if e else [DASH] * 4
+        body.append(line)
+    return header, body
+
+
+def _has_observability(row: CellRow) -> bool:
+    return any(math.isfinite(e.share_unseen) for e in row.errors.values())
+
+
+def unseen_share_of_gap(sigma: float, sigma_seen: float, thesis_sigma: float) -> float:
+    """The fraction of the gap between our σ and the thesis's that the unseen windows carry: had they
+    the seen windows' error, σ would be ``sigma_seen``; (σ − σ seen) / (σ − thesis σ). NaN when ours
+    is not above the thesis's (there is no gap)."""
+    gap = sigma - thesis_sigma
+    return (sigma - sigma_seen) / gap if gap > 0 else math.nan
+
+
+#: The thesis cell whose σ the unseen windows are set against (Fig. 5.3, the network at window 30).
+GAP_CELL = "shared"
+
+
+def unseen_findings(rows: list[CellRow]) -> list[str]:
+    """Per target of the thesis's network at window 30: how much of our σ's gap to the thesis's the
+    windows whose label could not be sensed carry."""
+    row = finished(rows).get(GAP_CELL)
+    if row is None:
+        return []
+    out = []
+    for target, thesis_sigma in PUBLISHED[GAP_CELL].sigma.items():
+        e = row.errors.get(target)
+        if e is None or not (math.isfinite(e.std_seen) and math.isfinite(e.share_unseen)):
+            continue
+        unseen = f"the {e.share_unseen:.0%} of test windows whose label was unseen (σ {e.std_unseen:.3f})"
+        share = unseen_share_of_gap(e.std, e.std_seen, thesis_sigma)
+        if math.isfinite(share):
+            out.append(
+                f"{target}: if {unseen} had the seen windows' error, σ would be {e.std_seen:.3f} instead of "
+                f"{e.std:.3f}: {share:.0%} of the gap to the thesis's {thesis_sigma:.3f}."
+            )
+        else:
+            out.append(
+                f"{target}: σ {e.std:.3f} is not above the thesis's {thesis_sigma:.3f}, so there is no gap for "
+                f"{unseen} to carry (σ seen {e.std_seen:.3f})."
+            )
+    return out
 
 
 #: Table 5.1's rows: its label -> the cell of the thesis suite.

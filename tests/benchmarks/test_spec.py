@@ -27,6 +27,7 @@ def test_the_suite_keys_are_the_spec_fields_marked_suite_less_those_the_suite_co
         "width",
         "features",
         "targets",
+        "label",
         "trials",
         "seed",
         "epochs",
@@ -160,6 +161,18 @@ def _document():
         "scaling": {"feature_mean": [0.0]},
         "code_version": "v",
         "notes": {"slope.std_far": "no test window farther than 0.5 m from a segment boundary"},
+        "online": {
+            "modes": ["exact"],
+            "budget_us": 1e6 / 30,
+            "exact": {
+                "latency_us": {"p50": 80.0, "p99": 120.0},
+                "detection_delay_s": {
+                    "slope": {"median": 0.5, "p90": 1.0, "censored": 1, "n_boundaries": 4, "n_left_out": 0}
+                },
+                "std": {"slope": 0.2},
+                "std_by_time_since_boundary": {"edges_s": [0.0, 1.0], "slope": [0.3]},
+            },
+        },
     }
 
 

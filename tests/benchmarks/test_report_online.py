@@ -1,0 +1,101 @@
+"""The report's online columns (n/a for runs without them), the σ-since-boundary figure, and the
+thesis report's seen / unseen split with the share of the gap the unseen windows carry."""
+
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmarks.report import figures, online, ranking, tables, thesis
+from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
+
+
+def _row(estimator: str, *, label: str | None = "hip", seen: tuple[float, float, float] | None = None) -> CellRow:
+    std_seen, std_unseen, share = seen or (np.nan, np.nan, np.nan)
+
+    def target(sigma: float) -> TargetErrors:
+        return TargetErrors(
+            mean=0.0, std=sigma, std_ci=(sigma, sigma), std_seen=std_seen, std_unseen=std_unseen, share_unseen=share
+        )
+
+    return CellRow(
+        cell=estimator,
+        status="ok",
+        estimator=estimator,
+        window=30,
+        width=128,
+        features="all",
+        targets="both",
+        label=label,
+        val_min=0.1,
+        val_trials=(0.1,),
+        errors={"slope": target(0.12), "compliance": target(0.15)},
+    )
+
+
+def _online(p50: float) -> dict:
+    part = {
+        "latency_us": {"p50": p50, "p99": 2 * p50},
+        "detection_delay_s": {
+            "slope": {"median": 0.42, "p90": 0.9, "censored": 0, "n_boundaries": 8, "n_left_out": 1},
+            "compliance": {"median": 1.25, "p90": 2.0, "censored": 3, "n_boundaries": 8, "n_left_out": 0},
+        },
+        "std": {"slope": 0.2, "compliance": 0.3},
+        "std_by_time_since_boundary": {"edges_s": [0.0, 0.5, 1.0], "slope": [0.4, 0.1], "compliance": [0.5, None]},
+    }
+    return {"modes": ["stateful"], "budget_us": 1e6 / 30, "stateful": part}
+
+
+def _docs(**online_by_cell) -> dict[str, CellDocument]:
+    metrics = {"predict_us_per_window": 100.0}
+    return {
+        name: CellDocument({**metrics, **({"online": doc} if doc else {})}, pd.DataFrame())
+        for name, doc in online_by_cell.items()
+    }
+
+
+def test_the_ranking_shows_the_first_modes_latency_against_the_budget_and_n_a_for_an_older_run():
+    rows = [_row("lstm"), _row("mlp")]
+    _, (header, body) = tables.ranking_table(rows, _docs(lstm=_online(70.0), mlp=None))
+    by_name = {line[1]: dict(zip(header, line)) for line in body}
+    assert by_name["lstm"]["update p50 (online mode)"] == "0.07 ms (0.2 % of 33 ms), stateful"
+    assert by_name["lstm"]["slope delay median"] == "0.42 s"
+    assert by_name["lstm"]["compliance delay median"] == "1.25 s, 3/8 unsettled"
+    assert {by_name["mlp"][k] for k in header[-3:]} == {online.NOT_AVAILABLE}
+
+
+def test_cells_labelled_by_the_stance_foot_are_not_ranked_with_the_hips():
+    table = ranking.comparable([_row("lstm"), _row("gru", label="stance"), _row("mlp", label=None)])
+    assert set(table) == {"lstm", "mlp"}  # no label: results made before labels had a source
+
+
+def test_sigma_since_boundary_lines_come_from_each_cells_first_mode_and_are_drawn(tmp_path):
+    rows = [_row("lstm"), _row("mlp")]
+    series = online.since_boundary_series(online.window_lines(rows), _docs(lstm=_online(70.0), mlp=None))
+    centres, sigma = series["slope"]["lstm, stateful"]
+    np.testing.assert_allclose(centres, [0.25, 0.75])
+    np.testing.assert_allclose(sigma, [0.4, 0.1])
+    assert np.isnan(series["compliance"]["lstm, stateful"][1][1]) and len(series["slope"]) == 1
+    path = figures._since_boundary_figure(tmp_path / "since.png", series)
+    assert path.stat().st_size > 0
+
+
+def test_the_share_of_the_gap_the_unseen_windows_carry():
+    # σ 0.12 against the thesis's 0.084: a gap of 0.036; the seen windows alone have σ 0.093.
+    assert thesis.unseen_share_of_gap(0.12, 0.093, 0.084) == pytest.approx(0.027 / 0.036)
+    assert np.isnan(thesis.unseen_share_of_gap(0.08, 0.07, 0.084))  # below the thesis's: no gap
+
+
+def test_the_thesis_report_says_how_much_of_the_gap_the_unseen_windows_carry():
+    shared = replace(_row("lstm", seen=(0.093, 0.2, 0.25)), cell="shared")
+    lines = thesis.unseen_findings([shared])
+    assert lines[0] == (
+        "slope: if the 25% of test windows whose label was unseen (σ 0.200) had the seen windows' error, "
+        "σ would be 0.093 instead of 0.120: 75% of the gap to the thesis's 0.084."
+    )
+    assert lines[1].startswith("compliance: if") and "of the gap to the thesis's 0.113" in lines[1]
+    header, body = thesis.observability_table([shared])
+    assert body[0][:5] == ["shared (Fig. 5.3)", "0.1200", "0.0930", "0.2000", "0.250"]
+    older = replace(_row("lstm"), cell="shared")  # no label_seen in its dataset
+    assert thesis.observability_table([older]) is None and thesis.unseen_findings([older]) == []
