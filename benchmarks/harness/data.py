@@ -61,8 +61,8 @@ def label_sources(label: str, target_names: list[str], columns: list[str], folde
     missing = [c for c in sources if c not in columns]
     if missing:
         raise ConfigError(
-            f"{folder} has no {', '.join(missing)} column (made by an older walkbench): --label {label} needs "
-            f"a dataset that labels it; use --label hip or make the dataset again"
+            f"{folder} has no {', '.join(missing)} column{'s' if len(missing) > 1 else ''} (made by an older "
+            f"walkbench): --label {label} needs a dataset that labels it; use --label hip or make the dataset again"
         )
     return sources
 
