@@ -54,7 +54,7 @@ def test_a_dataset_without_the_stance_columns_runs_on_hip_labels_and_refuses_sta
     frames = _frames(newer=False)
     hip = load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST).splits
     assert "label_seen" not in hip.test.meta
-    with pytest.raises(ConfigError, match="no slope_stance, compliance_stance column .*older walkbench"):
+    with pytest.raises(ConfigError, match="no slope_stance, compliance_stance columns .*older walkbench"):
         load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST, label="stance")
 
 
