@@ -44,11 +44,12 @@ def summary(document: dict[str, Any]) -> OnlineSummary | None:
 
 
 def latency_text(found: OnlineSummary | None) -> str:
-    """``"0.07 ms (0.2 % of 33 ms), exact"``: the median update against the budget, and the mode."""
+    """``"0.07 ms (0.21 % of 33 ms), exact"``: the median update against the budget, and the mode."""
     p50 = found.part.latency_us.get("p50") if found else None
     if found is None or p50 is None:
         return NOT_AVAILABLE
-    return f"{p50 / 1e3:.2f} ms ({100 * p50 / found.budget_us:.1f} % of {found.budget_us / 1e3:.0f} ms), {found.mode}"
+    share = 100 * p50 / found.budget_us  # three and two significant digits: a mean's 7 µs stays readable
+    return f"{p50 / 1e3:.3g} ms ({share:.2g} % of {found.budget_us / 1e3:.0f} ms), {found.mode}"
 
 
 def delay_text(found: OnlineSummary | None, target: str) -> str:

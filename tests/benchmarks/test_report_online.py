@@ -59,10 +59,12 @@ def test_the_ranking_shows_the_first_modes_latency_against_the_budget_and_n_a_fo
     rows = [_row("lstm"), _row("mlp")]
     _, (header, body) = tables.ranking_table(rows, _docs(lstm=_online(70.0), mlp=None))
     by_name = {line[1]: dict(zip(header, line)) for line in body}
-    assert by_name["lstm"]["update p50 (online mode)"] == "0.07 ms (0.2 % of 33 ms), stateful"
+    assert by_name["lstm"]["update p50 (online mode)"] == "0.07 ms (0.21 % of 33 ms), stateful"
     assert by_name["lstm"]["slope delay median"] == "0.42 s"
     assert by_name["lstm"]["compliance delay median"] == "1.25 s, 3/8 unsettled"
     assert {by_name["mlp"][k] for k in header[-3:]} == {online.NOT_AVAILABLE}
+    fast = online.summary({"online": _online(6.9)})
+    assert online.latency_text(fast) == "0.0069 ms (0.021 % of 33 ms), stateful"
 
 
 def test_cells_labelled_by_the_stance_foot_are_not_ranked_with_the_hips():
