@@ -18,6 +18,46 @@ def tiny_dataset():
     return generate(make_config("quick", episodes=3, seconds=4.0, seed=11))
 
 
+@pytest.fixture(scope="session")
+def as_format_1(tiny_dataset):
+    """``as_format_1(target, keep_checksums=True)``: ``tiny_dataset`` copied to ``target`` and rewritten
+    as the format-1 writer left it: no stance labels, no label_seen, a manifest without
+    ``label_columns``; hash, checksums and schema hash remade (``keep_checksums=False``: an older
+    folder still, without checksums, which ``verify`` reads in full)."""
+    import json
+    import shutil
+
+    import pandas as pd
+
+    from simulation import integrity
+    from simulation.dataset import SPLITS, content_hash
+
+    new_columns = ["slope_stance", "compliance_stance", "label_seen"]
+
+    def rewrite(target, keep_checksums: bool = True):
+        shutil.copytree(tiny_dataset, target)
+        manifest = json.loads((target / "manifest.json").read_text())
+        frames = {}
+        for split in SPLITS:
+            frame = pd.read_parquet(target / f"{split}.parquet").drop(columns=new_columns)
+            frame.to_parquet(target / f"{split}.parquet", index=False)
+            frames[split] = frame
+        manifest["format"] = 1
+        manifest.pop("label_columns")
+        manifest["meta"] = [m for m in manifest["meta"] if m != "label_seen"]
+        manifest["hash"] = content_hash(frames)
+        manifest.pop("schema_hash")
+        if keep_checksums:
+            manifest["files"] = {f"{s}.parquet": integrity.file_sha256(target / f"{s}.parquet") for s in SPLITS}
+            manifest["schema_hash"] = integrity.schema_hash(manifest)
+        else:
+            manifest.pop("files")
+        (target / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        return target
+
+    return rewrite
+
+
 #: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model.
 NETWORK_SMALL = ("--width", "8", "--epochs", "1", "--param", "batches_per_epoch=4", "--param", "val_windows=64")
 SMALL = {"ekf": ("--param", "n_models=1")}

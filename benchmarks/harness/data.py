@@ -31,11 +31,9 @@ from simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, META_COLUMNS, T
 from .dataset_info import dataset_info
 from .spec import RunSpec
 
-#: Whether the hip's label could be sensed at each sample (a meta column a dataset may lack: those
-#: made by an older walkbench have none).
+#: The meta column (of ``META_COLUMNS``) saying whether the hip's label could be sensed at each
+#: sample; a dataset made by an older walkbench lacks it.
 LABEL_SEEN = "label_seen"
-#: The meta columns a window set carries where the split has them.
-_META = tuple(dict.fromkeys((*META_COLUMNS, LABEL_SEEN)))
 
 
 def select_features(manifest: dict, group: str) -> list[dict]:
@@ -187,7 +185,7 @@ def load_dataset(
             target_mean=t_mean,
             target_std=t_std,
             manifest=manifest,
-            meta={c: frame[c].to_numpy() for c in _META if c in frame},
+            meta={c: frame[c].to_numpy() for c in META_COLUMNS if c in frame},
             info=info,
         )
     return Dataset(Path(folder), manifest, schema, Splits(sets["train"], sets["val"], sets["test"], manifest))

@@ -93,14 +93,14 @@ def test_observability_metrics_are_null_with_the_reason_on_an_older_dataset(tmp_
 
 
 def test_bench_run_label_stance_on_an_older_dataset_is_refused_before_any_training(
-    capsys, monkeypatch, tiny_dataset, tmp_path
+    capsys, monkeypatch, as_format_1, tmp_path
 ):
     from benchmarks.cli import main
 
-    if "slope_stance" in pd.read_parquet(tiny_dataset / "test.parquet").columns:
-        pytest.skip("this walkbench's datasets carry the stance labels")
+    older = as_format_1(tmp_path / "older")
+    assert "slope_stance" not in pd.read_parquet(older / "test.parquet").columns
     monkeypatch.setattr(runner, "fit_estimator", lambda *a, **k: pytest.fail("training started"))
-    argv = ["run", "--estimator", "mean", "--profile", "quick", "--data", str(tiny_dataset), "--label", "stance"]
+    argv = ["run", "--estimator", "mean", "--profile", "quick", "--data", str(older), "--label", "stance"]
     code = main([*argv, "--out", str(tmp_path / "run")])
     err = capsys.readouterr().err
     assert code == 2

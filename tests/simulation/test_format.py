@@ -11,7 +11,6 @@ from simulation import integrity
 from simulation.dataset import (
     FORMAT,
     SPLITS,
-    content_hash,
     has_observability,
     label_sources,
     load_manifest,
@@ -40,33 +39,9 @@ def test_a_new_dataset_is_format_2_with_stance_labels_and_label_seen(tiny_datase
     assert agree.mean() > 0.5
 
 
-def _as_format_1(source, target, keep_checksums: bool = True):
-    """Copy a dataset folder and rewrite it as the format-1 writer left it: no stance labels, no
-    label_seen, a manifest without ``label_columns``; hash, checksums and schema hash remade."""
-    shutil.copytree(source, target)
-    manifest = json.loads((target / "manifest.json").read_text())
-    frames = {}
-    for split in SPLITS:
-        frame = pd.read_parquet(target / f"{split}.parquet").drop(columns=list(NEW_COLUMNS))
-        frame.to_parquet(target / f"{split}.parquet", index=False)
-        frames[split] = frame
-    manifest["format"] = 1
-    manifest.pop("label_columns")
-    manifest["meta"] = [m for m in manifest["meta"] if m != "label_seen"]
-    manifest["hash"] = content_hash(frames)
-    manifest.pop("schema_hash")
-    if keep_checksums:
-        manifest["files"] = {f"{s}.parquet": integrity.file_sha256(target / f"{s}.parquet") for s in SPLITS}
-        manifest["schema_hash"] = integrity.schema_hash(manifest)
-    else:
-        manifest.pop("files")  # older still: verify reads every split in full
-    (target / "manifest.json").write_text(json.dumps(manifest, indent=1))
-    return target
-
-
 @pytest.mark.parametrize("keep_checksums", [True, False], ids=["checksums", "full-check"])
-def test_a_format_1_folder_still_verifies_and_loads(tiny_dataset, tmp_path, keep_checksums):
-    old = _as_format_1(tiny_dataset, tmp_path / "old", keep_checksums)
+def test_a_format_1_folder_still_verifies_and_loads(as_format_1, tiny_dataset, tmp_path, keep_checksums):
+    old = as_format_1(tmp_path / "old", keep_checksums)
     manifest = verify(old)
     assert manifest["format"] == 1
     assert not has_observability(manifest) and label_sources(manifest) == ("hip",)
