@@ -243,7 +243,7 @@ def _add_online(sub) -> None:
 
 
 def _stream(args) -> int:
-    from .harness.online_model import replay_test
+    from .harness.online_model import ELAPSED_BLOCK_S, replay_test
     from .harness.summary import number
 
     document, results = replay_test(args.run, args.data, args.mode)
@@ -259,6 +259,10 @@ def _stream(args) -> int:
                 f"  {error.target:<11} error sigma {number(error.std, 7, 4)} normalised, "
                 f"{number(error.std_phys, 9, 3)} {error.unit:<4} over {error.samples} samples"
             )
+        blocks = f"{ELAPSED_BLOCK_S:g} s"
+        print(f"  normalised error sigma by {blocks} of time into the walk (drift shows as a rise):")
+        for error in result.errors:
+            print(f"  {error.target:<11} " + " ".join(number(v, 6, 3) for v in error.std_by_elapsed))
     return 0
 
 

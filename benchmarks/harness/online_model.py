@@ -161,6 +161,13 @@ class TargetError:
     std: float  # sigma of estimate - truth, normalised units
     std_phys: float  # the same in the target's unit
     samples: int  # samples with a finite estimate
+    #: Normalised sigma in each ``ELAPSED_BLOCK_S`` block of time into the walk (NaN: no finite
+    #: estimate there): how a stateful mode drifts as a walk goes on.
+    std_by_elapsed: tuple[float, ...] = ()
+
+
+#: Seconds a block of ``TargetError.std_by_elapsed``.
+ELAPSED_BLOCK_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -227,6 +234,10 @@ def replay_test(
     raw = frame[raw_names].to_numpy(np.float64)
     truth = frame[truth_columns].to_numpy(np.float64)
     episode = frame["episode"].to_numpy()
+    t = frame["t"].to_numpy(np.float64)
+    # Blocks [0, B), [B, 2B), ...; the walk's last sample (t = its length) joins the last block.
+    n_blocks = max(1, int(np.ceil(t.max() / ELAPSED_BLOCK_S))) if len(t) else 1
+    block = np.minimum(t // ELAPSED_BLOCK_S, n_blocks - 1).astype(np.int64)
     starts = np.concatenate([[0], np.flatnonzero(np.diff(episode)) + 1, [len(frame)]])
     longest = int(np.argmax(np.diff(starts)))
     warmup = max(50, int(spec["window"]))
@@ -245,10 +256,19 @@ def replay_test(
         errors = []
         for j, target in enumerate(streamer.targets):
             finite = np.isfinite(estimates[:, j])
-            summary = metrics.error_summary(estimates[finite, j] - truth[finite, j])
+            error = estimates[:, j] - truth[:, j]
+            summary = metrics.error_summary(error[finite])
+            by_elapsed = tuple(
+                metrics.error_summary(error[finite & (block == b)])["std"] / target_std[j] for b in range(n_blocks)
+            )
             errors.append(
                 TargetError(
-                    target, streamer.units[j], summary["std"] / target_std[j], summary["std"], int(finite.sum())
+                    target,
+                    streamer.units[j],
+                    summary["std"] / target_std[j],
+                    summary["std"],
+                    int(finite.sum()),
+                    by_elapsed,
                 )
             )
         results.append(

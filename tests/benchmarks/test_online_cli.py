@@ -256,3 +256,21 @@ def test_walk_refuses_bad_input_in_one_line_before_walking(capsys, run_copy, tmp
     assert out == ""
     assert (foreign / "notes.txt").read_text() == "the user's" and len(list(foreign.iterdir())) == 1
     assert not list(run_copy.glob("walk-*"))
+
+
+def test_stream_splits_the_error_sigma_by_time_into_the_walk(monkeypatch, trained, tiny_dataset):
+    from benchmarks.harness import online_model
+    from benchmarks.harness.data import load_dataset
+    from benchmarks.harness.run_folder import load_model
+    from estimators import registry
+
+    monkeypatch.setattr(online_model, "ELAPSED_BLOCK_S", 2.0)  # the tiny walks last 4 s: two blocks
+    _, results = online_model.replay_test(trained, tiny_dataset, "exact")
+    document = json.loads((trained / "metrics.json").read_text())
+    spec, scaling = document["spec"], document["scaling"]
+    test = load_dataset(tiny_dataset, window=spec["window"], stats=scaling).splits.test
+    error = load_model(registry.load("mlp"), trained / "model").predict(test.X) - test.y
+    block = np.minimum(test.meta["t"][test.ends] // 2.0, 1)  # the last sample, at 4 s, joins [2, 4)
+    for j, target_error in enumerate(results[0].errors):
+        expected = [error[block == b, j].std() for b in (0, 1)]
+        np.testing.assert_allclose(target_error.std_by_elapsed, expected, rtol=1e-4)
