@@ -33,13 +33,19 @@ class FolderKind:
     document_keys: tuple[str, ...] = ()  # keys that file always has
     partial_document: str | None = None  # a glob of files that identify such a folder left unfinished
     partial_keys: tuple[str, ...] = ()  # keys those files always have
+    #: (glob, kind): subfolders that are walkbench folders of another kind, each with that kind's
+    #: marker (a folder of the same name without it is the user's)
+    nested: tuple[tuple[str, FolderKind], ...] = ()
 
 
+#: ``bench walk``'s folder: the estimates, the GIF and, where ffmpeg is installed, an MP4.
+WALK = FolderKind("walk", ("estimates.parquet", "walk.gif", "walk.mp4"))
 RUN = FolderKind(
     "run",
-    ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json", "walk-*/"),  # walk-*: bench walk
+    ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json"),
     "metrics.json",
     ("spec", "estimator", "trials", "test"),
+    nested=(("walk-*", WALK),),  # bench walk's default folders
 )
 SUITE = FolderKind(
     "suite",
@@ -99,6 +105,21 @@ def _matches(entry: Path, patterns: tuple[str, ...]) -> bool:
     return False
 
 
+def _written_by_kind(entry: Path, kind: FolderKind) -> bool:
+    """Whether ``entry`` is one that ``kind`` writes: a name it writes, or a subfolder of a nested
+    kind that carries that kind's marker and holds only what it writes."""
+    if _matches(entry, kind.entries):
+        return True
+    return any(
+        fnmatch.fnmatchcase(entry.name, pattern)
+        and entry.is_dir()
+        and not entry.is_symlink()
+        and _marker_kind(entry) == sub.name
+        and owned(entry, sub)
+        for pattern, sub in kind.nested
+    )
+
+
 def _marker_kind(folder: Path) -> str | None:
     try:
         marker = json.loads((folder / MARKER).read_text())
@@ -139,7 +160,7 @@ def owned(folder: str | os.PathLike, kind: FolderKind) -> bool:
     entries = [p for p in folder.iterdir() if not _ours(p.name)]
     if not entries and not (folder / MARKER).exists():
         return True
-    if not all(_matches(p, kind.entries) for p in entries):
+    if not all(_written_by_kind(p, kind) for p in entries):
         return False
     if (folder / MARKER).exists():
         return _marker_kind(folder) == kind.name
@@ -148,7 +169,7 @@ def owned(folder: str | os.PathLike, kind: FolderKind) -> bool:
 
 def foreign_entries(folder: Path, kind: FolderKind) -> list[str]:
     """The entries of ``folder`` that ``kind`` does not write (for the error message)."""
-    return sorted(p.name for p in folder.iterdir() if not _ours(p.name) and not _matches(p, kind.entries))
+    return sorted(p.name for p in folder.iterdir() if not _ours(p.name) and not _written_by_kind(p, kind))
 
 
 def _ours(name: str) -> bool:

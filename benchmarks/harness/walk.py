@@ -23,13 +23,12 @@ from simulation import outputs
 from simulation.config import DatasetConfig, from_dict
 from simulation.dataset import MAX_EPISODES, load_manifest, validate_config
 from simulation.errors import WalkbenchError
-from simulation.outputs import FolderKind
 
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
 
 #: What a walk folder holds: the estimates, the GIF and, where ffmpeg is installed, an MP4.
-WALK = FolderKind("walk", ("estimates.parquet", "walk.gif", "walk.mp4"))
+WALK = outputs.WALK
 #: The episode index of a new walk's ground: datasets number their walks from 0 to at most
 #: ``MAX_EPISODES - 1``, so the ground is never one of a dataset's walks.
 NEW_WALK = MAX_EPISODES

@@ -219,15 +219,16 @@ def test_the_estimator_in_the_loop_only_reads_the_walk(trained, tmp_path):
 
 
 def test_the_default_walk_folder_is_a_new_one_in_the_run_folder(capsys, run_copy):
+    from simulation import outputs
+
     first = run_copy / "walk-seed0-exact-1"
     first.mkdir()
+    outputs.write_marker(first, outputs.WALK)  # as an earlier bench walk left it
     code, printed, err = _run(capsys, "walk", run_copy, "--seconds", "0.5")
     assert code == 0, err
     assert str(run_copy / "walk-seed0-exact-2" / "walk.gif") in printed
-    assert not any(first.iterdir())
+    assert [p.name for p in first.iterdir()] == [outputs.MARKER]
     # A run folder holding walks is still walkbench's own: a rerun may replace it, the cache clear it.
-    from simulation import outputs
-
     assert outputs.owned(run_copy, outputs.RUN)
 
 

@@ -101,6 +101,29 @@ def test_folders_walkbench_did_not_write_are_refused(tmp_path, case):
     assert sorted(p.name for p in folder.iterdir()) == before
 
 
+def test_a_run_folder_holding_bench_walk_folders_is_still_walkbench_s(tmp_path):
+    folder = _run_folder(tmp_path / "run")
+    walk = folder / "walk-seed0-exact-1"
+    walk.mkdir()
+    (walk / "estimates.parquet").write_bytes(b"parquet")
+    outputs.write_marker(walk, outputs.WALK)
+    assert outputs.owned(folder, outputs.RUN)
+
+
+@pytest.mark.parametrize("case", ["no-marker", "foreign-file", "other-kind"])
+def test_a_walk_named_folder_walkbench_did_not_write_keeps_the_run_folder_the_user_s(tmp_path, case):
+    folder = _run_folder(tmp_path / "run")
+    walk = folder / "walk-my-notes"
+    walk.mkdir()
+    (walk / ("thesis-draft.txt" if case == "foreign-file" else "walk.gif")).write_text("the user's")
+    if case != "no-marker":
+        outputs.write_marker(walk, outputs.SUITE if case == "other-kind" else outputs.WALK)
+    assert not outputs.owned(folder, outputs.RUN)
+    with pytest.raises(ConfigError, match=r"it holds walk-my-notes"):
+        outputs.claim(folder, outputs.RUN)
+    assert (walk / ("thesis-draft.txt" if case == "foreign-file" else "walk.gif")).read_text() == "the user's"
+
+
 def test_a_run_folder_from_before_markers_is_recognised_by_its_metrics(tmp_path):
     assert outputs.owned(_run_folder(tmp_path / "run", marker=False), outputs.RUN)
 
