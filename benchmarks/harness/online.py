@@ -2,8 +2,10 @@
 
 A test split's samples lie walk after walk (``walk_starts`` ``(W + 1,)``, the offset of each walk
 and the total); the estimates are dense, one a sample ``(N,)``, NaN where an estimator had none yet
-(an ``exact`` streamer before its window fills). A segment boundary is a change of the meta column
-``segment`` inside a walk: the hip crossed it at the first sample on the new segment.
+(an ``exact`` streamer before its window fills). A segment boundary is a change of the label's
+segment inside a walk, at the first sample on the new segment: for the ``hip`` label the meta column
+``segment`` (the hip crossed it there), for the ``stance`` label a change of the stance foot's
+labels (``label_segments``: the foot's segment changed there).
 """
 
 from __future__ import annotations
@@ -23,6 +25,20 @@ DETECTION_HOLD_S = 0.5
 MIN_JUMP = 0.1
 #: The bins of time since the last boundary (s) the error sigma is given in.
 SINCE_BOUNDARY_EDGES_S = np.round(np.arange(0.0, 2.0001, 0.1), 10)
+#: One sample's time at 30 Hz (µs): what an update's latency is set against.
+BUDGET_US = 1e6 / 30
+
+
+def label_segments(labels: np.ndarray) -> np.ndarray:
+    """A segment index a sample ``(N,)`` from labels ``(N, T)``: it grows where any label changes.
+
+    The stance foot's labels change exactly where the foot's segment does (two neighbouring
+    segments with the same slope and stiffness would count as one, and have no jump to detect)."""
+    labels = np.asarray(labels)
+    if len(labels) == 0:
+        return np.zeros(0, dtype=np.int64)
+    changes = np.any(np.diff(labels.reshape(len(labels), -1), axis=0) != 0, axis=1)
+    return np.concatenate([[0], np.cumsum(changes)]).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -90,7 +106,8 @@ def detection_delays(
     estimate = np.asarray(estimate, dtype=np.float64)
     label = np.asarray(label, dtype=np.float64)
     period = _sample_period(t)
-    hold = max(1, int(math.ceil(hold_s / period - 1e-9))) if math.isfinite(period) else 1
+    # Samples spanning ``hold_s``: from the first to the last of them at least hold_s passes.
+    hold = max(1, int(math.ceil(hold_s / period - 1e-9)) + 1) if math.isfinite(period) else 1
     delays, censored, left_out = [], 0, 0
     for _, first, end in boundaries(segment, walk_starts):
         new = label[end - 1]
@@ -116,11 +133,15 @@ def detection_delays(
 
 
 def time_since_boundary(t: np.ndarray, segment: np.ndarray, walk_starts: np.ndarray) -> np.ndarray:
-    """Seconds since the hip crossed the walk's last boundary, ``(N,)``; NaN before a walk's first."""
+    """Seconds since the walk's last boundary, ``(N,)``, at the middle of each sample's period (half
+    a period after the sample: at 30 Hz every third sample lies exactly on a 0.1 s bin edge, where
+    rounding alone would pick its bin; so each 0.1 s bin holds three samples); NaN before a walk's
+    first boundary."""
     t = np.asarray(t, dtype=np.float64)
+    half = _sample_period(t) / 2
     since = np.full(t.shape, np.nan)
     for _, first, end in boundaries(segment, walk_starts):
-        since[first:end] = t[first:end] - t[first]
+        since[first:end] = t[first:end] - t[first] + half
     return since
 
 

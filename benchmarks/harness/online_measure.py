@@ -22,8 +22,6 @@ from estimators.windows import WindowSet, WindowView, valid_ends
 from . import online
 from .records import OnlineMode, OnlineResult
 
-#: One sample's time at 30 Hz (µs): what an update's latency is set against.
-BUDGET_US = 1e6 / 30
 #: Updates timed after the warm-up.
 TIMED_UPDATES = 300
 #: Untimed updates first (at least the window, so an exact streamer's buffer is full).
@@ -85,10 +83,18 @@ def dense_estimates(estimator, mode: str, test: WindowSet) -> np.ndarray:
     return out
 
 
-def mode_metrics(estimate: np.ndarray, test: WindowSet) -> tuple[dict, dict, dict]:
+def label_segment(test: WindowSet, label_source: str) -> np.ndarray:
+    """The segment index of each sample's label ``(N,)``: the hip's (meta ``segment``), or for the
+    ``stance`` label the stance foot's, from where its labels change."""
+    if label_source == "stance":
+        return online.label_segments(test.targets)
+    return test.meta["segment"]
+
+
+def mode_metrics(estimate: np.ndarray, test: WindowSet, label_source: str = "hip") -> tuple[dict, dict, dict]:
     """Per target from dense estimates ``(N, n_targets)``: detection delays, sigma and sigma by time
-    since the last boundary (with its ``edges_s``)."""
-    t, segment, starts = test.meta["t"], test.meta["segment"], test.walk_starts
+    since the last boundary of the label's segment (with its ``edges_s``)."""
+    t, segment, starts = test.meta["t"], label_segment(test, label_source), test.walk_starts
     since = online.time_since_boundary(t, segment, starts)
     delays, sigma = {}, {}
     by_time: dict[str, list] = {"edges_s": online.SINCE_BOUNDARY_EDGES_S.tolist()}
@@ -101,12 +107,13 @@ def mode_metrics(estimate: np.ndarray, test: WindowSet) -> tuple[dict, dict, dic
     return delays, sigma, by_time
 
 
-def measure(estimator, test: WindowSet) -> OnlineResult:
-    """Every mode of ``estimator.stream_modes`` on the test split (all its walks, every sample)."""
+def measure(estimator, test: WindowSet, label_source: str = "hip") -> OnlineResult:
+    """Every mode of ``estimator.stream_modes`` on the test split (all its walks, every sample);
+    ``label_source``: where the split's targets come from (``hip`` or ``stance``)."""
     modes = tuple(dict.fromkeys(estimator.stream_modes))
     by_mode = {}
     for mode in modes:
         latency = update_latency(estimator, mode, test)
-        delays, sigma, by_time = mode_metrics(dense_estimates(estimator, mode, test), test)
+        delays, sigma, by_time = mode_metrics(dense_estimates(estimator, mode, test), test, label_source)
         by_mode[mode] = OnlineMode(latency, delays, sigma, by_time)
-    return OnlineResult(modes, by_mode, BUDGET_US)
+    return OnlineResult(modes, by_mode, online.BUDGET_US)

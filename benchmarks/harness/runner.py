@@ -179,7 +179,7 @@ def run(
             train_seconds=round(train_seconds, 3),
             epoch_train_seconds=history.get("train_seconds"),
             history={k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
-            test=_test_metrics(prediction, test),
+            test=_test_metrics(prediction, test, spec.label),
         )
         trials.append(trial)
         models.append((estimator, prediction))
@@ -189,7 +189,7 @@ def run(
         )
     best = metrics.select_trial([t.best_val_loss for t in trials])
     estimator, prediction = models[best]
-    online, online_note = _online(estimator, splits.test, label)
+    online, online_note = _online(estimator, splits.test, label, spec.label)
     result = RunResult(
         spec=spec.to_dict(),
         dataset_hash=dataset.hash,
@@ -208,29 +208,30 @@ def run(
         predict_us_per_window=round(_streaming_us(estimator, test.X), 1),
         scaling=stats_of(splits.train),
         code_version=code_version(cls),
-        notes={**null_notes(trials[best].test, label_seen=LABEL_SEEN in test.meta), **online_note},
+        notes={**null_notes(trials[best].test, observability=unobservable(test, spec.label)), **online_note},
         online=online,
     )
     _write_run(out, result.to_document(), estimator, prediction, test, figures)
     return out
 
 
-def _online(estimator, test, label: str) -> tuple[OnlineResult | None, dict[str, str]]:
-    """The selected model streamed over every test walk (``online_measure``); a streamer that raises
-    leaves ``online`` null with the reason in the notes instead of failing the run."""
+def _online(estimator, test, label: str, label_source: str) -> tuple[OnlineResult | None, dict[str, str]]:
+    """The selected model streamed over every test walk (``online_measure``) against the labels of
+    ``label_source``; a streamer that raises leaves ``online`` null with the reason in the notes
+    (``label`` names the estimator there) instead of failing the run."""
     from . import online_measure
 
     try:
-        return online_measure.measure(estimator, test), {}
+        return online_measure.measure(estimator, test, label_source), {}
     except WalkbenchError:
         raise
     except Exception as exc:
         return None, {"online": f"{label} could not stream: {type(exc).__name__}: {exc}"}
 
 
-def _test_metrics(prediction: np.ndarray, test) -> dict:
+def _test_metrics(prediction: np.ndarray, test, label_source: str = "hip") -> dict:
     boundary = test.meta["boundary_dist"][test.ends]
-    seen = test.meta[LABEL_SEEN][test.ends] if LABEL_SEEN in test.meta else None
+    seen = test.meta[LABEL_SEEN][test.ends] if unobservable(test, label_source) is None else None
     return {
         name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary, seen)
         for k, name in enumerate(test.target_names)
@@ -248,17 +249,32 @@ NULL_REASONS = {
 }
 #: Why the observability metrics have no value on a dataset that does not say what was seen.
 NO_LABEL_SEEN = f"the dataset has no {LABEL_SEEN} column (made by an older walkbench)"
+#: Why they have none for a run on the stance foot's labels.
+STANCE_ALWAYS_SEEN = (
+    f"{LABEL_SEEN} says whether the hip's label could be sensed; a stance label (the segment under the "
+    "stance foot) always can"
+)
 
 
-def null_notes(test: dict, *, label_seen: bool = True) -> dict[str, str]:
+def unobservable(test, label_source: str) -> str | None:
+    """Why the observability metrics (seen / unseen labels) cannot be computed for this test split
+    and label source, or None when they can."""
+    if label_source == "stance":
+        return STANCE_ALWAYS_SEEN
+    if LABEL_SEEN not in test.meta:
+        return NO_LABEL_SEEN
+    return None
+
+
+def null_notes(test: dict, *, observability: str | None = None) -> dict[str, str]:
     """``target.metric`` -> reason, for every metric without a finite value (JSON has no NaN);
-    ``label_seen`` off: the dataset had no ``label_seen`` column, the reason of the metrics it feeds."""
+    ``observability``: why the seen / unseen metrics could not be computed (``unobservable``), if so."""
     notes = {}
     for target, values in test.items():
         for key, value in values.items():
             if value is None or not np.isfinite(value):
                 base = key.removesuffix("_phys")
-                reason = NO_LABEL_SEEN if not label_seen and key in metrics.OBSERVABILITY else None
+                reason = observability if key in metrics.OBSERVABILITY else None
                 notes[f"{target}.{key}"] = reason or NULL_REASONS.get(base, "not computable on these windows")
     return notes
 
@@ -341,8 +357,8 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
             f"{run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
             f"non-finite values: the model files are damaged"
         )
-    measured = _test_metrics(prediction, test)
-    notes = null_notes(measured, label_seen=LABEL_SEEN in test.meta)
+    measured = _test_metrics(prediction, test, selection["label"])
+    notes = null_notes(measured, observability=unobservable(test, selection["label"]))
     result = EvalResult(str(run_folder), str(data), splits.manifest["hash"], len(test), measured, notes)
     jsonio.write(target, result.to_document())
     return result.to_document()

@@ -13,13 +13,12 @@ import numpy as np
 from benchmarks.harness.records import OnlineMode, OnlineResult
 from simulation.vocabulary import TARGETS
 
+from ..harness.online import BUDGET_US  # one sample's time at 30 Hz, for runs that did not record theirs
 from . import ranking
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
 #: What a report prints for an online metric a run does not have.
 NOT_AVAILABLE = "n/a"
-#: One sample's time at 30 Hz (µs), for runs that did not record their budget.
-BUDGET_US = 1e6 / 30
 
 
 @dataclass(frozen=True)

@@ -84,7 +84,7 @@ def test_observability_metrics_are_null_with_the_reason_on_an_older_dataset(tmp_
     older = load_dataset(tmp_path, window=3, frames=_frames(newer=False), manifest=MANIFEST).splits.test
     measured = runner._test_metrics(np.zeros_like(older.y, dtype=np.float64), older)
     assert np.isnan(measured["slope"]["std_seen"]) and np.isfinite(measured["slope"]["std"])
-    notes = runner.null_notes(measured, label_seen=False)
+    notes = runner.null_notes(measured, observability=runner.unobservable(older, "hip"))
     assert notes["compliance.share_unseen"] == "the dataset has no label_seen column (made by an older walkbench)"
     newer = load_dataset(tmp_path, window=3, frames=_frames(newer=True), manifest=MANIFEST).splits.test
     measured = runner._test_metrics(np.zeros_like(newer.y, dtype=np.float64), newer)

@@ -65,14 +65,49 @@ def test_without_a_boundary_the_delays_are_none():
     assert delays.to_document() == {"median": None, "p90": None, "censored": 0, "n_boundaries": 0, "n_left_out": 0}
 
 
+def test_the_hold_spans_half_a_second_from_its_first_sample_to_its_last():
+    t, segment, label = _walk([(20, 0.0), (40, 1.0)])
+    for within, detected in ((5, False), (6, True)):  # at 10 Hz, 0.5 s from first to last is 6 samples
+        estimate = np.zeros_like(label)
+        estimate[30 : 30 + within] = 1.0
+        delays = online.detection_delays(t, estimate, label, segment, np.array([0, 60]))
+        assert delays.censored == (0 if detected else 1)
+        assert delays.median == pytest.approx(1.0 if detected else 4.0)
+
+
+def test_at_30_hz_each_tenth_of_a_second_since_a_boundary_holds_three_samples():
+    # Samples 66 or 67 physics steps of 0.5 ms apart, as the walk makes them.
+    t = np.round(np.arange(1, 91) * 2000 / 30) * 0.0005
+    segment = np.repeat([0, 1], [30, 60])
+    since = online.time_since_boundary(t, segment, np.array([0, 90]))
+    counts, _ = np.histogram(since[30:], online.SINCE_BOUNDARY_EDGES_S)
+    assert counts[:20].tolist() == [3] * 20
+
+
+def test_the_stance_label_s_boundaries_are_where_its_labels_change():
+    # Hip segments change at 10 and 30; the stance foot's labels change earlier, at 6 and 25.
+    hip_segment = np.repeat([0, 1, 2], [10, 20, 10])
+    stance = np.stack([np.repeat([0.0, 1.0, -1.0], [6, 19, 15]), np.repeat([5.0, 6.0, 7.0], [6, 19, 15])], axis=1)
+    segment = online.label_segments(stance)
+    assert segment.tolist() == np.repeat([0, 1, 2], [6, 19, 15]).tolist()
+    t = np.arange(40) / RATE
+    for k in range(2):  # an estimate equal to the label settles at once on every boundary
+        delays = online.detection_delays(t, stance[:, k], stance[:, k], segment, np.array([0, 40]))
+        assert (delays.median, delays.censored, delays.n_boundaries, delays.n_left_out) == (0.0, 0, 2, 0)
+    # Counted from the hip's boundaries instead, the same perfect estimate would look late or lost.
+    wrong = online.detection_delays(t, stance[:, 0], stance[:, 0], hip_segment, np.array([0, 40]))
+    assert (wrong.n_left_out, wrong.censored) == (1, 1)
+
+
 def test_sigma_by_time_since_boundary_leaves_out_the_samples_before_a_walks_first_boundary():
     t, segment, _ = _walk([(10, 0.0), (10, 1.0)])
     since = online.time_since_boundary(t, segment, np.array([0, 20]))
     assert np.isnan(since[:10]).all()
-    np.testing.assert_allclose(since[10:], np.arange(10) / RATE, atol=1e-12)
+    # Each sample at the middle of its period: the k-th after the boundary at (k + 1/2) / RATE.
+    np.testing.assert_allclose(since[10:], (np.arange(10) + 0.5) / RATE, atol=1e-12)
     error = np.where(np.arange(20) % 2 == 0, 1.0, -1.0)  # +-1 in turn: sigma 1 in every bin of an even count
     error[:10] = 50.0  # before the first boundary: left out
-    sigma = online.std_by_time_since_boundary(error, since, np.array([-0.05, 0.15, 0.35, 2.0]))
+    sigma = online.std_by_time_since_boundary(error, since, np.array([0.0, 0.2, 0.4, 2.0]))
     np.testing.assert_allclose(sigma, [1.0, 1.0, 1.0])
 
 
@@ -166,7 +201,7 @@ def test_measure_reports_every_listed_mode_and_the_delays_of_a_known_lag(monkeyp
 def test_a_streamer_that_raises_leaves_online_null_with_a_reason_and_the_run_goes_on():
     from benchmarks.harness.runner import _online
 
-    result, notes = _online(_fitted(fail=True), _test_split(), "plugin estimator 'last-sample'")
+    result, notes = _online(_fitted(fail=True), _test_split(), "plugin estimator 'last-sample'", "hip")
     assert result is None
     assert "RuntimeError: no state to reset" in notes["online"]
 
