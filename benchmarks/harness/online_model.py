@@ -141,15 +141,29 @@ def load_streamer(
             f"({', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''})"
         )
     estimator = load_model(cls, run_folder / "model")
+    expected = InputShape(int(spec["window"]), len(scaling["features"]), len(scaling["targets"]))
     if estimator.input_shape_ is None:  # saved before models recorded it: the run's spec and scaling say it
-        estimator.input_shape_ = InputShape(int(spec["window"]), len(scaling["features"]), len(scaling["targets"]))
+        estimator.input_shape_ = expected
+    elif tuple(estimator.input_shape_) != tuple(expected):
+        raise ConfigError(
+            f"{run_folder}/model/estimator.json says the model takes {_shape_text(estimator.input_shape_)}, but the "
+            f"run's metrics.json says {_shape_text(expected)}: the model files are damaged"
+        )
     if threads is not None:
+        if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+            raise ConfigError(f"threads must be a positive whole number, got {threads!r}")
         if "threads" in cls.param_names():
-            estimator.set_params(threads=threads)
-        torch = sys.modules.get("torch")
-        if torch is not None:
-            torch.set_num_threads(threads)
+            estimator.set_params(threads=threads)  # set around its own predict calls, restored after
+        else:
+            torch = sys.modules.get("torch")  # a plugin without the parameter: torch's process-wide count
+            if torch is not None:
+                torch.set_num_threads(threads)
     return OnlineStreamer(estimator.stream(mode), names, scaling)
+
+
+def _shape_text(shape) -> str:
+    window, n_features, n_targets = shape
+    return f"windows of {window} samples of {n_features} features, {n_targets} target(s)"
 
 
 @dataclass(frozen=True)
@@ -193,6 +207,8 @@ def replay_test(
     target's error over every test sample where the estimate is finite. Returns the run's
     ``metrics.json`` document and one result a mode.
     """
+    from threadpoolctl import threadpool_limits
+
     from estimators.stream import latency_us
     from simulation.dataset import load_split, verify
     from simulation.integrity import check_columns
@@ -220,8 +236,8 @@ def replay_test(
         )
     frame = load_split(data, "test")
     check_columns(data, manifest, list(frame.columns), "test")
-    label = str(spec.get("label", "hip"))
-    columns = label_columns(label) if label in ("hip", "stance") else label_columns("hip")
+    label = str(spec.get("label", "hip"))  # read_document checked it
+    columns = label_columns(label)
     truth_columns = [columns.get(t, t) for t in scaling["targets"]]
     absent = [c for c in truth_columns if c not in frame.columns]
     if absent or frame.empty:
@@ -252,7 +268,8 @@ def replay_test(
         walk = raw[starts[longest] : starts[longest + 1]]
         # latency_us only resets the streamer and times its updates: the physical one is timed whole.
         timed = cast(Streamer, streamer)
-        times = latency_us(timed, walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
+        with threadpool_limits(1):  # one thread: BLAS too (torch's count was set by load_streamer)
+            times = latency_us(timed, walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
         errors = []
         for j, target in enumerate(streamer.targets):
             finite = np.isfinite(estimates[:, j])

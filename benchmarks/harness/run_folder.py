@@ -12,6 +12,7 @@ from pathlib import Path
 
 from simulation import jsonio
 from simulation.errors import ConfigError, WalkbenchError
+from simulation.vocabulary import LABEL_SOURCES
 
 SCALING_KEYS = ("feature_mean", "feature_std", "target_mean", "target_std", "features", "targets")
 
@@ -38,6 +39,10 @@ def read_document(run_folder: Path) -> dict:
         raise ConfigError(
             f"{path} is malformed (it needs spec.window/features/targets, estimator.name and "
             f"scaling {', '.join(SCALING_KEYS)}); rerun `bench run`"
+        )
+    if spec.get("label", "hip") not in LABEL_SOURCES:  # a run made before labels had a source used the hip's
+        raise ConfigError(
+            f"{path} is malformed: spec.label must be one of {', '.join(LABEL_SOURCES)}, got {spec.get('label')!r}"
         )
     n_features, n_targets = len(scaling["features"]), len(scaling["targets"])
     if (

@@ -22,7 +22,7 @@ import numpy as np
 from simulation import outputs
 from simulation.config import DatasetConfig, from_dict
 from simulation.dataset import MAX_EPISODES, load_manifest, validate_config
-from simulation.errors import WalkbenchError
+from simulation.errors import ConfigError, WalkbenchError
 
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
@@ -32,6 +32,8 @@ WALK = outputs.WALK
 #: The episode index of a new walk's ground: datasets number their walks from 0 to at most
 #: ``MAX_EPISODES - 1``, so the ground is never one of a dataset's walks.
 NEW_WALK = MAX_EPISODES
+#: Longest walk ``bench walk`` simulates (s): its poses and frames are held in memory, ~11 MB a second.
+MAX_WALK_SECONDS = 300.0
 #: Which ``Sample`` field holds each target's label, by label source (``hip`` is the thesis's).
 LABEL_FIELDS = {
     "hip": {"slope": "slope", "compliance": "kp"},
@@ -101,6 +103,11 @@ def walk_config(document: dict, spec: WalkSpec) -> tuple[DatasetConfig, str]:
         base, seconds=spec.seconds, seed=spec.seed, sim=dataclasses.replace(base.sim, terrain=terrain)
     )
     validate_config(config)
+    if config.seconds > MAX_WALK_SECONDS:
+        raise ConfigError(
+            f"seconds must be at most {MAX_WALK_SECONDS:g} for bench walk, got {config.seconds:g}: it keeps every "
+            "pose and GIF frame in memory (about 11 MB a simulated second)"
+        )
     return config, source
 
 
@@ -144,7 +151,7 @@ def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
 
     document, config, source, streamer, out = prepare(run_folder, spec)
     label = str(document["spec"].get("label", "hip"))
-    fields = LABEL_FIELDS.get(label, LABEL_FIELDS["hip"])
+    fields = LABEL_FIELDS[label]  # read_document checked it
     targets = streamer.targets
     terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, NEW_WALK)
     rows: dict[str, list] = {"t": [], "hip_x": []}

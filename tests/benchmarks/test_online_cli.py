@@ -155,10 +155,28 @@ def _tampered_dataset(tiny_dataset, tmp_path):
     return copy
 
 
-@pytest.mark.parametrize("case", ["no model", "other features", "unknown mode", "tampered dataset"])
+@pytest.mark.parametrize(
+    "case",
+    ["no model", "other features", "unknown mode", "tampered dataset", "model shape", "huge window", "bad label"],
+)
 def test_stream_refuses_bad_input_in_one_line(capsys, run_copy, tiny_dataset, tmp_path, case):
     data, extra = tiny_dataset, []
-    if case == "no model":
+    if case in ("model shape", "huge window"):
+        path = run_copy / "model" / "estimator.json"
+        document = json.loads(path.read_text())
+        if case == "model shape":
+            document["input"]["n_features"] -= 1
+        else:
+            document["input"]["window"] = 10**9  # would need hundreds of GB of ring buffer
+        path.write_text(json.dumps(document))
+        needle = "the model files are damaged"
+    elif case == "bad label":
+        path = run_copy / "metrics.json"
+        document = json.loads(path.read_text())
+        document["spec"]["label"] = "bogus"
+        path.write_text(json.dumps(document))
+        needle = "spec.label must be one of hip, stance"
+    elif case == "no model":
         shutil.rmtree(run_copy / "model")
         needle = "no saved model"
     elif case == "other features":
@@ -237,6 +255,7 @@ def test_the_default_walk_folder_is_a_new_one_in_the_run_folder(capsys, run_copy
     [
         (["--seconds", "0"], "seconds must be positive"),
         (["--seconds", "5000"], "seconds must be between"),
+        (["--seconds", "301"], "seconds must be at most 300 for bench walk"),
         (["--stiffness", "3000", "1000"], "stiffness must be LO HI"),
         (["--slope-max", "50"], "slope-max must be in [0, 45)"),
         (["--mode", "stateful"], "unknown mode 'stateful'"),
