@@ -78,6 +78,20 @@ def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bo
                 "'unsettled'); n/a: a run made without online metrics.",
             )
         )
+    modes = tables.online_modes_table(rows, docs)
+    if modes:
+        out.append(
+            render.Section(
+                modes[0],
+                modes[1],
+                "Each estimator's selected model streamed over every sample of every test walk in each mode it "
+                "runs online in (exact: a window of the last samples handed to predict; stateful: the hidden "
+                "state or the filters carried from sample to sample). Update: one sample in, one estimate out, "
+                "on one thread after a warm-up. σ: the error σ of those estimates (normalised), over every test "
+                "sample that has one (exact has none before a walk's first window fills), so it differs a little "
+                "from the ranking's σ over the evenly spaced test windows. Delays as in the ranking.",
+            )
+        )
     by_window = tables.window_table(rows)
     if by_window:
         out.append(

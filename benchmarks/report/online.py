@@ -30,6 +30,16 @@ class OnlineSummary:
     budget_us: float
 
 
+def modes(document: dict[str, Any]) -> list[OnlineSummary]:
+    """Every mode of a ``metrics.json``'s ``online``, its estimator's first first; empty where it has none."""
+    raw = document.get("online")
+    if not isinstance(raw, dict):
+        return []
+    result = OnlineResult.from_document(raw)
+    budget = result.budget_us if np.isfinite(result.budget_us) else BUDGET_US
+    return [OnlineSummary(mode, result.by_mode[mode], budget) for mode in result.modes if mode in result.by_mode]
+
+
 def summary(document: dict[str, Any]) -> OnlineSummary | None:
     """The first mode of a ``metrics.json``'s ``online``; None where it has none."""
     raw = document.get("online")

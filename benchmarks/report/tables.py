@@ -101,6 +101,40 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
     return f"Estimators ranked at window {window}", (header, body)
 
 
+def online_modes_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[str, Table] | None:
+    """Every streaming mode of each estimator ranked at the shared window, on the same test walks:
+    update latency, the dense estimates' σ and the detection delays; None without online metrics."""
+    table = ranking.comparable(rows)
+    window = ranking.ranking_window(table)
+    if window is None:
+        return None
+    header = ["estimator", "mode", "update p50 / p99 (µs)", "share of 33 ms"]
+    header += [f"{target} σ" for target in TARGETS] + [f"{target} delay median / p90 (s)" for target in TARGETS]
+    body = []
+    for r in ranking.ranked(table, window):
+        for found in online.modes(docs[r.cell].metrics):
+            latency = found.part.latency_us
+            p50, p99 = latency.get("p50"), latency.get("p99")
+            line = [str(r.estimator), found.mode, f"{_microseconds(p50)} / {_microseconds(p99)}"]
+            line.append(f"{100 * p50 / found.budget_us:.2g} %" if p50 is not None else DASH)
+            line += [fmt(found.part.std.get(target)) for target in TARGETS]
+            for target in TARGETS:
+                delays = found.part.detection_delay_s.get(target) or {}
+                median, p90 = delays.get("median"), delays.get("p90")
+                line.append(f"{fmt(median, 2)} / {fmt(p90, 2)}" if median is not None else DASH)
+            body.append(line)
+    if not body:
+        return None
+    return f"Online at window {window}: every streaming mode on the same test walks", (header, body)
+
+
+def _microseconds(value: float | None) -> str:
+    """A latency: whole µs from 100 on (with thousands separators), one decimal below."""
+    if value is None or not math.isfinite(value):
+        return DASH
+    return f"{value:,.0f}" if value >= 100 else f"{value:.1f}"
+
+
 def window_table(rows: list[CellRow]) -> Table | None:
     """σ per target at each window, for the estimators run at two windows or more; None without."""
     windows, multi = ranking.window_table(ranking.comparable(rows))

@@ -67,6 +67,22 @@ def test_the_ranking_shows_the_first_modes_latency_against_the_budget_and_n_a_fo
     assert online.latency_text(fast) == "0.0069 ms (0.021 % of 33 ms), stateful"
 
 
+def test_the_online_table_has_a_line_for_every_mode_of_every_ranked_estimator():
+    two_modes = _online(700.0)
+    two_modes["modes"] = ["exact", "stateful"]
+    two_modes["exact"] = {**two_modes["stateful"], "std": {"slope": 0.25, "compliance": 0.35}}
+    two_modes["stateful"] = {**two_modes["stateful"], "latency_us": {"p50": 35.0, "p99": 80.0}}
+    title, (header, body) = tables.online_modes_table([_row("lstm"), _row("mlp")], _docs(lstm=two_modes, mlp=None))
+    assert title == "Online at window 30: every streaming mode on the same test walks"
+    lines = [dict(zip(header, line)) for line in body]
+    assert [(line["estimator"], line["mode"]) for line in lines] == [("lstm", "exact"), ("lstm", "stateful")]
+    assert lines[0]["update p50 / p99 (µs)"] == "700 / 1,400" and lines[0]["share of 33 ms"] == "2.1 %"
+    assert (lines[0]["slope σ"], lines[1]["slope σ"]) == ("0.2500", "0.2000")
+    assert lines[1]["update p50 / p99 (µs)"] == "35.0 / 80.0"
+    assert lines[1]["compliance delay median / p90 (s)"] == "1.25 / 2.00"
+    assert tables.online_modes_table([_row("mlp")], _docs(mlp=None)) is None  # runs made without online
+
+
 def test_cells_labelled_by_the_stance_foot_are_not_ranked_with_the_hips():
     table = ranking.comparable([_row("lstm"), _row("gru", label="stance"), _row("mlp", label=None)])
     assert set(table) == {"lstm", "mlp"}  # no label: results made before labels had a source
