@@ -17,7 +17,17 @@ from pathlib import Path
 from .plugin_source import plugin_digest
 
 #: The harness files whose code shapes a run's numbers or its ``metrics.json`` (reports and the CLI do not).
-RESULT_CODE = ("runner.py", "data.py", "dataset_info.py", "estimator_params.py", "metrics.py", "spec.py", "records.py")
+RESULT_CODE = (
+    "runner.py",
+    "data.py",
+    "dataset_info.py",
+    "estimator_params.py",
+    "metrics.py",
+    "online.py",
+    "online_measure.py",
+    "spec.py",
+    "records.py",
+)
 _HARNESS = Path(__file__).resolve().parent
 _ROOT = _HARNESS.parents[1]  # the checkout (or site-packages) holding simulation/, estimators/, benchmarks/
 
