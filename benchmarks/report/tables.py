@@ -40,19 +40,22 @@ def _text(value: object) -> str:
 
 def cells_table(rows: list[CellRow]) -> Table:
     """Every cell: its spec, validation losses, each target's test errors, size, cost and status."""
-    header = ["cell", "estimator", "window", "width", "features", "targets", "val loss min", "val loss mean [95% CI]"]
+    # The label source is shown only where a cell labels by something other than the hip's segment.
+    spec: tuple[str, ...] = ("estimator", "window", "width", "features", "targets")
+    if any((r.label or "hip") != "hip" for r in rows):
+        spec += ("label",)
+    header = ["cell", *spec, "val loss min", "val loss mean [95% CI]"]
     for target, unit in TARGETS.items():
         header += [f"{target} μ", f"{target} σ", f"{target} σ ({unit})"]
     header += ["params", "train s/trial", "status"]
-    spec = ("estimator", "window", "width", "features", "targets")
     body = []
     for r in rows:
         if not r.ok:
-            named = [r.cell] + [_text(getattr(r, k)) for k in spec]
+            named = [r.cell] + [_text(_spec_value(r, k)) for k in spec]
             body.append(named + [DASH] * (len(header) - len(named) - 1) + [f"{r.status}: {r.note}"])
             continue
         lo, hi = r.val_ci
-        cells = [r.cell] + [_text(getattr(r, k)) for k in spec]
+        cells = [r.cell] + [_text(_spec_value(r, k)) for k in spec]
         cells += [fmt(r.val_min), f"{fmt(r.val_mean)} [{fmt(lo)}, {fmt(hi)}]"]
         for target in TARGETS:
             t = r.errors.get(target)
@@ -60,6 +63,12 @@ def cells_table(rows: list[CellRow]) -> Table:
         cells += [fmt(r.n_params), fmt(r.train_seconds, 1), "ok"]
         body.append(cells)
     return header, body
+
+
+def _spec_value(row: CellRow, key: str) -> object:
+    """A cell's spec value for the table (a cell made before labels had a source used the hip's)."""
+    value = getattr(row, key)
+    return (value or "hip") if key == "label" else value
 
 
 def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[str, Table] | None:

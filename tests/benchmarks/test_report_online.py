@@ -83,6 +83,13 @@ def test_the_online_table_has_a_line_for_every_mode_of_every_ranked_estimator():
     assert tables.online_modes_table([_row("mlp")], _docs(mlp=None)) is None  # runs made without online
 
 
+def test_the_cells_table_names_the_label_source_only_where_a_cell_uses_the_stance_foot():
+    header, _ = tables.cells_table([_row("lstm"), _row("mlp", label=None)])
+    assert "label" not in header
+    header, body = tables.cells_table([_row("lstm"), _row("lstm", label="stance"), _row("mlp", label=None)])
+    assert [dict(zip(header, line))["label"] for line in body] == ["hip", "stance", "hip"]
+
+
 def test_cells_labelled_by_the_stance_foot_are_not_ranked_with_the_hips():
     table = ranking.comparable([_row("lstm"), _row("gru", label="stance"), _row("mlp", label=None)])
     assert set(table) == {"lstm", "mlp"}  # no label: results made before labels had a source
