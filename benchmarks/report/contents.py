@@ -43,7 +43,11 @@ def document(
             ("Estimators compared (computed from the numbers above)", compared),
             (
                 "The thesis's conclusions on our data (computed from the numbers above)",
-                [] if smoke_test else [*thesis.findings(rows), *thesis.unseen_findings(rows)],
+                (
+                    []
+                    if smoke_test
+                    else [*thesis.findings(rows), *thesis.unseen_findings(rows), *thesis.stance_findings(rows)]
+                ),
             ),
         ],
         closing=(

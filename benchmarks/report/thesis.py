@@ -169,6 +169,34 @@ def unseen_findings(rows: list[CellRow]) -> list[str]:
     return out
 
 
+#: The cell of the thesis suite that trains the network on the stance foot's labels.
+STANCE_CELL = "stance_label"
+
+
+def stance_findings(rows: list[CellRow]) -> list[str]:
+    """Per target: the network on the stance foot's labels against the same network on the hip's
+    (the ``GAP_CELL``), overall and far from a boundary: how far its σ falls from the hip-label σ
+    toward the hip-label σ far from a boundary (the σ the hypothesis says an always-sensed label
+    would reach). Its own σ is measured against its own labels."""
+    by_name = finished(rows)
+    hip, stance = by_name.get(GAP_CELL), by_name.get(STANCE_CELL)
+    if hip is None or stance is None:
+        return []
+    out = []
+    for target in TARGETS:
+        h, st = hip.errors.get(target), stance.errors.get(target)
+        if h is None or st is None or not all(math.isfinite(v) for v in (h.std, h.std_far, st.std)):
+            continue
+        room = h.std - h.std_far
+        moved = f"{(h.std - st.std) / room:.0%} of the way" if room > 0 else "(no room: σ far is not below σ)"
+        out.append(
+            f"{target}, labels from the stance foot's segment: σ {st.std:.3f} (far from a boundary "
+            f"{st.std_far:.3f}) against {h.std:.3f} with the hip's labels (far {h.std_far:.3f}): it moves "
+            f"{moved} from the hip-label σ toward the hip-label σ far from a boundary."
+        )
+    return out
+
+
 #: Table 5.1's rows: its label -> the cell of the thesis suite.
 _TABLE_5_1 = {"Slope": "separate_slope", "Compliance": "separate_compliance", "Shared": "shared"}
 

@@ -124,3 +124,18 @@ def test_the_thesis_report_says_how_much_of_the_gap_the_unseen_windows_carry():
     assert body[0][:5] == ["shared (Fig. 5.3)", "0.1200", "0.0930", "0.2000", "0.250"]
     older = replace(_row("lstm"), cell="shared")  # no label_seen in its dataset
     assert thesis.observability_table([older]) is None and thesis.unseen_findings([older]) == []
+
+
+def test_the_thesis_report_sets_the_stance_label_network_against_the_hip_label_one():
+    def cell(name: str, label: str, sigma: float, far: float) -> CellRow:
+        errors = {t: TargetErrors(mean=0.0, std=sigma, std_far=far) for t in ("slope", "compliance")}
+        return replace(_row("lstm", label=label), cell=name, errors=errors)
+
+    hip, stance = cell("shared", "hip", 0.17, 0.07), cell("stance_label", "stance", 0.12, 0.06)
+    lines = thesis.stance_findings([hip, stance])
+    assert lines[0] == (
+        "slope, labels from the stance foot's segment: σ 0.120 (far from a boundary 0.060) against 0.170 with "
+        "the hip's labels (far 0.070): it moves 50% of the way from the hip-label σ toward the hip-label σ far "
+        "from a boundary."
+    )
+    assert len(lines) == 2 and thesis.stance_findings([hip]) == []
