@@ -112,9 +112,12 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
 
 def online_modes_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[str, Table] | None:
     """Every streaming mode of each estimator ranked at the shared window, on the same test walks:
-    update latency, the dense estimates' σ and the detection delays; None without online metrics."""
+    update latency, the dense estimates' σ and the detection delays (a suite of one estimator, as the
+    thesis's: its cell at the default window); None without online metrics."""
     table = ranking.comparable(rows)
     window = ranking.ranking_window(table)
+    if window is None and any(ranking.DEFAULT.window in windows for windows in table.values()):
+        window = ranking.DEFAULT.window
     if window is None:
         return None
     header = ["estimator", "mode", "update p50 / p99 (µs)", "share of 33 ms"]

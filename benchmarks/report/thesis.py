@@ -74,7 +74,10 @@ def ablation(rows: list[CellRow], varied: str) -> list[CellRow]:
     return [
         r
         for r in rows
-        if r.ok and r.estimator == NETWORK and all(getattr(r, k) == getattr(SPEC, k) for k in _VARIED if k != varied)
+        if r.ok
+        and r.estimator == NETWORK
+        and (r.label or SPEC.label) == SPEC.label  # a cell on the stance foot's labels is another experiment
+        and all(getattr(r, k) == getattr(SPEC, k) for k in _VARIED if k != varied)
     ]
 
 
@@ -154,7 +157,7 @@ def unseen_findings(rows: list[CellRow]) -> list[str]:
         e = row.errors.get(target)
         if e is None or not (math.isfinite(e.std_seen) and math.isfinite(e.share_unseen)):
             continue
-        unseen = f"the {e.share_unseen:.0%} of test windows whose label was unseen (σ {e.std_unseen:.3f})"
+        unseen = f"the {100 * e.share_unseen:.2g} % of test windows whose label was unseen (σ {e.std_unseen:.3f})"
         share = unseen_share_of_gap(e.std, e.std_seen, thesis_sigma)
         if math.isfinite(share):
             out.append(

@@ -116,7 +116,7 @@ def test_the_thesis_report_says_how_much_of_the_gap_the_unseen_windows_carry():
     shared = replace(_row("lstm", seen=(0.093, 0.2, 0.25)), cell="shared")
     lines = thesis.unseen_findings([shared])
     assert lines[0] == (
-        "slope: if the 25% of test windows whose label was unseen (σ 0.200) had the seen windows' error, "
+        "slope: if the 25 % of test windows whose label was unseen (σ 0.200) had the seen windows' error, "
         "σ would be 0.093 instead of 0.120: 75% of the gap to the thesis's 0.084."
     )
     assert lines[1].startswith("compliance: if") and "of the gap to the thesis's 0.113" in lines[1]
@@ -139,3 +139,15 @@ def test_the_thesis_report_sets_the_stance_label_network_against_the_hip_label_o
         "from a boundary."
     )
     assert len(lines) == 2 and thesis.stance_findings([hip]) == []
+    # A stance-label cell is another experiment: the window sweep leaves it out.
+    assert [r.cell for r in thesis.ablation([hip, stance], "window")] == ["shared"]
+
+
+def test_a_suite_of_one_estimator_gets_the_online_table_at_the_default_window():
+    title, (_, body) = tables.online_modes_table([_row("lstm")], _docs(lstm=_online(35.0)))
+    assert title.startswith("Online at window 30") and [line[:2] for line in body] == [["lstm", "stateful"]]
+
+
+def test_a_share_of_unseen_windows_under_one_percent_is_printed_as_it_is():
+    shared = replace(_row("lstm", seen=(0.167, 0.867, 0.0015)), cell="shared")
+    assert "the 0.15 % of test windows whose label was unseen" in thesis.unseen_findings([shared])[0]
