@@ -58,6 +58,26 @@ def as_format_1(tiny_dataset):
     return rewrite
 
 
+@pytest.fixture(scope="session")
+def tiny_run_flags():
+    """``bench run`` flags for a run of seconds on ``tiny_dataset``: window 5, one trial of one short
+    epoch (a network's first epoch of 2 batches)."""
+    return [
+        "--profile",
+        "quick",
+        "--window",
+        "5",
+        "--trials",
+        "1",
+        "--epochs",
+        "1",
+        "--param",
+        "batches_per_epoch=2",
+        "--param",
+        "val_windows=16",
+    ]
+
+
 #: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model.
 NETWORK_SMALL = ("--width", "8", "--epochs", "1", "--param", "batches_per_epoch=4", "--param", "val_windows=64")
 SMALL = {"ekf": ("--param", "n_models=1")}

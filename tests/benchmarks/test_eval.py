@@ -12,21 +12,6 @@ from benchmarks.cli import main
 from estimators import registry
 from simulation.dataset import generate, make_config
 
-TINY = [
-    "--profile",
-    "quick",
-    "--window",
-    "5",
-    "--trials",
-    "1",
-    "--epochs",
-    "1",
-    "--param",
-    "batches_per_epoch=2",
-    "--param",
-    "val_windows=16",
-]
-
 
 def _run(capsys, *argv):
     code = main([str(a) for a in argv])
@@ -35,10 +20,10 @@ def _run(capsys, *argv):
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory, tiny_dataset):
+def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
     """An MLP run (weights in an npz) on the tiny dataset."""
     out = tmp_path_factory.mktemp("eval") / "run"
-    assert main(["run", "--estimator", "mlp", *TINY, "--data", str(tiny_dataset), "--out", str(out)]) == 0
+    assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
     return out
 
 

@@ -11,21 +11,6 @@ from benchmarks import load_streamer
 from benchmarks.cli import main
 from simulation.errors import ConfigError
 
-TINY = [
-    "--profile",
-    "quick",
-    "--window",
-    "5",
-    "--trials",
-    "1",
-    "--epochs",
-    "1",
-    "--param",
-    "batches_per_epoch=2",
-    "--param",
-    "val_windows=16",
-]
-
 
 def _run(capsys, *argv):
     code = main([str(a) for a in argv])
@@ -40,10 +25,10 @@ def _one_line_exit_2(code, err, needle):
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory, tiny_dataset):
+def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
     """An MLP run (no predictive sigma, both targets) on the tiny dataset."""
     out = tmp_path_factory.mktemp("online") / "run"
-    assert main(["run", "--estimator", "mlp", *TINY, "--data", str(tiny_dataset), "--out", str(out)]) == 0
+    assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
     return out
 
 
