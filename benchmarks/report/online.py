@@ -42,14 +42,8 @@ def modes(document: dict[str, Any]) -> list[OnlineSummary]:
 
 def summary(document: dict[str, Any]) -> OnlineSummary | None:
     """The first mode of a ``metrics.json``'s ``online``; None where it has none."""
-    raw = document.get("online")
-    if not isinstance(raw, dict):
-        return None
-    result = OnlineResult.from_document(raw)
-    if not result.modes:
-        return None
-    budget = result.budget_us if np.isfinite(result.budget_us) else BUDGET_US
-    return OnlineSummary(result.modes[0], result.by_mode[result.modes[0]], budget)
+    found = modes(document)
+    return found[0] if found else None
 
 
 def latency_text(found: OnlineSummary | None) -> str:
