@@ -308,6 +308,9 @@ def _add_suite(sub) -> None:
     suite.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
     suite.add_argument("--out", help="the suite folder (default: in the cache)")
     suite.add_argument("--force", action="store_true", help="rerun cells that are cached")
+    suite.add_argument(
+        "--device", help="auto, cpu or cuda: where the torch estimators train (default auto), as bench run's"
+    )
     suite.set_defaults(func=_suite)
     report = sub.add_parser("report", help="write report.md and report.html for a suite")
     report.add_argument("suite", help="a suite folder, or a suite name (its folder in the cache)")
@@ -332,6 +335,7 @@ def _suite(args) -> int:
         address=args.address,
         out=args.out,
         force=args.force,
+        device=args.device,
         progress=True,
     )
     from .report.report import write_report  # imported after the checks: it pulls in the plotting libraries

@@ -3,7 +3,9 @@
 Training follows the thesis (sections 4.3.2, 5.1): MSE summed over the targets, RMSprop (Keras
 defaults: learning rate 1e-3, rho 0.9, eps 1e-7), batches of 32 windows drawn uniformly from the
 training walks, 530 batches an epoch, early stopping with a patience of 10 epochs on the
-validation loss, at most 40 epochs, and the weights with the lowest validation loss kept.
+validation loss, at most 40 epochs, and the weights with the lowest validation loss kept. The
+optimiser, a learning-rate schedule and gradient clipping are parameters
+(``estimators.protocol``); their defaults are the thesis's.
 Recurrent nets train many-to-many (the loss over every step of the window) and are tested
 many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
 evenly spaced validation windows (all of them if fewer), summed over the targets.
@@ -11,7 +13,11 @@ evenly spaced validation windows (all of them if fewer), summed over the targets
 ``threads`` is torch's intra-op thread count while the estimator works: ``fit`` and ``predict`` set
 it, and put the caller's count back when they return, so nothing outside the estimator (another
 estimator of the same process, the caller's own torch code) inherits it. ``None`` leaves torch's
-setting as it is.
+setting as it is. ``device`` (``auto``, ``cpu``, ``cuda``) is where the module trains and predicts:
+``auto`` takes a CUDA GPU when torch sees one. A saved model loads on the CPU. ``precision``
+(``auto``, ``float32``, ``bfloat16``) is the training forward pass's arithmetic
+(``estimators.precision``: ``auto`` is bfloat16 mixed precision where the hardware has it natively);
+validation and prediction are float32.
 """
 
 from __future__ import annotations
@@ -28,11 +34,23 @@ import torch
 from torch import nn
 
 from .base import BaseEstimator, Progress, ProgressBar, load_arrays, save_arrays
-from .params import in_range
+from .params import in_range, one_of
+from .precision import PRECISIONS, resolve_precision, training_precision
+from .protocol import OPTIMIZERS, SCHEDULES, TrainingProtocol, Updater
 from .windows import Windows, WindowSet, iter_windows
 
 #: Most threads ``threads`` may ask for (the run flag ``--threads`` has the same bound).
 MAX_THREADS = 1024
+DEVICES = ("auto", "cpu", "cuda")
+
+
+def resolve_device(device: str) -> torch.device:
+    """``auto`` -> ``cuda`` when torch sees a CUDA GPU, else ``cpu``; ``cuda`` without one is an error."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("device='cuda' but torch sees no CUDA GPU (use 'auto' or 'cpu')")
+    return torch.device(device)
 
 
 class RecurrentNet(nn.Module):
@@ -115,38 +133,47 @@ def fit_module(
     patience: int,
     batches_per_epoch: int,
     batch_size: int,
-    lr: float,
+    protocol: TrainingProtocol,
     seed: int,
     val_windows: int,
+    device: torch.device | None = None,
+    precision: str = "float32",
     progress: Progress = False,
     label: str = "",
 ) -> dict[str, Any]:
-    """Train ``module`` in place; load the best-validation weights; return the history.
+    """Train ``module`` in place (on ``device``, default the CPU; the forward pass in ``precision``,
+    ``float32`` or ``bfloat16``); load the best-validation weights; return the history.
     ``progress``: ``False``, ``True`` (a tqdm bar) or the harness's ``progress(total, desc, unit)``."""
+    device = device or torch.device("cpu")
+    module.to(device)
     rng = np.random.default_rng(seed)
-    optimizer = torch.optim.RMSprop(module.parameters(), lr=lr, alpha=0.9, eps=1e-7)
+    updater = Updater(module, protocol, epochs=epochs, batches_per_epoch=batches_per_epoch)
     val_set = val.evenly_spaced(val_windows)
-    val_x = torch.from_numpy(np.asarray(val_set.X))
-    val_y = torch.from_numpy(np.asarray(val_set.y_seq) if many_to_many else val_set.y)
-    history: dict[str, Any] = {"train_loss": [], "val_loss": [], "train_seconds": [], "val_seconds": []}
+    val_x = torch.from_numpy(np.asarray(val_set.X)).to(device)
+    val_y = torch.from_numpy(np.asarray(val_set.y_seq) if many_to_many else val_set.y).to(device)
+    history: dict[str, Any] = {"train_loss": [], "val_loss": [], "lr": [], "train_seconds": [], "val_seconds": []}
     best, best_state, since_best = float("inf"), None, 0
     bar = _epoch_bar(progress, epochs, label or "epochs")
     for _ in range(epochs):
         start = time.perf_counter()
         module.train()
-        total = 0.0
+        history["lr"].append(updater.lr)  # the epoch's first step's
+        total = torch.zeros((), dtype=torch.float64, device=device)  # no sync a batch
         for _ in range(batches_per_epoch):
             index = train.sample(rng, batch_size)
-            x = torch.from_numpy(train.X[index])
-            y = torch.from_numpy(train.y_seq[index] if many_to_many else train.y[index])
-            optimizer.zero_grad(set_to_none=True)
-            loss = _loss(module(x), y)
+            x = torch.from_numpy(train.X[index]).to(device, non_blocking=True)
+            y = torch.from_numpy(train.y_seq[index] if many_to_many else train.y[index]).to(device, non_blocking=True)
+            updater.zero_grad()
+            with training_precision(precision, device):
+                out = module(x)
+            loss = _loss(out.float(), y)
             loss.backward()
-            optimizer.step()
-            total += loss.item()
+            updater.step()
+            total += loss.detach()
         trained = time.perf_counter()
         val_loss = evaluate(module, val_x, val_y)
-        history["train_loss"].append(total / batches_per_epoch)
+        updater.end_epoch(val_loss)
+        history["train_loss"].append(float(total) / batches_per_epoch)
         history["val_loss"].append(val_loss)
         history["train_seconds"].append(trained - start)
         history["val_seconds"].append(time.perf_counter() - trained)
@@ -208,6 +235,12 @@ class TorchEstimator(BaseEstimator):
         "patience": (in_range(1, 100_000), "in [1, 100000]"),
         "val_windows": (in_range(1, 10_000_000), "in [1, 10000000]"),
         "threads": (in_range(1, MAX_THREADS), f"in [1, {MAX_THREADS}]"),
+        "optimizer": (one_of(*OPTIMIZERS), f"one of {', '.join(OPTIMIZERS)}"),
+        "weight_decay": (in_range(0.0, 1.0), "in [0, 1]"),
+        "schedule": (one_of(*SCHEDULES), f"one of {', '.join(SCHEDULES)}"),
+        "clip": (lambda v: 0 <= v <= 1e6, "in [0, 1e6] (0: no clipping)"),
+        "device": (one_of(*DEVICES), f"one of {', '.join(DEVICES)}"),
+        "precision": (one_of(*PRECISIONS), f"one of {', '.join(PRECISIONS)}"),
     }
 
     def __init__(
@@ -221,8 +254,14 @@ class TorchEstimator(BaseEstimator):
         epochs: int = 40,
         patience: int = 10,
         val_windows: int = 4000,
+        optimizer: str = "rmsprop",
+        weight_decay: float = 0.0,
+        schedule: str = "none",
+        clip: float = 0.0,
         seed: int = 0,
         threads: int | None = None,
+        device: str = "auto",
+        precision: str = "auto",
     ):
         self.width = width
         self.dropout = dropout
@@ -232,8 +271,25 @@ class TorchEstimator(BaseEstimator):
         self.epochs = epochs
         self.patience = patience
         self.val_windows = val_windows
+        self.optimizer = optimizer
+        self.weight_decay = weight_decay
+        self.schedule = schedule
+        self.clip = clip
         self.seed = seed
         self.threads = threads  # torch threads while fitting and predicting; None: torch's own setting
+        self.device = device
+        self.precision = precision
+
+    @property
+    def protocol(self) -> TrainingProtocol:
+        """The training protocol these parameters describe (the thesis's by default)."""
+        return TrainingProtocol(
+            optimizer=self.optimizer,
+            lr=self.lr,
+            weight_decay=self.weight_decay,
+            schedule=self.schedule,
+            clip=self.clip,
+        )
 
     def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         raise NotImplementedError
@@ -254,6 +310,8 @@ class TorchEstimator(BaseEstimator):
 
     def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> TorchEstimator:
         self.shape_ = (train.window, train.n_features, train.n_targets)
+        device = resolve_device(self.device)
+        precision = resolve_precision(self.precision, device)
         # Initial weights and dropout masks come from torch's global generator: seed a private
         # fork of it, so the same seed gives the same model and the caller's state is untouched.
         with torch_threads(self.threads), torch.random.fork_rng():
@@ -268,13 +326,17 @@ class TorchEstimator(BaseEstimator):
                 patience=self.patience,
                 batches_per_epoch=self.batches_per_epoch,
                 batch_size=self.batch_size,
-                lr=self.lr,
+                protocol=self.protocol,
                 seed=self.seed,
                 val_windows=self.val_windows,
+                device=device,
+                precision=precision,
                 progress=progress,
                 label=self.name,
             )
         self.best_val_loss_ = self.history_["best_val_loss"]
+        self.device_ = str(device)
+        self.precision_ = precision
         self.fitted_ = True
         return self
 
@@ -288,16 +350,22 @@ class TorchEstimator(BaseEstimator):
         if return_std:
             raise NotImplementedError(f"{type(self).__name__} has no predictive sigma")
         outputs = []
+        device = next(self.module_.parameters()).device  # where it was trained; the CPU once loaded
         with torch_threads(self.threads), torch.inference_mode():
             for chunk in iter_windows(X):
-                out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)))
-                outputs.append((out[:, -1, :] if out.ndim == 3 else out).numpy())
+                out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)).to(device))
+                outputs.append((out[:, -1, :] if out.ndim == 3 else out).cpu().numpy())
         return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self.shape_[2]))
 
     def _save_state(self, folder: Path) -> dict[str, Any]:
         # Plain arrays in an npz (never a pickle): the state_dict's tensors, by their names.
         save_arrays(folder / WEIGHTS, **{k: v.detach().cpu().numpy() for k, v in self.module_.state_dict().items()})
-        return {"shape": list(self.shape_), "history": self.history_}
+        return {
+            "shape": list(self.shape_),
+            "history": self.history_,
+            "device": getattr(self, "device_", "cpu"),  # where it was trained, and in what arithmetic
+            "precision": getattr(self, "precision_", "float32"),
+        }
 
     def _load_state(self, folder: Path, state: dict[str, Any]) -> None:
         shape = state.get("shape")
@@ -309,6 +377,8 @@ class TorchEstimator(BaseEstimator):
         self.module_ = self._build(*self.shape_)
         self.module_.load_state_dict(_weights(folder), strict=True)
         self.module_.eval()
+        self.device_ = "cpu"
+        self.precision_ = state.get("precision", "float32")  # what it was trained in
 
 
 WEIGHTS = "weights.npz"

@@ -23,6 +23,8 @@ BUILTIN: dict[str, str] = {
     "lstm": "estimators.lstm:LSTM",
     "gru": "estimators.gru:GRU",
     "mlp": "estimators.mlp:MLP",
+    "tcn": "estimators.tcn:TCN",
+    "rocket": "estimators.rocket:Rocket",
     "ekf": "estimators.ekf:EKF",
     "svm": "estimators.svm:SVM",
     "mean": "estimators.mean:Mean",

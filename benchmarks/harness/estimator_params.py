@@ -1,11 +1,12 @@
 """From a ``RunSpec`` to an estimator class and the hyperparameters its trials get.
 
-The run flags ``width``, ``epochs``, ``patience`` and ``threads`` are ordinary hyperparameters: each
+The run flags ``width``, ``epochs``, ``patience``, ``threads`` and ``device`` are ordinary hyperparameters: each
 sets the estimator's parameter of the same name where the estimator declares one (``param_names``).
 A ``width``, ``epochs`` or ``patience`` flag that the estimator has no parameter for (or lists in
 ``ignores``, as a plugin may) is recorded as not applicable; ``width`` always is then, since it always
-has a value; ``epochs`` and ``patience`` only when given. ``threads`` is a run setting, not a
-result: where no parameter takes it, it is simply not passed (never recorded as not applicable).
+has a value; ``epochs`` and ``patience`` only when given. ``threads`` and ``device`` are run
+settings, not results: where no parameter takes one, it is simply not passed (never recorded as not
+applicable).
 ``window`` and ``features`` are the harness's own (they shape the data) and are recorded as not
 applicable only when the estimator lists them in ``ignores``.
 """
@@ -23,7 +24,7 @@ from .spec import RunSpec
 #: Run flags that set the estimator parameter of the same name; recorded as not applicable otherwise.
 PARAMETER_FLAGS = ("width", "epochs", "patience")
 #: Run settings passed to the estimator parameter of the same name where there is one, else dropped.
-SETTING_FLAGS = ("threads",)
+SETTING_FLAGS = ("threads", "device")
 #: Data flags an estimator may declare it does not read (``ignores``).
 DATA_FLAGS = ("window", "features")
 
@@ -43,8 +44,9 @@ def estimator_params(cls: type[BaseEstimator], spec: RunSpec) -> tuple[dict[str,
         raise ConfigError(
             "--param seed: the seed is a flag of its own (--seed, or seed in a suite); trials take seed, seed + 1, ..."
         )
-    if "threads" in spec.params:
-        raise ConfigError("--param threads: the thread count is a flag of its own (--threads)")
+    for setting in SETTING_FLAGS:
+        if setting in spec.params:
+            raise ConfigError(f"--param {setting}: it is a flag of its own (--{setting})")
     unknown = sorted(set(spec.params) - names)
     if unknown:
         raise ConfigError(

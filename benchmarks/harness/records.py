@@ -20,7 +20,7 @@ from .spec import RunSpec
 #: A target's test metrics by name (``metrics.target_metrics``): mean, std, ..., share_near.
 TargetMetrics = dict[str, float | None]
 #: ``RunSpec`` fields that are not columns of ``results.parquet`` (params is, as sorted JSON).
-NOT_RESULT_COLUMNS = ("params", "out", "data", "threads")
+NOT_RESULT_COLUMNS = ("params", "out", "data", "threads", "device")
 #: The per-trial numbers ``results.parquet`` has a row for (besides the test metrics).
 TRIAL_METRICS = ("best_val_loss", "val_loss_last_step", "train_seconds", "epochs")
 

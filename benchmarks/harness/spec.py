@@ -27,6 +27,7 @@ MAX_WIDTH = 4096
 MAX_TRIALS = 100
 MAX_EPOCHS = 100_000
 MAX_THREADS = 1024
+DEVICES = ("auto", "cpu", "cuda")  # the torch estimators' ``device``
 
 _FLAG = "walkbench.flag"  # the metadata key ``flag`` stores its ``Flag`` under
 
@@ -153,6 +154,14 @@ class RunSpec:
     threads: int | None = field(
         default=None, metadata=flag(help="torch threads (default: all cores)", low=1, high=MAX_THREADS)
     )
+    device: str | None = field(
+        default=None,
+        metadata=flag(
+            help="auto, cpu or cuda: where the torch estimators train (default auto: a CUDA GPU when torch sees one)",
+            choices=DEVICES,
+            noun="device",
+        ),
+    )  # a run setting, as threads
     out: str | None = field(default=None, metadata=flag(help="the run folder (default: in the cache)"))
 
     def validate(self) -> RunSpec:
@@ -163,6 +172,8 @@ class RunSpec:
             raise ConfigError(f"params must map names to values, got {self.params!r}")
         for run_flag in run_flags():
             _check(self, run_flag)
+        if self.device == "cuda" and not _cuda_available():
+            raise ConfigError("--device cuda: torch sees no CUDA GPU on this machine (use auto or cpu)")
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -170,6 +181,13 @@ class RunSpec:
 
     def replace(self, **changes: Any) -> RunSpec:
         return dataclasses.replace(self, **changes)
+
+
+def _cuda_available() -> bool:
+    """Whether torch sees a CUDA GPU (torch imported only when ``cuda`` is asked for)."""
+    import torch
+
+    return bool(torch.cuda.is_available())
 
 
 def _max_seed() -> int:

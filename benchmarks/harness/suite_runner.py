@@ -38,7 +38,7 @@ CELL_DOC = cell_check.CELL_DOC
 def cell_key(spec: RunSpec, dataset_hash: str, version: str, numerics: str | None = None) -> str:
     """The cache key of a cell: its spec, the data and the code, and ``numerics`` where a caller
     computes with other kernels than a plain suite's (``bench regress``: pinned, one thread)."""
-    core = {k: v for k, v in spec.to_dict().items() if k not in ("out", "threads", "data")}
+    core = {k: v for k, v in spec.to_dict().items() if k not in ("out", "threads", "device", "data")}
     key = {"spec": core, "data": dataset_hash, "code": version, **({"numerics": numerics} if numerics else {})}
     text = json.dumps(key, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -108,20 +108,25 @@ def run_suite(
     progress: bool = False,
     data: str | None = None,
     threads: int | None = None,
+    device: str | None = None,
     numerics: str | None = None,
     figures: Figures | None = None,
     log: Callable[..., object] = print,
 ) -> Path:
     """Run a suite; return its folder (``results.parquet``, ``cells/``, then the report).
 
-    ``threads``: torch threads a cell (default: the cores shared out among the jobs); ``numerics``: a
-    tag of the kernels the cells compute with, part of their cache key (see ``cell_key``)."""
+    ``threads``: torch threads a cell (default: the cores shared out among the jobs); ``device``:
+    where the torch estimators train (``RunSpec.device``; like ``threads``, a setting that is not part
+    of a cell's key); ``numerics``: a tag of the kernels the cells compute with, part of their cache
+    key (see ``cell_key``)."""
     suite = suite_module.load(name_or_file)
     if profile not in PROFILES:
         raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
     validate_parallel(jobs, backend, address)
     if threads is not None and (not is_whole(threads) or threads < 1):
         raise ConfigError(f"threads must be a whole number >= 1, got {threads!r}")
+    if device is not None:
+        RunSpec(estimator="-", device=device).validate()  # a known device, and cuda only with a GPU
     folder = Path(out) if out else cache.cache_root() / "suites" / f"{suite.name}-{profile}"
     # Checked first (the cells' validation below may import torch; a scheduler may take seconds to
     # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
@@ -141,7 +146,7 @@ def run_suite(
     todo: list[tuple[str, RunSpec, str, Figures | None]] = []
     records: dict[str, CellRecord] = {}
     for cell in suite.cells:
-        spec = cell.spec.replace(profile=profile, data=str(dataset), threads=threads)
+        spec = cell.spec.replace(profile=profile, data=str(dataset), threads=threads, device=device)
         try:
             cell_version = code_version(resolve_estimator(spec.estimator))
         except ConfigError:

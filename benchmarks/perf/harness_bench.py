@@ -1,12 +1,17 @@
-"""What the harness costs: an LSTM epoch in ``bench run``'s training loop against a bare PyTorch loop,
-and one streaming ``predict`` against the bare model's forward call, timed side by side in one run.
+"""What the harness costs and saves: an LSTM epoch in ``bench run``'s training loop against a bare
+eager float32 PyTorch loop, and one streaming ``predict`` against the bare model's forward call,
+timed side by side in one run.
 
     python benchmarks/perf/harness_bench.py [--data DIR] [--repeats 3] [--threads 2]
 
-Targets: epoch ratio <= 1.1, streaming ratio <= 2. Both loops train the
-same model (2 x LSTM 128 + two heads) on batches of 32 windows of 30 samples, 530 batches; the
-bare loop draws its batches from windows materialised up front as one tensor, so it pays nothing
-for windowing. The harness epoch is timed without its validation pass (reported separately).
+Each repeat times three epochs of the same model (2 x LSTM 128 + two heads) on batches of 32
+windows of 30 samples, 530 batches: the bare loop, the harness's loop in float32, and the
+harness's loop at the LSTM's default precision (``auto``: bfloat16 mixed precision where the CPU
+has it natively, else float32; the line says which). Targets: the float32 ratio harness / bare
+<= 1.1 (the harness costs nothing), the default's speed-up bare / harness >= 1.5 where bfloat16 is
+native; streaming ratio <= 2. The bare loop draws its batches from windows materialised up front
+as one tensor, so it pays nothing for windowing. The harness epochs are timed without their
+validation pass (reported separately).
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ def main(argv=None) -> int:
     from benchmarks.harness.data import load_splits
     from estimators._torch import RecurrentNet, fit_module
     from estimators.lstm import LSTM
+    from estimators.precision import resolve_precision
+    from estimators.protocol import TrainingProtocol
     from simulation.dataset import generate, make_config
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -52,11 +59,14 @@ def main(argv=None) -> int:
     pool = train.evenly_spaced(20000)
     windows = torch.from_numpy(np.asarray(pool.X))
     labels = torch.from_numpy(np.asarray(pool.y_seq))
-    ours, bare, val_seconds = [], [], []
-    for r in range(args.repeats):
-        torch.manual_seed(r)
+    device = torch.device("cpu")
+    default = resolve_precision(LSTM().precision, device)
+    ours, fast, bare, val_seconds = [], [], [], []
+
+    def harness_epoch(seed: int, precision: str) -> dict:
+        torch.manual_seed(seed)
         module = RecurrentNet("lstm", train.n_features, 128, train.n_targets, 0.2)
-        history = fit_module(
+        return fit_module(
             module,
             train,
             val,
@@ -65,22 +75,34 @@ def main(argv=None) -> int:
             patience=1,
             batches_per_epoch=530,
             batch_size=32,
-            lr=1e-3,
-            seed=r,
+            protocol=TrainingProtocol(),
+            seed=seed,
             val_windows=4000,
+            device=device,
+            precision=precision,
         )
+
+    for r in range(args.repeats):
+        history = harness_epoch(r, "float32")
         ours.append(history["train_seconds"][0])
         val_seconds.append(history["val_seconds"][0])
+        fast.append(harness_epoch(r, default)["train_seconds"][0])
         torch.manual_seed(r)
         module = RecurrentNet("lstm", train.n_features, 128, train.n_targets, 0.2)
         bare.append(bare_epoch(module, windows, labels, 530, r))
         print(
-            f"repeat {r + 1}: harness epoch {ours[-1]:.2f} s (+ validation {val_seconds[-1]:.2f} s), "
-            f"bare epoch {bare[-1]:.2f} s, ratio {ours[-1] / bare[-1]:.3f}",
+            f"repeat {r + 1}: bare epoch {bare[-1]:.2f} s; harness float32 {ours[-1]:.2f} s "
+            f"(+ validation {val_seconds[-1]:.2f} s), ratio {ours[-1] / bare[-1]:.3f}; harness default "
+            f"({default}) {fast[-1]:.2f} s, speed-up {bare[-1] / fast[-1]:.2f}x",
             flush=True,
         )
     ratios = [a / b for a, b in zip(ours, bare)]
-    print(f"epoch ratio harness / bare: min {min(ratios):.3f}, median {statistics.median(ratios):.3f}")
+    print(f"epoch ratio harness float32 / bare: min {min(ratios):.3f}, median {statistics.median(ratios):.3f}")
+    speedups = [b / a for a, b in zip(fast, bare)]
+    print(
+        f"speed-up bare / harness default ({default}): min {min(speedups):.2f}x, "
+        f"median {statistics.median(speedups):.2f}x"
+    )
 
     estimator = LSTM(epochs=1, batches_per_epoch=5, val_windows=100).fit(train, val)
     test = splits.test.evenly_spaced(500)

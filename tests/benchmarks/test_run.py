@@ -6,6 +6,7 @@ import sys
 
 import pandas as pd
 import pytest
+import torch
 
 from benchmarks.cli import main
 from estimators import registry
@@ -178,6 +179,13 @@ def test_list_names_every_builtin_without_importing_torch():
         (["--estimator", "svm", "--param", "max_train=10000000"], "max_train=10000000: must be in [2, 200000]"),
         (["--estimator", "lstm", "--param", "lr=1e3"], "lr=1000.0: must be in (0, 10]"),
         (["--estimator", "mean", "--window", "1000"], "no window of 1000 samples in the quick profile's walks"),
+        (["--estimator", "lstm", "--device", "gpu"], "unknown device 'gpu'; known: auto, cpu, cuda"),
+        (["--estimator", "lstm", "--param", "device=cpu"], "--param device: it is a flag of its own"),
+        (["--estimator", "lstm", "--param", "optimizer=sgd"], "optimizer='sgd': must be one of rmsprop, adamw"),
+        (["--estimator", "lstm", "--param", "schedule=linear"], "schedule='linear': must be one of"),
+        (["--estimator", "tcn", "--window", "7"], "its convolutions see 13 samples; window 7 is shorter"),
+        (["--estimator", "rocket", "--window", "7"], "MiniRocket's kernels have 9 taps"),
+        (["--estimator", "rocket", "--param", "max_train=100000"], "max_train=100000: must be in [10, 50000]"),
     ],
 )
 def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
@@ -185,6 +193,13 @@ def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
     assert code == 2, err
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert out == ""  # nothing else: the one line is all a refused run says
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA GPU")
+def test_cuda_without_a_gpu_is_one_line_and_exit_2(capsys):
+    code, out, err = _run(capsys, "run", "--estimator", "lstm", "--profile", "quick", "--device", "cuda")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "torch sees no CUDA GPU" in err
 
 
 def test_out_that_holds_something_else_is_refused(capsys, tmp_path, quick_data):

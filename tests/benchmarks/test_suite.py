@@ -11,6 +11,7 @@ from benchmarks.harness.suite import load
 from benchmarks.report.aggregate import CellRow, TargetErrors
 from benchmarks.report.report import write_report
 from benchmarks.report.thesis import findings
+from estimators import registry
 from simulation.errors import ConfigError
 
 
@@ -39,8 +40,12 @@ def test_shipped_suites_expand_to_the_thesis_experiments():
     assert [c.name for c in thesis.cells if c.spec.label != "hip"] == ["stance_label"]
     assert {c.spec.window: c.spec.epochs for c in thesis.cells if c.name.startswith("window")} == {15: 20, 7: 20, 3: 20}
     compare = load("compare")
-    assert len(compare.cells) == 6 + 6 * 3
-    assert {c.spec.estimator for c in compare.cells} == {"lstm", "gru", "mlp", "ekf", "svm", "mean"}
+    assert len(compare.cells) == 8 + 8 * 3 + 1
+    assert {c.spec.estimator for c in compare.cells} == set(registry.BUILTIN)
+    tuned = [c for c in compare.cells if c.spec.params]
+    assert [c.name for c in tuned] == ["lstm_tuned"] and tuned[0].spec.estimator == "lstm"
+    assert tuned[0].spec.params["optimizer"] == "adamw" and tuned[0].spec.trials == 3
+    assert not any(c.spec.params for c in thesis.cells)  # the thesis suite keeps the thesis's protocol
 
 
 def test_lists_expand_to_grids_and_cells_override(tmp_path):

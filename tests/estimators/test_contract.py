@@ -105,10 +105,12 @@ def test_run_flags_set_the_parameters_of_the_same_name_or_are_not_applicable(nam
             assert flag not in params
 
 
-def test_threads_is_a_parameter_of_the_torch_estimators_only():
+def test_threads_and_device_are_parameters_of_the_estimators_that_use_them():
+    torch_estimators = ("lstm", "gru", "mlp", "tcn")
     for name in registry.BUILTIN:
-        has_threads = "threads" in registry.load(name).param_names()
-        assert has_threads == (name in ("lstm", "gru", "mlp")), name
+        names = registry.load(name).param_names()
+        assert ("threads" in names) == (name in (*torch_estimators, "rocket")), name  # rocket: numba and BLAS
+        assert ("device" in names) == (name in torch_estimators), name
 
 
 def test_a_torch_estimator_sets_its_threads_while_it_works_and_restores_them():
