@@ -58,6 +58,7 @@ class CellRow:
     features: str | None = None
     targets: str | None = None
     label: str | None = None  # None: results made before runs had a label source (the hip's)
+    params: str = "{}"  # the hyperparameters the cell sets, as sorted JSON
     val_trials: tuple[float, ...] = ()
     val_min: float = NAN
     val_mean: float = NAN
@@ -70,6 +71,12 @@ class CellRow:
     def ok(self) -> bool:
         """Whether the cell finished (only finished cells have numbers)."""
         return self.status == "ok"
+
+    @property
+    def entry(self) -> str | None:
+        """What the ranking calls it: the estimator, or the cell's name where the cell sets
+        hyperparameters of its own (``lstm_tuned`` beside ``lstm``)."""
+        return self.cell if self.params not in ("", "{}") else self.estimator
 
 
 @dataclass(frozen=True)
@@ -129,6 +136,7 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
             "features": _str(first["features"]),
             "targets": _str(first["targets"]),
             "label": _str(first["label"]) if "label" in part else None,
+            "params": (_str(first["params"]) or "{}") if "params" in part else "{}",
         }
     row = CellRow(cell=cell["name"], status=cell["status"], note=cell.get("reason") or cell.get("error") or "", **spec)
     if not row.ok:

@@ -46,7 +46,12 @@ def document(
                 (
                     []
                     if smoke_test
-                    else [*thesis.findings(rows), *thesis.unseen_findings(rows), *thesis.stance_findings(rows)]
+                    else [
+                        *thesis.findings(rows),
+                        *thesis.below_thesis_findings(rows),
+                        *thesis.unseen_findings(rows),
+                        *thesis.stance_findings(rows),
+                    ]
                 ),
             ),
         ],

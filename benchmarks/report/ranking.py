@@ -26,8 +26,9 @@ Table = dict[str, dict[int, CellRow]]
 
 
 def comparable(rows: list[CellRow]) -> Table:
-    """estimator -> window -> row, for the finished cells that differ only in estimator and window
-    (all features, both targets, the default width, the hip's labels)."""
+    """entry -> window -> row, for the finished cells that differ only in estimator, window and the
+    hyperparameters a cell sets (all features, both targets, the default width, the hip's labels).
+    An entry is the estimator's name, or the cell's where it sets hyperparameters (``CellRow.entry``)."""
     out: Table = {}
     for row in rows:
         if (
@@ -40,7 +41,7 @@ def comparable(rows: list[CellRow]) -> Table:
             and (row.label or DEFAULT.label) == DEFAULT.label
             and all(row.errors.get(t) for t in TARGETS)
         ):
-            out.setdefault(row.estimator, {})[int(row.window)] = row
+            out.setdefault(str(row.entry), {})[int(row.window)] = row
     return out
 
 
@@ -71,7 +72,7 @@ def boundary_lines(rows: list[CellRow]) -> list[tuple[str, CellRow]]:
     table = comparable(rows)
     window = ranking_window(table)
     if window is not None:
-        return [(f"{r.estimator} (window {window})", r) for r in ranked(table, window)]
+        return [(f"{r.entry} (window {window})", r) for r in ranked(table, window)]
     return [(r.cell, r) for r in rows if r.ok]
 
 
@@ -114,8 +115,44 @@ def neighbour_differences(order: list[CellRow], predictions: dict[str, pd.DataFr
     for first, second in zip(order, order[1:]):
         for target in TARGETS:
             d = paired_sigma_difference(predictions[first.cell], predictions[second.cell], target)
-            out.append({"a": first.estimator, "b": second.estimator, "target": target, **d})
+            out.append({"a": first.entry, "b": second.entry, "target": target, **d})
     return out
+
+
+def variant_differences(order: list[CellRow], predictions: dict[str, pd.DataFrame]) -> list[dict[str, Any]]:
+    """Each entry that is an estimator with hyperparameters of its own (``lstm_tuned``) against the
+    same estimator's default entry (``lstm``), per target: the paired σ difference."""
+    by_entry = {r.entry: r for r in order}
+    out = []
+    for row in order:
+        base = by_entry.get(row.estimator)
+        if row.entry == row.estimator or base is None:
+            continue
+        for target in TARGETS:
+            d = paired_sigma_difference(predictions[row.cell], predictions[base.cell], target)
+            out.append({"a": row.entry, "b": base.entry, "target": target, **d})
+    return out
+
+
+def _verdicts(differences: list[dict[str, Any]]) -> list[str]:
+    """One sentence a paired difference: its interval and whether it separates the two."""
+    out = []
+    for d in differences:
+        if not np.isfinite(d["diff"]):
+            continue
+        separated = d["hi"] < 0 or d["lo"] > 0
+        verdict = (
+            f"{d['a'] if d['diff'] < 0 else d['b']} is better" if separated else "not separable on these test windows"
+        )
+        out.append(
+            f"{d['a']} vs {d['b']} on {d['target']}: σ difference {d['diff']:+.3f} "
+            f"[{d['lo']:+.3f}, {d['hi']:+.3f}] over {d['n']} paired test windows: {verdict}."
+        )
+    return out
+
+
+def _variant_findings(order: list[CellRow], predictions: dict[str, pd.DataFrame]) -> list[str]:
+    return _verdicts(variant_differences(order, predictions))
 
 
 def window_table(table: Table) -> tuple[list[int], Table]:
@@ -139,19 +176,10 @@ def findings(table: Table, predictions: dict[str, pd.DataFrame]) -> list[str]:
         best = min(order, key=lambda r: r.errors[target].std)
         errors = best.errors[target]
         physical = f"{errors.std_phys:.{FINDING_DIGITS[target]}f} {TARGETS[target]}"
-        out.append(f"Best on {target} at window {window}: {best.estimator} (σ {errors.std:.3f}, {physical}).")
-    for d in neighbour_differences(order, predictions):
-        if not np.isfinite(d["diff"]):
-            continue
-        separated = d["hi"] < 0 or d["lo"] > 0
-        verdict = (
-            f"{d['a'] if d['diff'] < 0 else d['b']} is better" if separated else "not separable on these test windows"
-        )
-        out.append(
-            f"{d['a']} vs {d['b']} on {d['target']}: σ difference {d['diff']:+.3f} "
-            f"[{d['lo']:+.3f}, {d['hi']:+.3f}] over {d['n']} paired test windows: {verdict}."
-        )
-    by_name = {r.estimator: r for r in order}
+        out.append(f"Best on {target} at window {window}: {best.entry} (σ {errors.std:.3f}, {physical}).")
+    out += _verdicts(neighbour_differences(order, predictions))
+    out += _variant_findings(order, predictions)
+    by_name = {str(r.entry): r for r in order}
     recurrent = [by_name[e] for e in ("lstm", "gru") if e in by_name]
     if recurrent and "mlp" in by_name:
         holds = all(min(r.errors[t].std for r in recurrent) < by_name["mlp"].errors[t].std for t in TARGETS)
@@ -166,9 +194,9 @@ def findings(table: Table, predictions: dict[str, pd.DataFrame]) -> list[str]:
         )
     if "mean" in by_name:
         losers = [
-            str(r.estimator)
+            str(r.entry)
             for r in order
-            if r.estimator != "mean" and any(r.errors[t].std >= by_name["mean"].errors[t].std for t in TARGETS)
+            if r.entry != "mean" and any(r.errors[t].std >= by_name["mean"].errors[t].std for t in TARGETS)
         ]
         out.append(
             "Every estimator beats the mean-label baseline on both targets: "

@@ -85,7 +85,7 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
     header += ["update p50 (online mode)"] + [f"{target} delay median" for target in TARGETS]
     body = []
     for k, r in enumerate(ranking.ranked(table, window), start=1):
-        line = [str(k), str(r.estimator), fmt(ranking.score(r))]
+        line = [str(k), str(r.entry), fmt(ranking.score(r))]
         for target in TARGETS:
             t = r.errors[target]
             lo, hi = t.std_ci
@@ -127,7 +127,7 @@ def online_modes_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tu
         for found in online.modes(docs[r.cell].metrics):
             latency = found.part.latency_us
             p50, p99 = latency.get("p50"), latency.get("p99")
-            line = [str(r.estimator), found.mode, f"{_microseconds(p50)} / {_microseconds(p99)}"]
+            line = [str(r.entry), found.mode, f"{_microseconds(p50)} / {_microseconds(p99)}"]
             line.append(f"{100 * p50 / found.budget_us:.2g} %" if p50 is not None else DASH)
             line += [fmt(found.part.std.get(target)) for target in TARGETS]
             for target in TARGETS:

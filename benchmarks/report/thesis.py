@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from benchmarks.harness.spec import RunSpec
 from simulation.vocabulary import TARGETS
 
+from . import ranking
 from .aggregate import CellRow, finished
 from .tables import DASH, Table, fmt
 
@@ -202,6 +203,31 @@ def stance_findings(rows: list[CellRow]) -> list[str]:
 
 #: Table 5.1's rows: its label -> the cell of the thesis suite.
 _TABLE_5_1 = {"Slope": "separate_slope", "Compliance": "separate_compliance", "Shared": "shared"}
+
+
+def _sigma(row: CellRow, target: str) -> float:
+    return row.errors[target].std
+
+
+def below_thesis_findings(rows: list[CellRow]) -> list[str]:
+    """Whether any estimator compared at the thesis's window is below the thesis's σ on both targets
+    (Fig. 5.3: the shared network), on all our test windows."""
+    table = ranking.comparable(rows)
+    order = ranking.ranked(table, SPEC.window)
+    if not order:
+        return []
+    published = PUBLISHED["shared"].sigma
+    wanted = " / ".join(f"{published[t]:.3f}" for t in TARGETS)
+    below = [r for r in order if all(r.errors[t].std < published[t] for t in TARGETS)]
+    if below:
+        listed = "; ".join(f"{r.entry} ({' / '.join(f'{r.errors[t].std:.3f}' for t in TARGETS)})" for r in below)
+        return [f"Below the thesis's σ ({wanted}) on both targets at window {SPEC.window}: {listed}."]
+    closest = {t: min(order, key=lambda r: _sigma(r, t)) for t in TARGETS}
+    parts = "; ".join(f"{t} {closest[t].errors[t].std:.3f} ({closest[t].entry})" for t in TARGETS)
+    return [
+        f"No estimator is below the thesis's σ ({wanted}) on both targets at window {SPEC.window}; "
+        f"the lowest σ a target: {parts}."
+    ]
 
 
 def table_5_1(rows: list[CellRow], with_thesis: bool = True) -> Table | None:

@@ -107,3 +107,41 @@ def test_findings_are_computed_from_the_numbers():
     text = " ".join(ranking.findings(ranking.comparable(rows), frames))
     assert "feed-forward net on both targets: does not hold" in text
     assert "mean-label baseline on both targets: does not hold (at or above its σ on a target: mlp)" in text
+
+
+def test_a_cell_with_its_own_hyperparameters_is_an_entry_of_its_own():
+    tuned = replace(_row("lstm", slope=0.05, compliance=0.05), cell="lstm_tuned", params='{"optimizer": "adamw"}')
+    rows = [_row("lstm"), tuned, _row("gru", slope=0.2, compliance=0.2)]
+    table = ranking.comparable(rows)
+    assert sorted(table) == ["gru", "lstm", "lstm_tuned"]
+    assert [r.entry for r in ranking.ranked(table, 30)] == ["lstm_tuned", "lstm", "gru"]
+
+
+def test_a_variant_is_compared_with_its_own_estimator_on_paired_windows():
+    lstm = _row("lstm")
+    tuned = replace(_row("lstm"), cell="lstm_tuned", params='{"schedule": "cosine"}')
+    gru = _row("gru")
+    predictions = {lstm.cell: _frame((0.3, 0.3)), tuned.cell: _frame((0.2, 0.3)), gru.cell: _frame((0.1, 0.1))}
+    differences = ranking.variant_differences([tuned, lstm, gru], predictions)
+    assert [(d["a"], d["b"], d["target"]) for d in differences] == [
+        ("lstm_tuned", "lstm", "slope"),
+        ("lstm_tuned", "lstm", "compliance"),
+    ]
+    slope, compliance = differences
+    assert slope["hi"] < 0  # the tuned one is better on slope, on the same windows
+    assert compliance["diff"] == pytest.approx(0.0, abs=1e-12)
+    sentences = ranking.findings(ranking.comparable([tuned, lstm, gru]), predictions)
+    assert any(s.startswith("lstm_tuned vs lstm on slope") and "lstm_tuned is better" in s for s in sentences)
+    assert any(s.startswith("lstm_tuned vs lstm on compliance") and "not separable" in s for s in sentences)
+
+
+def test_the_thesis_s_sigma_is_beaten_only_on_both_targets():
+    from benchmarks.report.thesis import below_thesis_findings
+
+    rows = [_row("lstm", slope=0.10, compliance=0.10), _row("gru", slope=0.08, compliance=0.12)]
+    (sentence,) = below_thesis_findings(rows)
+    assert sentence.startswith("No estimator is below the thesis's σ (0.084 / 0.113)")
+    assert "slope 0.080 (gru)" in sentence and "compliance 0.100 (lstm)" in sentence
+    (sentence,) = below_thesis_findings([*rows, _row("tcn", slope=0.08, compliance=0.11)])
+    assert sentence.startswith("Below the thesis's σ") and "tcn (0.080 / 0.110)" in sentence
+    assert below_thesis_findings([_row("lstm", window=7)]) == []
