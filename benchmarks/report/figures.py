@@ -1,7 +1,10 @@
 """Figures. Plotting never computes: every number drawn comes from a metrics document or a frame.
 
 Figures are drawn on ``matplotlib.figure.Figure`` objects and written with ``Figure.savefig``: no
-pyplot, so no global backend is chosen and no figure is left registered in the process.
+pyplot, so no global backend is chosen and no figure is left registered in the process. One idea a
+figure, each in its own module: ``fig_histograms`` (test errors), ``fig_validation`` (validation loss per
+epoch), ``fig_sweep`` (σ against window); the words on them come from ``fig_labels``, the shared ranges
+and ticks from ``fig_scales``. This module draws a run's three figures and chooses a suite's.
 """
 
 from __future__ import annotations
@@ -16,47 +19,25 @@ from matplotlib.figure import Figure
 
 from simulation.vocabulary import FEATURE_GROUPS, TARGETS
 
-from . import ranking, thesis
+from . import fig_histograms, fig_labels, fig_scales, fig_sweep, fig_validation, thesis
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
-
-def validation_curves(ax: Axes, trials: list[dict[str, Any]], title: str = "") -> None:
-    """Validation loss per epoch per trial, each minimum marked (Fig. 5.3a)."""
-    for k, trial in enumerate(trials):
-        losses = trial.get("history", {}).get("val_loss") or []
-        if not losses:
-            ax.axhline(trial["best_val_loss"], color=f"C{k}", ls="--", label=f"trial {k + 1} (no epochs)")
-            continue
-        epochs = np.arange(1, len(losses) + 1)
-        ax.plot(epochs, losses, color=f"C{k}", label=f"trial {k + 1}")
-        best = int(np.argmin(losses))
-        ax.annotate(
-            f"{losses[best]:.4f}",
-            (epochs[best], losses[best]),
-            xytext=(0, 18),
-            textcoords="offset points",
-            ha="center",
-            fontsize=7,
-            arrowprops={"arrowstyle": "->", "color": f"C{k}"},
-        )
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("validation loss")
-    ax.set_title(title or "validation loss per trial", fontsize=9)
-    ax.legend(fontsize=7)
+#: Kept importable here: the panel drawn for a run's and for a suite's validation curves.
+validation_curves = fig_validation.validation_curves
 
 
 def run_figures(
     folder: Path, document: dict[str, Any], frame: pd.DataFrame, targets: list[str], stretch: int = 150
 ) -> list[Path]:
     """The three figures of a run (Fig. 5.3 a-c): validation loss, a stretch of predictions, histograms."""
-    name = document["spec"]["estimator"]
+    name = fig_labels.estimator_name(document["spec"]["estimator"])
+    window = document["spec"].get("window")
+    run_title = f"{name}, window {window}" if window else name
     paths = []
 
     fig = Figure(figsize=(6, 4))
-    validation_curves(fig.subplots(), document["trials"], f"{name}: validation loss per trial")
-    fig.tight_layout()
-    paths.append(folder / "validation_loss.png")
-    fig.savefig(paths[-1], dpi=90)
+    validation_curves(fig.subplots(), document, f"{run_title}: validation loss per epoch")
+    paths.append(fig_scales.save(fig, folder / "validation_loss.png", dpi=90))
 
     part = frame.iloc[:stretch]
     fig = Figure(figsize=(9, 2.8 * len(targets)))
@@ -70,36 +51,27 @@ def run_figures(
         ax.set_ylabel(f"{target} (normalised)")
         ax.legend(fontsize=7, loc="upper right")
     axes[-1, 0].set_xlabel("test window")
-    fig.suptitle(f"{name}: test predictions", fontsize=10)
-    fig.tight_layout()
-    paths.append(folder / "test_predictions.png")
-    fig.savefig(paths[-1], dpi=90)
+    fig.suptitle(f"{run_title}: the first {len(part)} test windows", fontsize=10)
+    paths.append(fig_scales.save(fig, folder / "test_predictions.png", dpi=90))
 
+    errors = [fig_histograms.test_errors(frame, target) for target in targets]
     fig = Figure(figsize=(5 * len(targets), 3.6))
     axes = fig.subplots(1, len(targets), squeeze=False)
-    for ax, target in zip(axes[0], targets):
-        error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
+    for ax, target, error in zip(axes[0], targets, errors):
+        limits = fig_scales.central_range([error])  # one panel per target: its own range
         stats = document["test"][target]
-        ax.hist(error, bins=80, color="tab:blue", alpha=0.8)
-        ax.set_title(f"{target}: mu = {stats['mean']:.3f}, sigma = {stats['std']:.3f}", fontsize=9)
-        ax.set_xlabel("error (normalised)")
-    fig.tight_layout()
-    paths.append(folder / "error_histograms.png")
-    fig.savefig(paths[-1], dpi=90)
+        text = fig_histograms.stats_text(target, stats["mean"], stats["std"], stats.get("std_phys", float("nan")))
+        fig_histograms.draw_histogram(ax, error, limits, f"{run_title}, {target}\n{text}")
+        ax.set_xlabel(fig_histograms.ERROR_AXIS)
+        ax.set_ylabel("test windows")
+    paths.append(fig_scales.save(fig, folder / "error_histograms.png", dpi=90))
     return paths
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    return path
-
-
-def _paired_bars(ax, x: np.ndarray, rows: list[CellRow]) -> None:
+def _paired_bars(ax: Axes, x: np.ndarray, rows: list[CellRow]) -> None:
     """One bar per target at each x, side by side: a row's σ with its interval as error bars."""
     for k, target in enumerate(TARGETS):
-        values = [_interval(row, target) for row in rows]
+        values = [fig_sweep.interval(row, target) for row in rows]
         ax.bar(
             x + (k - 0.5) * 0.38,
             [v[0] for v in values],
@@ -108,12 +80,6 @@ def _paired_bars(ax, x: np.ndarray, rows: list[CellRow]) -> None:
             yerr=[[v[1] for v in values], [v[2] for v in values]],
             capsize=3,
         )
-
-
-def _interval(row: CellRow, target: str) -> tuple[float, float, float]:
-    t = row.errors[target]
-    lo, hi = t.std_ci
-    return t.std, t.std - min(lo, t.std), max(hi, t.std) - t.std
 
 
 def suite_figures(
@@ -125,59 +91,67 @@ def suite_figures(
 ) -> list[tuple[Path, str]]:
     """Every figure of a suite report, with its caption; ``boundary`` maps target -> {line label:
     (bin centres, sigma)} over the distance to a boundary, ``since`` the same over the time since
-    the last boundary (the online metrics; no figure without a line)."""
+    the last boundary (the online metrics; no figure without a line). With a ranking the figures show
+    its entries at the ranking window, best first; without one, every finished cell."""
     ok = [r for r in rows if r.ok]
     out: list[tuple[Path, str]] = []
     if not ok:
         return out
-    n = len(ok)
-    cols = min(3, n)
-    nrows = int(np.ceil(n / cols))
-    fig = Figure(figsize=(4.2 * cols, 3.0 * nrows))
-    axes = fig.subplots(nrows, cols, squeeze=False)
-    for ax, row in zip(axes.ravel(), ok):
-        validation_curves(ax, docs[row.cell].metrics["trials"], row.cell)
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    out.append(
-        (
-            _save(fig, folder / "validation_curves.png"),
-            "Validation loss per epoch per cell; arrows mark each trial's minimum.",
-        )
-    )
+    window, entries = fig_labels.ranked_entries(ok)
+    if window is not None:
+        panels = [(fig_labels.entry_label(r), r) for r in entries]
+        which = f"window {window}, one panel per estimator, best first"
+    else:
+        panels = [(fig_labels.cell_title(r.cell, r), r) for r in ok]
+        which = "one panel per cell"
+    colours = fig_labels.entry_colours([label for label, _ in panels])
 
+    out += _validation(folder, panels, docs, which)
     for target in TARGETS:
-        cells = [r for r in ok if target in r.errors]  # the cells that estimate this target
-        if not cells:
-            continue
-        cols = min(3, len(cells))
-        nrows = int(np.ceil(len(cells) / cols))
-        fig = Figure(figsize=(4.2 * cols, 2.8 * nrows))
-        axes = fig.subplots(nrows, cols, squeeze=False)
-        for ax, row in zip(axes.ravel(), cells):
-            frame = docs[row.cell].predictions
-            error = frame[f"{target}_pred"].to_numpy() - frame[f"{target}_true"].to_numpy()
-            ax.hist(error, bins=60, color="tab:blue", alpha=0.8)
-            errors = row.errors[target]
-            ax.set_title(f"{row.cell}: μ {errors.mean:.3f}, σ {errors.std:.3f}", fontsize=8)
-        for ax in axes.ravel()[len(cells) :]:
-            ax.axis("off")
+        estimating = [(title, r) for title, r in panels if target in r.errors]
+        if estimating:
+            path = fig_histograms.histogram_figure(folder / f"histograms_{target}.png", target, estimating, docs, which)
+            out.append(
+                (
+                    path,
+                    f"Test error histograms for {target} ({which}; errors normalised by the training labels' σ, "
+                    f"μ and σ the selected trial's). The x range is the same on every panel and holds the central "
+                    f"{fig_scales.CENTRAL_SHARE:.0%} of the errors pooled over the panels; each panel says how "
+                    "many fall outside.",
+                )
+            )
+
+    lines = fig_labels.sweep_lines(ok)
+    if lines:
         out.append(
-            (_save(fig, folder / f"histograms_{target}.png"), f"Test error histograms for {target} (normalised).")
+            (
+                fig_sweep.sweep_figure(folder / "sigma_vs_window.png", lines, colours),
+                "Test σ (normalised) against window per estimator, best first at the ranking window. Entries "
+                f"whose largest σ is over {fig_scales.FAR_ABOVE:g} times the median entry's are drawn on an "
+                "upper band with a coarser scale.",
+            )
         )
 
-    fig = Figure(figsize=(11, 3.8))
-    for ax, target in zip(fig.subplots(1, len(TARGETS), squeeze=False)[0], TARGETS):
-        for k, (cell, (centres, sigma)) in enumerate(boundary.get(target, {}).items()):
-            ax.plot(centres, sigma, marker="o", ms=3, color=f"C{k % 10}", label=cell)
-        ax.axvline(0, color="gray", lw=0.8)
-        ax.set_xlabel("hip distance to the nearest segment boundary (m; negative before it)")
-        ax.set_ylabel(f"{target} error σ (normalised)")
-        ax.set_title(f"Where the {target} error lives", fontsize=9)
-        ax.legend(fontsize=6)
+    if window is not None:
+        fig = Figure(figsize=(max(6.0, 0.95 * len(entries) + 2), 3.8))
+        ax = fig.subplots()
+        x = np.arange(len(entries))
+        _paired_bars(ax, x, entries)
+        ax.set_xticks(x, [label for label, _ in panels], fontsize=8)
+        ax.set_ylabel(fig_sweep.SIGMA_AXIS)
+        ax.set_title(f"Test σ per target per estimator, best first (window {window})", fontsize=10)
+        ax.legend(fontsize=8)
+        out.append(
+            (
+                fig_scales.save(fig, folder / "sigma_per_estimator.png"),
+                f"Test σ (normalised) per target per estimator at window {window}, best first; bars: 95 % "
+                "interval over trials.",
+            )
+        )
+
     out.append(
         (
-            _save(fig, folder / "error_vs_boundary.png"),
+            _boundary_figure(folder / "error_vs_boundary.png", boundary, colours),
             "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins).",
         )
     )
@@ -185,34 +159,11 @@ def suite_figures(
     if since and any(since.values()):
         out.append(
             (
-                _since_boundary_figure(folder / "sigma_vs_time_since_boundary.png", since),
+                _since_boundary_figure(folder / "sigma_vs_time_since_boundary.png", since, colours),
                 "Online error σ against the time since the hip crossed the last segment boundary (0.1 s bins; "
                 f"every sample of the test walks, in each estimator's first online mode; window {thesis.SPEC.window}).",
             )
         )
-
-    table = ranking.comparable(ok)
-    _, multi = ranking.window_table(table)  # the estimators run at two windows or more
-    if multi:
-        fig = Figure(figsize=(11, 3.8))
-        for ax, target in zip(fig.subplots(1, len(TARGETS), squeeze=False)[0], TARGETS):
-            for k, (estimator, windows) in enumerate(sorted(multi.items())):
-                cells = [windows[w] for w in sorted(windows)]
-                values = [_interval(c, target) for c in cells]
-                ax.errorbar(
-                    sorted(windows),
-                    [v[0] for v in values],
-                    yerr=[[v[1] for v in values], [v[2] for v in values]],
-                    marker="o",
-                    capsize=3,
-                    color=f"C{k}",
-                    label=estimator,
-                )
-            ax.set_xlabel("window (samples)")
-            ax.set_ylabel(f"{target} error σ")
-            ax.set_title(f"{target}: σ against window (95 % interval over trials)", fontsize=9)
-            ax.legend(fontsize=7)
-        out.append((_save(fig, folder / "sigma_vs_window.png"), "Test error σ against window size per target."))
 
     ablation = {r.features: r for r in thesis.ablation(ok, "features")}
     if len(ablation) > 1:
@@ -222,37 +173,73 @@ def suite_figures(
         x = np.arange(len(groups))
         _paired_bars(ax, x, [ablation[g] for g in groups])
         ax.set_xticks(x, [f"{g} features" for g in groups])
-        ax.set_ylabel("test error σ (normalised)")
-        ax.set_title(f"Feature ablation ({thesis.NETWORK.upper()}, window {thesis.SPEC.window})", fontsize=9)
-        ax.legend(fontsize=7)
+        ax.set_ylabel(fig_sweep.SIGMA_AXIS)
+        network = fig_labels.estimator_name(thesis.NETWORK)
+        ax.set_title(f"Feature ablation ({network}, window {thesis.SPEC.window})", fontsize=10)
+        ax.legend(fontsize=8)
         out.append(
-            (_save(fig, folder / "feature_ablation.png"), "Which sensors carry which target: σ per feature group.")
+            (
+                fig_scales.save(fig, folder / "feature_ablation.png"),
+                "Which sensors carry which target: test σ (normalised) per feature group; bars: 95 % interval "
+                "over trials.",
+            )
         )
-
-    window = ranking.ranking_window(table)
-    if window is not None:
-        fig = Figure(figsize=(7, 3.8))
-        ax = fig.subplots()
-        order = ranking.ranked(table, window)
-        names = [str(r.estimator) for r in order]
-        x = np.arange(len(names))
-        _paired_bars(ax, x, order)
-        ax.set_xticks(x, names)
-        ax.set_ylabel("test error σ (normalised)")
-        ax.set_title(f"σ per target per estimator (window {window}; 95 % interval over trials)", fontsize=9)
-        ax.legend(fontsize=7)
-        out.append((_save(fig, folder / "sigma_per_estimator.png"), "Test error σ per target per estimator."))
     return out
 
 
-def _since_boundary_figure(path: Path, since: BoundarySeries) -> Path:
+def _validation(
+    folder: Path, panels: list[tuple[str, CellRow]], docs: dict[str, CellDocument], which: str
+) -> list[tuple[Path, str]]:
+    """The validation-curve figure, for the panels that train in epochs (none: no figure)."""
+    curves = [(title, docs[r.cell].metrics) for title, r in panels]
+    trained = [(title, doc) for title, doc in curves if fig_validation.trains_in_epochs(doc)]
+    if not trained:
+        return []
+    closed = [title for title, doc in curves if not fig_validation.trains_in_epochs(doc)]
+    without = f" Fitted without epochs, so not drawn: {', '.join(closed)}." if closed else ""
+    path = fig_validation.validation_figure(folder / "validation_curves.png", trained, which)
+    return [(path, f"Validation loss per epoch per trial ({which}); dots mark each trial's minimum.{without}")]
+
+
+def _line_colour(label: str, colours: dict[str, str], k: int) -> str:
+    """A line's colour: its entry's (a label may add ``, mode`` to the entry's), else the k-th."""
+    return colours.get(label) or colours.get(label.rsplit(", ", 1)[0]) or f"C{k % 10}"
+
+
+def _boundary_figure(path: Path, boundary: BoundarySeries, colours: dict[str, str]) -> Path:
+    """One panel per target: each line's error σ against the distance to the nearest boundary."""
+    fig = Figure(figsize=(11, 4.0), layout="constrained")
+    axes = fig.subplots(1, len(TARGETS), squeeze=False)[0]
+    for ax, target in zip(axes, TARGETS):
+        for k, (label, (centres, sigma)) in enumerate(boundary.get(target, {}).items()):
+            ax.plot(centres, sigma, marker="o", ms=3, color=_line_colour(label, colours, k), label=label)
+        ax.axvline(0, color="gray", lw=0.8)
+        ax.set_xlabel("hip to the nearest segment boundary (m; < 0 before it)")
+        ax.set_ylabel(f"{target} test σ (normalised)")
+        ax.set_title(f"Where the {target} error lives", fontsize=10)
+    _legend_right(fig, axes)
+    return fig_scales.save(fig, path)
+
+
+def _since_boundary_figure(path: Path, since: BoundarySeries, colours: dict[str, str] | None = None) -> Path:
     """One panel per target: each line's error sigma against the time since the last boundary."""
-    fig = Figure(figsize=(11, 3.8))
-    for ax, target in zip(fig.subplots(1, len(TARGETS), squeeze=False)[0], TARGETS):
+    fig = Figure(figsize=(11, 3.8), layout="constrained")
+    axes = fig.subplots(1, len(TARGETS), squeeze=False)[0]
+    for ax, target in zip(axes, TARGETS):
         for k, (label, (centres, sigma)) in enumerate(since.get(target, {}).items()):
-            ax.plot(centres, sigma, marker="o", ms=3, color=f"C{k % 10}", label=label)
-        ax.set_xlabel("time since the hip crossed the last segment boundary (s)")
-        ax.set_ylabel(f"{target} error σ (normalised)")
-        ax.set_title(f"{target}: online error after a boundary", fontsize=9)
-        ax.legend(fontsize=6)
-    return _save(fig, path)
+            ax.plot(centres, sigma, marker="o", ms=3, color=_line_colour(label, colours or {}, k), label=label)
+        ax.set_xlabel("time since the hip crossed a segment boundary (s)")
+        ax.set_ylabel(f"{target} online σ (normalised)")
+        ax.set_title(f"{target}: online error after a boundary", fontsize=10)
+    _legend_right(fig, axes)
+    return fig_scales.save(fig, path)
+
+
+def _legend_right(fig: Figure, axes: Any) -> None:
+    """One legend for the panels, right of them: every line once, in the order first drawn."""
+    entries: dict[str, Any] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    if entries:
+        fig.legend(list(entries.values()), list(entries), loc="outside right center", fontsize=8)

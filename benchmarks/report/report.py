@@ -20,7 +20,7 @@ from benchmarks.harness.suite_files import RESULTS
 from simulation.errors import ConfigError
 from simulation.vocabulary import PROFILES
 
-from . import aggregate, contents, figures, online, ranking, render
+from . import aggregate, contents, fig_labels, figures, online, render
 
 QUICK_BANNER = contents.QUICK_BANNER
 
@@ -67,8 +67,8 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     results = suite_files.read_results(folder, RESULTS)
     rows = aggregate.cell_rows(results, suite_doc)
     docs = aggregate.cell_documents(folder, suite_doc)
-    boundary = aggregate.boundary_series(ranking.boundary_lines(rows), docs)
-    since = online.since_boundary_series(online.window_lines(rows), docs)
+    boundary = aggregate.boundary_series(fig_labels.boundary_lines(rows), docs)
+    since = online.since_boundary_series(fig_labels.online_lines(rows), docs)
     drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since)
     content = contents.document(suite_doc, results, rows, docs, drawn)
     md_path.write_text(render.markdown(content))

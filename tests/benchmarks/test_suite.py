@@ -230,7 +230,9 @@ def test_report_is_written_with_embedded_figures(small_suite):
     assert "## Estimators ranked at window 5" in text and "svm vs mean on slope" in text
     page = html.read_text()
     assert "data:image/png;base64," in page and "<table>" in page
-    assert (folder / "figures" / "validation_curves.png").is_file()
+    drawn = sorted(p.name for p in (folder / "figures").iterdir())
+    assert "histograms_slope.png" in drawn and "sigma_per_estimator.png" in drawn
+    assert "validation_curves.png" not in drawn  # neither the mean label nor the SVM trains in epochs
 
 
 def _row(cell, window=30, features="all", targets="both", width=128, slope=0.1, compliance=0.1, val=0.05):

@@ -1,0 +1,95 @@
+"""σ against window, one line per entry (the thesis's Figs. 5.7-5.9 as one figure). Entries far above the
+rest (the mean label, a filter that needs long windows) are drawn on an upper band of the same axis with
+a coarser scale, so they keep their values without squashing the range where the others differ."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
+
+from simulation.vocabulary import TARGETS
+
+from . import fig_scales
+from .aggregate import CellRow
+
+#: The lower band's height against the upper band's, when a panel has one.
+LOWER_BAND = 2.6
+
+SIGMA_AXIS = "test σ (normalised)"
+
+
+def interval(row: CellRow, target: str) -> tuple[float, float, float]:
+    """The selected trial's σ and its distances down and up to the trials' 95 % interval (zero when the
+    interval is one trial's, or does not hold the selected value)."""
+    errors = row.errors[target]
+    lo, hi = errors.std_ci
+    down = errors.std - min(lo, errors.std) if lo == lo else 0.0
+    up = max(hi, errors.std) - errors.std if hi == hi else 0.0
+    return errors.std, down, up
+
+
+def _break_marks(upper: Axes, lower: Axes) -> None:
+    """The two short diagonals on each side where the axis changes scale."""
+    diagonal = [(-1.0, -0.5), (1.0, 0.5)]
+    for ax, y in ((upper, 0), (lower, 1)):
+        ax.plot([0, 1], [y, y], marker=diagonal, ms=8, ls="none", color="k", transform=ax.transAxes, clip_on=False)
+    upper.spines["bottom"].set_visible(False)
+    lower.spines["top"].set_visible(False)
+    upper.tick_params(bottom=False, labelbottom=False)
+
+
+def sweep_figure(path: Path, lines: list[tuple[str, dict[int, CellRow]]], colours: dict[str, str]) -> Path:
+    """One panel per target: each (label, window -> row) line's σ against window, in the order given
+    (the legend's), coloured by ``colours`` (label -> colour)."""
+    windows = sorted({w for _, by_window in lines for w in by_window})
+    fig = Figure(figsize=(10.5, 4.0), layout="constrained")
+    grid = fig.add_gridspec(1, len(TARGETS))
+    handles: dict[str, Any] = {}
+    banded = False
+    for column, target in enumerate(TARGETS):
+        maxima = [max(row.errors[target].std for row in by_window.values()) for _, by_window in lines]
+        top = fig_scales.limited_top(maxima)
+        highest = max(maxima)
+        if highest > top:
+            bands = grid[0, column].subgridspec(2, 1, height_ratios=[1, LOWER_BAND], hspace=0.06)
+            lower = fig.add_subplot(bands[1])
+            upper = fig.add_subplot(bands[0], sharex=lower)
+            upper.set_ylim(top, highest * 1.08)
+            _break_marks(upper, lower)
+            banded = True
+            axes = [upper, lower]
+        else:
+            lower = fig.add_subplot(grid[0, column])
+            upper, axes = lower, [lower]
+        lower.set_ylim(0.0, top)
+        for (label, by_window), highest_here in zip(lines, maxima):
+            steps = sorted(by_window)
+            values = [interval(by_window[w], target) for w in steps]
+            # The upper band holds only the lines that reach it: a marker just below its edge would show.
+            for ax in axes if highest_here > top else [lower]:
+                drawn = ax.errorbar(
+                    steps,
+                    [v[0] for v in values],
+                    yerr=[[v[1] for v in values], [v[2] for v in values]],
+                    marker="o",
+                    ms=4,
+                    capsize=3,
+                    color=colours.get(label),
+                    label=label,
+                )
+            handles.setdefault(label, drawn)
+        lower.set_xscale("log")
+        lower.xaxis.set_minor_locator(NullLocator())
+        lower.set_xticks(windows, [str(w) for w in windows])
+        lower.set_xlabel("window (samples, log scale)")
+        lower.set_ylabel(SIGMA_AXIS)
+        upper.set_title(target, fontsize=10)
+    title = "best first" if len(handles) > 1 else None
+    fig.legend(list(handles.values()), list(handles), loc="outside right center", fontsize=8, title=title)
+    above = "; above a break, a coarser scale" if banded else ""
+    fig.suptitle(f"Test σ against window (the selected trial; bars: 95 % interval over trials{above})", fontsize=10)
+    return fig_scales.save(fig, path)
