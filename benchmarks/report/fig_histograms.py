@@ -56,7 +56,10 @@ def histogram_figure(
     """One panel per (title, row), in the order given: the row's test errors on ``target``. ``heading``
     says what the panels are ("window 30, one panel per estimator, best first")."""
     errors = [test_errors(docs[row.cell].predictions, target) for _, row in panels]
-    limits = fig_scales.central_range(errors)
+    # The range is fitted to the panels near the rest: a baseline's spread would squash every other panel.
+    near = fig_scales.near_the_rest([row.errors[target].std for _, row in panels])
+    limits = fig_scales.central_range([e for e, keep in zip(errors, near) if keep] or errors)
+    left_out = [title for (title, _), keep in zip(panels, near) if not keep]
     n = len(panels)
     cols = min(3, n)
     nrows = int(np.ceil(n / cols))
@@ -74,9 +77,10 @@ def histogram_figure(
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     total = sum(e.size for e in errors)
+    pooled = "the errors pooled over the panels" + (f" but {', '.join(left_out)}" if left_out else "")
     fig.suptitle(
-        f"{target.capitalize()} test error, {heading}\nx range: the central {fig_scales.CENTRAL_SHARE:.0%} of "
-        f"the pooled errors, the same on every panel ({outside} of {total} windows outside)",
+        f"{target.capitalize()} test error, {heading}\nx range: the central {100 * fig_scales.CENTRAL_SHARE:.0f} % "
+        f"of {pooled}, the same on every panel ({outside} of {total} windows outside)",
         fontsize=10,
     )
     return fig_scales.save(fig, path)

@@ -41,7 +41,7 @@ def validation_curves(ax: Axes, document: dict[str, Any], title: str) -> None:
     ax.set_title(title, fontsize=9)
     if not trains_in_epochs(document):
         values = ", ".join(f"{t['best_val_loss']:.4f}" for t in trials)
-        ax.text(0.5, 0.5, f"fitted without epochs\nvalidation loss: {values}", ha="center", va="center")
+        ax.text(0.5, 0.5, f"fitted without epochs\nvalidation loss per trial: {values}", ha="center", va="center")
         ax.set_axis_off()
         return
     for k, trial in enumerate(trials):

@@ -64,6 +64,8 @@ def run_figures(
         fig_histograms.draw_histogram(ax, error, limits, f"{run_title}, {target}\n{text}")
         ax.set_xlabel(fig_histograms.ERROR_AXIS)
         ax.set_ylabel("test windows")
+    share = f"{100 * fig_scales.CENTRAL_SHARE:.0f} %"
+    fig.suptitle(f"Test error histograms; x range: the central {share} of each target's errors", fontsize=10)
     paths.append(fig_scales.save(fig, folder / "error_histograms.png", dpi=90))
     return paths
 
@@ -107,6 +109,7 @@ def suite_figures(
     colours = fig_labels.entry_colours([label for label, _ in panels])
 
     out += _validation(folder, panels, docs, which)
+    share = f"{100 * fig_scales.CENTRAL_SHARE:.0f} %"
     for target in TARGETS:
         estimating = [(title, r) for title, r in panels if target in r.errors]
         if estimating:
@@ -116,8 +119,9 @@ def suite_figures(
                     path,
                     f"Test error histograms for {target} ({which}; errors normalised by the training labels' σ, "
                     f"μ and σ the selected trial's). The x range is the same on every panel and holds the central "
-                    f"{fig_scales.CENTRAL_SHARE:.0%} of the errors pooled over the panels; each panel says how "
-                    "many fall outside.",
+                    f"{share} of the errors pooled over the panels (but a panel whose σ is over "
+                    f"{fig_scales.FAR_ABOVE:g} times the median panel's, which would squash the rest); each "
+                    "panel says how many fall outside.",
                 )
             )
 

@@ -175,3 +175,9 @@ def test_suite_figures_write_the_files_the_report_embeds(tmp_path):
     assert "Fitted without epochs, so not drawn: EKF, mean label." in captions["validation_curves.png"]
     page = render.markdown(render.Document(title="t", figures=drawn))
     assert all(f"](figures/{name})" in page for name in names)
+
+
+def test_a_baseline_far_behind_the_rest_is_left_out_of_a_shared_range():
+    assert fig_scales.near_the_rest([0.17, 0.16, 0.27, 0.28, 0.33, 0.99]) == [True] * 5 + [False]
+    assert fig_scales.near_the_rest([0.17, 0.18, 0.2]) == [True] * 3
+    assert fig_scales.near_the_rest([float("nan"), 0.2]) == [False, True]
