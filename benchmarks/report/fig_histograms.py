@@ -46,13 +46,20 @@ def draw_histogram(ax: Axes, errors: np.ndarray, limits: tuple[float, float], ti
     ax.set_title(title, fontsize=9)
     outside = fig_scales.count_outside(errors, limits)
     if outside:
-        ax.text(0.98, 0.95, f"{outside} outside", transform=ax.transAxes, ha="right", va="top", fontsize=7)
+        ax.text(0.98, 0.95, f"{outside} outside", transform=ax.transAxes, ha="right", va="top", fontsize=8)
     return outside
 
 
 def histogram_figure(
     path: Path, target: str, panels: list[tuple[str, CellRow]], docs: dict[str, CellDocument], heading: str
 ) -> Path:
+    """``histogram_panels`` written to ``path``."""
+    return fig_scales.save(histogram_panels(target, panels, docs, heading), path)
+
+
+def histogram_panels(
+    target: str, panels: list[tuple[str, CellRow]], docs: dict[str, CellDocument], heading: str
+) -> Figure:
     """One panel per (title, row), in the order given: the row's test errors on ``target``. ``heading``
     says what the panels are ("window 30, one panel per estimator, best first")."""
     errors = [test_errors(docs[row.cell].predictions, target) for _, row in panels]
@@ -83,4 +90,4 @@ def histogram_figure(
         f"of {pooled}, the same on every panel ({outside} of {total} windows outside)",
         fontsize=10,
     )
-    return fig_scales.save(fig, path)
+    return fig

@@ -70,7 +70,7 @@ def integer_ticks(ax: Axes) -> None:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
 
-def save(fig: Figure, path: Path, dpi: int = 80) -> Path:
+def save(fig: Figure, path: Path, dpi: int = 100) -> Path:
     """Lay the figure out (unless it has its own layout engine) and write it as a PNG, its folder made."""
     path.parent.mkdir(parents=True, exist_ok=True)
     if fig.get_layout_engine() is None:

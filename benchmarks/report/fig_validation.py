@@ -57,7 +57,7 @@ def validation_curves(ax: Axes, document: dict[str, Any], title: str) -> None:
     ax.set_ylim(low, high + LEGEND_ROOM * (high - low))  # the legend sits above the curves, not on them
     ax.set_xlabel("epoch")
     ax.set_ylabel("validation MSE (normalised)")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=8, loc="upper right")
 
 
 def validation_figure(path: Path, panels: list[tuple[str, dict[str, Any]]], heading: str) -> Path:
@@ -65,7 +65,7 @@ def validation_figure(path: Path, panels: list[tuple[str, dict[str, Any]]], head
     n = len(panels)
     cols = min(n, 3 if n <= 6 else 4)
     nrows = int(np.ceil(n / cols))
-    fig = Figure(figsize=(4.3 * cols, 3.1 * nrows + 0.5))
+    fig = Figure(figsize=(3.9 * cols, 3.0 * nrows + 0.5))
     axes = fig.subplots(nrows, cols, squeeze=False)
     for ax, (title, document) in zip(axes.ravel(), panels):
         validation_curves(ax, document, title)

@@ -8,7 +8,16 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-from benchmarks.report import aggregate, fig_labels, fig_scales, fig_validation, figures, ranking, render
+from benchmarks.report import (
+    aggregate,
+    fig_histograms,
+    fig_labels,
+    fig_scales,
+    fig_validation,
+    figures,
+    ranking,
+    render,
+)
 from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
 from simulation.vocabulary import TARGETS
 
@@ -181,3 +190,18 @@ def test_a_baseline_far_behind_the_rest_is_left_out_of_a_shared_range():
     assert fig_scales.near_the_rest([0.17, 0.16, 0.27, 0.28, 0.33, 0.99]) == [True] * 5 + [False]
     assert fig_scales.near_the_rest([0.17, 0.18, 0.2]) == [True] * 3
     assert fig_scales.near_the_rest([float("nan"), 0.2]) == [False, True]
+
+
+def test_histogram_panels_share_one_x_range_in_rank_order_and_say_what_falls_outside():
+    _, entries = fig_labels.ranked_entries(_compare_rows())
+    docs = {r.cell: CellDocument({}, _frame(r.errors["slope"].std, seed=k)) for k, r in enumerate(entries)}
+    docs[entries[0].cell].predictions.loc[0, "slope_pred"] = 1e3  # one wild estimate
+    panels = [(fig_labels.entry_label(r), r) for r in entries]
+    fig = fig_histograms.histogram_panels("slope", panels, docs, "window 30")
+    drawn = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_title().split("\n")[0] for ax in drawn] == ["LSTM tuned", "LSTM", "GRU", "EKF", "mean label"]
+    assert len({ax.get_xlim() for ax in drawn}) == 1
+    lo, hi = drawn[0].get_xlim()
+    assert hi < 1.0  # neither the wild estimate nor the mean label's spread (about 2 pooled in) sets it
+    assert drawn[0].get_xlabel() == "" and drawn[-1].get_xlabel() == fig_histograms.ERROR_AXIS
+    assert "outside" in drawn[0].texts[0].get_text() and "but mean label" in fig.get_suptitle()
