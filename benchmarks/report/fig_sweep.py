@@ -42,18 +42,30 @@ def _break_marks(upper: Axes, lower: Axes) -> None:
     upper.tick_params(bottom=False, labelbottom=False)
 
 
-def sweep_figure(path: Path, lines: list[tuple[str, dict[int, CellRow]]], colours: dict[str, str]) -> Path:
+#: target -> window -> σ: a published line drawn beside ours (the thesis's own figures).
+Reference = dict[str, dict[int, float]]
+
+
+def sweep_figure(
+    path: Path,
+    lines: list[tuple[str, dict[int, CellRow]]],
+    colours: dict[str, str],
+    reference: Reference | None = None,
+    reference_label: str = "",
+) -> Path:
     """One panel per target: each (label, window -> row) line's σ against window, in the order given
-    (the legend's), coloured by ``colours`` (label -> colour)."""
+    (the legend's), coloured by ``colours`` (label -> colour); ``reference`` (target -> window -> σ),
+    when given, dashed in grey as ``reference_label``."""
     windows = sorted({w for _, by_window in lines for w in by_window})
     fig = Figure(figsize=(10.5, 4.0), layout="constrained")
     grid = fig.add_gridspec(1, len(TARGETS))
     handles: dict[str, Any] = {}
     banded = False
     for column, target in enumerate(TARGETS):
+        published = (reference or {}).get(target, {})
         maxima = [max(row.errors[target].std for row in by_window.values()) for _, by_window in lines]
-        top = fig_scales.limited_top(maxima)
-        highest = max(maxima)
+        top = fig_scales.limited_top(maxima + ([max(published.values())] if published else []))
+        highest = max(maxima + list(published.values()))
         if highest > top:
             bands = grid[0, column].subgridspec(2, 1, height_ratios=[1, LOWER_BAND], hspace=0.06)
             lower = fig.add_subplot(bands[1])
@@ -82,13 +94,20 @@ def sweep_figure(path: Path, lines: list[tuple[str, dict[int, CellRow]]], colour
                     label=label,
                 )
             handles.setdefault(label, drawn)
+        if published:
+            steps = sorted(published)
+            for ax in axes if max(published.values()) > top else [lower]:
+                (dashed,) = ax.plot(
+                    steps, [published[w] for w in steps], "s--", color="0.45", ms=4, label=reference_label
+                )
+            handles.setdefault(reference_label, dashed)
         lower.set_xscale("log")
         lower.xaxis.set_minor_locator(NullLocator())
         lower.set_xticks(windows, [str(w) for w in windows])
         lower.set_xlabel("window (samples, log scale)")
         lower.set_ylabel(SIGMA_AXIS)
         upper.set_title(target, fontsize=10)
-    title = "best first" if len(handles) > 1 else None
+    title = "best first" if len(lines) > 1 else None
     fig.legend(list(handles.values()), list(handles), loc="outside right center", fontsize=8, title=title)
     above = "; above a break, a coarser scale" if banded else ""
     fig.suptitle(f"Test σ against window (the selected trial; bars: 95 % interval over trials{above})", fontsize=10)

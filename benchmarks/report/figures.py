@@ -90,11 +90,13 @@ def suite_figures(
     docs: dict[str, CellDocument],
     boundary: BoundarySeries,
     since: BoundarySeries | None = None,
+    with_thesis: bool = False,
 ) -> list[tuple[Path, str]]:
     """Every figure of a suite report, with its caption; ``boundary`` maps target -> {line label:
     (bin centres, sigma)} over the distance to a boundary, ``since`` the same over the time since
     the last boundary (the online metrics; no figure without a line). With a ranking the figures show
-    its entries at the ranking window, best first; without one, every finished cell."""
+    its entries at the ranking window, best first; without one, every finished cell. ``with_thesis``
+    draws the thesis's published σ beside the cells named as its experiments (not for a smoke test)."""
     ok = [r for r in rows if r.ok]
     out: list[tuple[Path, str]] = []
     if not ok:
@@ -127,12 +129,21 @@ def suite_figures(
 
     lines = fig_labels.sweep_lines(ok)
     if lines:
+        published = _published_sweep(ok) if with_thesis else {}
+        label = f"thesis's {fig_labels.estimator_name(thesis.NETWORK)} (published)"
+        drawn = fig_sweep.sweep_figure(folder / "sigma_vs_window.png", lines, colours, published, label)
+        beside = (
+            f" Dashed: the thesis's own σ at the windows of its experiments (Figs. {_figures_of(ok)})."
+            if published
+            else ""
+        )
+        order = ", best first at the ranking window" if window is not None else ""
         out.append(
             (
-                fig_sweep.sweep_figure(folder / "sigma_vs_window.png", lines, colours),
-                "Test σ (normalised) against window per estimator, best first at the ranking window. Entries "
+                drawn,
+                f"Test σ (normalised) against window per estimator{order}. Entries "
                 f"whose largest σ is over {fig_scales.FAR_ABOVE:g} times the median entry's are drawn on an "
-                "upper band with a coarser scale.",
+                f"upper band with a coarser scale.{beside}",
             )
         )
 
@@ -189,6 +200,24 @@ def suite_figures(
             )
         )
     return out
+
+
+def _published_sweep(ok: list[CellRow]) -> fig_sweep.Reference:
+    """The thesis's published σ (target -> window -> σ) at the windows of the thesis network's cells named
+    as its experiments; a target with fewer than two windows is left out (no line to draw)."""
+    out: fig_sweep.Reference = {t: {} for t in TARGETS}
+    for row in thesis.ablation(ok, "window"):
+        published = thesis.PUBLISHED.get(row.cell)
+        if published is not None and row.window is not None:
+            for target, sigma in published.sigma.items():
+                out[target][int(row.window)] = sigma
+    return {t: by_window for t, by_window in out.items() if len(by_window) >= 2}
+
+
+def _figures_of(ok: list[CellRow]) -> str:
+    """The thesis's figure numbers of the window experiments present, by window: ``"5.9, 5.8, 5.7, 5.3"``."""
+    rows = sorted((r for r in thesis.ablation(ok, "window") if r.cell in thesis.PUBLISHED), key=lambda r: r.window or 0)
+    return ", ".join(thesis.PUBLISHED[r.cell].figure for r in rows)
 
 
 def _validation(

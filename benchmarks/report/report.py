@@ -69,7 +69,9 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     docs = aggregate.cell_documents(folder, suite_doc)
     boundary = aggregate.boundary_series(fig_labels.boundary_lines(rows), docs)
     since = online.since_boundary_series(fig_labels.online_lines(rows), docs)
-    drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since)
+    # A quick profile is a smoke test: its figures leave the thesis's published numbers out, as its text does.
+    with_thesis = suite_doc.get("profile") != "quick"
+    drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since, with_thesis=with_thesis)
     content = contents.document(suite_doc, results, rows, docs, drawn)
     md_path.write_text(render.markdown(content))
     html_path.write_text(render.html_page(content, suite_doc["suite"]))

@@ -205,3 +205,15 @@ def test_histogram_panels_share_one_x_range_in_rank_order_and_say_what_falls_out
     assert hi < 1.0  # neither the wild estimate nor the mean label's spread (about 2 pooled in) sets it
     assert drawn[0].get_xlabel() == "" and drawn[-1].get_xlabel() == fig_histograms.ERROR_AXIS
     assert "outside" in drawn[0].texts[0].get_text() and "but mean label" in fig.get_suptitle()
+
+
+def test_the_thesis_s_published_sigma_is_drawn_beside_its_experiments_unless_a_smoke_test(tmp_path):
+    rows = [_row("shared", "lstm"), _row("window[window=7]", "lstm", window=7), _row("half_width", "lstm", width=64)]
+    docs = {r.cell: CellDocument(_document([[0.3, 0.2]]), _frame(0.2, seed=k)) for k, r in enumerate(rows)}
+
+    def caption(with_thesis):
+        drawn = figures.suite_figures(tmp_path / str(with_thesis), rows, docs, {}, with_thesis=with_thesis)
+        return dict((p.name, c) for p, c in drawn)["sigma_vs_window.png"]
+
+    assert "Dashed: the thesis's own σ at the windows of its experiments (Figs. 5.8, 5.3)." in caption(True)
+    assert "thesis" not in caption(False) and "best first" not in caption(False)
