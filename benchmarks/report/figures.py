@@ -2,9 +2,10 @@
 
 Figures are drawn on ``matplotlib.figure.Figure`` objects and written with ``Figure.savefig``: no
 pyplot, so no global backend is chosen and no figure is left registered in the process. One idea a
-figure, each in its own module: ``fig_histograms`` (test errors), ``fig_validation`` (validation loss per
-epoch), ``fig_sweep`` (σ against window); the words on them come from ``fig_labels``, the shared ranges
-and ticks from ``fig_scales``. This module draws a run's three figures and chooses a suite's.
+figure, each in its own module: ``fig_bars`` (σ per entry), ``fig_histograms`` (test errors),
+``fig_sweep`` (σ against window), ``fig_boundary`` (where the error lives), ``fig_validation``
+(validation loss per epoch); the words on them come from ``fig_labels``, the shared ranges and ticks
+from ``fig_scales``. This module draws a run's three figures and chooses a suite's.
 """
 
 from __future__ import annotations
@@ -14,12 +15,11 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from simulation.vocabulary import FEATURE_GROUPS, TARGETS
 
-from . import fig_histograms, fig_labels, fig_scales, fig_sweep, fig_validation, thesis
+from . import fig_bars, fig_boundary, fig_histograms, fig_labels, fig_scales, fig_sweep, fig_validation, thesis
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
 #: Kept importable here: the panel drawn for a run's and for a suite's validation curves.
@@ -70,20 +70,6 @@ def run_figures(
     return paths
 
 
-def _paired_bars(ax: Axes, x: np.ndarray, rows: list[CellRow]) -> None:
-    """One bar per target at each x, side by side: a row's σ with its interval as error bars."""
-    for k, target in enumerate(TARGETS):
-        values = [fig_sweep.interval(row, target) for row in rows]
-        ax.bar(
-            x + (k - 0.5) * 0.38,
-            [v[0] for v in values],
-            width=0.38,
-            label=target,
-            yerr=[[v[1] for v in values], [v[2] for v in values]],
-            capsize=3,
-        )
-
-
 def suite_figures(
     folder: Path,
     rows: list[CellRow],
@@ -92,15 +78,16 @@ def suite_figures(
     since: BoundarySeries | None = None,
     with_thesis: bool = False,
 ) -> list[tuple[Path, str]]:
-    """Every figure of a suite report, with its caption; ``boundary`` maps target -> {line label:
-    (bin centres, sigma)} over the distance to a boundary, ``since`` the same over the time since
-    the last boundary (the online metrics; no figure without a line). With a ranking the figures show
-    its entries at the ranking window, best first; without one, every finished cell. ``with_thesis``
-    draws the thesis's published σ beside the cells named as its experiments (not for a smoke test)."""
+    """Every figure of a suite report, with its caption, headline first: σ per estimator, the error
+    histograms, σ against window, the feature ablation, where the error lives, then the validation
+    curves. ``boundary`` maps target -> {line label: (bin centres, sigma)} over the distance to a
+    boundary, ``since`` the same over the time since the last boundary (the online metrics; no figure
+    without a line). With a ranking the figures show its entries at the ranking window, best first;
+    without one, every finished cell. ``with_thesis`` draws the thesis's published σ beside the cells
+    named as its experiments (not for a smoke test)."""
     ok = [r for r in rows if r.ok]
-    out: list[tuple[Path, str]] = []
     if not ok:
-        return out
+        return []
     window, entries = fig_labels.ranked_entries(ok)
     if window is not None:
         panels = [(fig_labels.entry_label(r), r) for r in entries]
@@ -109,8 +96,60 @@ def suite_figures(
         panels = [(fig_labels.cell_title(r.cell, r), r) for r in ok]
         which = "one panel per cell"
     colours = fig_labels.entry_colours([label for label, _ in panels])
+    out: list[tuple[Path, str]] = []
 
+    if window is not None:
+        title = f"Test σ per target per estimator, best first (window {window})"
+        out.append(
+            (
+                fig_bars.bars_figure(folder / "sigma_per_estimator.png", [t for t, _ in panels], entries, title),
+                f"Test σ (normalised) per target per estimator at window {window}, best first; bars: 95 % "
+                "interval over trials.",
+            )
+        )
+    out += _histograms(folder, panels, docs, which)
+    out += _sweep(folder, ok, colours, with_thesis, ranked=window is not None)
+
+    ablation = {r.features: r for r in thesis.ablation(ok, "features")}
+    if len(ablation) > 1:
+        groups = [g for g in FEATURE_GROUPS if g in ablation]
+        network = fig_labels.estimator_name(thesis.NETWORK)
+        out.append(
+            (
+                fig_bars.bars_figure(
+                    folder / "feature_ablation.png",
+                    [f"{g} features" for g in groups],
+                    [ablation[g] for g in groups],
+                    f"Feature ablation ({network}, window {thesis.SPEC.window})",
+                ),
+                "Which sensors carry which target: test σ (normalised) per feature group; bars: 95 % interval "
+                "over trials.",
+            )
+        )
+
+    out.append(
+        (
+            fig_boundary.boundary_figure(folder / "error_vs_boundary.png", boundary, colours),
+            "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins).",
+        )
+    )
+    if since and any(since.values()):
+        out.append(
+            (
+                fig_boundary.since_boundary_figure(folder / "sigma_vs_time_since_boundary.png", since, colours),
+                "Online error σ against the time since the hip crossed the last segment boundary (0.1 s bins; "
+                f"every sample of the test walks, in each estimator's first online mode; window {thesis.SPEC.window}).",
+            )
+        )
     out += _validation(folder, panels, docs, which)
+    return out
+
+
+def _histograms(
+    folder: Path, panels: list[tuple[str, CellRow]], docs: dict[str, CellDocument], which: str
+) -> list[tuple[Path, str]]:
+    """One histogram figure per target, a panel per (title, row) that estimates it."""
+    out = []
     share = f"{100 * fig_scales.CENTRAL_SHARE:.0f} %"
     for target in TARGETS:
         estimating = [(title, r) for title, r in panels if target in r.errors]
@@ -126,80 +165,27 @@ def suite_figures(
                     "panel says how many fall outside.",
                 )
             )
-
-    lines = fig_labels.sweep_lines(ok)
-    if lines:
-        published = _published_sweep(ok) if with_thesis else {}
-        label = f"thesis's {fig_labels.estimator_name(thesis.NETWORK)} (published)"
-        drawn = fig_sweep.sweep_figure(folder / "sigma_vs_window.png", lines, colours, published, label)
-        beside = (
-            f" Dashed: the thesis's own σ at the windows of its experiments (Figs. {_figures_of(ok)})."
-            if published
-            else ""
-        )
-        order = ", best first at the ranking window" if window is not None else ""
-        out.append(
-            (
-                drawn,
-                f"Test σ (normalised) against window per estimator{order}. Entries "
-                f"whose largest σ is over {fig_scales.FAR_ABOVE:g} times the median entry's are drawn on an "
-                f"upper band with a coarser scale.{beside}",
-            )
-        )
-
-    if window is not None:
-        fig = Figure(figsize=(max(6.0, 0.95 * len(entries) + 2), 3.8))
-        ax = fig.subplots()
-        x = np.arange(len(entries))
-        _paired_bars(ax, x, entries)
-        ax.set_xticks(x, [label for label, _ in panels], fontsize=8)
-        ax.set_ylabel(fig_sweep.SIGMA_AXIS)
-        ax.set_title(f"Test σ per target per estimator, best first (window {window})", fontsize=10)
-        ax.legend(fontsize=8)
-        out.append(
-            (
-                fig_scales.save(fig, folder / "sigma_per_estimator.png"),
-                f"Test σ (normalised) per target per estimator at window {window}, best first; bars: 95 % "
-                "interval over trials.",
-            )
-        )
-
-    out.append(
-        (
-            _boundary_figure(folder / "error_vs_boundary.png", boundary, colours),
-            "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins).",
-        )
-    )
-
-    if since and any(since.values()):
-        out.append(
-            (
-                _since_boundary_figure(folder / "sigma_vs_time_since_boundary.png", since, colours),
-                "Online error σ against the time since the hip crossed the last segment boundary (0.1 s bins; "
-                f"every sample of the test walks, in each estimator's first online mode; window {thesis.SPEC.window}).",
-            )
-        )
-
-    ablation = {r.features: r for r in thesis.ablation(ok, "features")}
-    if len(ablation) > 1:
-        fig = Figure(figsize=(6, 3.8))
-        ax = fig.subplots()
-        groups = [g for g in FEATURE_GROUPS if g in ablation]
-        x = np.arange(len(groups))
-        _paired_bars(ax, x, [ablation[g] for g in groups])
-        ax.set_xticks(x, [f"{g} features" for g in groups])
-        ax.set_ylabel(fig_sweep.SIGMA_AXIS)
-        network = fig_labels.estimator_name(thesis.NETWORK)
-        ax.set_title(f"Feature ablation ({network}, window {thesis.SPEC.window})", fontsize=10)
-        ax.legend(fontsize=8)
-        out.append(
-            (
-                fig_scales.save(fig, folder / "feature_ablation.png"),
-                "Which sensors carry which target: test σ (normalised) per feature group; bars: 95 % interval "
-                "over trials.",
-            )
-        )
     return out
+
+
+def _sweep(
+    folder: Path, ok: list[CellRow], colours: dict[str, str], with_thesis: bool, ranked: bool
+) -> list[tuple[Path, str]]:
+    """σ against window, for the estimators run at two windows or more (none: no figure)."""
+    lines = fig_labels.sweep_lines(ok)
+    if not lines:
+        return []
+    published = _published_sweep(ok) if with_thesis else {}
+    label = f"thesis's {fig_labels.estimator_name(thesis.NETWORK)} (published)"
+    drawn = fig_sweep.sweep_figure(folder / "sigma_vs_window.png", lines, colours, published, label)
+    order = ", best first at the ranking window" if ranked else ""
+    beside = f" Dashed: the thesis's own σ at the windows of its experiments (Figs. {_figures_of(ok)})."
+    caption = (
+        f"Test σ (normalised) against window per estimator{order}. Entries whose largest σ is over "
+        f"{fig_scales.FAR_ABOVE:g} times the median entry's are drawn on an upper band with a coarser scale."
+        + (beside if published else "")
+    )
+    return [(drawn, caption)]
 
 
 def _published_sweep(ok: list[CellRow]) -> fig_sweep.Reference:
@@ -232,47 +218,3 @@ def _validation(
     without = f" Fitted without epochs, so not drawn: {', '.join(closed)}." if closed else ""
     path = fig_validation.validation_figure(folder / "validation_curves.png", trained, which)
     return [(path, f"Validation loss per epoch per trial ({which}); dots mark each trial's minimum.{without}")]
-
-
-def _line_colour(label: str, colours: dict[str, str], k: int) -> str:
-    """A line's colour: its entry's (a label may add ``, mode`` to the entry's), else the k-th."""
-    return colours.get(label) or colours.get(label.rsplit(", ", 1)[0]) or f"C{k % 10}"
-
-
-def _boundary_figure(path: Path, boundary: BoundarySeries, colours: dict[str, str]) -> Path:
-    """One panel per target: each line's error σ against the distance to the nearest boundary."""
-    fig = Figure(figsize=(11, 4.0), layout="constrained")
-    axes = fig.subplots(1, len(TARGETS), squeeze=False)[0]
-    for ax, target in zip(axes, TARGETS):
-        for k, (label, (centres, sigma)) in enumerate(boundary.get(target, {}).items()):
-            ax.plot(centres, sigma, marker="o", ms=3, color=_line_colour(label, colours, k), label=label)
-        ax.axvline(0, color="gray", lw=0.8)
-        ax.set_xlabel("hip to the nearest segment boundary (m; < 0 before it)")
-        ax.set_ylabel(f"{target} test σ (normalised)")
-        ax.set_title(f"Where the {target} error lives", fontsize=10)
-    _legend_right(fig, axes)
-    return fig_scales.save(fig, path)
-
-
-def _since_boundary_figure(path: Path, since: BoundarySeries, colours: dict[str, str] | None = None) -> Path:
-    """One panel per target: each line's error sigma against the time since the last boundary."""
-    fig = Figure(figsize=(11, 3.8), layout="constrained")
-    axes = fig.subplots(1, len(TARGETS), squeeze=False)[0]
-    for ax, target in zip(axes, TARGETS):
-        for k, (label, (centres, sigma)) in enumerate(since.get(target, {}).items()):
-            ax.plot(centres, sigma, marker="o", ms=3, color=_line_colour(label, colours or {}, k), label=label)
-        ax.set_xlabel("time since the hip crossed a segment boundary (s)")
-        ax.set_ylabel(f"{target} online σ (normalised)")
-        ax.set_title(f"{target}: online error after a boundary", fontsize=10)
-    _legend_right(fig, axes)
-    return fig_scales.save(fig, path)
-
-
-def _legend_right(fig: Figure, axes: Any) -> None:
-    """One legend for the panels, right of them: every line once, in the order first drawn."""
-    entries: dict[str, Any] = {}
-    for ax in axes:
-        for handle, label in zip(*ax.get_legend_handles_labels()):
-            entries.setdefault(label, handle)
-    if entries:
-        fig.legend(list(entries.values()), list(entries), loc="outside right center", fontsize=8)

@@ -172,12 +172,12 @@ def test_suite_figures_write_the_files_the_report_embeds(tmp_path):
     drawn = figures.suite_figures(tmp_path, rows, docs, boundary)
     names = [p.name for p, _ in drawn]
     assert names == [
-        "validation_curves.png",
+        "sigma_per_estimator.png",
         "histograms_slope.png",
         "histograms_compliance.png",
         "sigma_vs_window.png",
-        "sigma_per_estimator.png",
         "error_vs_boundary.png",
+        "validation_curves.png",
     ]
     assert all(p.is_file() and p.stat().st_size > 0 for p, _ in drawn)
     captions = dict((p.name, c) for p, c in drawn)

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.report import figures, online, ranking, tables, thesis
+from benchmarks.report import fig_boundary, online, ranking, tables, thesis
 from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
 
 
@@ -102,7 +102,7 @@ def test_sigma_since_boundary_lines_come_from_each_cells_first_mode_and_are_draw
     np.testing.assert_allclose(centres, [0.25, 0.75])
     np.testing.assert_allclose(sigma, [0.4, 0.1])
     assert np.isnan(series["compliance"]["lstm, stateful"][1][1]) and len(series["slope"]) == 1
-    path = figures._since_boundary_figure(tmp_path / "since.png", series)
+    path = fig_boundary.since_boundary_figure(tmp_path / "since.png", series)
     assert path.stat().st_size > 0
 
 
