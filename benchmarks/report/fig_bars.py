@@ -28,7 +28,7 @@ def paired_bars(ax: Axes, names: list[str], rows: list[CellRow]) -> None:
             yerr=[[v[1] for v in values], [v[2] for v in values]],
             capsize=3,
         )
-    ax.set_xticks(x, names, fontsize=8)
+    ax.set_xticks(x, names, fontsize=9)
     ax.set_ylabel(fig_sweep.SIGMA_AXIS)
     ax.legend(fontsize=8)
 

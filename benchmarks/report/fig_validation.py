@@ -63,7 +63,7 @@ def validation_curves(ax: Axes, document: dict[str, Any], title: str) -> None:
 def validation_figure(path: Path, panels: list[tuple[str, dict[str, Any]]], heading: str) -> Path:
     """One panel per (title, metrics document), in the order given; ``heading`` says what they are."""
     n = len(panels)
-    cols = min(n, 3 if n <= 6 else 4)
+    cols = min(n, 3)  # three across stays within the report page's width at full size
     nrows = int(np.ceil(n / cols))
     fig = Figure(figsize=(3.9 * cols, 3.0 * nrows + 0.5))
     axes = fig.subplots(nrows, cols, squeeze=False)
