@@ -63,8 +63,8 @@ def histogram_panels(
     """One panel per (title, row), in the order given: the row's test errors on ``target``. ``heading``
     says what the panels are ("window 30, one panel per estimator, best first")."""
     errors = [test_errors(docs[row.cell].predictions, target) for _, row in panels]
-    # The range is fitted to the panels near the rest: a baseline's spread would squash every other panel.
-    near = fig_scales.near_the_rest([row.errors[target].std for _, row in panels])
+    # The range is fitted to the panels near the best: a baseline's spread would squash every other panel.
+    near = fig_scales.near_the_best([row.errors[target].std for _, row in panels])
     limits = fig_scales.central_range([e for e, keep in zip(errors, near) if keep] or errors)
     left_out = [title for (title, _), keep in zip(panels, near) if not keep]
     n = len(panels)

@@ -15,8 +15,8 @@ from matplotlib.ticker import MaxNLocator
 #: The share of the pooled errors a histogram's x range holds: the central 99 % (0.5 % to 99.5 %).
 CENTRAL_SHARE = 0.99
 
-#: An entry whose σ is more than this many times the median entry's is left out of a shared range.
-FAR_ABOVE = 2.0
+#: An entry whose σ is more than this many times the best entry's is left out of a shared range.
+FAR_ABOVE = 3.0
 
 #: Headroom above the highest value kept on a limited axis.
 HEADROOM = 1.12
@@ -44,21 +44,24 @@ def count_outside(errors: np.ndarray, limits: tuple[float, float]) -> int:
     return int(np.sum((values < limits[0]) | (values > limits[1])))
 
 
-def near_the_rest(values: Sequence[float], far: float = FAR_ABOVE) -> list[bool]:
+def near_the_best(values: Sequence[float], far: float = FAR_ABOVE) -> list[bool]:
     """Which of ``values`` (one per entry: a σ, or an entry's largest σ) are at most ``far`` times the
-    median entry's: the entries a shared range is fitted to. The others (the mean label, a method far
+    smallest: the entries a shared range is fitted to (measured from the best entry, not the median, so
+    it holds when the far entries are half of a few). The others (the mean label, a method far
     behind the rest) would squash it; a figure draws them past its edge and says so."""
     finite = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
     if finite.size == 0:
         return [False] * len(values)
-    bound = far * float(np.median(finite))
+    bound = far * float(finite.min())
+    if bound <= 0.0:
+        return [bool(np.isfinite(v)) for v in values]  # a perfect entry: no scale to measure the others by
     return [bool(np.isfinite(v) and v <= bound) for v in values]
 
 
 def limited_top(maxima: Sequence[float], far: float = FAR_ABOVE) -> float:
     """The top of a σ axis shared by entries whose largest values are ``maxima``: just above every entry
-    near the rest (``near_the_rest``), so a baseline does not squash the range where the others differ."""
-    kept = [m for m, near in zip(maxima, near_the_rest(maxima, far)) if near]
+    near the best (``near_the_best``), so a baseline does not squash the range where the others differ."""
+    kept = [m for m, near in zip(maxima, near_the_best(maxima, far)) if near]
     finite = [m for m in maxima if np.isfinite(m)]
     if not finite:
         return 1.0

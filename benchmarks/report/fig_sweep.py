@@ -53,6 +53,16 @@ def sweep_figure(
     reference: Reference | None = None,
     reference_label: str = "",
 ) -> Path:
+    """``sweep_panels`` written to ``path``."""
+    return fig_scales.save(sweep_panels(lines, colours, reference, reference_label), path)
+
+
+def sweep_panels(
+    lines: list[tuple[str, dict[int, CellRow]]],
+    colours: dict[str, str],
+    reference: Reference | None = None,
+    reference_label: str = "",
+) -> Figure:
     """One panel per target: each (label, window -> row) line's σ against window, in the order given
     (the legend's), coloured by ``colours`` (label -> colour); ``reference`` (target -> window -> σ),
     when given, dashed in grey as ``reference_label``."""
@@ -111,4 +121,4 @@ def sweep_figure(
     fig.legend(list(handles.values()), list(handles), loc="outside right center", fontsize=8, title=title)
     above = "; above a break, a coarser scale" if banded else ""
     fig.suptitle(f"Test σ against window (the selected trial; bars: 95 % interval over trials{above})", fontsize=10)
-    return fig_scales.save(fig, path)
+    return fig

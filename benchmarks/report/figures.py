@@ -161,7 +161,7 @@ def _histograms(
                     f"Test error histograms for {target} ({which}; errors normalised by the training labels' σ, "
                     f"μ and σ the selected trial's). The x range is the same on every panel and holds the central "
                     f"{share} of the errors pooled over the panels, leaving out any panel whose σ is over "
-                    f"{fig_scales.FAR_ABOVE:g} times the median panel's (it would squash the rest); each panel "
+                    f"{fig_scales.FAR_ABOVE:g} times the best panel's (it would squash the rest); each panel "
                     "says how many fall outside.",
                 )
             )
@@ -182,7 +182,7 @@ def _sweep(
     beside = f" Dashed: the thesis's own σ at the windows of its experiments (Figs. {_figures_of(ok)})."
     caption = (
         f"Test σ (normalised) against window per estimator{order}. An entry whose largest σ is over "
-        f"{fig_scales.FAR_ABOVE:g} times the median entry's is drawn above a break, on a coarser scale."
+        f"{fig_scales.FAR_ABOVE:g} times the best entry's is drawn above a break, on a coarser scale."
         + (beside if published else "")
     )
     return [(drawn, caption)]

@@ -13,6 +13,7 @@ from benchmarks.report import (
     fig_histograms,
     fig_labels,
     fig_scales,
+    fig_sweep,
     fig_validation,
     figures,
     ranking,
@@ -186,10 +187,10 @@ def test_suite_figures_write_the_files_the_report_embeds(tmp_path):
     assert all(f"](figures/{name})" in page for name in names)
 
 
-def test_a_baseline_far_behind_the_rest_is_left_out_of_a_shared_range():
-    assert fig_scales.near_the_rest([0.17, 0.16, 0.27, 0.28, 0.33, 0.99]) == [True] * 5 + [False]
-    assert fig_scales.near_the_rest([0.17, 0.18, 0.2]) == [True] * 3
-    assert fig_scales.near_the_rest([float("nan"), 0.2]) == [False, True]
+def test_a_baseline_far_behind_the_best_is_left_out_of_a_shared_range():
+    assert fig_scales.near_the_best([0.17, 0.16, 0.27, 0.28, 0.33, 0.99]) == [True] * 5 + [False]
+    assert fig_scales.near_the_best([0.17, 0.18, 0.2]) == [True] * 3
+    assert fig_scales.near_the_best([float("nan"), 0.2]) == [False, True]
 
 
 def test_histogram_panels_share_one_x_range_in_rank_order_and_say_what_falls_outside():
@@ -217,3 +218,15 @@ def test_the_thesis_s_published_sigma_is_drawn_beside_its_experiments_unless_a_s
 
     assert "Dashed: the thesis's own σ at the windows of its experiments (Figs. 5.8, 5.3)." in caption(True)
     assert "thesis" not in caption(False) and "best first" not in caption(False)
+
+
+def test_the_sweep_puts_far_entries_above_a_break_and_keeps_the_legend_in_rank_order():
+    lines = fig_labels.sweep_lines(_compare_rows())
+    fig = fig_sweep.sweep_panels(lines, fig_labels.entry_colours([label for label, _ in lines]))
+    assert len(fig.axes) == 4  # each target: a lower band, and an upper one for EKF and the mean label
+    for upper, lower in zip(fig.axes[1::2], fig.axes[0::2]):
+        assert upper.get_ylim()[0] == lower.get_ylim()[1] < 0.5 < upper.get_ylim()[1]
+        assert lower.get_ylabel() == fig_sweep.SIGMA_AXIS
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["LSTM", "EKF", "mean label"]
+    near = [(label, w) for label, w in lines if label == "LSTM"]
+    assert len(fig_sweep.sweep_panels(near, {}).axes) == 2  # nothing far above: one band a target
