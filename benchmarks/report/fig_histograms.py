@@ -23,7 +23,7 @@ BINS = 60
 ERROR_AXIS = "test error, normalised σ units"
 
 
-def test_errors(frame: pd.DataFrame, target: str) -> np.ndarray:
+def window_errors(frame: pd.DataFrame, target: str) -> np.ndarray:
     """Estimate minus label on each test window, normalised: shape (n,)."""
     return frame[f"{target}_pred"].to_numpy(np.float64) - frame[f"{target}_true"].to_numpy(np.float64)
 
@@ -62,7 +62,7 @@ def histogram_panels(
 ) -> Figure:
     """One panel per (title, row), in the order given: the row's test errors on ``target``. ``heading``
     says what the panels are ("window 30, one panel per estimator, best first")."""
-    errors = [test_errors(docs[row.cell].predictions, target) for _, row in panels]
+    errors = [window_errors(docs[row.cell].predictions, target) for _, row in panels]
     # The range is fitted to the panels near the best: a baseline's spread would squash every other panel.
     near = fig_scales.near_the_best([row.errors[target].std for _, row in panels])
     limits = fig_scales.central_range([e for e, keep in zip(errors, near) if keep] or errors)

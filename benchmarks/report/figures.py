@@ -22,9 +22,6 @@ from simulation.vocabulary import FEATURE_GROUPS, TARGETS
 from . import fig_bars, fig_boundary, fig_histograms, fig_labels, fig_scales, fig_sweep, fig_validation, thesis
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
-#: Kept importable here: the panel drawn for a run's and for a suite's validation curves.
-validation_curves = fig_validation.validation_curves
-
 
 def run_figures(
     folder: Path, document: dict[str, Any], frame: pd.DataFrame, targets: list[str], stretch: int = 150
@@ -36,7 +33,7 @@ def run_figures(
     paths = []
 
     fig = Figure(figsize=(6, 4))
-    validation_curves(fig.subplots(), document, f"{run_title}: validation loss per epoch")
+    fig_validation.validation_curves(fig.subplots(), document, f"{run_title}: validation loss per epoch")
     paths.append(fig_scales.save(fig, folder / "validation_loss.png", dpi=90))
 
     part = frame.iloc[:stretch]
@@ -54,7 +51,7 @@ def run_figures(
     fig.suptitle(f"{run_title}: the first {len(part)} test windows", fontsize=10)
     paths.append(fig_scales.save(fig, folder / "test_predictions.png", dpi=90))
 
-    errors = [fig_histograms.test_errors(frame, target) for target in targets]
+    errors = [fig_histograms.window_errors(frame, target) for target in targets]
     fig = Figure(figsize=(5 * len(targets), 3.6))
     axes = fig.subplots(1, len(targets), squeeze=False)
     for ax, target, error in zip(axes[0], targets, errors):
