@@ -72,7 +72,7 @@ def _numba_threads(threads: int | None) -> Iterator[None]:
         numba.set_num_threads(before)
 
 
-def _series(windows: np.ndarray) -> np.ndarray:
+def _series(windows: Windows) -> np.ndarray:
     """(n, window, features) -> (n, features, window) float32: the layout MiniRocket takes."""
     return np.ascontiguousarray(np.asarray(windows, dtype=np.float32).transpose(0, 2, 1))
 

@@ -91,7 +91,8 @@ def main(argv=None) -> int:
         for precision in ("float32", "bfloat16"):
             seconds = statistics.median(epoch_seconds(x, y, device, precision, args.epochs))
             reference = reference or seconds
-            print(f"{device.type:>4} {precision:>8}: {seconds:6.2f} s an epoch, {reference / seconds:5.2f}x", flush=True)
+            speedup = reference / seconds
+            print(f"{device.type:>4} {precision:>8}: {seconds:6.2f} s an epoch, {speedup:5.2f}x", flush=True)
     return 0
 
 

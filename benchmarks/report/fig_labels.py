@@ -19,7 +19,7 @@ ESTIMATOR_NAMES: dict[str, str] = {
     "svm": "SVM",
     "mean": "mean label",
     "tcn": "TCN",
-    "rocket": "ROCKET",
+    "rocket": "MiniRocket",
 }
 
 #: How a figure says one varying key of a grid cell; a key not listed reads "key value".

@@ -14,7 +14,6 @@ from benchmarks.harness.records import OnlineMode, OnlineResult
 from simulation.vocabulary import TARGETS
 
 from ..harness.online import BUDGET_US  # one sample's time at 30 Hz, for runs that did not record theirs
-from . import ranking
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
 #: What a report prints for an online metric a run does not have.
@@ -82,9 +81,3 @@ def since_boundary_series(labelled: list[tuple[str, CellRow]], docs: dict[str, C
                 sigma = np.array([np.nan if v is None else v for v in series[target]], dtype=np.float64)
                 out[target][f"{label}, {found.mode}"] = (centres, sigma)
     return out
-
-
-def window_lines(rows: list[CellRow], window: int = ranking.DEFAULT.window) -> list[tuple[str, CellRow]]:
-    """One line per estimator: its comparable cell (``ranking.comparable``) at ``window``, by name."""
-    table = ranking.comparable(rows)
-    return [(str(estimator), windows[window]) for estimator, windows in sorted(table.items()) if window in windows]

@@ -66,16 +66,6 @@ def ranked(table: Table, window: int) -> list[CellRow]:
     return sorted((w[window] for w in table.values() if window in w), key=score)
 
 
-def boundary_lines(rows: list[CellRow]) -> list[tuple[str, CellRow]]:
-    """The lines of the error-against-boundary figure, labelled: with estimators to rank, one per
-    estimator at the ranking window (a line per cell would hide each other); otherwise one per cell."""
-    table = comparable(rows)
-    window = ranking_window(table)
-    if window is not None:
-        return [(f"{r.entry} (window {window})", r) for r in ranked(table, window)]
-    return [(r.cell, r) for r in rows if r.ok]
-
-
 def paired_sigma_difference(
     frame_a: pd.DataFrame,
     frame_b: pd.DataFrame,

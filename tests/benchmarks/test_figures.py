@@ -61,7 +61,7 @@ def test_a_cell_s_title_reads_as_words_not_code(name, window, title):
 
 def test_an_entry_is_named_by_its_estimator_in_a_grid_and_by_its_cell_otherwise():
     assert fig_labels.entry_label(_row("window30[estimator=lstm]", "lstm")) == "LSTM"
-    assert fig_labels.entry_label(_row("window30[estimator=rocket]", "rocket")) == "ROCKET"
+    assert fig_labels.entry_label(_row("window30[estimator=rocket]", "rocket")) == "MiniRocket"
     assert fig_labels.entry_label(_row("lstm_tuned", "lstm")) == "LSTM tuned"
     assert fig_labels.entry_label(_row("shared", "lstm")) == "shared"
 

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.report import fig_boundary, online, ranking, tables, thesis
+from benchmarks.report import fig_boundary, fig_labels, online, ranking, tables, thesis
 from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
 
 
@@ -97,11 +97,11 @@ def test_cells_labelled_by_the_stance_foot_are_not_ranked_with_the_hips():
 
 def test_sigma_since_boundary_lines_come_from_each_cells_first_mode_and_are_drawn(tmp_path):
     rows = [_row("lstm"), _row("mlp")]
-    series = online.since_boundary_series(online.window_lines(rows), _docs(lstm=_online(70.0), mlp=None))
-    centres, sigma = series["slope"]["lstm, stateful"]
+    series = online.since_boundary_series(fig_labels.online_lines(rows), _docs(lstm=_online(70.0), mlp=None))
+    centres, sigma = series["slope"]["LSTM, stateful"]
     np.testing.assert_allclose(centres, [0.25, 0.75])
     np.testing.assert_allclose(sigma, [0.4, 0.1])
-    assert np.isnan(series["compliance"]["lstm, stateful"][1][1]) and len(series["slope"]) == 1
+    assert np.isnan(series["compliance"]["LSTM, stateful"][1][1]) and len(series["slope"]) == 1
     path = fig_boundary.since_boundary_figure(tmp_path / "since.png", series)
     assert path.stat().st_size > 0
 
