@@ -80,7 +80,7 @@ def tiny_run_flags():
 
 #: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model.
 NETWORK_SMALL = ("--width", "8", "--epochs", "1", "--param", "batches_per_epoch=4", "--param", "val_windows=64")
-SMALL = {"ekf": ("--param", "n_models=1")}
+SMALL = {"ekf": ("--param", "n_models=1"), "rocket": ("--param", "num_kernels=168", "--param", "max_train=500")}
 
 
 @pytest.fixture(scope="session")
@@ -93,6 +93,22 @@ def small_settings():
         return NETWORK_SMALL if registry.load(name).trains_in_epochs else SMALL.get(name, ())
 
     return flags
+
+
+@pytest.fixture(scope="session")
+def accepted_window():
+    """``accepted_window(name, shortest=5)``: the shortest window from ``shortest`` up that estimator
+    ``name`` does not decline (the TCN's convolutions and MiniRocket's kernels need longer ones)."""
+    from benchmarks.harness.spec import RunSpec
+    from estimators import registry
+
+    def window(name: str, shortest: int = 5) -> int:
+        cls = registry.load(name)
+        estimator = cls(**cls.test_params())
+        specs = (RunSpec(estimator=name, window=w, width=8).to_dict() for w in range(shortest, 100))
+        return next(spec["window"] for spec in specs if not estimator.skip(spec)[0])
+
+    return window
 
 
 def write_distribution(folder, dist: str, modules: dict, entry_points: dict, version: str = "0.1"):

@@ -50,10 +50,13 @@ def test_weights_are_plain_arrays_and_eval_of_the_same_data_works(capsys, traine
 
 
 @pytest.mark.parametrize("name", sorted(registry.BUILTIN))
-def test_eval_on_the_run_s_own_data_reproduces_its_test_metrics(capsys, tmp_path, tiny_dataset, small_settings, name):
+def test_eval_on_the_run_s_own_data_reproduces_its_test_metrics(
+    capsys, tmp_path, tiny_dataset, small_settings, accepted_window, name
+):
     """The saved model, loaded again, gives the run's own test metrics on the run's own dataset, bit for bit."""
     run = tmp_path / name
-    argv = ["run", "--estimator", name, "--profile", "quick", "--window", "5", "--trials", "2"]
+    window = str(accepted_window(name))
+    argv = ["run", "--estimator", name, "--profile", "quick", "--window", window, "--trials", "2"]
     assert main([*argv, *small_settings(name), "--data", str(tiny_dataset), "--out", str(run)]) == 0
     document = json.loads((run / "metrics.json").read_text())
     code, stdout, err = _run(capsys, "eval", run, "--data", tiny_dataset)

@@ -78,7 +78,7 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_p
         # The training mean is 0 in normalised units; the error is then the truth's spread.
         assert predictions["slope_pred"].abs().max() < 1e-4
         assert document["test"]["slope"]["std"] == pytest.approx(predictions["slope_true"].std(ddof=0))
-    if name in ("lstm", "gru", "mlp"):
+    if registry.load(name).trains_in_epochs:
         width = 8 if settings == "small" else 128
         epochs = 1 if settings == "small" else registry.load(name).quick_params()["epochs"]
         assert document["estimator"]["params"]["width"] == width
@@ -86,7 +86,7 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_p
         assert document["n_params"] == _network_parameters(name, width, document["spec"]["window"])
     else:
         assert document["trials"][0]["epochs"] is None
-    if name in ("svm", "ekf", "mean"):
+    if name in ("svm", "ekf", "mean", "rocket"):
         assert "width" in document["estimator"]["not_applicable"]
 
 
@@ -115,9 +115,11 @@ def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, s
 def _network_parameters(name: str, width: int, window: int) -> int:
     """PyTorch's parameter count of the built-in network ``name`` on 45 features and both targets."""
     from estimators._torch import RecurrentNet, WindowMLP, count_parameters
+    from estimators.tcn import TemporalConvNet
 
-    net = WindowMLP(window, 45, width, 2, 0.2) if name == "mlp" else RecurrentNet(name, 45, width, 2, 0.2)
-    return count_parameters(net)
+    if name in ("mlp", "tcn"):
+        return count_parameters((WindowMLP if name == "mlp" else TemporalConvNet)(window, 45, width, 2, 0.2))
+    return count_parameters(RecurrentNet(name, 45, width, 2, 0.2))
 
 
 def test_list_names_every_builtin_without_importing_torch():
@@ -185,7 +187,7 @@ def test_list_names_every_builtin_without_importing_torch():
         (["--estimator", "lstm", "--param", "schedule=linear"], "schedule='linear': must be one of"),
         (["--estimator", "tcn", "--window", "7"], "its convolutions see 13 samples; window 7 is shorter"),
         (["--estimator", "rocket", "--window", "7"], "MiniRocket's kernels have 9 taps"),
-        (["--estimator", "rocket", "--param", "max_train=100000"], "max_train=100000: must be in [10, 50000]"),
+        (["--estimator", "rocket", "--param", "max_train=100000000"], "max_train=100000000: must be in [10, 10000000]"),
     ],
 )
 def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
