@@ -42,7 +42,11 @@ class Gram:
         x = np.asarray(x, dtype=np.float64) - self.shift
         y = np.asarray(y, dtype=np.float64)
         self.n += len(x)
-        self.xx += x.T @ x
+        # The chunk's product in float32 (half the time of float64; the shifted features are small,
+        # so its rounding, about 1e-7 of an entry, is far below the smallest penalty's effect), summed
+        # over the chunks in float64.
+        x32 = x.astype(np.float32)
+        self.xx += x32.T @ x32
         self.x += x.sum(axis=0)
         self.xy += x.T @ y
         self.y += y.sum(axis=0)

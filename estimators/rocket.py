@@ -10,8 +10,10 @@ chosen on validation windows (``estimators.ridge``), as the MiniRocket regressor
 aeon do with ``RidgeCV``. ``RidgeCV``'s leave-one-out works on an ``n x n`` problem whose cost grows
 as the cube of the windows (130 s at 8,000 windows here, with the test σ still falling); the
 normal equations accumulated in chunks cost ``n p^2`` and take ``max_train`` windows evenly spaced
-over the training walks (``benchmarks/perf/rocket_subsample.py`` prints the test σ against that
-number). MiniRocket's kernels have 9 taps: windows shorter than 9 samples are declined.
+over the training walks (at window 30 on the paper data the test σ fell from 0.308 / 0.299 at
+4,000 windows to 0.281 / 0.278 at 16,000 and 0.264 / 0.255 at 50,000;
+``benchmarks/perf/rocket_subsample.py`` prints it). MiniRocket's kernels have 9 taps: windows
+shorter than 9 samples are declined.
 
 The learned state is plain arrays (npz): the transform's parameters (channels per combination,
 channel indices, dilations, features per dilation, biases) and the ridge's weights with the
@@ -94,7 +96,7 @@ class Rocket(BaseEstimator):
         *,
         num_kernels: int = 10_000,
         max_dilations: int = 32,
-        max_train: int = 50_000,
+        max_train: int = 150_000,
         val_windows: int = 4000,
         seed: int = 0,
         threads: int | None = None,

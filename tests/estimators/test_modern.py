@@ -75,8 +75,8 @@ def test_ridge_recovers_a_linear_map_and_chunking_changes_nothing():
     np.testing.assert_allclose(  # one penalty for both, so that a near-tie cannot pick two
         fit_ridge([(x[k : k + 250], y[k : k + 250]) for k in range(0, 2500, 250)], x_val, y_val, (1e-4,)).coef,
         fit_ridge([(x[:2500], y[:2500])], x_val, y_val, (1e-4,)).coef,
-        rtol=1e-8,
-        atol=1e-12,
+        rtol=1e-6,  # the chunks' products are float32
+        atol=1e-7,
     )
     np.testing.assert_allclose(whole.coef[:, :5], w[:, :5], atol=2e-3)
     assert np.all(whole.coef[:, 5] == 0.0)  # a constant feature takes no weight
