@@ -79,24 +79,26 @@ def cell_title(name: str, row: CellRow | None = None) -> str:
 
 
 def entry_label(row: CellRow) -> str:
-    """What a legend, a panel or a tick calls one entry of a comparison at one window: the estimator's
-    name for a cell of a grid over estimators, else the cell's own title (so a second LSTM cell,
-    ``lstm_tuned``, reads "LSTM tuned" beside "LSTM")."""
-    _, keys = parse_cell_name(row.cell)
+    """What a legend, a panel or a tick calls one entry of a comparison (``CellRow.entry``, as the
+    ranking table names it): the estimator's name, or, for a cell that sets hyperparameters of its
+    own, its title (``lstm_tuned`` reads "LSTM tuned" beside "LSTM"; a grid's variant
+    ``tuned[estimator=lstm]`` "LSTM tuned" too)."""
+    if row.entry == row.estimator:
+        return estimator_name(row.estimator)
+    base, keys = parse_cell_name(row.cell)
     if "estimator" in keys:
-        return estimator_name(row.estimator or keys["estimator"])
+        return f"{estimator_name(row.estimator)} {_words(base)}"
     return cell_title(row.cell, row)
 
 
 def ranked_entries(rows: list[CellRow]) -> tuple[int | None, list[CellRow]]:
-    """The ranking window and the comparable cells run at it, best first by the ranking's score
-    (``ranking.score``, the order of ``ranking.ranked``), keyed by cell so two cells of one estimator
-    are both there; ``(None, [])`` when the suite has no ranking."""
-    window = ranking.ranking_window(ranking.comparable(rows))
+    """The ranking window and its entries best first: exactly the rows of ``ranking.ranked``, so the
+    figures and the ranking table show the same cells; ``(None, [])`` when the suite has no ranking."""
+    table = ranking.comparable(rows)
+    window = ranking.ranking_window(table)
     if window is None:
         return None, []
-    entries = [r for r in rows if r.window == window and ranking.comparable([r])]
-    return window, sorted(entries, key=ranking.score)
+    return window, ranking.ranked(table, window)
 
 
 def boundary_lines(rows: list[CellRow]) -> list[tuple[str, CellRow]]:
@@ -111,34 +113,24 @@ def boundary_lines(rows: list[CellRow]) -> list[tuple[str, CellRow]]:
 
 def online_lines(rows: list[CellRow]) -> list[tuple[str, CellRow]]:
     """The labelled lines of the error-after-a-boundary figure (online metrics, at the default window):
-    with a ranking at that window, its entries in rank order; otherwise each estimator's comparable
-    cell there, named as the estimator."""
+    with a ranking at that window, its entries in rank order; otherwise each entry's comparable cell
+    there."""
     window, entries = ranked_entries(rows)
     if window == ranking.DEFAULT.window:
         return [(entry_label(r), r) for r in entries]
     table = ranking.comparable(rows)
-    at = [w[ranking.DEFAULT.window] for w in table.values() if ranking.DEFAULT.window in w]
-    return [(estimator_name(r.estimator), r) for r in at]
-
-
-def _grid_over_estimators(row: CellRow) -> bool:
-    return "estimator" in parse_cell_name(row.cell)[1]
+    return [
+        (entry_label(w[ranking.DEFAULT.window]), w[ranking.DEFAULT.window])
+        for w in table.values()
+        if ranking.DEFAULT.window in w
+    ]
 
 
 def sweep_lines(rows: list[CellRow]) -> list[tuple[str, dict[int, CellRow]]]:
-    """The lines of σ against window, as (label, window -> row): one per estimator run at two windows or
-    more among the comparable cells, named as the estimator. Where two cells of one estimator share a
-    window (an LSTM trained two ways), the line takes the cell of a grid over estimators, else the first;
-    the other stays an entry of the ranking only. In rank order at the ranking window (by the cell the
-    line holds there), a line with no cell there after the rest."""
-    by_estimator: dict[str, dict[int, CellRow]] = {}
-    for row in rows:
-        if row.estimator is None or row.window is None or not ranking.comparable([row]):
-            continue
-        windows = by_estimator.setdefault(row.estimator, {})
-        held = windows.get(int(row.window))
-        if held is None or (_grid_over_estimators(row) and not _grid_over_estimators(held)):
-            windows[int(row.window)] = row
+    """The lines of σ against window, as (label, window -> row): one per entry of the ranking's table
+    (``ranking.comparable``) run at two windows or more, in rank order at the ranking window, a line
+    with no cell there after the rest."""
+    table = ranking.comparable(rows)
     window, entries = ranked_entries(rows)
     rank = {r.cell: k for k, r in enumerate(entries)}
 
@@ -146,7 +138,7 @@ def sweep_lines(rows: list[CellRow]) -> list[tuple[str, dict[int, CellRow]]]:
         row = windows.get(window) if window is not None else None
         return rank.get(row.cell, len(rank)) if row is not None else len(rank)
 
-    lines = [(estimator_name(e), w) for e, w in by_estimator.items() if len(w) >= 2]
+    lines = [(entry_label(next(iter(w.values()))), w) for w in table.values() if len(w) >= 2]
     return sorted(lines, key=lambda line: place(line[1]))
 
 

@@ -23,7 +23,7 @@ from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
 from simulation.vocabulary import TARGETS
 
 
-def _row(cell, estimator, window=30, slope=0.2, compliance=0.2, width=128, trials=(0.1,)):
+def _row(cell, estimator, window=30, slope=0.2, compliance=0.2, width=128, trials=(0.1,), params="{}"):
     def target(sigma):
         return TargetErrors(mean=0.01, std=sigma, std_phys=2 * sigma, std_ci=(sigma - 0.01, sigma + 0.01))
 
@@ -35,10 +35,14 @@ def _row(cell, estimator, window=30, slope=0.2, compliance=0.2, width=128, trial
         width=width,
         features="all",
         targets="both",
+        params=params,
         val_trials=trials,
         val_min=min(trials),
         errors={"slope": target(slope), "compliance": target(compliance)},
     )
+
+
+TUNED = '{"optimizer": "adamw"}'  # a cell's own hyperparameters: an entry of its own
 
 
 @pytest.mark.parametrize(
@@ -59,11 +63,13 @@ def test_a_cell_s_title_reads_as_words_not_code(name, window, title):
     assert fig_labels.cell_title(name, _row(name, "lstm", window=window)) == title
 
 
-def test_an_entry_is_named_by_its_estimator_in_a_grid_and_by_its_cell_otherwise():
+def test_an_entry_is_named_by_its_estimator_and_a_variant_by_its_cell():
     assert fig_labels.entry_label(_row("window30[estimator=lstm]", "lstm")) == "LSTM"
     assert fig_labels.entry_label(_row("window30[estimator=rocket]", "rocket")) == "MiniRocket"
-    assert fig_labels.entry_label(_row("lstm_tuned", "lstm")) == "LSTM tuned"
-    assert fig_labels.entry_label(_row("shared", "lstm")) == "shared"
+    assert fig_labels.entry_label(_row("lstm_tuned", "lstm", params=TUNED)) == "LSTM tuned"
+    # A variant in a grid over estimators is named by its cell, never as the plain estimator.
+    assert fig_labels.entry_label(_row("tuned[estimator=lstm]", "lstm", params=TUNED)) == "LSTM tuned"
+    assert fig_labels.entry_label(_row("shared", "lstm")) == "LSTM"  # as the ranking table names it
 
 
 def _compare_rows():
@@ -73,7 +79,7 @@ def _compare_rows():
         _row("window30[estimator=mean]", "mean", slope=0.99, compliance=0.98),
         _row("window30[estimator=gru]", "gru", slope=0.16, compliance=0.17),
         _row("window30[estimator=ekf]", "ekf", slope=0.33, compliance=0.66),
-        _row("lstm_tuned", "lstm", slope=0.12, compliance=0.13),
+        _row("lstm_tuned", "lstm", slope=0.12, compliance=0.13, params=TUNED),
         _row("windows[window=7,estimator=lstm]", "lstm", window=7, slope=0.25, compliance=0.22),
         _row("windows[window=7,estimator=ekf]", "ekf", window=7, slope=0.79, compliance=1.13),
         _row("windows[window=7,estimator=mean]", "mean", window=7, slope=0.99, compliance=0.98),
@@ -85,10 +91,9 @@ def test_entries_keep_the_ranking_s_order_and_both_cells_of_one_estimator():
     window, entries = fig_labels.ranked_entries(_compare_rows())
     assert window == 30
     assert [fig_labels.entry_label(r) for r in entries] == ["LSTM tuned", "LSTM", "GRU", "EKF", "mean label"]
-    # Where no two cells share an estimator, the order is exactly the ranking module's.
-    distinct = [r for r in _compare_rows() if r.cell != "lstm_tuned"]
-    table = ranking.comparable(distinct)
-    assert [r.cell for r in fig_labels.ranked_entries(distinct)[1]] == [r.cell for r in ranking.ranked(table, 30)]
+    # Exactly the ranking table's rows, so a figure and the table never name different cells.
+    table = ranking.comparable(_compare_rows())
+    assert [r.cell for r in entries] == [r.cell for r in ranking.ranked(table, 30)]
 
 
 def test_no_ranking_means_every_finished_cell_titled_in_the_suite_s_order():

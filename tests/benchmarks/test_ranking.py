@@ -145,3 +145,11 @@ def test_the_thesis_s_sigma_is_beaten_only_on_both_targets():
     (sentence,) = below_thesis_findings([*rows, _row("tcn", slope=0.08, compliance=0.11)])
     assert sentence.startswith("Below the thesis's σ") and "tcn (0.080 / 0.110)" in sentence
     assert below_thesis_findings([_row("lstm", window=7)]) == []
+
+
+def test_the_thesis_s_window_ablation_leaves_a_cell_with_its_own_protocol_out():
+    from benchmarks.report.thesis import ablation
+
+    tuned = replace(_row("lstm"), cell="lstm_tuned", params='{"schedule": "cosine"}')
+    rows = [_row("lstm"), _row("lstm", window=7), tuned]
+    assert [r.cell for r in ablation(rows, "window")] == ["lstm@30", "lstm@7"]
