@@ -14,7 +14,8 @@ evenly spaced validation windows (all of them if fewer), summed over the targets
 it, and put the caller's count back when they return, so nothing outside the estimator (another
 estimator of the same process, the caller's own torch code) inherits it. ``None`` leaves torch's
 setting as it is. ``device`` (``auto``, ``cpu``, ``cuda``) is where the module trains and predicts:
-``auto`` takes a CUDA GPU when torch sees one. A saved model loads on the CPU. ``precision``
+``auto`` takes a CUDA GPU when torch sees one; whatever it trained on, a fitted model predicts and
+streams on the CPU. ``precision``
 (``auto``, ``float32``, ``bfloat16``) is the training forward pass's arithmetic
 (``estimators.precision``: ``auto`` is bfloat16 mixed precision where the hardware has it natively);
 validation and prediction are float32.
@@ -147,7 +148,7 @@ def fit_module(
     device = device or torch.device("cpu")
     module.to(device)
     rng = np.random.default_rng(seed)
-    updater = Updater(module, protocol, epochs=epochs, batches_per_epoch=batches_per_epoch)
+    updater = Updater(module, protocol, epochs=epochs, batches_per_epoch=batches_per_epoch, patience=patience)
     val_set = val.evenly_spaced(val_windows)
     val_x = torch.from_numpy(np.asarray(val_set.X)).to(device)
     val_y = torch.from_numpy(np.asarray(val_set.y_seq) if many_to_many else val_set.y).to(device)
@@ -296,7 +297,9 @@ class TorchEstimator(BaseEstimator):
 
     @classmethod
     def test_params(cls) -> dict[str, Any]:
-        return {"width": 8, "epochs": 2, "patience": 2, "batches_per_epoch": 4, "val_windows": 64}
+        # The CPU: CUDA's recurrent and convolution kernels are not deterministic, and the
+        # conformance suite checks that one seed gives one model.
+        return {"width": 8, "epochs": 2, "patience": 2, "batches_per_epoch": 4, "val_windows": 64, "device": "cpu"}
 
     @classmethod
     def quick_params(cls) -> dict[str, Any]:
@@ -314,7 +317,8 @@ class TorchEstimator(BaseEstimator):
         precision = resolve_precision(self.precision, device)
         # Initial weights and dropout masks come from torch's global generator: seed a private
         # fork of it, so the same seed gives the same model and the caller's state is untouched.
-        with torch_threads(self.threads), torch.random.fork_rng():
+        # fork_rng forks the GPUs' generators too unless told which: none for a fit on the CPU.
+        with torch_threads(self.threads), torch.random.fork_rng(devices=[] if device.type == "cpu" else None):
             torch.manual_seed(self.seed)
             self.module_ = self._build(*self.shape_)
             self.history_ = fit_module(
@@ -335,6 +339,9 @@ class TorchEstimator(BaseEstimator):
                 label=self.name,
             )
         self.best_val_loss_ = self.history_["best_val_loss"]
+        # It predicts and streams on the CPU wherever it trained, as it will once saved and loaded,
+        # so a run's test metrics are what `bench eval` of its saved model gives.
+        self.module_.to("cpu")
         self.device_ = str(device)
         self.precision_ = precision
         self.fitted_ = True
@@ -350,11 +357,10 @@ class TorchEstimator(BaseEstimator):
         if return_std:
             raise NotImplementedError(f"{type(self).__name__} has no predictive sigma")
         outputs = []
-        device = next(self.module_.parameters()).device  # where it was trained; the CPU once loaded
         with torch_threads(self.threads), torch.inference_mode():
             for chunk in iter_windows(X):
-                out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)).to(device))
-                outputs.append((out[:, -1, :] if out.ndim == 3 else out).cpu().numpy())
+                out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)))
+                outputs.append((out[:, -1, :] if out.ndim == 3 else out).numpy())
         return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self.shape_[2]))
 
     def _save_state(self, folder: Path) -> dict[str, Any]:
@@ -377,8 +383,8 @@ class TorchEstimator(BaseEstimator):
         self.module_ = self._build(*self.shape_)
         self.module_.load_state_dict(_weights(folder), strict=True)
         self.module_.eval()
-        self.device_ = "cpu"
-        self.precision_ = state.get("precision", "float32")  # what it was trained in
+        self.device_ = state.get("device", "cpu")  # where and in what it was trained
+        self.precision_ = state.get("precision", "float32")
 
 
 WEIGHTS = "weights.npz"

@@ -6,8 +6,8 @@ optimiser's state, the loss and its reduction stay float32. Validation, ``predic
 compute in float32 whatever the training precision, so a model's outputs do not depend on it, only
 its weights do. ``auto`` takes bfloat16 only where the hardware multiplies in it natively: a CPU
 with AVX-512 BF16 or AMX whose kernels torch runs at AVX-512 (not when the AVX2 kernels are pinned,
-as ``bench regress`` pins them), or a CUDA GPU that supports it; float32 everywhere else, where
-bfloat16 would be emulated and slower.
+as ``bench regress`` pins them), or a CUDA GPU that computes it natively (Ampere and later);
+float32 everywhere else, where bfloat16 would be emulated and slower.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def _cpu_flags() -> frozenset[str]:
 def native_bfloat16(device: torch.device) -> bool:
     """Whether ``device`` multiplies bfloat16 natively (see the module's docstring)."""
     if device.type == "cuda":
-        return bool(torch.cuda.is_bf16_supported())
+        return bool(torch.cuda.is_bf16_supported(including_emulation=False))
     capability = torch.backends.cpu.get_cpu_capability()
     return capability not in ("DEFAULT", "NO AVX", "AVX2") and bool(_cpu_flags() & BF16_FLAGS)
 

@@ -5,9 +5,11 @@ The default is the thesis's (sections 4.3.2, 5.1): RMSprop with Keras's defaults
 remedies for a validation loss that stops falling early and then rises:
 
 - ``optimizer="adamw"``: Adam with decoupled weight decay (``weight_decay``; torch's betas and eps).
+  With RMSprop, ``weight_decay`` is an L2 term added to the gradient, as torch's RMSprop takes it.
 - ``schedule="cosine"``: the learning rate falls along a half cosine from ``lr`` to 0 over the
   ``epochs`` epochs a fit may last, stepped every batch; ``"plateau"``: it halves when the validation
-  loss has not improved for ``PLATEAU_PATIENCE`` epochs.
+  loss has not improved for ``PLATEAU_PATIENCE`` epochs, or for a third of the early-stopping
+  patience when that is shorter (at least one epoch), so that it can act before the fit stops.
 - ``clip > 0``: the gradient's global L2 norm is clipped to ``clip`` before every step.
 """
 
@@ -39,7 +41,15 @@ class TrainingProtocol:
 class Updater:
     """One optimiser and its schedule over one fit: ``step(loss)`` a batch, ``end_epoch(val_loss)`` an epoch."""
 
-    def __init__(self, module: nn.Module, protocol: TrainingProtocol, *, epochs: int, batches_per_epoch: int):
+    def __init__(
+        self,
+        module: nn.Module,
+        protocol: TrainingProtocol,
+        *,
+        epochs: int,
+        batches_per_epoch: int,
+        patience: int | None = None,
+    ):
         self.protocol = protocol
         self.parameters = [p for p in module.parameters() if p.requires_grad]
         if protocol.optimizer == "rmsprop":
@@ -57,8 +67,9 @@ class Updater:
                 self.optimizer, T_max=max(1, epochs * batches_per_epoch)
             )
         elif protocol.schedule == "plateau":
+            waits = PLATEAU_PATIENCE if patience is None else max(1, min(PLATEAU_PATIENCE, patience // 3))
             self.per_epoch = torch.optim.lr_scheduler.ReduceLROnPlateau(
-                self.optimizer, factor=PLATEAU_FACTOR, patience=PLATEAU_PATIENCE
+                self.optimizer, factor=PLATEAU_FACTOR, patience=waits
             )
         elif protocol.schedule != "none":
             raise ValueError(f"unknown schedule {protocol.schedule!r}; known: {', '.join(SCHEDULES)}")

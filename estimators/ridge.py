@@ -18,6 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 #: The penalties tried, relative to the number of training windows.
 RELATIVE_ALPHAS = tuple(float(a) for a in np.logspace(-7, 0, 15))
@@ -70,7 +71,7 @@ def fit_ridge(
     alphas: tuple[float, ...] = RELATIVE_ALPHAS,
 ) -> RidgeFit:
     """Fit on the training ``chunks`` (``(X (k, p), y (k, t))`` each), choose each target's penalty on
-    ``x_val (m, p)``, ``y_val (m, t)``."""
+    ``x_val (m, p)``, ``y_val (m, t)``. Peak memory: about three ``p x p`` float64 arrays."""
     gram: Gram | None = None
     for x, y in chunks:
         if gram is None:
@@ -80,16 +81,23 @@ def fit_ridge(
         raise ValueError("ridge regression needs at least two training windows")
     n = gram.n
     shifted_mean, y_mean = gram.x / n, gram.y / n
-    covariance = gram.xx / n - np.outer(shifted_mean, shifted_mean)
-    variance = np.diag(covariance)
-    constant = variance <= 1e-12 * (1.0 + np.abs(np.diag(gram.xx) / n))  # rounding, not spread
-    covariance[constant, :] = 0.0
-    covariance[:, constant] = 0.0  # a constant feature: its weight stays 0
+    # The p x p matrices are computed in place in the Gram's own array (about 800 MB at 10,000
+    # features): the covariance, then the correlation, then the eigendecomposition's input.
+    second_moment = np.diag(gram.xx) / n
+    correlation = gram.xx
+    correlation /= n
+    for start in range(0, len(correlation), 1024):  # less the mean's outer product, a block of rows at a time
+        correlation[start : start + 1024] -= np.outer(shifted_mean[start : start + 1024], shifted_mean)
+    variance = np.diag(correlation).copy()
+    constant = variance <= 1e-12 * (1.0 + np.abs(second_moment))  # rounding, not spread
+    correlation[constant, :] = 0.0
+    correlation[:, constant] = 0.0  # a constant feature: its weight stays 0
     std = np.where(constant, 1.0, np.sqrt(np.clip(variance, 0.0, None)))
-    correlation = covariance / np.outer(std, std)
+    correlation /= std[:, None]
+    correlation /= std[None, :]
     c = np.where(constant[:, None], 0.0, gram.xy / n - np.outer(shifted_mean, y_mean)) / std[:, None]
     mean = shifted_mean + gram.shift
-    eigenvalues, vectors = np.linalg.eigh(correlation)
+    eigenvalues, vectors = scipy.linalg.eigh(correlation, overwrite_a=True, check_finite=False)
     eigenvalues = np.clip(eigenvalues, 0.0, None)  # rounding leaves tiny negative ones
     projected = vectors.T @ c  # (p, t)
     val_projected = ((np.asarray(x_val, dtype=np.float64) - mean) / std) @ vectors  # (m, p)

@@ -134,6 +134,7 @@ def _child(argv: list[str]) -> int:
             threads=int(threads),
             out=out,
             force=mode == "force",
+            device="cpu",  # the kernels pinned are the CPU's
             numerics=f"{kernels} kernels, {threads} thread(s)",
         )
     except WalkbenchError as exc:

@@ -77,8 +77,10 @@ def check_windows(splits: Splits, window: int) -> None:
 
 
 def _spec_key(spec: RunSpec, dataset_hash: str) -> str:
+    """A run's folder name in the cache: its spec but the output folder and the device (a setting,
+    as in a suite cell's key: the device a network trained on is recorded with its model)."""
     text = json.dumps(
-        {"spec": {k: v for k, v in spec.to_dict().items() if k != "out"}, "data": dataset_hash},
+        {"spec": {k: v for k, v in spec.to_dict().items() if k not in ("out", "device")}, "data": dataset_hash},
         sort_keys=True,
         default=str,
     )

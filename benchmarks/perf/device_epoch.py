@@ -1,4 +1,5 @@
-"""LSTM training epochs on the CPU against a CUDA GPU, from a window array: needs only torch and numpy.
+"""LSTM training epochs on the CPU against a CUDA GPU, from a window array: needs only torch and numpy
+(and the checkout's ``estimators`` package, which needs nothing else).
 
     python benchmarks/perf/device_epoch.py --export windows.npz     # here: windows of the paper dataset
     python benchmarks/perf/device_epoch.py windows.npz [--epochs 2]  # anywhere torch runs: the timings

@@ -2,9 +2,9 @@
 
     python benchmarks/perf/rocket_subsample.py [--data DIR] [--sizes 1000 2000 4000 8000] [--threads 1]
 
-The ridge (``RidgeCV``, leave-one-out over the penalties) costs the cube of the windows, so the
-estimator fits on ``max_train`` windows evenly spaced over the training walks. This script fits it
-at each size on the same data (window 30, all features, both targets) and prints the test σ on the
+The estimator fits its ridge on ``max_train`` windows evenly spaced over the training walks (its
+cost is linear in them: the normal equations accumulated in chunks, then one eigendecomposition of
+the features' correlation matrix). This script fits it at each size on the same data (window 30, all features, both targets) and prints the test σ on the
 2,000 test windows ``bench run`` scores, the chosen penalties and the seconds the fit took: the
 default size should sit where σ has stopped falling.
 """

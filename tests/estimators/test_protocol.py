@@ -115,3 +115,52 @@ def test_auto_takes_the_cpu_without_a_gpu_and_cuda_is_refused():
     assert resolve_device("auto") == torch.device("cpu") == resolve_device("cpu")
     with pytest.raises(RuntimeError, match="no CUDA GPU"):
         resolve_device("cuda")
+
+
+def test_plateau_acts_within_a_short_early_stopping_patience():
+    updater = Updater(_net(), TrainingProtocol(lr=0.01, schedule="plateau"), epochs=20, batches_per_epoch=1, patience=3)
+    updater.end_epoch(1.0)
+    updater.end_epoch(1.0)  # one epoch without a better loss: a third of the patience
+    assert updater.lr == 0.01
+    updater.end_epoch(1.0)
+    assert updater.lr == pytest.approx(0.005)
+
+
+@pytest.mark.parametrize("native, expected", [(True, "bfloat16"), (False, "float32")])
+def test_auto_precision_is_bfloat16_only_where_native(monkeypatch, native, expected):
+    from estimators import precision
+
+    monkeypatch.setattr(precision, "native_bfloat16", lambda device: native)
+    cpu = torch.device("cpu")
+    assert precision.resolve_precision("auto", cpu) == expected
+    assert precision.resolve_precision("float32", cpu) == "float32"
+    assert precision.resolve_precision("bfloat16", cpu) == "bfloat16"
+    with pytest.raises(ValueError, match="unknown precision"):
+        precision.resolve_precision("half", cpu)
+
+
+def test_native_bfloat16_needs_the_flags_and_kernels_above_avx2(monkeypatch):
+    from estimators import precision
+
+    monkeypatch.setattr(precision, "_cpu_flags", lambda: frozenset({"avx2", "amx_bf16"}))
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "AVX512")
+    assert precision.native_bfloat16(torch.device("cpu"))
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "AVX2")  # the kernels bench regress pins
+    assert not precision.native_bfloat16(torch.device("cpu"))
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "AVX512")
+    monkeypatch.setattr(precision, "_cpu_flags", lambda: frozenset({"avx2", "avx512f"}))
+    assert not precision.native_bfloat16(torch.device("cpu"))
+
+
+@pytest.mark.parametrize("chosen", ["float32", "bfloat16"])
+def test_a_network_records_where_and_in_what_it_trained_and_keeps_it_when_saved(tmp_path, chosen):
+    train, val = make_data(window=8)
+    model = LSTM(**{**LSTM.test_params(), "precision": chosen}).fit(train, val)
+    assert (model.precision_, model.device_) == (chosen, "cpu")
+    assert next(model.module_.parameters()).device.type == "cpu"  # it predicts on the CPU
+    prediction = model.predict(val.X[:16])
+    assert prediction.dtype == np.float64 and np.isfinite(prediction).all()
+    model.save(tmp_path / "m")
+    loaded = LSTM.load(tmp_path / "m")
+    assert (loaded.precision_, loaded.device_) == (chosen, "cpu")
+    np.testing.assert_array_equal(loaded.predict(val.X[:16]), prediction)
