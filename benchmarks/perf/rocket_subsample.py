@@ -4,9 +4,10 @@
 
 The estimator fits its ridge on ``max_train`` windows evenly spaced over the training walks (its
 cost is linear in them: the normal equations accumulated in chunks, then one eigendecomposition of
-the features' correlation matrix). This script fits it at each size on the same data (window 30, all features, both targets) and prints the test σ on the
-2,000 test windows ``bench run`` scores, the chosen penalties and the seconds the fit took: the
-default size should sit where σ has stopped falling.
+the features' correlation matrix). This script fits it at each size on the same data (window 30,
+all features, both targets) and prints the test σ on the 2,000 test windows ``bench run`` scores,
+the chosen penalties and the seconds the fit took: the default size should sit where σ has
+stopped falling.
 """
 
 from __future__ import annotations
