@@ -207,6 +207,9 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
     import time
 
     env = {**os.environ, "WALKBENCH_CACHE": str(tmp_path / "cache")}
+    # Enough walks that the signal lands mid-generation on a fast idle machine too (8 walks of 3 s
+    # were once all written within a second, before it arrived); it comes after the first walk.
+    episodes = 40
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -217,7 +220,7 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
             "--profile",
             "quick",
             "--episodes",
-            "8",
+            str(episodes),
             "--seconds",
             "3",
             "--jobs",
@@ -252,8 +255,8 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
     last = err.strip().splitlines()[-1]
     assert "walks are kept" in last and "run the same command again to resume" in last
     assert "Traceback" not in err, err
-    kept = int(re.search(r"(\d+) of 8 walks are kept", last).group(1))
-    assert 1 <= kept < 8 and len(list(walks.glob("*/walk-*.npz"))) == kept
+    kept = int(re.search(rf"(\d+) of {episodes} walks are kept", last).group(1))
+    assert 1 <= kept < episodes and len(list(walks.glob("*/walk-*.npz"))) == kept
     assert not (tmp_path / "d").exists()
     assert len(workers) >= 2  # the two loky workers (and loky's resource tracker) were seen
     deadline = time.monotonic() + 10
