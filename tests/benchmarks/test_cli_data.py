@@ -232,6 +232,9 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        # SIGINT as a terminal delivers it: a shell starts a background job with SIGINT ignored,
+        # and Python keeps ignoring it then, so a test run started that way would never see it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     walks = tmp_path / "cache" / "walks"
     workers, deadline = set(), time.monotonic() + 120
