@@ -34,7 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .base import BaseEstimator, Progress, ProgressBar, load_arrays, save_arrays
+from .base import BaseEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
 from .params import in_range, one_of
 from .precision import PRECISIONS, resolve_precision, training_precision
 from .protocol import OPTIMIZERS, SCHEDULES, TrainingProtocol, Updater
@@ -306,7 +306,7 @@ class TorchEstimator(BaseEstimator):
         return {"epochs": 3, "patience": 3, "batches_per_epoch": 40, "val_windows": 500}
 
     def skip(self, spec: Any) -> tuple[bool, str | None]:
-        width = spec.get("width") if hasattr(spec, "get") else getattr(spec, "width", None)
+        width = spec_value(spec, "width")
         if width is not None and width < 1:
             return True, f"width must be at least 1, got {width}"
         return False, None

@@ -293,6 +293,12 @@ def fit_accepts_progress(estimator: BaseEstimator) -> bool:
     return "progress" in parameters
 
 
+def spec_value(spec: Any, key: str) -> Any:
+    """``key`` of what ``skip`` receives: a mapping (the harness's spec dict) or an object with the
+    attribute (a ``RunSpec``); ``None`` where it has none."""
+    return spec.get(key) if hasattr(spec, "get") else getattr(spec, key, None)
+
+
 def fit_estimator(estimator: E, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> E:
     """``estimator.fit(train, val, progress=progress)``, leaving ``progress`` out for a ``fit`` that
     does not take it (a plugin written to ``fit(self, train, val)``): how the harness fits. Records

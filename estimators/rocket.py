@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import BaseEstimator, Progress, load_arrays, save_arrays
+from .base import BaseEstimator, Progress, load_arrays, save_arrays, spec_value
 from .params import in_range
 from .ridge import fit_ridge
 from .windows import Windows, WindowSet, iter_windows
@@ -117,7 +117,7 @@ class Rocket(BaseEstimator):
         return {"num_kernels": 2016, "max_train": 5000, "val_windows": 1000}
 
     def skip(self, spec: Any) -> tuple[bool, str | None]:
-        window = spec.get("window") if hasattr(spec, "get") else getattr(spec, "window", None)
+        window = spec_value(spec, "window")
         if window is not None and window < MIN_WINDOW:
             return True, f"MiniRocket's kernels have {MIN_WINDOW} taps; window {window} is shorter"
         return False, None

@@ -14,6 +14,7 @@ import torch
 from torch import nn
 
 from ._torch import TorchEstimator
+from .base import spec_value
 
 #: The convolutions over time: (kernel, stride) each, ``width`` channels in and out.
 LAYERS: tuple[tuple[int, int], ...] = ((5, 2), (3, 1), (3, 1))
@@ -71,7 +72,7 @@ class TCN(TorchEstimator):
         skipped, reason = super().skip(spec)
         if skipped:
             return skipped, reason
-        window = spec.get("window") if hasattr(spec, "get") else getattr(spec, "window", None)
+        window = spec_value(spec, "window")
         if window is not None and window < receptive_field():
             return True, f"its convolutions see {receptive_field()} samples; window {window} is shorter"
         return False, None
