@@ -122,14 +122,13 @@ class Rocket(BaseEstimator):
             return True, f"MiniRocket's kernels have {MIN_WINDOW} taps; window {window} is shorter"
         return False, None
 
-    def _limits(self):
+    @contextlib.contextmanager
+    def _limits(self) -> Iterator[None]:
+        """numba's and BLAS's threads at ``threads`` for the block (``None``: as they are)."""
         from threadpoolctl import threadpool_limits
 
-        stack = contextlib.ExitStack()
-        stack.enter_context(_numba_threads(self.threads))
-        if self.threads is not None:
-            stack.enter_context(threadpool_limits(self.threads))
-        return stack
+        with _numba_threads(self.threads), threadpool_limits(self.threads):
+            yield
 
     def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> Rocket:
         if train.window < MIN_WINDOW:
