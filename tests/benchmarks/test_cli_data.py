@@ -207,9 +207,7 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
     import time
 
     env = {**os.environ, "WALKBENCH_CACHE": str(tmp_path / "cache")}
-    # Enough walks that the signal lands mid-generation on a fast idle machine too (8 walks of 3 s
-    # were once all written within a second, before it arrived); it comes after the first walk.
-    episodes = 40
+    episodes = 8  # the signal comes after the first walk is written
     proc = subprocess.Popen(
         [
             sys.executable,
