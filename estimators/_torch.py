@@ -18,7 +18,8 @@ setting as it is. ``device`` (``auto``, ``cpu``, ``cuda``) is where the module t
 streams on the CPU. ``precision``
 (``auto``, ``float32``, ``bfloat16``) is the training forward pass's arithmetic
 (``estimators.precision``: ``auto`` is bfloat16 mixed precision where the hardware has it natively);
-validation and prediction are float32.
+validation and prediction are float32. The predictive sigma is calibrated on validation windows
+after training (``estimators.uncertainty``).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from .base import BaseEstimator, Progress, ProgressBar, load_arrays, save_arrays
 from .params import in_range, one_of
 from .precision import PRECISIONS, resolve_precision, training_precision
 from .protocol import OPTIMIZERS, SCHEDULES, TrainingProtocol, Updater
+from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 #: Most threads ``threads`` may ask for (the run flag ``--threads`` has the same bound).
@@ -345,6 +347,7 @@ class TorchEstimator(BaseEstimator):
         self.device_ = str(device)
         self.precision_ = precision
         self.fitted_ = True
+        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
         return self
 
     @property
@@ -352,10 +355,12 @@ class TorchEstimator(BaseEstimator):
         module = getattr(self, "module_", None)
         return None if module is None else count_parameters(module)
 
-    def predict(self, X: Windows, return_std: bool = False) -> np.ndarray:
+    def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
-        if return_std:
-            raise NotImplementedError(f"{type(self).__name__} has no predictive sigma")
+        mean = self._predict_mean(X)
+        return (mean, self._sigma(mean)) if return_std else mean
+
+    def _predict_mean(self, X: Windows) -> np.ndarray:
         outputs = []
         with torch_threads(self.threads), torch.inference_mode():
             for chunk in iter_windows(X):

@@ -41,6 +41,7 @@ from .stream import InputShape
 
 if TYPE_CHECKING:
     from .stream import Streamer
+    from .uncertainty import SigmaModel
     from .windows import Windows, WindowSet
 
 E = TypeVar("E", bound="BaseEstimator")
@@ -95,6 +96,9 @@ class BaseEstimator:
     #: What it was fitted on (window, features, targets): set by ``fit_estimator`` (or ``fit``),
     #: saved and loaded with the model; ``stream`` sizes its buffer by it.
     input_shape_: InputShape | None = None
+    #: The predictive sigma calibrated on validation walks (``estimators.uncertainty``); ``None``:
+    #: the estimator has none of its own making (``save`` and ``load`` keep it).
+    sigma_: SigmaModel | None = None
 
     # -- parameters -------------------------------------------------------------------------
     @classmethod
@@ -192,11 +196,23 @@ class BaseEstimator:
             )
         if mode == "exact":
             return WindowStreamer(self, InputShape(*self.input_shape_))
-        return self._stream(mode)
+        streamer = self._stream(mode)
+        if self.sigma_ is not None:
+            from .stream import SigmaStreamer
+
+            return SigmaStreamer(streamer, self.sigma_)  # predict's calibration, a sample at a time
+        return streamer
 
     def _stream(self, mode: str) -> Streamer:
         """The streamer of a mode of ``stream_modes`` other than ``exact`` (subclasses that list one)."""
         raise NotImplementedError(f"{type(self).__name__} lists {mode!r} in stream_modes but does not define it")
+
+    def _sigma(self, mean: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """The calibrated sigma of predictions ``mean`` (``base``: the estimator's own sigma), for
+        ``predict(X, return_std=True)``; ``NotImplementedError`` for a model fitted without one."""
+        if self.sigma_ is None:
+            raise NotImplementedError(f"this {type(self).__name__} has no predictive sigma (it was fitted without one)")
+        return self.sigma_(mean, base)
 
     def _check_fitted(self) -> None:
         if not self.fitted_:
@@ -217,6 +233,8 @@ class BaseEstimator:
         }
         if self.input_shape_ is not None:
             doc["input"] = dict(InputShape(*self.input_shape_)._asdict())
+        if self.sigma_ is not None:
+            doc["sigma"] = self.sigma_.to_document()
         # Strict JSON: a non-finite float (a loss that diverged) is written as null, never NaN.
         (folder / "estimator.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
         return folder
@@ -242,6 +260,10 @@ class BaseEstimator:
         estimator = cls(**params)
         estimator._load_state(folder, doc.get("state", {}))
         estimator.input_shape_ = _input_shape(doc.get("input"))
+        if doc.get("sigma") is not None:
+            from .uncertainty import SigmaModel
+
+            estimator.sigma_ = SigmaModel.from_document(doc["sigma"])
         estimator.fitted_ = True
         return estimator
 

@@ -242,8 +242,21 @@ def check_save_load_round_trip(cls, make_data):
         assert np.allclose(again.predict(train.X), estimator.predict(train.X), atol=1e-6), (
             "a loaded model must predict as the saved one"
         )
+        sigma = _sigma_or_none(estimator, train.X)
+        if sigma is not None:  # a model with a sigma keeps it
+            loaded = _sigma_or_none(again, train.X)
+            assert loaded is not None and np.allclose(loaded, sigma, rtol=1e-6, atol=1e-9), (
+                "a loaded model must give the saved one's predictive sigma"
+            )
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _sigma_or_none(estimator, X):
+    try:
+        return np.asarray(estimator.predict(X, return_std=True)[1])
+    except NotImplementedError:
+        return None
 
 
 def check_windows_features_and_targets(cls, make_data):

@@ -30,7 +30,9 @@ R = r_inflation * (a + b F^2) a block, a = (40 N)^2, b = 0.1: the model's residu
 state on a simulated walk (R fitted per block with slope and kp held at their labels made kp
 worse: the free h absorbs part of the mismatch). Prior and Q come from the dataset's terrain
 (slopes U[-m, m] in chunks m, 0, -m; kp U[lo, hi]); a Gaussian sum of ``n_models`` EKFs, weighted
-by their innovation likelihoods, spans the kp range. The posterior sigma is read from P.
+by their innovation likelihoods, spans the kp range. The posterior sigma is read from P, then
+calibrated on validation walks (``estimators.uncertainty``, with the posterior as its base): read
+raw, the stiffness's is too narrow (on the paper data error / sigma has a spread of ~1.5, not 1).
 
 The walker's geometry, the sampling rate, the contact damping and the terrain ranges are the
 dataset's: ``fit`` reads them from ``train.info`` (a ``DatasetInfo`` the harness builds from the
@@ -51,12 +53,16 @@ from .base import BaseEstimator, Progress, load_arrays, save_arrays
 from .dataset_info import DatasetInfo
 from .params import in_range, positive
 from .stream import InputShape
+from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 if TYPE_CHECKING:
     from .stream import Streamer
 
 FEET = ("r", "l")
+#: Validation windows the posterior sigma is calibrated on: fewer than the other estimators' (a
+#: window costs ~10 ms of filtering), still 1,500 in each half of the walks.
+CALIBRATION_WINDOWS = 3000
 SLOPE, LOG_KP, HEIGHT = range(3)
 R_FLOOR, R_RELATIVE = 40.0**2, 0.1  # N^2, -: a block's model error, R = a + b F^2
 BOUNDS = np.array([[-0.35, math.log(50.0), 0.2], [0.35, math.log(1e6), 1.5]])  # a guard, not a prior
@@ -280,6 +286,8 @@ class EKF(BaseEstimator):
                     bias = np.mean(self._run(windows)[0][:, LOG_KP] - labels[:, LOG_KP])
                     self.stiffness_scale_ = float(np.clip(self.stiffness_scale_ * np.exp(bias), 0.2, 5.0))
         self.fitted_ = True
+        if val is not None:  # the posterior sigma, calibrated on validation walks
+            self.sigma_ = calibrate(val, self._posterior, windows=CALIBRATION_WINDOWS)
         return self
 
     def _one_segment_windows(self, train: WindowSet, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -364,10 +372,16 @@ class EKF(BaseEstimator):
     # -- prediction ---------------------------------------------------------------------------
     def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
+        mean, posterior = self._posterior(X)
+        if not return_std:
+            return mean
+        return mean, (posterior if self.sigma_ is None else self._sigma(mean, posterior))
+
+    def _posterior(self, X: Windows) -> tuple[np.ndarray, np.ndarray]:
+        """The filters' posterior means and sigmas, normalised, before calibration."""
         with threadpool_limits(1):  # a threaded inverse of the 22 x 22 S costs ~1 ms a step
             state, var = self._run(X)
-        mean, std = self._normalised(state, var)
-        return (mean, std) if return_std else mean
+        return self._normalised(state, var)
 
     def _normalised(self, state: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior means and variances of (slope, ln kp), (n, 2) each, as the targets' normalised

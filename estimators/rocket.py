@@ -32,6 +32,7 @@ import numpy as np
 from .base import BaseEstimator, Progress, load_arrays, save_arrays, spec_value
 from .params import in_range
 from .ridge import fit_ridge
+from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 #: MiniRocket's kernel length: the shortest series it transforms.
@@ -154,6 +155,7 @@ class Rocket(BaseEstimator):
         self.coef_, self.intercept_, self.alpha_ = ridge.coef, ridge.intercept, ridge.alpha
         self.n_train_: int | None = len(sub)
         self.fitted_ = True
+        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
         return self
 
     def _features(self, windows: Windows) -> np.ndarray:
@@ -169,10 +171,12 @@ class Rocket(BaseEstimator):
         """MiniRocket features the ridge reads."""
         return int(self.coef_.shape[1])
 
-    def predict(self, X: Windows, return_std: bool = False) -> np.ndarray:
+    def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
-        if return_std:
-            raise NotImplementedError("the ridge regression has no predictive sigma")
+        mean = self._predict_mean(X)
+        return (mean, self._sigma(mean)) if return_std else mean
+
+    def _predict_mean(self, X: Windows) -> np.ndarray:
         outputs = []
         with self._limits():
             for chunk in iter_windows(X, size=CHUNK):

@@ -29,6 +29,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from .base import BaseEstimator
+    from .uncertainty import SigmaModel
 
 #: Every mode name a streamer may have.
 MODES = ("exact", "stateful")
@@ -113,6 +114,31 @@ class WindowStreamer:
                 self._with_std = True
                 return Estimate(np.asarray(mean, np.float64)[0], np.asarray(std, np.float64)[0])
         return Estimate(np.asarray(self.estimator.predict(X), np.float64)[0], None)
+
+
+class SigmaStreamer:
+    """A mode's streamer with the estimator's calibrated sigma (``estimators.uncertainty``) put on
+    its estimates: the streamer's own sigma, where it has one, is the calibration's base, as in
+    ``predict``."""
+
+    def __init__(self, inner: Streamer, sigma: SigmaModel):
+        self.inner = inner
+        self.sigma = sigma
+        self.mode = inner.mode
+
+    def __getattr__(self, name: str) -> object:
+        # What the wrapper does not define is the wrapped streamer's (its state, for inspection).
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def update(self, sample: np.ndarray) -> Estimate:
+        mean, base = self.inner.update(sample)
+        std = self.sigma(mean[None], None if base is None else base[None])[0]
+        return Estimate(mean, np.where(np.isfinite(mean), std, np.nan))
 
 
 def latency_us(streamer: Streamer, samples: np.ndarray, *, warmup: int = 50) -> np.ndarray:

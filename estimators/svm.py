@@ -20,6 +20,7 @@ import numpy as np
 
 from .base import BaseEstimator, Progress, load_arrays, save_arrays
 from .params import at_least, in_range, positive
+from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 REPRESENTATIONS = ("auto", "flat", "summary")
@@ -123,12 +124,15 @@ class SVM(BaseEstimator):
         self.gamma_ = np.array([float(m._gamma) for m in models])
         self.n_train_: int | None = len(sub)
         self.fitted_ = True
+        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
         return self
 
-    def predict(self, X: Windows, return_std: bool = False) -> np.ndarray:
+    def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
-        if return_std:
-            raise NotImplementedError("SVR has no predictive sigma")
+        mean = self._predict_mean(X)
+        return (mean, self._sigma(mean)) if return_std else mean
+
+    def _predict_mean(self, X: Windows) -> np.ndarray:
         outputs = []
         for chunk in iter_windows(X, size=1024):
             x = (window_features(chunk.astype(np.float64), self.representation_) - self.x_mean_) / self.x_std_

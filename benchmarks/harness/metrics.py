@@ -26,10 +26,12 @@ def target_metrics(
     scale: float,
     boundary_dist: np.ndarray,
     label_seen: np.ndarray | None = None,
+    std: np.ndarray | None = None,
 ) -> dict:
     """Metrics of one target: normalised errors ``(n,)``, the target's training sigma ``scale``,
     each window's hip-to-boundary distance ``(n,)`` (m) and whether its label was seen ``(n,)``
-    (``observability``; None: the dataset does not say, and those metrics are NaN). Physical errors
+    (``observability``; None: the dataset does not say, and those metrics are NaN), and the
+    predictive sigma ``(n,)`` (``sigma_metrics``; None: the estimator has none). Physical errors
     are normalised * scale."""
     error = np.asarray(prediction, np.float64) - np.asarray(truth, np.float64)
     out = error_summary(error)
@@ -44,6 +46,7 @@ def target_metrics(
         out.update(dict.fromkeys(OBSERVABILITY, float("nan")))
     else:
         out.update(observability(error, label_seen, scale))
+    out.update(sigma_metrics(error, std))
     return out
 
 
@@ -66,6 +69,44 @@ def observability(error: np.ndarray, label_seen: np.ndarray, scale: float) -> di
 
 #: The metrics ``observability`` computes (null, with a reason, for a dataset without ``label_seen``).
 OBSERVABILITY = ("std_seen", "std_unseen", "std_seen_phys", "std_unseen_phys", "share_unseen")
+
+
+#: Nominal coverages (percent) of the central intervals ``mu +- z sigma`` whose observed coverage is
+#: a metric ``coverage_<p>`` (the reliability diagram's points). ``coverage_68`` is ``mu +- sigma``
+#: (68.27 %), ``coverage_95`` is ``mu +- 1.96 sigma``.
+COVERAGE_LEVELS = (10, 20, 30, 40, 50, 60, 68, 70, 80, 90, 95, 99)
+#: The metrics ``sigma_metrics`` computes (null, with a reason, for an estimator without a sigma).
+SIGMA_METRICS = ("nll", "z_std", *(f"coverage_{p}" for p in COVERAGE_LEVELS))
+
+
+def nominal(level: int) -> float:
+    """The coverage a Gaussian gives the interval that ``coverage_<level>`` counts (0.6827 for 68)."""
+    return 0.682689492137086 if level == 68 else level / 100
+
+
+def sigma_metrics(error: np.ndarray, std: np.ndarray | None) -> dict[str, float]:
+    """How well a predictive sigma ``std`` ``(n,)`` describes normalised errors ``(n,)``: ``nll``,
+    the Gaussian negative log-likelihood a window (nats, normalised units; lower is better);
+    ``z_std``, the standard deviation of ``error / std`` (1 for a calibrated sigma, above 1 for one
+    too narrow); ``coverage_<p>``, the fraction of windows whose truth lies in the central interval
+    of nominal coverage ``p`` (``nominal``). All NaN without a sigma, or with one that is not finite
+    and positive on every window."""
+    from scipy.stats import norm
+
+    error = np.asarray(error, dtype=np.float64)
+    if std is None or error.size == 0:
+        return dict.fromkeys(SIGMA_METRICS, float("nan"))
+    std = np.asarray(std, dtype=np.float64)
+    if std.shape != error.shape or not (np.isfinite(std).all() and (std > 0).all()):
+        return dict.fromkeys(SIGMA_METRICS, float("nan"))
+    z = np.abs(error) / std
+    out = {
+        "nll": float(np.mean(0.5 * np.log(2 * np.pi * std**2) + 0.5 * z**2)),
+        "z_std": float((error / std).std()),
+    }
+    for level in COVERAGE_LEVELS:
+        out[f"coverage_{level}"] = float(np.mean(z <= norm.ppf(0.5 + nominal(level) / 2)))
+    return out
 
 
 def last_step_loss(prediction: np.ndarray, truth: np.ndarray) -> float:

@@ -159,7 +159,7 @@ def run(
         try:
             fit_estimator(estimator, splits.train, splits.val, progress=fit_progress)
             train_seconds = time.perf_counter() - start
-            prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
+            prediction, std = predict_with_sigma(estimator, test.X)
             val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
         except WalkbenchError:
             raise
@@ -181,16 +181,16 @@ def run(
             train_seconds=round(train_seconds, 3),
             epoch_train_seconds=history.get("train_seconds"),
             history={k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
-            test=_test_metrics(prediction, test, spec.label),
+            test=_test_metrics(prediction, test, spec.label, std),
         )
         trials.append(trial)
-        models.append((estimator, prediction))
+        models.append((estimator, prediction, std))
         log(
             f"  trial {k + 1}/{spec.trials}: seed {trial.seed}, val loss {trial.best_val_loss:.4f}, "
             f"{train_seconds:.1f} s"
         )
     best = metrics.select_trial([t.best_val_loss for t in trials])
-    estimator, prediction = models[best]
+    estimator, prediction, std = models[best]
     online, online_note = _online(estimator, splits.test, label, spec.label)
     result = RunResult(
         spec=spec.to_dict(),
@@ -210,10 +210,13 @@ def run(
         predict_us_per_window=round(_streaming_us(estimator, test.X), 1),
         scaling=stats_of(splits.train),
         code_version=code_version(cls),
-        notes={**null_notes(trials[best].test, observability=unobservable(test, spec.label)), **online_note},
+        notes={
+            **null_notes(trials[best].test, observability=unobservable(test, spec.label), sigma=no_sigma(std)),
+            **online_note,
+        },
         online=online,
     )
-    _write_run(out, result.to_document(), estimator, prediction, test, figures)
+    _write_run(out, result.to_document(), estimator, prediction, std, test, figures)
     return out
 
 
@@ -231,11 +234,44 @@ def _online(estimator, test, label: str, label_source: str) -> tuple[OnlineResul
         return None, {"online": f"{label} could not stream: {type(exc).__name__}: {exc}"}
 
 
-def _test_metrics(prediction: np.ndarray, test, label_source: str = "hip") -> dict:
+def predict_with_sigma(estimator, X) -> tuple[np.ndarray, np.ndarray | None]:
+    """``predict(X, return_std=True)`` as float arrays; the sigma is ``None`` for an estimator that
+    has none (``NotImplementedError``), and so is one of the wrong shape (its metrics are null)."""
+    try:
+        mean, std = estimator.predict(X, return_std=True)
+    except NotImplementedError:
+        return np.asarray(estimator.predict(X), dtype=np.float64), None
+    mean = np.asarray(mean, dtype=np.float64)
+    std = np.asarray(std, dtype=np.float64)
+    return mean, (std if std.shape == mean.shape else None)
+
+
+def no_sigma(std: np.ndarray | None) -> str | None:
+    """Why the sigma metrics have no value (``None``: they have one)."""
+    if std is None:
+        return SIGMA_NONE
+    if not (np.isfinite(std).all() and (std > 0).all()):
+        return SIGMA_INVALID
+    return None
+
+
+#: Why the sigma metrics are null for an estimator without a sigma, or with one that is not usable.
+SIGMA_NONE = "the estimator gives no predictive sigma (predict(X, return_std=True) raised NotImplementedError)"
+SIGMA_INVALID = "the estimator's predictive sigma was not finite and positive on every test window"
+
+
+def _test_metrics(prediction: np.ndarray, test, label_source: str = "hip", std: np.ndarray | None = None) -> dict:
     boundary = test.meta["boundary_dist"][test.ends]
     seen = test.meta[LABEL_SEEN][test.ends] if unobservable(test, label_source) is None else None
     return {
-        name: metrics.target_metrics(prediction[:, k], test.y[:, k], float(test.target_std[k]), boundary, seen)
+        name: metrics.target_metrics(
+            prediction[:, k],
+            test.y[:, k],
+            float(test.target_std[k]),
+            boundary,
+            seen,
+            None if std is None else std[:, k],
+        )
         for k, name in enumerate(test.target_names)
     }
 
@@ -268,20 +304,24 @@ def unobservable(test, label_source: str) -> str | None:
     return None
 
 
-def null_notes(test: dict, *, observability: str | None = None) -> dict[str, str]:
+def null_notes(test: dict, *, observability: str | None = None, sigma: str | None = None) -> dict[str, str]:
     """``target.metric`` -> reason, for every metric without a finite value (JSON has no NaN);
-    ``observability``: why the seen / unseen metrics could not be computed (``unobservable``), if so."""
+    ``observability``: why the seen / unseen metrics could not be computed (``unobservable``), if so;
+    ``sigma``: why the sigma metrics could not (``no_sigma``)."""
     notes = {}
     for target, values in test.items():
         for key, value in values.items():
             if value is None or not np.isfinite(value):
                 base = key.removesuffix("_phys")
                 reason = observability if key in metrics.OBSERVABILITY else None
+                reason = sigma if key in metrics.SIGMA_METRICS else reason
                 notes[f"{target}.{key}"] = reason or NULL_REASONS.get(base, "not computable on these windows")
     return notes
 
 
-def predictions_frame(prediction: np.ndarray, test):
+def predictions_frame(prediction: np.ndarray, test, std: np.ndarray | None = None):
+    """The test windows' predictions, one row a window; with the estimator's sigma (``<target>_std``
+    and ``<target>_std_phys``) where it has one."""
     import pandas as pd
 
     columns = {
@@ -295,10 +335,13 @@ def predictions_frame(prediction: np.ndarray, test):
         columns[f"{name}_pred"] = prediction[:, k]
         columns[f"{name}_true_phys"] = test.y[:, k] * scale + offset
         columns[f"{name}_pred_phys"] = prediction[:, k] * scale + offset
+        if std is not None:
+            columns[f"{name}_std"] = std[:, k]
+            columns[f"{name}_std_phys"] = std[:, k] * scale
     return pd.DataFrame(columns)
 
 
-def _write_run(out: Path, document: dict, estimator, prediction, test, figures: Figures | None) -> None:
+def _write_run(out: Path, document: dict, estimator, prediction, std, test, figures: Figures | None) -> None:
     """Write into a staging folder and rename: a failed run leaves nothing that looks complete.
 
     An earlier run folder at ``out`` is replaced only if walkbench wrote it (checked again here: the
@@ -309,7 +352,7 @@ def _write_run(out: Path, document: dict, estimator, prediction, test, figures: 
 
     with atomic_folder(out, kind=outputs.RUN) as staging:
         estimator.save(staging / "model")
-        frame = predictions_frame(prediction, test)
+        frame = predictions_frame(prediction, test, std)
         frame.to_parquet(staging / "predictions.parquet", index=False)
         if figures is not None:
             figures(staging, document, frame, list(test.target_names))
@@ -353,14 +396,14 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     if len(test) == 0:
         raise ConfigError(f"{data} has no test window of {spec['window']} samples (its test walks are shorter)")
-    prediction = np.asarray(estimator.predict(test.X), dtype=np.float64)
+    prediction, std = predict_with_sigma(estimator, test.X)
     if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
         raise ConfigError(
             f"{run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
             f"non-finite values: the model files are damaged"
         )
-    measured = _test_metrics(prediction, test, selection["label"])
-    notes = null_notes(measured, observability=unobservable(test, selection["label"]))
+    measured = _test_metrics(prediction, test, selection["label"], std)
+    notes = null_notes(measured, observability=unobservable(test, selection["label"]), sigma=no_sigma(std))
     result = EvalResult(str(run_folder), str(data), splits.manifest["hash"], len(test), measured, notes)
     jsonio.write(target, result.to_document())
     return result.to_document()

@@ -41,6 +41,9 @@ class TargetErrors:
     std_seen: float = NAN
     std_unseen: float = NAN
     share_unseen: float = NAN
+    #: The selected trial's predictive-sigma metrics (``nll``, ``z_std``, ``coverage_<p>``), the
+    #: finite ones; empty for an estimator without a sigma or a run made before runs measured it.
+    sigma: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,7 @@ def _target_errors(part: pd.DataFrame, selected: pd.DataFrame, target: str) -> T
         std_seen=values.get("std_seen", NAN),
         std_unseen=values.get("std_unseen", NAN),
         share_unseen=values.get("share_unseen", NAN),
+        sigma={k: float(values[k]) for k in metrics.SIGMA_METRICS if k in values and np.isfinite(values[k])},
     )
 
 

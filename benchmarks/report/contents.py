@@ -12,7 +12,7 @@ import pandas as pd
 from benchmarks.harness import metrics
 from benchmarks.harness import online as online_metrics
 
-from . import ranking, render, tables, thesis
+from . import calibration, ranking, render, tables, thesis
 from .aggregate import CellDocument, CellRow
 
 #: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
@@ -41,6 +41,7 @@ def document(
         sections=_sections(rows, docs, smoke_test),
         lists=[
             ("Estimators compared (computed from the numbers above)", compared),
+            ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
             (
                 "The thesis's conclusions on our data (computed from the numbers above)",
                 (
@@ -99,6 +100,20 @@ def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bo
                 "on one thread after a warm-up. σ: the error σ of those estimates (normalised), over every test "
                 "sample that has one (exact has none before a walk's first window fills), so it differs a little "
                 "from the ranking's σ over the evenly spaced test windows. Delays as in the ranking.",
+            )
+        )
+    calibrated = calibration.calibration_table(rows)
+    if calibrated:
+        low, high = calibration.COVERAGE_95_BAND
+        out.append(
+            render.Section(
+                calibrated[0],
+                calibrated[1],
+                "How far to trust each estimator's predictive σ (the selected trial's, calibrated on validation "
+                "walks, never on test ones): the share of test windows whose truth lies in μ ± σ (nominal 68 %) "
+                f"and in μ ± 1.96 σ (nominal 95 %; the goal is {low:.2f}–{high:.2f}); the Gaussian negative "
+                "log-likelihood a window (nats, normalised units; lower is better); the standard deviation of "
+                "error / σ (1 for a calibrated σ; above 1, too narrow).",
             )
         )
     by_window = tables.window_table(rows)

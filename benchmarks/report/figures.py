@@ -3,6 +3,7 @@
 Figures are drawn on ``matplotlib.figure.Figure`` objects and written with ``Figure.savefig``: no
 pyplot, so no global backend is chosen and no figure is left registered in the process. One idea a
 figure, each in its own module: ``fig_bars`` (σ per entry), ``fig_histograms`` (test errors),
+``fig_reliability`` (how well each predictive σ covers),
 ``fig_sweep`` (σ against window), ``fig_boundary`` (where the error lives), ``fig_validation``
 (validation loss per epoch); the words on them come from ``fig_labels``, the shared ranges and ticks
 from ``fig_scales``. This module draws a run's three figures and chooses a suite's.
@@ -17,9 +18,21 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from benchmarks.harness import metrics
 from simulation.vocabulary import FEATURE_GROUPS, TARGETS
 
-from . import fig_bars, fig_boundary, fig_histograms, fig_labels, fig_scales, fig_sweep, fig_validation, thesis
+from . import (
+    calibration,
+    fig_bars,
+    fig_boundary,
+    fig_histograms,
+    fig_labels,
+    fig_reliability,
+    fig_scales,
+    fig_sweep,
+    fig_validation,
+    thesis,
+)
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
 
@@ -105,6 +118,8 @@ def suite_figures(
             )
         )
     out += _histograms(folder, panels, docs, which)
+    if window is not None:
+        out += _reliability(folder, panels, window)
     out += _sweep(folder, ok, colours, with_thesis, ranked=window is not None)
 
     ablation = {r.features: r for r in thesis.ablation(ok, "features")}
@@ -163,6 +178,23 @@ def _histograms(
                 )
             )
     return out
+
+
+def _reliability(folder: Path, panels: list[tuple[str, CellRow]], window: int) -> list[tuple[Path, str]]:
+    """The reliability diagrams of the ranked entries that have a predictive σ (none: no figure)."""
+    with_sigma = [(label, r) for label, r in panels if calibration.has_sigma(r) and r.errors]
+    if not with_sigma:
+        return []
+    path = fig_reliability.reliability_figure(folder / "reliability.png", with_sigma, window)
+    levels = ", ".join(f"{p}" for p in metrics.COVERAGE_LEVELS)
+    return [
+        (
+            path,
+            f"Reliability of each estimator's predictive σ at window {window}, best first: the share of the test "
+            f"windows whose truth lies in the central interval μ ± zσ of nominal coverage {levels} % (the 68 % "
+            "point is μ ± σ). On the dashed diagonal the σ is calibrated; above it, too wide; below, too narrow.",
+        )
+    ]
 
 
 def _sweep(

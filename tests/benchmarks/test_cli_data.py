@@ -253,7 +253,13 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
             proc.kill()
             proc.communicate()
     assert proc.returncode == code, err
-    last = err.strip().splitlines()[-1]
+    # bench's last line says what was kept. loky's resource tracker, a process of its own that
+    # outlives the command by a moment, may warn after it about a leaked semaphore of the killed
+    # workers it could not unlink: those lines, and only those, may follow.
+    lines = err.strip().splitlines()
+    ours = max(i for i, line in enumerate(lines) if line.startswith("bench: "))
+    last = lines[ours]
+    assert all("resource_tracker" in line for line in lines[ours + 1 :]), err
     assert "walks are kept" in last and "run the same command again to resume" in last
     assert "Traceback" not in err, err
     kept = int(re.search(rf"(\d+) of {episodes} walks are kept", last).group(1))

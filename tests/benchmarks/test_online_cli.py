@@ -26,7 +26,7 @@ def _one_line_exit_2(code, err, needle):
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
-    """An MLP run (no predictive sigma, both targets) on the tiny dataset."""
+    """An MLP run (its calibrated predictive sigma, both targets) on the tiny dataset."""
     out = tmp_path_factory.mktemp("online") / "run"
     assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
     return out
@@ -188,10 +188,14 @@ def test_walk_writes_estimates_and_a_gif(capsys, trained, tmp_path):
     assert code == 0, err
     assert "real-time factor" in printed and "% of the loop" in printed
     table = pd.read_parquet(out / "estimates.parquet")
-    assert list(table.columns) == ["t", "hip_x", "slope", "compliance", "slope_est", "compliance_est"]
+    assert list(table.columns) == [
+        "t", "hip_x", "slope", "compliance", "slope_est", "compliance_est", "slope_std", "compliance_std"
+    ]  # fmt: skip
     assert len(table) == 90 and np.allclose(np.diff(table["t"]), 1 / 30, atol=1e-3)
     window = json.loads((trained / "metrics.json").read_text())["spec"]["window"]
     assert table["slope_est"].isna().sum() == window - 1 and table["compliance"].between(1000, 3000).all()
+    # The sigma is there wherever the estimate is, and positive.
+    assert (table["slope_std"].isna() == table["slope_est"].isna()).all() and (table["slope_std"].dropna() > 0).all()
     with Image.open(out / "walk.gif") as gif:
         assert gif.n_frames == 30  # 3 s at 10 frames a second
     assert (out / "walk.gif").stat().st_size < 3e6

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -155,6 +156,12 @@ def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys
     assert trial["history"] == {} and trial["epochs"] is None and trial["best_epoch"] is None
     assert trial["best_val_loss"] == trial["val_loss_last_step"]  # no best_val_loss_: the runner's own
     assert document["test"]["slope"]["std"] < 0.7 * _truth_spread(out, "slope")
+    # It has no sigma: the sigma metrics are null, each with the reason, and the run went on.
+    for target in ("slope", "compliance"):
+        for key in ("nll", "z_std", "coverage_68", "coverage_95"):
+            assert document["test"][target][key] is None
+            assert "no predictive sigma" in document["notes"][f"{target}.{key}"]
+    assert "slope_std" not in pd.read_parquet(out / "predictions.parquet").columns
 
 
 PACKAGE = {

@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -64,8 +65,15 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_p
         for key in ("mean", "std", "rmse", "mae", "std_far", "std_near"):
             assert key in row and f"{key}_phys" in row
         assert row["std"] > 0
+        # Every built-in has a predictive sigma: its metrics are numbers, and agree with the file.
+        assert all(0 <= row[f"coverage_{p}"] <= 1 for p in (10, 68, 95, 99)) and np.isfinite(row["nll"])
+        assert row["coverage_10"] <= row["coverage_68"] <= row["coverage_95"] <= row["coverage_99"]
     predictions = pd.read_parquet(out / "predictions.parquet")
     assert len(predictions) == document["n_test"]
+    for target in ("slope", "compliance"):
+        inside = (predictions[f"{target}_pred"] - predictions[f"{target}_true"]).abs() <= predictions[f"{target}_std"]
+        assert inside.mean() == pytest.approx(document["test"][target]["coverage_68"])
+        assert (predictions[f"{target}_std"] > 0).all()
     assert {p.name for p in out.glob("*.png")} == {
         "validation_loss.png",
         "test_predictions.png",

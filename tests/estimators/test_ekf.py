@@ -188,7 +188,7 @@ def test_without_forgetting_a_stream_from_the_walks_start_is_the_window_filter(s
     streamer.reset()
     out = [streamer.update(sample) for sample in walk[:30]]
     for k in (1, 2, 7, 30):
-        mean, std = estimator.predict(walk[None, :k], return_std=True)
+        mean, std = estimator._posterior(walk[None, :k])  # the filters' own sigma, before calibration
         assert np.abs(out[k - 1].mean - mean[0]).max() < 1e-9
         assert np.abs(out[k - 1].std - std[0]).max() < 1e-9
 
