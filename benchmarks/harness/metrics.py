@@ -79,6 +79,10 @@ COVERAGE_LEVELS = (10, 20, 30, 40, 50, 60, 68, 70, 80, 90, 95, 99)
 SIGMA_METRICS = ("nll", "z_std", *(f"coverage_{p}" for p in COVERAGE_LEVELS))
 
 
+#: The half-width, in sigmas, of the central 95 % interval of a Gaussian.
+Z_95 = 1.959963984540054
+
+
 def nominal(level: int) -> float:
     """The coverage a Gaussian gives the interval that ``coverage_<level>`` counts (0.6827 for 68)."""
     return 0.682689492137086 if level == 68 else level / 100

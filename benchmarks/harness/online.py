@@ -161,6 +161,18 @@ def finite_std(error: np.ndarray) -> float:
     return metrics.error_summary(error[np.isfinite(error)])["std"]
 
 
+def coverage_95(error: np.ndarray, std: np.ndarray) -> float | None:
+    """The share of the samples with an estimate and a sigma (both finite) whose error lies within
+    1.96 sigma; None when no sample has both."""
+    from .metrics import Z_95
+
+    error, std = np.asarray(error, dtype=np.float64), np.asarray(std, dtype=np.float64)
+    both = np.isfinite(error) & np.isfinite(std)
+    if not both.any():
+        return None
+    return float(np.mean(np.abs(error[both]) <= Z_95 * std[both]))
+
+
 def latency_summary(times_us: np.ndarray) -> dict[str, float | None]:
     """``p50`` and ``p99`` of update times ``(n,)`` in microseconds."""
     times = np.asarray(times_us, dtype=np.float64)

@@ -2,8 +2,9 @@
 ``online``.
 
 Per mode: the latency of one ``update`` on one thread, timed on the first test walk; and dense
-estimates, one a sample of every test walk, from which ``online`` computes the detection delays and
-the error sigma against the time since the last boundary. ``exact`` estimates are ``predict`` on
+estimates, one a sample of every test walk, from which ``online`` computes the detection delays,
+the error sigma against the time since the last boundary, and how often the predictive sigma's
+95 % interval holds the truth. ``exact`` estimates are ``predict`` on
 every window of every walk, in chunks (the conformance suite checks that the exact streamer gives
 ``predict``'s estimate); any other mode runs its streamer over each walk from ``reset()``.
 """
@@ -64,23 +65,36 @@ def update_latency(estimator, mode: str, test: WindowSet) -> dict[str, float | N
     return online.latency_summary(times)
 
 
-def dense_estimates(estimator, mode: str, test: WindowSet) -> np.ndarray:
-    """One estimate a sample of the split, ``(N, n_targets)`` normalised; NaN where there is none
-    (``exact`` before a walk's first full window)."""
+def dense_estimates(estimator, mode: str, test: WindowSet) -> tuple[np.ndarray, np.ndarray | None]:
+    """One estimate a sample of the split, ``(N, n_targets)`` normalised, and its predictive sigma
+    (``None`` where the mode gives none); NaN where there is no estimate (``exact`` before a walk's
+    first full window)."""
+    from .runner import predict_with_sigma
+
     out = np.full((len(test.features), test.n_targets), np.nan)
+    std: np.ndarray | None = np.full_like(out, np.nan)
     if mode == "exact":
         ends = valid_ends(test.walk_starts, test.window)
         view = WindowView(test.features, ends, test.window)
         for start in range(0, len(ends), CHUNK):
             chunk = slice(start, start + CHUNK)
-            out[ends[chunk]] = np.asarray(estimator.predict(view[chunk]), dtype=np.float64)
-        return out
+            out[ends[chunk]], part = predict_with_sigma(estimator, view[chunk])
+            if part is None:
+                std = None
+            elif std is not None:
+                std[ends[chunk]] = part
+        return out, std
     streamer = estimator.stream(mode)
     for start, stop in zip(test.walk_starts[:-1], test.walk_starts[1:]):
         streamer.reset()
         for k in range(start, stop):
-            out[k] = streamer.update(test.features[k]).mean
-    return out
+            estimate = streamer.update(test.features[k])
+            out[k] = estimate.mean
+            if estimate.std is None:
+                std = None
+            elif std is not None:
+                std[k] = estimate.std
+    return out, std
 
 
 def label_segment(test: WindowSet, label_source: str) -> np.ndarray:
@@ -91,12 +105,15 @@ def label_segment(test: WindowSet, label_source: str) -> np.ndarray:
     return test.meta["segment"]
 
 
-def mode_metrics(estimate: np.ndarray, test: WindowSet, label_source: str = "hip") -> tuple[dict, dict, dict]:
-    """Per target from dense estimates ``(N, n_targets)``: detection delays, sigma and sigma by time
-    since the last boundary of the label's segment (with its ``edges_s``)."""
+def mode_metrics(
+    estimate: np.ndarray, test: WindowSet, label_source: str = "hip", std: np.ndarray | None = None
+) -> tuple[dict, dict, dict, dict]:
+    """Per target from dense estimates ``(N, n_targets)`` and their sigmas (``None``: none):
+    detection delays, sigma, sigma by time since the last boundary of the label's segment (with its
+    ``edges_s``) and the 95 % interval's coverage."""
     t, segment, starts = test.meta["t"], label_segment(test, label_source), test.walk_starts
     since = online.time_since_boundary(t, segment, starts)
-    delays, sigma = {}, {}
+    delays, sigma, coverage = {}, {}, {}
     by_time: dict[str, list] = {"edges_s": online.SINCE_BOUNDARY_EDGES_S.tolist()}
     for k, name in enumerate(test.target_names):
         label = test.targets[:, k].astype(np.float64)
@@ -104,7 +121,8 @@ def mode_metrics(estimate: np.ndarray, test: WindowSet, label_source: str = "hip
         error = estimate[:, k] - label
         sigma[name] = online.finite_std(error)
         by_time[name] = online.std_by_time_since_boundary(error, since).tolist()
-    return delays, sigma, by_time
+        coverage[name] = None if std is None else online.coverage_95(error, std[:, k])
+    return delays, sigma, by_time, coverage
 
 
 def measure(estimator, test: WindowSet, label_source: str = "hip") -> OnlineResult:
@@ -114,6 +132,7 @@ def measure(estimator, test: WindowSet, label_source: str = "hip") -> OnlineResu
     by_mode = {}
     for mode in modes:
         latency = update_latency(estimator, mode, test)
-        delays, sigma, by_time = mode_metrics(dense_estimates(estimator, mode, test), test, label_source)
-        by_mode[mode] = OnlineMode(latency, delays, sigma, by_time)
+        estimate, std = dense_estimates(estimator, mode, test)
+        delays, sigma, by_time, coverage = mode_metrics(estimate, test, label_source, std)
+        by_mode[mode] = OnlineMode(latency, delays, sigma, by_time, coverage)
     return OnlineResult(modes, by_mode, online.BUDGET_US)

@@ -83,6 +83,9 @@ class OnlineMode:
     detection_delay_s: dict[str, dict[str, float | int | None]]
     std: dict[str, float | None]
     std_by_time_since_boundary: dict[str, list[float | None]]
+    #: Per target, the share of the dense estimates whose truth lies in mu +- 1.96 sigma (None: the
+    #: mode gives no sigma; empty in a document written before runs measured it).
+    coverage_95: dict[str, float | None] = field(default_factory=dict)
 
     def to_document(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}

@@ -99,7 +99,9 @@ def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bo
                 "state or the filters carried from sample to sample). Update: one sample in, one estimate out, "
                 "on one thread after a warm-up. σ: the error σ of those estimates (normalised), over every test "
                 "sample that has one (exact has none before a walk's first window fills), so it differs a little "
-                "from the ranking's σ over the evenly spaced test windows. Delays as in the ranking.",
+                "from the ranking's σ over the evenly spaced test windows. Delays as in the ranking. Cover 95 %: the "
+                "share of those estimates whose truth lies within 1.96 σ of the predictive σ the mode gives "
+                "(–: none, or a run made before runs measured it).",
             )
         )
     calibrated = calibration.calibration_table(rows)

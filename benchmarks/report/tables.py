@@ -122,6 +122,7 @@ def online_modes_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tu
         return None
     header = ["estimator", "mode", "update p50 / p99 (µs)", "share of 33 ms"]
     header += [f"{target} σ" for target in TARGETS] + [f"{target} delay median / p90 (s)" for target in TARGETS]
+    header += [f"{target} cover 95 %" for target in TARGETS]
     body = []
     for r in ranking.ranked(table, window):
         for found in online.modes(docs[r.cell].metrics):
@@ -134,6 +135,7 @@ def online_modes_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tu
                 delays = found.part.detection_delay_s.get(target) or {}
                 median, p90 = delays.get("median"), delays.get("p90")
                 line.append(f"{fmt(median, 2)} / {fmt(p90, 2)}" if median is not None else DASH)
+            line += [fmt(found.part.coverage_95.get(target), 3) for target in TARGETS]
             body.append(line)
     if not body:
         return None

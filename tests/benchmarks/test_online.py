@@ -118,13 +118,17 @@ class _LastSample(BaseEstimator):
     name = "last-sample"
     stream_modes = ("exact", "stateful")
 
-    def __init__(self, *, fail: bool = False):
+    def __init__(self, *, fail: bool = False, sigma: float = 0.0):
         self.fail = fail
+        self.sigma = sigma  # its predictive sigma, the same everywhere; 0: it has none
 
     def predict(self, X, return_std=False):
+        mean = as_array(X)[:, -1, : self.input_shape_.n_targets]
         if return_std:
-            raise NotImplementedError
-        return as_array(X)[:, -1, : self.input_shape_.n_targets]
+            if not self.sigma:
+                raise NotImplementedError
+            return mean, np.full(mean.shape, self.sigma)
+        return mean
 
     def _stream(self, mode):
         estimator = self
@@ -137,7 +141,8 @@ class _LastSample(BaseEstimator):
                     raise RuntimeError("no state to reset")
 
             def update(self, sample):
-                return Estimate(np.asarray(sample, np.float64)[: estimator.input_shape_.n_targets], None)
+                mean = np.asarray(sample, np.float64)[: estimator.input_shape_.n_targets]
+                return Estimate(mean, np.full(mean.shape, estimator.sigma) if estimator.sigma else None)
 
         return Stateful()
 
@@ -174,11 +179,28 @@ def _fitted(**params) -> _LastSample:
 
 def test_exact_dense_estimates_are_predict_on_every_window_and_nan_before_the_window_fills():
     test = _test_split()
-    dense = online_measure.dense_estimates(_fitted(), "exact", test)
-    assert np.isnan(dense[[0, 1, 14, 15], 0]).all()
+    dense, std = online_measure.dense_estimates(_fitted(), "exact", test)
+    assert np.isnan(dense[[0, 1, 14, 15], 0]).all() and std is None
     np.testing.assert_array_equal(dense[test.ends, 0], test.features[test.ends, 0])
-    stateful = online_measure.dense_estimates(_fitted(), "stateful", test)
+    stateful, std = online_measure.dense_estimates(_fitted(), "stateful", test)
     np.testing.assert_array_equal(stateful[:, 0], test.features[:, 0])  # it answers from the first sample
+    assert std is None
+
+
+@pytest.mark.parametrize("mode", ["exact", "stateful"])
+def test_the_online_coverage_counts_the_estimates_within_1_96_sigma(mode, monkeypatch):
+    """The estimate lags the label by 0.3 s: the error is the step (0, 1 or 2) for 9 samples after a
+    boundary and 0 elsewhere; a sigma of 0.6 covers an error of 1 (<= 1.18) but not one of 2."""
+    monkeypatch.setattr(online_measure, "TIMED_UPDATES", 6)
+    test = _test_split()
+    estimate, std = online_measure.dense_estimates(_fitted(sigma=0.6), mode, test)
+    assert np.array_equal(np.isnan(std), np.isnan(estimate))  # a sigma wherever there is an estimate
+    error = estimate[:, 0] - test.targets[:, 0]
+    expected = np.mean(np.abs(error[np.isfinite(error)]) <= 1.96 * 0.6)
+    assert 0 < expected < 1
+    result = online_measure.measure(_fitted(sigma=0.6), test)
+    assert result.by_mode[mode].coverage_95["slope"] == pytest.approx(expected)
+    assert online_measure.measure(_fitted(), test).by_mode[mode].coverage_95 == {"slope": None}
 
 
 def test_measure_reports_every_listed_mode_and_the_delays_of_a_known_lag(monkeypatch):

@@ -71,7 +71,11 @@ def test_the_online_table_has_a_line_for_every_mode_of_every_ranked_estimator():
     two_modes = _online(700.0)
     two_modes["modes"] = ["exact", "stateful"]
     two_modes["exact"] = {**two_modes["stateful"], "std": {"slope": 0.25, "compliance": 0.35}}
-    two_modes["stateful"] = {**two_modes["stateful"], "latency_us": {"p50": 35.0, "p99": 80.0}}
+    two_modes["stateful"] = {
+        **two_modes["stateful"],
+        "latency_us": {"p50": 35.0, "p99": 80.0},
+        "coverage_95": {"slope": 0.951, "compliance": None},
+    }
     title, (header, body) = tables.online_modes_table([_row("lstm"), _row("mlp")], _docs(lstm=two_modes, mlp=None))
     assert title == "Online at window 30: every streaming mode on the same test walks"
     lines = [dict(zip(header, line)) for line in body]
@@ -80,6 +84,9 @@ def test_the_online_table_has_a_line_for_every_mode_of_every_ranked_estimator():
     assert (lines[0]["slope σ"], lines[1]["slope σ"]) == ("0.2500", "0.2000")
     assert lines[1]["update p50 / p99 (µs)"] == "35.0 / 80.0"
     assert lines[1]["compliance delay median / p90 (s)"] == "1.25 / 2.00"
+    # The coverage where the mode measured one; a dash for a mode without a sigma or an older run.
+    assert (lines[1]["slope cover 95 %"], lines[1]["compliance cover 95 %"]) == ("0.951", "–")
+    assert lines[0]["slope cover 95 %"] == "–"
     assert tables.online_modes_table([_row("mlp")], _docs(mlp=None)) is None  # runs made without online
 
 
