@@ -197,10 +197,11 @@ class BaseEstimator:
         if mode == "exact":
             return WindowStreamer(self, InputShape(*self.input_shape_))
         streamer = self._stream(mode)
-        if self.sigma_ is not None:
+        sigma = self._calibration()
+        if sigma is not None:
             from .stream import SigmaStreamer
 
-            return SigmaStreamer(streamer, self.sigma_)  # predict's calibration, a sample at a time
+            return SigmaStreamer(streamer, sigma)  # predict's calibration, a sample at a time
         return streamer
 
     def _stream(self, mode: str) -> Streamer:
@@ -210,9 +211,16 @@ class BaseEstimator:
     def _sigma(self, mean: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """The calibrated sigma of predictions ``mean`` (``base``: the estimator's own sigma), for
         ``predict(X, return_std=True)``; ``NotImplementedError`` for a model fitted without one."""
-        if self.sigma_ is None:
+        sigma = self._calibration()
+        if sigma is None:
             raise NotImplementedError(f"this {type(self).__name__} has no predictive sigma (it was fitted without one)")
-        return self.sigma_(mean, base)
+        return sigma(mean, base)
+
+    def _calibration(self) -> SigmaModel | None:
+        """``sigma_`` where it is a ``SigmaModel`` (a subclass may use the name for something of its own)."""
+        from .uncertainty import SigmaModel
+
+        return self.sigma_ if isinstance(self.sigma_, SigmaModel) else None
 
     def _check_fitted(self) -> None:
         if not self.fitted_:
@@ -233,8 +241,9 @@ class BaseEstimator:
         }
         if self.input_shape_ is not None:
             doc["input"] = dict(InputShape(*self.input_shape_)._asdict())
-        if self.sigma_ is not None:
-            doc["sigma"] = self.sigma_.to_document()
+        sigma = self._calibration()
+        if sigma is not None:
+            doc["sigma"] = sigma.to_document()
         # Strict JSON: a non-finite float (a loss that diverged) is written as null, never NaN.
         (folder / "estimator.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
         return folder
@@ -263,7 +272,11 @@ class BaseEstimator:
         if doc.get("sigma") is not None:
             from .uncertainty import SigmaModel
 
-            estimator.sigma_ = SigmaModel.from_document(doc["sigma"])
+            sigma = SigmaModel.from_document(doc["sigma"])
+            shape = estimator.input_shape_
+            if shape is not None and sigma.n_targets != shape.n_targets:
+                raise ValueError(f"estimator.json: sigma has {sigma.n_targets} target(s), the model {shape.n_targets}")
+            estimator.sigma_ = sigma
         estimator.fitted_ = True
         return estimator
 

@@ -165,6 +165,12 @@ def _check_declared_state(estimator: BaseEstimator) -> None:
     assert counting is None or (isinstance(counting, str) and counting), (
         f"n_params_counting must be None or a sentence, got {counting!r}"
     )
+    from .uncertainty import SigmaModel
+
+    sigma = estimator.sigma_
+    assert sigma is None or isinstance(sigma, SigmaModel), (
+        f"sigma_ is the calibrated sigma (estimators.uncertainty.SigmaModel) or None, got {type(sigma).__name__}"
+    )
 
 
 def check_init_stores_params(cls, make_data):

@@ -286,8 +286,8 @@ class EKF(BaseEstimator):
                     bias = np.mean(self._run(windows)[0][:, LOG_KP] - labels[:, LOG_KP])
                     self.stiffness_scale_ = float(np.clip(self.stiffness_scale_ * np.exp(bias), 0.2, 5.0))
         self.fitted_ = True
-        if val is not None:  # the posterior sigma, calibrated on validation walks
-            self.sigma_ = calibrate(val, self._posterior, windows=CALIBRATION_WINDOWS)
+        # The posterior sigma, calibrated on validation walks (without them, the raw posterior's).
+        self.sigma_ = None if val is None else calibrate(val, self._posterior, windows=CALIBRATION_WINDOWS)
         return self
 
     def _one_segment_windows(self, train: WindowSet, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -375,7 +375,7 @@ class EKF(BaseEstimator):
         mean, posterior = self._posterior(X)
         if not return_std:
             return mean
-        return mean, (posterior if self.sigma_ is None else self._sigma(mean, posterior))
+        return mean, (posterior if self._calibration() is None else self._sigma(mean, posterior))
 
     def _posterior(self, X: Windows) -> tuple[np.ndarray, np.ndarray]:
         """The filters' posterior means and sigmas, normalised, before calibration."""

@@ -19,9 +19,15 @@ are correlated, and the conformal guarantee wants the scale's windows independen
 Because the sigma depends only on the prediction (and the estimator's own sigma), it is available
 wherever the prediction is: in ``predict``, and in every streaming mode.
 
+Two caveats. The validation windows also chose the model (the networks' early stopping, MiniRocket's
+ridge penalty, the SVM's representation), so its errors there are a little smaller than on new
+walks, and the sigma a little narrow. And with fewer than ``MIN_HALF`` windows in either half of the
+walks (a tiny dataset) the halves are alternate windows of the same walks, which are not independent.
+
 A plugin can calibrate itself the same way: call ``calibrate(val, raw_predict)`` at the end of its
 ``fit``, keep the ``SigmaModel`` as ``sigma_`` (``BaseEstimator.save`` and ``load`` keep it), and
-return ``self._sigma(mean)`` from ``predict(X, return_std=True)``.
+return ``self._sigma(mean)`` from ``predict(X, return_std=True)`` (``self._sigma(mean, own)`` where
+``raw_predict`` returned its own sigma ``own``, which the model rescales).
 """
 
 from __future__ import annotations
@@ -66,7 +72,12 @@ class SigmaModel:
     def __call__(self, mean: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """The sigma ``(n, T)`` of predictions ``mean`` ``(n, T)`` (``base``: the estimator's own sigma)."""
         mean = np.asarray(mean, dtype=np.float64)
-        log_var = _log_variance(self.coef, self._phi(mean), _offset(base, mean.shape))
+        z = (np.minimum(np.maximum(mean, self.low), self.high) - self.center) / self.spread  # np.clip is slower
+        # Horner's form of w . (1, z, z^2), broadcast over the targets: a few microseconds for one
+        # sample, which every streaming update pays.
+        log_var = self.coef[:, 0] + z * (self.coef[:, 1] + z * self.coef[:, 2])
+        if base is not None:
+            log_var = log_var + _offset(base, mean.shape)
         return self.scale * np.exp(0.5 * log_var)
 
     def _phi(self, mean: np.ndarray) -> np.ndarray:
@@ -87,14 +98,18 @@ class SigmaModel:
             n_windows = int(doc["n_windows"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"estimator.json: sigma is not a calibrated sigma model ({exc})") from None
-        n_targets = len(coef)
+        n_targets = len(coef) if coef.ndim == 2 else -1
         if coef.shape != (n_targets, 3) or any(v.shape != (n_targets,) for v in rows.values()):
             raise ValueError("estimator.json: sigma's arrays do not have one row per target")
         if not (np.isfinite(coef).all() and all(np.isfinite(v).all() for v in rows.values())):
             raise ValueError("estimator.json: sigma holds a non-finite number")
-        if (rows["spread"] <= 0).any() or (rows["scale"] <= 0).any():
-            raise ValueError("estimator.json: sigma's spread and scale must be positive")
+        if (rows["spread"] <= 0).any() or (rows["scale"] <= 0).any() or (rows["low"] > rows["high"]).any():
+            raise ValueError("estimator.json: sigma's spread and scale must be positive, and low <= high")
         return cls(coef=coef, n_windows=n_windows, **rows)
+
+    @property
+    def n_targets(self) -> int:
+        return len(self.coef)
 
 
 def calibrate(val: WindowSet, raw_predict: RawPredict, *, windows: int = CALIBRATION_WINDOWS) -> SigmaModel:
@@ -115,6 +130,18 @@ def fit_sigma(
         raise ValueError(f"calibration needs (n >= 2, targets) errors and predictions, got {error.shape}, {mean.shape}")
     if not (np.isfinite(error).all() and np.isfinite(mean).all()):
         raise ValueError("calibration needs finite errors and predictions")
+    usable = np.ones(len(error), dtype=bool)
+    if base is not None:
+        base = np.asarray(base, dtype=np.float64)
+        if base.shape != error.shape:
+            raise ValueError(f"the base sigma has shape {base.shape}, the errors {error.shape}")
+        # A window whose own sigma is not finite and positive (a filter's variance rounded below
+        # zero) says nothing about its scale: it is left out rather than poisoning the fit.
+        usable = (np.isfinite(base) & (base > 0)).all(axis=1)
+        if usable.sum() < 2:
+            raise ValueError("calibration needs at least two windows with a finite, positive base sigma")
+        error, mean, base = error[usable], mean[usable], base[usable]
+        groups = None if groups is None else np.asarray(groups)[usable]
     first, second = _halves(len(error), groups)
     center, spread = mean.mean(axis=0), mean.std(axis=0)
     spread = np.where(spread > 1e-9, spread, 1.0)
@@ -194,9 +221,10 @@ def _fit_log_variance(squared: np.ndarray, phi: np.ndarray, offset: np.ndarray) 
 
 
 def _conformal_scale(ratio: np.ndarray) -> float:
-    """The split-conformal ``LEVEL`` quantile of ``|error| / sigma`` over ``Z_LEVEL`` (1 for a set
-    that leaves it zero: every error exact)."""
+    """The split-conformal ``LEVEL`` quantile of ``|error| / sigma``, the ``ceil((n + 1) LEVEL)``-th
+    smallest of the ``n`` (the largest when that is beyond ``n``), over ``Z_LEVEL`` (1 for a set that
+    leaves it zero: every error exact)."""
     n = len(ratio)
-    level = min(1.0, math.ceil((n + 1) * LEVEL) / n)
-    q = float(np.quantile(ratio, level, method="higher"))
+    k = min(n, math.ceil((n + 1) * LEVEL))
+    q = float(np.partition(np.asarray(ratio, dtype=np.float64), k - 1)[k - 1])
     return q / Z_LEVEL if q > 0 else 1.0

@@ -235,14 +235,18 @@ def _online(estimator, test, label: str, label_source: str) -> tuple[OnlineResul
 
 
 def predict_with_sigma(estimator, X) -> tuple[np.ndarray, np.ndarray | None]:
-    """``predict(X, return_std=True)`` as float arrays; the sigma is ``None`` for an estimator that
-    has none (``NotImplementedError``), and so is one of the wrong shape (its metrics are null)."""
+    """``predict(X, return_std=True)`` as float arrays; the sigma is ``None`` (its metrics null) for an
+    estimator that has none: one that raises ``NotImplementedError``, whose ``predict`` takes no
+    ``return_std`` (``TypeError``; a plugin written before sigmas were asked for), that returns no
+    ``(mean, std)`` pair, or a sigma of another shape than the mean."""
     try:
-        mean, std = estimator.predict(X, return_std=True)
-    except NotImplementedError:
+        out = estimator.predict(X, return_std=True)
+    except (NotImplementedError, TypeError):
         return np.asarray(estimator.predict(X), dtype=np.float64), None
-    mean = np.asarray(mean, dtype=np.float64)
-    std = np.asarray(std, dtype=np.float64)
+    if not (isinstance(out, tuple) and len(out) == 2):
+        return np.asarray(out, dtype=np.float64), None
+    mean = np.asarray(out[0], dtype=np.float64)
+    std = np.asarray(out[1], dtype=np.float64)
     return mean, (std if std.shape == mean.shape else None)
 
 
@@ -256,7 +260,10 @@ def no_sigma(std: np.ndarray | None) -> str | None:
 
 
 #: Why the sigma metrics are null for an estimator without a sigma, or with one that is not usable.
-SIGMA_NONE = "the estimator gives no predictive sigma (predict(X, return_std=True) raised NotImplementedError)"
+SIGMA_NONE = (
+    "the estimator gives no predictive sigma (predict(X, return_std=True) raised NotImplementedError, or "
+    "gave no (mean, std) pair of the predictions' shape)"
+)
 SIGMA_INVALID = "the estimator's predictive sigma was not finite and positive on every test window"
 
 

@@ -171,6 +171,7 @@ def _document():
                 },
                 "std": {"slope": 0.2},
                 "std_by_time_since_boundary": {"edges_s": [0.0, 1.0], "slope": [0.3]},
+                "coverage_95": {"slope": 0.95},
             },
         },
     }
@@ -184,6 +185,9 @@ def test_a_run_document_reads_back_and_writes_the_same_keys_in_the_same_order():
     assert written == document and list(written) == list(document)
     assert [list(t) for t in written["trials"]] == [list(t) for t in document["trials"]]
     assert result.run_spec() == RunSpec(estimator="mlp", trials=2, seed=4, params={"lr": 0.01})
+    # A run written before the online coverage was measured reads back with none.
+    del document["online"]["exact"]["coverage_95"]
+    assert RunResult.from_document(document).online.by_mode["exact"].coverage_95 == {}
 
 
 def test_a_cell_record_leaves_out_what_its_status_does_not_have():

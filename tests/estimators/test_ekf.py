@@ -214,3 +214,25 @@ def test_a_whole_walk_streams_finite_estimates_with_bounded_weights_and_follows_
     streamer.reset()
     again = [streamer.update(sample) for sample in walk[:20]]
     assert all(np.array_equal(a.mean, b.mean) and np.array_equal(a.std, b.std) for a, b in zip(again, estimates))
+
+
+def test_the_calibrated_sigma_streams_as_predict_gives_it(streaming):
+    """predict's sigma is the calibration of the posterior; the stateful stream applies the same
+    calibration to its own posterior (equal to the window filter's without forgetting)."""
+    import math
+
+    from estimators.ekf_stream import EKFStreamer
+    from estimators.stream import SigmaStreamer
+    from estimators.uncertainty import SigmaModel
+
+    estimator, walk = streaming
+    assert isinstance(estimator.sigma_, SigmaModel)
+    mean, posterior = estimator._posterior(walk[None, :30])
+    assert np.array_equal(estimator.predict(walk[None, :30], return_std=True)[1], estimator.sigma_(mean, posterior))
+    streamer = SigmaStreamer(EKFStreamer(estimator, estimator.input_shape_, weight_memory=math.inf), estimator.sigma_)
+    streamer.reset()
+    out = [streamer.update(sample) for sample in walk[:30]]
+    for k in (1, 7, 30):
+        _, std = estimator.predict(walk[None, :k], return_std=True)
+        assert np.abs(out[k - 1].std - std[0]).max() < 1e-9
+    assert isinstance(estimator.stream("stateful"), SigmaStreamer)

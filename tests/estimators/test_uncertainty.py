@@ -123,3 +123,48 @@ def test_a_fitted_estimator_has_a_sigma_calibrated_on_validation_and_saves_it(tm
     (tmp_path / "model" / "estimator.json").write_text(json.dumps(document))
     with pytest.raises(NotImplementedError, match="no predictive sigma"):
         MLP.load(tmp_path / "model").predict(train.X, return_std=True)
+
+
+def test_the_conformal_quantile_is_the_ceil_n_plus_1_times_95_percent_th_smallest():
+    from estimators.uncertainty import Z_LEVEL, _conformal_scale
+
+    assert _conformal_scale(np.arange(1.0, 101.0)) == pytest.approx(96 / Z_LEVEL)  # ceil(101 * 0.95) = 96
+    assert _conformal_scale(np.arange(1.0, 1501.0)[::-1]) == pytest.approx(1426 / Z_LEVEL)
+    assert _conformal_scale(np.arange(1.0, 11.0)) == pytest.approx(10 / Z_LEVEL)  # ceil(11 * 0.95) = 11 > n
+    assert _conformal_scale(np.zeros(20)) == 1.0
+
+
+def test_windows_whose_own_sigma_is_not_finite_and_positive_are_left_out():
+    rng = np.random.default_rng(6)
+    error, mean, sigma = _errors(4_000, rng)
+    own = np.ones_like(mean)
+    own[::100] = np.nan
+    own[1::100] = 0.0
+    model = fit_sigma(error, mean, own)
+    assert np.isfinite(model.coef).all() and model.n_windows == 4_000 - 80
+    assert np.allclose(model(mean, np.ones_like(mean)), fit_sigma(error[own[:, 0] == 1], mean[own[:, 0] == 1])(mean))
+    with pytest.raises(ValueError, match="finite, positive base"):
+        fit_sigma(error[:10], mean[:10], np.full((10, 1), np.nan))
+
+
+def test_a_sigma_attribute_of_another_kind_is_not_taken_for_the_calibration(tmp_path):
+    """A plugin that kept something else under ``sigma_`` (a noise level) still saves and streams."""
+    train, val = make_data(window=5)
+    estimator = fit_estimator(MLP(**MLP.test_params()), train, val)
+    estimator.sigma_ = 0.3
+    with pytest.raises(NotImplementedError):
+        estimator.predict(train.X, return_std=True)
+    estimator.save(tmp_path / "model")
+    assert "sigma" not in json.loads((tmp_path / "model" / "estimator.json").read_text())
+
+
+def test_a_saved_sigma_for_another_number_of_targets_is_refused(tmp_path):
+    train, val = make_data(window=5)
+    estimator = fit_estimator(MLP(**MLP.test_params()), train, val)
+    estimator.save(tmp_path / "model")
+    path = tmp_path / "model" / "estimator.json"
+    document = json.loads(path.read_text())
+    document["sigma"] = {k: v[:1] if isinstance(v, list) else v for k, v in document["sigma"].items()}
+    path.write_text(json.dumps(document))
+    with pytest.raises(ValueError, match="sigma has 1 target"):
+        MLP.load(tmp_path / "model")
