@@ -52,6 +52,7 @@ SUITE = FolderKind(
     (
         "suite.json",
         "results.parquet",
+        "shifts.parquet",
         "cells/",
         "report.md",
         "report.html",

@@ -18,6 +18,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -373,18 +374,55 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
     schema), that the dataset's features for the run's feature group are the model's (names, order,
     groups), and that its test walks hold at least one window.
     """
-    from .data import select_features
-    from .run_folder import feature_difference, load_model, read_document
+    from .run_folder import read_document
 
     run_folder = Path(run_folder)
-    document = read_document(run_folder)
+    read_document(run_folder)  # a folder that is not a run is refused before anything else
     outputs.check_location(run_folder, "run folder")  # the result is written into it: check first
-    spec, scaling = document["spec"], document["scaling"]
-    cls = resolve_estimator(document["estimator"]["name"])
     manifest = verify(data)
     target = run_folder / f"eval-{manifest['hash'][:12]}.json"
     if target.is_symlink() or (target.exists() and not target.is_file()):
         raise ConfigError(f"{target} is a link or a folder, not a result walkbench wrote; move it away first")
+    opened = open_test(run_folder, data, manifest=manifest)
+    tested = test_model(opened)
+    result = EvalResult(str(run_folder), str(data), opened.data_hash, len(opened.test), tested.metrics, tested.notes)
+    jsonio.write(target, result.to_document())
+    return result.to_document()
+
+
+@dataclass(frozen=True)
+class OpenedTest:
+    """A run's saved model and the test windows of a dataset, z-scored with the run's statistics."""
+
+    estimator: Any
+    test: Any  # a WindowSet of TEST_WINDOWS evenly spaced test windows
+    label: str
+    data_hash: str
+    run_folder: Path
+
+
+@dataclass(frozen=True)
+class TestedModel:
+    """What a model did on test windows: its predictions, sigma (None: none), metrics and null notes."""
+
+    prediction: np.ndarray
+    std: np.ndarray | None
+    metrics: dict
+    notes: dict[str, str]
+
+
+def open_test(run_folder: Path, data: str | os.PathLike, *, manifest: dict | None = None) -> OpenedTest:
+    """The run's model and ``data``'s test windows, every check made before anything predicts: the
+    run's files, the dataset's checksums and schema (``manifest``: what ``verify(data)`` returned,
+    when the caller checked it already), that its features for the run's group are the model's
+    (names, order, groups), and that its test walks hold at least one window."""
+    from .data import select_features
+    from .run_folder import feature_difference, load_model, read_document
+
+    document = read_document(run_folder)
+    spec, scaling = document["spec"], document["scaling"]
+    cls = resolve_estimator(document["estimator"]["name"])
+    manifest = manifest if manifest is not None else verify(data)
     schema = select_features(manifest, spec["features"])
     difference = feature_difference(scaling.get("feature_schema") or scaling["features"], schema)
     if difference:
@@ -403,14 +441,18 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     if len(test) == 0:
         raise ConfigError(f"{data} has no test window of {spec['window']} samples (its test walks are shorter)")
-    prediction, std = predict_with_sigma(estimator, test.X)
+    return OpenedTest(estimator, test, selection["label"], str(manifest["hash"]), run_folder)
+
+
+def test_model(opened: OpenedTest, test=None) -> TestedModel:
+    """The opened model on its test windows (or on ``test``, the same windows changed: a sensor shift)."""
+    test = opened.test if test is None else test
+    prediction, std = predict_with_sigma(opened.estimator, test.X)
     if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
         raise ConfigError(
-            f"{run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
+            f"{opened.run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
             f"non-finite values: the model files are damaged"
         )
-    measured = _test_metrics(prediction, test, selection["label"], std)
-    notes = null_notes(measured, observability=unobservable(test, selection["label"]), sigma=no_sigma(std))
-    result = EvalResult(str(run_folder), str(data), splits.manifest["hash"], len(test), measured, notes)
-    jsonio.write(target, result.to_document())
-    return result.to_document()
+    measured = _test_metrics(prediction, test, opened.label, std)
+    notes = null_notes(measured, observability=unobservable(test, opened.label), sigma=no_sigma(std))
+    return TestedModel(prediction, std, measured, notes)

@@ -7,6 +7,8 @@
     [cells.windows]
     window = [15, 7, 3]         # three cells: windows[window=15], ...
     epochs = 20
+    [shifts.steep]              # every finished cell also tested on other walks or sensors
+    slope_max = 8.0             # (benchmarks.harness.shift)
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 
 from simulation.errors import ConfigError
 
+from .shift import Shift, parse_shifts
 from .spec import RunSpec, suite_flags
 
 SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
@@ -43,6 +46,8 @@ class Suite:
     description: str
     path: Path
     cells: tuple[Cell, ...]
+    #: The ``[shifts.NAME]`` tables: each finished cell is also tested on each (``harness.shift``).
+    shifts: tuple[Shift, ...] = ()
 
 
 def known_suites() -> list[str]:
@@ -88,7 +93,7 @@ def _check_table(path: Path, table: dict, where: str) -> dict:
                     raise ConfigError(f"{path}: {where}param.{pkey}: an empty list expands to no cell")
                 out[f"param.{pkey}"] = pvalue if isinstance(pvalue, list) else [pvalue]
             continue
-        if key in ("name", "description", "cells") and not where:
+        if key in ("name", "description", "cells", "shifts") and not where:
             continue
         if key not in KEYS:
             raise ConfigError(f"{path}: {where}unknown key {key!r}; expected one of {', '.join([*KEYS, 'param.KEY'])}")
@@ -151,6 +156,7 @@ def load(name_or_file: str) -> Suite:
         description=str(document.get("description", "")),
         path=path,
         cells=cells,
+        shifts=parse_shifts(path, document.get("shifts", {})),
     )
 
 

@@ -198,6 +198,12 @@ def run_suite(
     folder.mkdir(parents=True, exist_ok=True)
     jsonio.write(folder / "suite.json", suite_doc)
     results_table(folder, ordered).to_parquet(folder / RESULTS, index=False)
+    if suite.shifts:
+        from .shift_runner import run_shifts
+
+        run_shifts(
+            folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
+        )
     if stale:
         log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
     return folder

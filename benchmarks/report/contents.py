@@ -12,7 +12,7 @@ import pandas as pd
 from benchmarks.harness import metrics
 from benchmarks.harness import online as online_metrics
 
-from . import calibration, ranking, render, tables, thesis
+from . import calibration, ranking, render, robustness, tables, thesis
 from .aggregate import CellDocument, CellRow
 
 #: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
@@ -28,6 +28,7 @@ def document(
     rows: list[CellRow],
     docs: dict[str, CellDocument],
     drawn: list[tuple[Path, str]],
+    shifted: robustness.Matrix | None = None,
 ) -> render.Document:
     """The report of a suite: ``suite.json``'s document, the long-form results, the cell rows and
     documents made from them, and the figures drawn from them (files and captions)."""
@@ -38,10 +39,14 @@ def document(
         title=f"Report: {suite_doc['suite']}",
         banner=QUICK_BANNER if smoke_test else "",
         notes=[_stamp(suite_doc), _cost(results, suite_doc), _version_note(suite_doc)],
-        sections=_sections(rows, docs, smoke_test),
+        sections=_robustness_sections(shifted) + _sections(rows, docs, smoke_test),
         lists=[
             ("Estimators compared (computed from the numbers above)", compared),
             ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
+            (
+                "Robustness (computed from the matrix above)",
+                robustness.findings(shifted) if shifted is not None else [],
+            ),
             (
                 "The thesis's conclusions on our data (computed from the numbers above)",
                 (
@@ -63,6 +68,30 @@ def document(
         ),
         figures=drawn,
     )
+
+
+def _robustness_sections(shifted: robustness.Matrix | None) -> list[render.Section]:
+    """The robustness matrix's tables, first in a suite with shifts (none without)."""
+    if shifted is None or not shifted.ratios:
+        return []
+    return [
+        render.Section(
+            "Robustness: σ under each shift relative to the estimator's own in-distribution σ",
+            robustness.ratio_table(shifted),
+            "Each finished cell's selected model, tested on each shift's 2,000 test windows: new walks on other "
+            "ground (terrain) or the in-distribution test walks with changed sensors. The ratio of its test σ "
+            "there to its test σ in distribution, with a 95 % bootstrap interval over test windows (resampled "
+            "jointly for a sensor shift, independently for a terrain shift). Shifts: "
+            + "; ".join(f"{name}: {description}" for name, description, _ in shifted.shifts)
+            + ".",
+        ),
+        render.Section(
+            "Robustness: RMSE under each shift relative to in distribution",
+            robustness.rmse_table(shifted),
+            "As above for the RMSE, which also counts a bias the shift causes (σ does not): ground softer than "
+            "any the estimator was trained on can leave every estimate too stiff by the same amount.",
+        ),
+    ]
 
 
 def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bool) -> list[render.Section]:

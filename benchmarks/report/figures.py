@@ -28,9 +28,11 @@ from . import (
     fig_histograms,
     fig_labels,
     fig_reliability,
+    fig_robustness,
     fig_scales,
     fig_sweep,
     fig_validation,
+    robustness,
     thesis,
 )
 from .aggregate import BoundarySeries, CellDocument, CellRow
@@ -178,6 +180,17 @@ def _histograms(
                 )
             )
     return out
+
+
+def robustness_figure(folder: Path, m: robustness.Matrix) -> tuple[Path, str]:
+    """The robustness heat map, with its caption."""
+    path = fig_robustness.heatmap_figure(folder / "robustness.png", m)
+    return (
+        path,
+        "Each estimator's test σ under each shift over its own in-distribution σ (the selected trial's model, on "
+        "2,000 test windows of the shifted walks or sensors); rows best first in distribution. Red: worse under "
+        "the shift; blue: better (a terrain shift's walks have other labels, so σ can fall).",
+    )
 
 
 def _reliability(folder: Path, panels: list[tuple[str, CellRow]], window: int) -> list[tuple[Path, str]]:

@@ -16,11 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.harness import suite_files
+from benchmarks.harness.shift_runner import SHIFTS_TABLE
 from benchmarks.harness.suite_files import RESULTS
 from simulation.errors import ConfigError
 from simulation.vocabulary import PROFILES
 
-from . import aggregate, contents, fig_labels, figures, online, render
+from . import aggregate, contents, fig_labels, figures, online, render, robustness
 
 QUICK_BANNER = contents.QUICK_BANNER
 
@@ -71,8 +72,11 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     since = online.since_boundary_series(fig_labels.online_lines(rows), docs)
     # A quick profile is a smoke test: its figures leave the thesis's published numbers out, as its text does.
     with_thesis = suite_doc.get("profile") != "quick"
+    shifted = robustness.matrix(folder, rows, docs)
     drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since, with_thesis=with_thesis)
-    content = contents.document(suite_doc, results, rows, docs, drawn)
+    if shifted is not None and shifted.ratios:
+        drawn.insert(0, figures.robustness_figure(folder / "figures", shifted))
+    content = contents.document(suite_doc, results, rows, docs, drawn, shifted)
     md_path.write_text(render.markdown(content))
     html_path.write_text(render.html_page(content, suite_doc["suite"]))
     stamp_path.write_text(inputs)
@@ -82,6 +86,8 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
 def _inputs_digest(folder: Path, suite_doc: dict[str, Any]) -> str:
     """What a report is made from: the results table, the suite document and the report package's code."""
     digest = hashlib.sha256((folder / RESULTS).read_bytes())
+    if (folder / SHIFTS_TABLE).is_file():
+        digest.update((folder / SHIFTS_TABLE).read_bytes())
     cells = [{k: c.get(k) for k in ("name", "key", "status", "reason", "error")} for c in suite_doc["cells"]]
     digest.update(
         json.dumps(

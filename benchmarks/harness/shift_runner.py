@@ -1,0 +1,157 @@
+"""A suite's shifts: every finished cell's saved model tested on every shift, cached, into ``shifts.parquet``.
+
+For each shift (``benchmarks.harness.shift``) and each finished cell, the model the cell selected is
+tested on the shift's test windows, 2,000 evenly spaced as in a run: a terrain shift's own walks
+(made or reused once per shift), or the suite's test walks with the sensors changed. Each test is
+written into the cell's folder, ``shifts/<key>.json`` (metrics, null notes, what it tested on) and
+``shifts/<key>.parquet`` (one row a window: truth, prediction and sigma per target), under a key
+of the shift's spec and the tested data's hash; a rerun reuses a test whose parquet still matches
+the checksum its JSON records, and tests again otherwise. The suite's ``shifts.parquet`` is the
+long-form table of them all: one row per cell x shift x target x metric.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from simulation import jsonio
+from simulation.dataset import load_manifest
+
+from .records import CellRecord
+from .runner import open_test, test_model
+from .shift import Shift, apply_sensors, terrain_dataset
+
+#: The suite folder's table of every shifted test.
+SHIFTS_TABLE = "shifts.parquet"
+#: A cell folder's subfolder of its shifted tests.
+SHIFTS_DIR = "shifts"
+
+
+def run_shifts(
+    folder: Path,
+    shifts: tuple[Shift, ...],
+    records: list[CellRecord],
+    *,
+    profile: str,
+    dataset: Path,
+    jobs: int = 1,
+    progress: bool = False,
+    log: Callable[..., object] = print,
+) -> Path:
+    """Test every finished cell of ``records`` on every shift; write and return ``shifts.parquet``."""
+    data_for = {}
+    for shift in shifts:
+        data_for[shift.name] = (
+            terrain_dataset(shift, profile, jobs=jobs, progress=progress) if shift.terrain else dataset
+        )
+    rows = []
+    finished = [r for r in records if r.status == "ok"]
+    tested = reused = 0
+    for record in finished:
+        run_folder = folder / "cells" / record.key / "run"
+        for shift in shifts:
+            data = data_for[shift.name]
+            key, document, was_cached = _shifted_test(run_folder, shift, data)
+            tested += not was_cached
+            reused += was_cached
+            rows += _rows(record, shift, key, document)
+    log(f"shifts: {len(shifts)} shift(s) x {len(finished)} cell(s): {tested} tested, {reused} reused")
+    path = folder / SHIFTS_TABLE
+    pd.DataFrame(rows, columns=COLUMNS).to_parquet(path, index=False)
+    return path
+
+
+#: ``shifts.parquet``'s columns; ``cell_key`` and ``key`` name the test's files,
+#: ``cells/<cell_key>/shifts/<key>.parquet``.
+COLUMNS = [
+    "cell", "cell_key", "key", "estimator", "window", "shift", "description", "terrain", "target", "metric", "value"
+]  # fmt: skip
+
+
+def _rows(record: CellRecord, shift: Shift, key: str, document: dict) -> list[dict]:
+    spec = record.spec
+    base = {
+        "cell": record.name,
+        "cell_key": record.key,
+        "key": key,
+        "estimator": spec.get("estimator"),
+        "window": spec.get("window"),
+        "shift": shift.name,
+        "description": shift.describe(),
+        "terrain": shift.terrain,
+    }
+    out = []
+    for target, values in document["test"].items():
+        for metric, value in values.items():
+            out.append({**base, "target": target, "metric": metric, "value": np.nan if value is None else value})
+    return out
+
+
+def _shifted_test(run_folder: Path, shift: Shift, data: Path) -> tuple[str, dict, bool]:
+    """The shifted test's key and document, and whether it was reused from the cell folder (when
+    its files check out)."""
+    data_hash = str(load_manifest(data)["hash"])
+    place = run_folder.parent / SHIFTS_DIR
+    key = shift.key(data_hash)
+    doc_path, table_path = place / f"{key}.json", place / f"{key}.parquet"
+    cached = _cached(doc_path, table_path)
+    if cached is not None:
+        return key, cached, True
+    opened = open_test(run_folder, data)
+    test = apply_sensors(opened.test, shift)
+    result = test_model(opened, test)
+    frame = _frame(test, result.prediction, result.std)
+    place.mkdir(parents=True, exist_ok=True)
+    frame.to_parquet(table_path, index=False)
+    document = {
+        "shift": shift.to_dict(),
+        "data": str(data),
+        "data_hash": data_hash,
+        "n_test": len(test),
+        "test": result.metrics,
+        "notes": result.notes,
+        "predictions_sha256": _sha256(table_path),
+    }
+    jsonio.write(doc_path, document)
+    return key, json.loads(doc_path.read_text()), False
+
+
+def _cached(doc_path: Path, table_path: Path) -> dict | None:
+    """A shifted test written before, if its JSON reads and its parquet has the checksum it records."""
+    if not (doc_path.is_file() and table_path.is_file()):
+        return None
+    try:
+        document = json.loads(doc_path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if not isinstance(document, dict) or document.get("predictions_sha256") != _sha256(table_path):
+        return None
+    return document if isinstance(document.get("test"), dict) else None
+
+
+def _frame(test, prediction: np.ndarray, std: np.ndarray | None) -> pd.DataFrame:
+    columns = {"episode": test.meta["episode"][test.ends], "boundary_dist": test.meta["boundary_dist"][test.ends]}
+    for k, name in enumerate(test.target_names):
+        columns[f"{name}_true"] = test.y[:, k].astype(np.float64)
+        columns[f"{name}_pred"] = prediction[:, k]
+        if std is not None:
+            columns[f"{name}_std"] = std[:, k]
+    return pd.DataFrame(columns)
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def shifted_predictions(folder: Path, cell_key: str, key: str) -> pd.DataFrame | None:
+    """A cell's test predictions under a shift (the keys of its ``shifts.parquet`` rows), for the
+    report's intervals; None when the files are missing or do not match their checksum."""
+    place = Path(folder) / "cells" / cell_key / SHIFTS_DIR
+    doc_path, table_path = place / f"{key}.json", place / f"{key}.parquet"
+    return pd.read_parquet(table_path) if _cached(doc_path, table_path) is not None else None

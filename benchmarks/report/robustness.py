@@ -1,0 +1,160 @@
+"""The robustness matrix: each estimator's test σ under each shift relative to its in-distribution σ.
+
+Reads a suite folder's ``shifts.parquet`` (``benchmarks.harness.shift_runner``) and, for the
+intervals, the per-window predictions of each cell's in-distribution test and shifted tests. A
+ratio's 95 % interval is a percentile bootstrap over test windows: resampled jointly for a sensor
+shift (the same windows, changed sensors) and independently for a terrain shift (other walks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.harness.shift_runner import SHIFTS_TABLE, shifted_predictions
+from simulation.vocabulary import TARGETS
+
+from .aggregate import CellDocument, CellRow
+from .tables import DASH, Table
+
+N_RESAMPLES = 2000
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class Ratio:
+    """σ under a shift over σ in distribution, one estimator and target, with its 95 % interval;
+    ``rmse_ratio`` the same for the RMSE (which counts a bias the shift causes, where σ does not)."""
+
+    ratio: float
+    lo: float
+    hi: float
+    rmse_ratio: float
+
+
+@dataclass(frozen=True)
+class Matrix:
+    """Entries (rank order) x shifts (suite order) x targets; ``blind``: entries that read no sensor."""
+
+    entries: list[str]
+    shifts: list[tuple[str, str, bool]]  # name, description, terrain
+    ratios: dict[tuple[str, str, str], Ratio]  # (entry, shift, target)
+    blind: set[str]
+
+
+def _errors(frame: pd.DataFrame, target: str) -> np.ndarray:
+    return (frame[f"{target}_pred"] - frame[f"{target}_true"]).to_numpy(np.float64)
+
+
+def ratio_interval(shifted: np.ndarray, base: np.ndarray, *, paired: bool, seed: int = 0) -> Ratio:
+    """σ(shifted) / σ(base) with a percentile bootstrap interval (see the module's docstring)."""
+    if shifted.size < 2 or base.size < 2 or base.std() == 0:
+        return Ratio(NAN, NAN, NAN, NAN)
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, shifted.size, size=(N_RESAMPLES, shifted.size))
+    b = a if paired and shifted.size == base.size else rng.integers(0, base.size, size=(N_RESAMPLES, base.size))
+    ratios = shifted[a].std(axis=1) / base[b].std(axis=1)
+    rmse = float(np.sqrt(np.mean(shifted**2)) / np.sqrt(np.mean(base**2)))
+    lo, hi = np.quantile(ratios, [0.025, 0.975])
+    return Ratio(float(shifted.std() / base.std()), float(lo), float(hi), rmse)
+
+
+def matrix(folder: Path, rows: list[CellRow], docs: dict[str, CellDocument]) -> Matrix | None:
+    """The robustness matrix of a suite folder; None without ``shifts.parquet``."""
+    path = Path(folder) / SHIFTS_TABLE
+    if not path.is_file():
+        return None
+    table = pd.read_parquet(path)
+    finished = {r.cell: r for r in rows if r.ok and r.cell in docs}
+    order = sorted(finished.values(), key=lambda r: np.mean([r.errors[t].std for t in r.errors]))
+    shifts = list(dict.fromkeys(zip(table["shift"], table["description"], table["terrain"])))
+    keys = table.drop_duplicates(["cell", "shift"]).set_index(["cell", "shift"])
+    ratios = {}
+    for row in order:
+        base = docs[row.cell].predictions
+        for name, _, terrain in shifts:
+            if (row.cell, name) not in keys.index:
+                continue
+            found = keys.loc[(row.cell, name)]
+            frame = shifted_predictions(folder, str(found["cell_key"]), str(found["key"]))
+            if frame is None:
+                continue
+            for target in row.errors:
+                ratios[(str(row.entry), name, target)] = ratio_interval(
+                    _errors(frame, target), _errors(base, target), paired=not terrain
+                )
+    blind = {
+        str(r.entry)
+        for r in order
+        if "features" in (docs[r.cell].metrics.get("estimator") or {}).get("not_applicable", [])
+    }
+    return Matrix([str(r.entry) for r in order], [(n, d, bool(t)) for n, d, t in shifts], ratios, blind)
+
+
+def _not_applicable(doc: CellDocument) -> list[str]:
+    """The spec flags a cell's estimator ignores (``features`` for one that reads no sensor)."""
+    return list((doc.metrics.get("estimator") or {}).get("not_applicable") or [])
+
+
+def _cell(r: Ratio | None) -> str:
+    return DASH if r is None or not np.isfinite(r.ratio) else f"{r.ratio:.2f} [{r.lo:.2f}, {r.hi:.2f}]"
+
+
+def ratio_table(m: Matrix) -> Table:
+    """One line per entry: per shift and target, σ ratio [95 % interval]."""
+    return _table(m, "σ", _cell)
+
+
+def rmse_table(m: Matrix) -> Table:
+    """One line per entry: per shift and target, the RMSE ratio (a shift's bias shows here)."""
+    return _table(m, "RMSE", lambda r: DASH if r is None or not np.isfinite(r.rmse_ratio) else f"{r.rmse_ratio:.2f}")
+
+
+def _table(m: Matrix, what: str, cell: Callable[[Ratio | None], str]) -> Table:
+    header = ["estimator"] + [f"{name}: {target} {what} ×" for name, _, _ in m.shifts for target in TARGETS]
+    body = [
+        [entry] + [cell(m.ratios.get((entry, name, target))) for name, _, _ in m.shifts for target in TARGETS]
+        for entry in m.entries
+    ]
+    return header, body
+
+
+def findings(m: Matrix) -> list[str]:
+    """Per shift, the estimator that degrades least and the one that degrades most, by the mean over
+    its targets of the σ ratio for a sensor shift and of the RMSE ratio for a terrain shift (on ground
+    it never saw, an estimator's errors share a bias that σ leaves out); entries that read no sensor
+    are left out. For a sensor shift, also those whose intervals reach 1 or below on every target."""
+    out = []
+    for name, description, terrain in m.shifts:
+        scored = []
+        for entry in m.entries:
+            if entry in m.blind:
+                continue
+            values = [(t, m.ratios[(entry, name, t)]) for t in TARGETS if (entry, name, t) in m.ratios]
+            numbers = [v.rmse_ratio if terrain else v.ratio for _, v in values]
+            if values and all(np.isfinite(numbers)):
+                scored.append((float(np.mean(numbers)), entry, values))
+        if len(scored) < 2:
+            continue
+        scored.sort(key=lambda item: item[0])
+        (_, best, best_values), (_, worst, worst_values) = scored[0], scored[-1]
+        what = "RMSE" if terrain else "σ"
+        sentence = (
+            f"{description}: {best} degrades least ({what} {_ratios(best_values, terrain)}), "
+            f"{worst} most ({_ratios(worst_values, terrain)})"
+        )
+        unharmed = [e for _, e, values in scored if all(v.lo <= 1.0 for _, v in values)]
+        if unharmed and not terrain:
+            sentence += f"; no worse within the interval on either target: {', '.join(unharmed)}"
+        out.append(sentence + ".")
+    if m.blind:
+        out.append(f"Left out of these comparisons, as they read no sensor: {', '.join(sorted(m.blind))}.")
+    return out
+
+
+def _ratios(values: list[tuple[str, Ratio]], rmse: bool = False) -> str:
+    return ", ".join(f"{target} ×{v.rmse_ratio if rmse else v.ratio:.2f}" for target, v in values)

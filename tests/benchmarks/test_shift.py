@@ -1,0 +1,157 @@
+"""Shifts: their declaration in a suite, what they do to test windows, and the robustness matrix."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmarks.check import make_data
+from benchmarks.harness import suite as suite_module
+from benchmarks.harness.shift import Shift, apply_sensors, parse_shifts, terrain_config
+from benchmarks.report import robustness
+from simulation.dataset import make_config, split_sizes
+from simulation.errors import ConfigError
+
+HERE = Path("suite.toml")
+
+
+def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
+    suite = suite_module.load("robustness")
+    names = [s.name for s in suite.shifts]
+    assert names[:2] == ["steep", "soft"] and len(names) == 7
+    steep, soft = suite.shifts[:2]
+    assert steep.terrain and steep.slope_max == 8.0 and not steep.sensors
+    assert soft.stiffness == (500.0, 1000.0)
+    assert [s.describe() for s in suite.shifts[2:4]] == ["state noise 2 %", "state noise 10 %"]
+    assert suite.shifts[-1].dead == "r" and not suite.shifts[-1].terrain
+    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 8
+
+
+@pytest.mark.parametrize(
+    "table, needle",
+    [
+        ({"a": {}}, "changes nothing"),
+        ({"a": {"noise": 0.1, "colour": 1}}, "unknown key 'colour'"),
+        ({"a": {"noise": -0.1}}, "noise = -0.1"),
+        ({"a": {"noise": True}}, "expected a number"),
+        ({"a": {"slope_max": 50}}, "degrees in [0, 45)"),
+        ({"a": {"stiffness": [900, 500]}}, "0 < lo <= hi"),
+        ({"a": {"stiffness": 500}}, "expected [lo, hi]"),
+        ({"a": {"noise": 0.1, "group": "legs"}}, "group = 'legs'"),
+        ({"a": {"dead": "x"}}, "dead = 'x'"),
+        ({"a": {"dead": "r", "seed": -1}}, "seed = -1"),
+        ({"a": 3}, "must be a table"),
+        ([1], "must be tables"),
+    ],
+)
+def test_a_bad_shift_is_one_line_naming_the_file_and_the_key(table, needle):
+    with pytest.raises(ConfigError, match="suite.toml") as caught:
+        parse_shifts(HERE, table)
+    assert needle in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_a_terrain_shift_makes_as_many_test_walks_as_the_profile_on_other_ground():
+    config = terrain_config(Shift("steep", slope_max=8.0), "paper")
+    assert split_sizes(config) == {"train": 1, "val": 1, "test": split_sizes(make_config("paper"))["test"]}
+    assert config.sim.terrain.slope_max == 8.0 and config.seconds == make_config("paper").seconds
+    assert config.seed != make_config("paper").seed  # no walk repeats a training walk
+    soft = terrain_config(Shift("soft", stiffness=(500.0, 1000.0)), "quick")
+    assert soft.sim.terrain.stiffness == (500.0, 1000.0) and soft.sim.terrain.slope_max == 5.0
+
+
+def test_sensor_noise_touches_only_its_group_at_its_level_and_is_the_same_every_time():
+    _, val = make_data(window=5)
+    test = val.evenly_spaced(50)
+    noisy = apply_sensors(test, Shift("n", noise=0.1, group="forces"))
+    groups = np.array([f["group"] for f in test.schema])
+    change = noisy.features - test.features
+    assert np.array_equal(noisy.ends, test.ends) and np.all(change[:, groups == "state"] == 0)
+    assert abs(change[:, groups == "forces"].std() - 0.1) < 0.01
+    again = apply_sensors(test, Shift("n", noise=0.1, group="forces"))
+    other = apply_sensors(test, Shift("m", noise=0.1, group="forces"))
+    assert np.array_equal(again.features, noisy.features) and not np.array_equal(other.features, noisy.features)
+    assert apply_sensors(test, Shift("t", slope_max=8.0)) is test  # a terrain shift leaves the sensors alone
+
+
+def test_a_dead_force_sensor_reads_zero_newtons_on_its_foot_only():
+    _, val = make_data(window=5)
+    dead = apply_sensors(val, Shift("d", dead="l"))
+    names = val.feature_names
+    left = [i for i, n in enumerate(names) if n.startswith("l_foot_force")]
+    others = [i for i in range(len(names)) if i not in left]
+    physical = dead.features[:, left] * val.feature_std[left] + val.feature_mean[left]
+    assert left and np.allclose(physical, 0.0, atol=1e-3)
+    assert np.array_equal(dead.features[:, others], val.features[:, others])
+
+
+def test_a_shift_on_features_the_model_does_not_read_is_refused():
+    _, val = make_data(window=5, features="state")
+    with pytest.raises(ConfigError, match="no force feature"):
+        apply_sensors(val, Shift("d", dead="r"))
+    with pytest.raises(ConfigError, match="no forces feature"):
+        apply_sensors(val, Shift("n", noise=0.1, group="forces"))
+
+
+def test_a_ratio_interval_is_paired_for_the_same_windows_and_holds_the_true_ratio():
+    rng = np.random.default_rng(0)
+    base = rng.standard_normal(2000)
+    scaled = robustness.ratio_interval(1.5 * base, base, paired=True)
+    assert scaled.ratio == pytest.approx(1.5) and scaled.lo == pytest.approx(1.5) and scaled.hi == pytest.approx(1.5)
+    other = robustness.ratio_interval(1.5 * rng.standard_normal(2000), base, paired=False)
+    assert other.lo < 1.5 < other.hi and other.hi - other.lo > 0.05
+    biased = robustness.ratio_interval(base + 2.0, base, paired=True)
+    assert biased.ratio == pytest.approx(1.0) and biased.rmse_ratio > 2  # a bias σ leaves out
+
+
+def test_the_findings_rank_sensor_shifts_by_sigma_and_terrain_shifts_by_rmse():
+    r = robustness.Ratio
+    m = robustness.Matrix(
+        entries=["lstm", "svm", "mean"],
+        shifts=[("noise", "forces noise 10 %", False), ("soft", "stiffness 500–1000 N/m", True)],
+        ratios={
+            ("lstm", "noise", "slope"): r(1.02, 0.99, 1.05, 1.1),
+            ("lstm", "noise", "compliance"): r(1.05, 0.98, 1.1, 1.1),
+            ("svm", "noise", "slope"): r(1.8, 1.6, 2.0, 1.9),
+            ("svm", "noise", "compliance"): r(1.9, 1.7, 2.1, 2.0),
+            ("mean", "noise", "slope"): r(1.0, 1.0, 1.0, 1.0),
+            ("lstm", "soft", "slope"): r(0.5, 0.4, 0.6, 3.0),  # a smaller σ, a large bias
+            ("lstm", "soft", "compliance"): r(0.5, 0.4, 0.6, 3.0),
+            ("svm", "soft", "slope"): r(0.9, 0.8, 1.0, 1.2),
+            ("svm", "soft", "compliance"): r(0.9, 0.8, 1.0, 1.2),
+        },
+        blind={"mean"},
+    )
+    found = robustness.findings(m)
+    assert found[0].startswith("forces noise 10 %: lstm degrades least (σ slope ×1.02, compliance ×1.05), svm most")
+    assert found[0].endswith("no worse within the interval on either target: lstm.")
+    assert found[1].startswith("stiffness 500–1000 N/m: svm degrades least (RMSE slope ×1.20")
+    assert found[2] == "Left out of these comparisons, as they read no sensor: mean."
+    header, body = robustness.ratio_table(m)
+    assert header[1] == "noise: slope σ ×" and body[0][1] == "1.02 [0.99, 1.05]"
+
+
+def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_dataset):
+    """End to end on the tiny dataset: two estimators, a sensor shift; a rerun reuses the tests."""
+    from benchmarks.harness.shift_runner import SHIFTS_TABLE
+    from benchmarks.harness.suite_runner import run_suite
+    from benchmarks.report.report import write_report
+
+    suite_file = tmp_path / "shifted.toml"
+    suite_file.write_text(
+        'name = "shifted"\nwindow = 5\ntrials = 1\n'
+        '[cells.mlp]\nestimator = "mlp"\nwidth = 8\nepochs = 1\nparam.batches_per_epoch = 4\n'
+        '[cells.mean]\nestimator = "mean"\n'
+        '[shifts.forces]\nnoise = 0.5\ngroup = "forces"\n'
+    )
+    lines = []
+    folder = run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    table = pd.read_parquet(folder / SHIFTS_TABLE)
+    assert set(table["estimator"]) == {"mlp", "mean"} and set(table["shift"]) == {"forces"}
+    std = table[(table.metric == "std") & (table.target == "slope")].set_index("estimator")["value"]
+    assert std["mlp"] > 0 and "1 shift(s) x 2 cell(s): 2 tested, 0 reused" in lines[-1]
+    run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    assert "2 tested" not in lines[-1] and "0 tested, 2 reused" in lines[-1]
+    md, _ = write_report(folder)
+    text = md.read_text()
+    assert "## Robustness: σ under each shift" in text and (folder / "figures" / "robustness.png").is_file()
