@@ -377,8 +377,9 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
     from .run_folder import read_document
 
     run_folder = Path(run_folder)
-    read_document(run_folder)  # a folder that is not a run is refused before anything else
+    document = read_document(run_folder)  # a folder that is not a run is refused before anything else
     outputs.check_location(run_folder, "run folder")  # the result is written into it: check first
+    resolve_estimator(document["estimator"]["name"])  # an estimator no longer installed: said before the data
     manifest = verify(data)
     target = run_folder / f"eval-{manifest['hash'][:12]}.json"
     if target.is_symlink() or (target.exists() and not target.is_file()):

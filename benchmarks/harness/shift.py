@@ -10,8 +10,12 @@ A suite's ``[shifts.NAME]`` tables declare them; each is one of two kinds, or bo
   training walk.
 - **sensor**: the same test windows as the in-distribution test, with the sensors changed at test
   time: ``noise`` (a fraction of each feature's training sigma: Gaussian noise of that sigma added
-  to the z-scored features of ``group``, ``state``, ``forces`` or ``all``), and/or ``dead`` (``"r"``
-  or ``"l"``: that foot's force features read zero newtons).
+  to the z-scored features of ``group``, ``state``, ``forces`` or ``all``; a feature constant in
+  training, z-scored with a sigma of 1, gets noise of that size in its own unit), and/or ``dead``
+  (``"r"`` or ``"l"``: that foot's force features read zero newtons).
+
+Terrain walks come from the suite's profile even when the suite trains on a dataset of its own
+(``--data``).
 
 The model reads the shifted features z-scored with its own training statistics, as ``bench eval``
 does. Noise is drawn from ``seed`` (default 0) and the shift's name, so a shift is the same on every
@@ -31,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from estimators.windows import WindowSet
-from simulation.dataset import generate, make_config, split_sizes, validate_config
+from simulation.dataset import MAX_STIFFNESS, generate, make_config, split_sizes, validate_config
 from simulation.errors import ConfigError
 from simulation.vocabulary import FEATURE_GROUPS
 
@@ -70,8 +74,9 @@ class Shift:
         return {**dataclasses.asdict(self), "stiffness": None if self.stiffness is None else list(self.stiffness)}
 
     def key(self, data_hash: str) -> str:
-        """The cache key of this shift's test of a model: its spec and the data it tests on."""
-        text = json.dumps({"shift": self.to_dict(), "data": data_hash}, sort_keys=True)
+        """The cache key of this shift's test of a model: its spec, the data it tests on and the code
+        that shifts and tests (the model itself is its cell's: a new model is a new cell folder)."""
+        text = json.dumps({"shift": self.to_dict(), "data": data_hash, "code": shift_code()}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def describe(self) -> str:
@@ -86,6 +91,14 @@ class Shift:
         if self.dead is not None:
             parts.append(f"dead {'right' if self.dead == 'r' else 'left'} force sensor")
         return ", ".join(parts)
+
+
+def shift_code() -> str:
+    """A digest of the code that shifts test windows and tests models on them."""
+    digest = hashlib.sha256()
+    for name in ("shift.py", "shift_runner.py"):
+        digest.update((Path(__file__).parent / name).read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def parse_shifts(path: Path, table: Any) -> tuple[Shift, ...]:
@@ -123,8 +136,8 @@ def _value(where: str, key: str, value: Any) -> Any:
         if not (isinstance(value, list) and len(value) == 2):
             raise ConfigError(f"{where}.stiffness = {value!r}: expected [lo, hi] in N/m")
         lo, hi = number(value[0]), number(value[1])
-        if not 0 < lo <= hi:
-            raise ConfigError(f"{where}.stiffness = {value!r}: expected 0 < lo <= hi (N/m)")
+        if not 0 < lo <= hi <= MAX_STIFFNESS:
+            raise ConfigError(f"{where}.stiffness = {value!r}: expected 0 < lo <= hi <= {MAX_STIFFNESS:g} (N/m)")
         return (lo, hi)
     if key == "noise":
         noise = number(value)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from simulation import jsonio
-from simulation.dataset import load_manifest
+from simulation.dataset import verify
 
 from .records import CellRecord
 from .runner import open_test, test_model
@@ -44,24 +44,37 @@ def run_shifts(
     progress: bool = False,
     log: Callable[..., object] = print,
 ) -> Path:
-    """Test every finished cell of ``records`` on every shift; write and return ``shifts.parquet``."""
-    data_for = {}
-    for shift in shifts:
-        data_for[shift.name] = (
-            terrain_dataset(shift, profile, jobs=jobs, progress=progress) if shift.terrain else dataset
-        )
+    """Test every finished cell of ``records`` on every shift; write and return ``shifts.parquet``.
+
+    A test that cannot be made (a shift of features the cell's model does not read, an estimator that
+    fails on the shifted windows) is recorded with its reason in the table's ``note`` and the others
+    go on."""
+    data_for = {  # a terrain shift's walks made (or reused) once, before any test
+        s.name: terrain_dataset(s, profile, jobs=jobs, progress=progress) if s.terrain else dataset for s in shifts
+    }
+    manifests = {str(d): verify(d) for d in set(data_for.values())}  # each dataset checked once
     rows = []
     finished = [r for r in records if r.status == "ok"]
-    tested = reused = 0
+    tested = reused = failed = 0
     for record in finished:
         run_folder = folder / "cells" / record.key / "run"
         for shift in shifts:
             data = data_for[shift.name]
-            key, document, was_cached = _shifted_test(run_folder, shift, data)
+            try:
+                key, document, was_cached = _shifted_test(run_folder, shift, data, manifests[str(data)])
+            except Exception as exc:  # noqa: BLE001 - one test that fails is recorded, the others go on
+                failed += 1
+                note = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                log(f"  shift {shift.name} of cell {record.name}: {note}")
+                rows += _rows(record, shift, "", {"test": {}}, note)
+                continue
             tested += not was_cached
             reused += was_cached
             rows += _rows(record, shift, key, document)
-    log(f"shifts: {len(shifts)} shift(s) x {len(finished)} cell(s): {tested} tested, {reused} reused")
+    log(
+        f"shifts: {len(shifts)} shift(s) x {len(finished)} cell(s): {tested} tested, {reused} reused"
+        + (f", {failed} failed" if failed else "")
+    )
     path = folder / SHIFTS_TABLE
     pd.DataFrame(rows, columns=COLUMNS).to_parquet(path, index=False)
     return path
@@ -70,11 +83,14 @@ def run_shifts(
 #: ``shifts.parquet``'s columns; ``cell_key`` and ``key`` name the test's files,
 #: ``cells/<cell_key>/shifts/<key>.parquet``.
 COLUMNS = [
-    "cell", "cell_key", "key", "estimator", "window", "shift", "description", "terrain", "target", "metric", "value"
+    "cell", "cell_key", "key", "estimator", "window", "shift", "description", "terrain", "target", "metric", "value",
+    "note",
 ]  # fmt: skip
 
 
-def _rows(record: CellRecord, shift: Shift, key: str, document: dict) -> list[dict]:
+def _rows(record: CellRecord, shift: Shift, key: str, document: dict, note: str = "") -> list[dict]:
+    """The table's rows of one test: a row per target and metric (one row with the note, and no
+    value, for a test that could not be made)."""
     spec = record.spec
     base = {
         "cell": record.name,
@@ -89,21 +105,22 @@ def _rows(record: CellRecord, shift: Shift, key: str, document: dict) -> list[di
     out = []
     for target, values in document["test"].items():
         for metric, value in values.items():
-            out.append({**base, "target": target, "metric": metric, "value": np.nan if value is None else value})
-    return out
+            value = np.nan if value is None else value
+            out.append({**base, "target": target, "metric": metric, "value": value, "note": ""})
+    return out or [{**base, "target": "", "metric": "", "value": np.nan, "note": note}]
 
 
-def _shifted_test(run_folder: Path, shift: Shift, data: Path) -> tuple[str, dict, bool]:
+def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) -> tuple[str, dict, bool]:
     """The shifted test's key and document, and whether it was reused from the cell folder (when
-    its files check out)."""
-    data_hash = str(load_manifest(data)["hash"])
+    its files check out); ``manifest`` is ``verify(data)``'s."""
+    data_hash = str(manifest["hash"])
     place = run_folder.parent / SHIFTS_DIR
     key = shift.key(data_hash)
     doc_path, table_path = place / f"{key}.json", place / f"{key}.parquet"
     cached = _cached(doc_path, table_path)
     if cached is not None:
         return key, cached, True
-    opened = open_test(run_folder, data)
+    opened = open_test(run_folder, data, manifest=manifest)
     test = apply_sensors(opened.test, shift)
     result = test_model(opened, test)
     frame = _frame(test, result.prediction, result.std)

@@ -27,6 +27,8 @@ from . import suite as suite_module
 from .data import profile_dataset
 from .records import CellRecord, ResultRow, RunResult, result_rows
 from .runner import Figures, Skipped, check_window_fits_profile, estimator_params, resolve_estimator, run
+from .shift import terrain_config
+from .shift_runner import SHIFTS_TABLE, run_shifts
 from .spec import RunSpec
 from .suite import Suite
 from .suite_files import RESULTS
@@ -132,9 +134,12 @@ def run_suite(
     # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
     # interrupted suite's folder (cells only) is still recognised as walkbench's when it resumes.
     outputs.claim(folder, outputs.SUITE, "--out" if out else "the suite folder")
-    if data is None:
+    if data is None or any(shift.terrain for shift in suite.shifts):  # terrain shifts make walks of their own
         outputs.check_location(cache.dataset_cache(), "the dataset cache")
     validate_suite(suite, profile, data)
+    for shift in suite.shifts:
+        if shift.terrain:
+            terrain_config(shift, profile)  # ground no walk can be made on is refused now, not after training
     if address is not None:
         connect(address).close()  # a dead scheduler is one line now, not after the dataset is made
     folder.mkdir(parents=True, exist_ok=True)
@@ -197,10 +202,9 @@ def run_suite(
     }
     folder.mkdir(parents=True, exist_ok=True)
     jsonio.write(folder / "suite.json", suite_doc)
+    (folder / SHIFTS_TABLE).unlink(missing_ok=True)  # an earlier run's shifts never outlive its cells
     results_table(folder, ordered).to_parquet(folder / RESULTS, index=False)
     if suite.shifts:
-        from .shift_runner import run_shifts
-
         run_shifts(
             folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
         )

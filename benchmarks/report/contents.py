@@ -78,10 +78,12 @@ def _robustness_sections(shifted: robustness.Matrix | None) -> list[render.Secti
         render.Section(
             "Robustness: σ under each shift relative to the estimator's own in-distribution σ",
             robustness.ratio_table(shifted),
-            "Each finished cell's selected model, tested on each shift's 2,000 test windows: new walks on other "
+            "Each finished cell's selected model, tested on each shift's test windows (as many as in distribution, "
+            "evenly spaced): new walks on other "
             "ground (terrain) or the in-distribution test walks with changed sensors. The ratio of its test σ "
-            "there to its test σ in distribution, with a 95 % bootstrap interval over test windows (resampled "
-            "jointly for a sensor shift, independently for a terrain shift). Shifts: "
+            "there to its test σ in distribution, with a 95 % bootstrap interval over whole test walks (the same walks "
+            "for both sides of a sensor shift, each side's own for a terrain shift; none with fewer than "
+            f"{robustness.MIN_WALKS} walks). Shifts: "
             + "; ".join(f"{name}: {description}" for name, description, _ in shifted.shifts)
             + ".",
         ),

@@ -188,7 +188,7 @@ def robustness_figure(folder: Path, m: robustness.Matrix) -> tuple[Path, str]:
     return (
         path,
         "Each estimator's test σ under each shift over its own in-distribution σ (the selected trial's model, on "
-        "2,000 test windows of the shifted walks or sensors); rows best first in distribution. Red: worse under "
+        "the test windows of the shifted walks or sensors); rows best first in distribution. Red: worse under "
         "the shift; blue: better (a terrain shift's walks have other labels, so σ can fall).",
     )
 

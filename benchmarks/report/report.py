@@ -72,7 +72,7 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     since = online.since_boundary_series(fig_labels.online_lines(rows), docs)
     # A quick profile is a smoke test: its figures leave the thesis's published numbers out, as its text does.
     with_thesis = suite_doc.get("profile") != "quick"
-    shifted = robustness.matrix(folder, rows, docs)
+    shifted = robustness.matrix(folder, rows, docs, {c["name"]: c.get("key") for c in suite_doc["cells"]})
     drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since, with_thesis=with_thesis)
     if shifted is not None and shifted.ratios:
         drawn.insert(0, figures.robustness_figure(folder / "figures", shifted))

@@ -2,8 +2,9 @@
 
 Reads a suite folder's ``shifts.parquet`` (``benchmarks.harness.shift_runner``) and, for the
 intervals, the per-window predictions of each cell's in-distribution test and shifted tests. A
-ratio's 95 % interval is a percentile bootstrap over test windows: resampled jointly for a sensor
-shift (the same windows, changed sensors) and independently for a terrain shift (other walks).
+ratio's 95 % interval is a percentile bootstrap over whole test walks: the same walks drawn for both
+sides of a sensor shift (the same windows, changed sensors), each side's own for a terrain shift
+(other walks).
 """
 
 from __future__ import annotations
@@ -50,49 +51,94 @@ def _errors(frame: pd.DataFrame, target: str) -> np.ndarray:
     return (frame[f"{target}_pred"] - frame[f"{target}_true"]).to_numpy(np.float64)
 
 
-def ratio_interval(shifted: np.ndarray, base: np.ndarray, *, paired: bool, seed: int = 0) -> Ratio:
-    """σ(shifted) / σ(base) with a percentile bootstrap interval (see the module's docstring)."""
+def ratio_interval(
+    shifted: np.ndarray,
+    base: np.ndarray,
+    *,
+    paired: bool,
+    walks_shifted: np.ndarray | None = None,
+    walks_base: np.ndarray | None = None,
+    seed: int = 0,
+) -> Ratio:
+    """σ(shifted) / σ(base) with a percentile bootstrap interval over whole walks (windows of one
+    walk are correlated; resampling them one by one would give too narrow an interval): for a
+    ``paired`` test the same walks are drawn for both sides, otherwise each side's walks on their
+    own. ``walks_*``: each window's walk (None: every window a walk of its own). No interval with
+    fewer than ``MIN_WALKS`` walks on a side."""
     if shifted.size < 2 or base.size < 2 or base.std() == 0:
         return Ratio(NAN, NAN, NAN, NAN)
-    rng = np.random.default_rng(seed)
-    a = rng.integers(0, shifted.size, size=(N_RESAMPLES, shifted.size))
-    b = a if paired and shifted.size == base.size else rng.integers(0, base.size, size=(N_RESAMPLES, base.size))
-    ratios = shifted[a].std(axis=1) / base[b].std(axis=1)
+    ratio = float(shifted.std() / base.std())
     rmse = float(np.sqrt(np.mean(shifted**2)) / np.sqrt(np.mean(base**2)))
+    a = _moments(shifted, walks_shifted)
+    b = _moments(base, walks_base)
+    if min(len(a), len(b)) < MIN_WALKS or (paired and len(a) != len(b)):
+        return Ratio(ratio, NAN, NAN, rmse)
+    rng = np.random.default_rng(seed)
+    draw_a = rng.integers(0, len(a), size=(N_RESAMPLES, len(a)))
+    draw_b = draw_a if paired else rng.integers(0, len(b), size=(N_RESAMPLES, len(b)))
+    ratios = _std(a, draw_a) / _std(b, draw_b)
     lo, hi = np.quantile(ratios, [0.025, 0.975])
-    return Ratio(float(shifted.std() / base.std()), float(lo), float(hi), rmse)
+    return Ratio(ratio, float(lo), float(hi), rmse)
 
 
-def matrix(folder: Path, rows: list[CellRow], docs: dict[str, CellDocument]) -> Matrix | None:
-    """The robustness matrix of a suite folder; None without ``shifts.parquet``."""
+#: Fewest walks a side of a ratio needs for an interval.
+MIN_WALKS = 5
+
+
+def _moments(error: np.ndarray, walks: np.ndarray | None) -> np.ndarray:
+    """Per walk (in order of first appearance): count, sum and sum of squares of its errors, (W, 3)."""
+    if walks is None:
+        return np.stack([np.ones_like(error), error, error**2], axis=1)
+    _, index = np.unique(np.asarray(walks), return_inverse=True)
+    out = np.zeros((index.max() + 1, 3))
+    np.add.at(out, index, np.stack([np.ones_like(error), error, error**2], axis=1))
+    return out
+
+
+def _std(moments: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """The σ of the errors of each resample of walks ``draws`` (R, W) from per-walk ``moments``."""
+    total = moments[draws].sum(axis=1)  # (R, 3)
+    mean = total[:, 1] / total[:, 0]
+    return np.sqrt(np.maximum(total[:, 2] / total[:, 0] - mean**2, 0.0))
+
+
+def matrix(
+    folder: Path, rows: list[CellRow], docs: dict[str, CellDocument], cell_keys: dict[str, str]
+) -> Matrix | None:
+    """The robustness matrix of a suite folder; None without ``shifts.parquet``. ``cell_keys``: each
+    cell's key in ``suite.json`` (a row of the table from another run's cell is left out). An entry
+    is named as the ranking names it, or by its cell where two cells share that name."""
     path = Path(folder) / SHIFTS_TABLE
     if not path.is_file():
         return None
     table = pd.read_parquet(path)
-    finished = {r.cell: r for r in rows if r.ok and r.cell in docs}
-    order = sorted(finished.values(), key=lambda r: np.mean([r.errors[t].std for t in r.errors]))
+    table = table[table["cell_key"] == table["cell"].map(cell_keys)]
+    finished = [r for r in rows if r.ok and r.cell in docs]
+    order = sorted(finished, key=lambda r: np.mean([r.errors[t].std for t in r.errors]))
+    names = [str(r.entry) for r in order]
+    label = {r.cell: (str(r.entry) if names.count(str(r.entry)) == 1 else r.cell) for r in order}
     shifts = list(dict.fromkeys(zip(table["shift"], table["description"], table["terrain"])))
-    keys = table.drop_duplicates(["cell", "shift"]).set_index(["cell", "shift"])
+    tests = table[table["key"] != ""].drop_duplicates(["cell", "shift"]).set_index(["cell", "shift"])
     ratios = {}
     for row in order:
         base = docs[row.cell].predictions
         for name, _, terrain in shifts:
-            if (row.cell, name) not in keys.index:
+            if (row.cell, name) not in tests.index:
                 continue
-            found = keys.loc[(row.cell, name)]
+            found = tests.loc[(row.cell, name)]
             frame = shifted_predictions(folder, str(found["cell_key"]), str(found["key"]))
             if frame is None:
                 continue
             for target in row.errors:
-                ratios[(str(row.entry), name, target)] = ratio_interval(
-                    _errors(frame, target), _errors(base, target), paired=not terrain
+                ratios[(label[row.cell], name, target)] = ratio_interval(
+                    _errors(frame, target),
+                    _errors(base, target),
+                    paired=not terrain,
+                    walks_shifted=frame["episode"].to_numpy(),
+                    walks_base=base["episode"].to_numpy(),
                 )
-    blind = {
-        str(r.entry)
-        for r in order
-        if "features" in (docs[r.cell].metrics.get("estimator") or {}).get("not_applicable", [])
-    }
-    return Matrix([str(r.entry) for r in order], [(n, d, bool(t)) for n, d, t in shifts], ratios, blind)
+    blind = {label[r.cell] for r in order if "features" in _not_applicable(docs[r.cell])}
+    return Matrix([label[r.cell] for r in order], [(n, d, bool(t)) for n, d, t in shifts], ratios, blind)
 
 
 def _not_applicable(doc: CellDocument) -> list[str]:

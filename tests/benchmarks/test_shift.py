@@ -104,6 +104,21 @@ def test_a_ratio_interval_is_paired_for_the_same_windows_and_holds_the_true_rati
     assert biased.ratio == pytest.approx(1.0) and biased.rmse_ratio > 2  # a bias σ leaves out
 
 
+def test_the_interval_resamples_whole_walks_and_needs_five_of_them():
+    """Walks whose errors differ in level: resampling walks, not windows, widens the interval."""
+    rng = np.random.default_rng(1)
+    walks = np.repeat(np.arange(10), 200)
+    level = rng.uniform(0.5, 2.0, size=10)[walks]
+    base = rng.standard_normal(2000) * level
+    shifted = rng.standard_normal(2000) * level * 1.3
+    by_window = robustness.ratio_interval(shifted, base, paired=False)
+    by_walk = robustness.ratio_interval(shifted, base, paired=False, walks_shifted=walks, walks_base=walks)
+    assert by_walk.ratio == by_window.ratio and by_walk.lo <= 1.3 <= by_walk.hi
+    assert by_walk.hi - by_walk.lo > by_window.hi - by_window.lo
+    few = robustness.ratio_interval(shifted, base, paired=True, walks_shifted=walks % 4, walks_base=walks % 4)
+    assert np.isfinite(few.ratio) and np.isnan(few.lo) and np.isnan(few.hi)
+
+
 def test_the_findings_rank_sensor_shifts_by_sigma_and_terrain_shifts_by_rmse():
     r = robustness.Ratio
     m = robustness.Matrix(
@@ -155,3 +170,72 @@ def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_da
     md, _ = write_report(folder)
     text = md.read_text()
     assert "## Robustness: σ under each shift" in text and (folder / "figures" / "robustness.png").is_file()
+    # A damaged shifted test is tested again, not read.
+    damaged = next((folder / "cells").glob("*/shifts/*.parquet"))
+    damaged.write_bytes(b"not a parquet")
+    run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    assert "1 tested, 1 reused" in lines[-1] and pd.read_parquet(damaged).shape[0] > 0
+
+
+def test_a_shift_a_cell_cannot_take_is_recorded_with_its_reason_and_the_rest_go_on(tmp_path, tiny_dataset):
+    from benchmarks.harness.shift_runner import SHIFTS_TABLE
+    from benchmarks.harness.suite_runner import run_suite
+
+    suite_file = tmp_path / "state.toml"
+    suite_file.write_text(
+        'name = "state"\nwindow = 5\ntrials = 1\nestimator = "mean"\n'
+        '[cells.all]\n[cells.state]\nfeatures = "state"\n'
+        '[shifts.dead]\ndead = "r"\n'
+    )
+    lines = []
+    folder = run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    table = pd.read_parquet(folder / SHIFTS_TABLE)
+    failed = table[table["note"] != ""]
+    assert list(failed["cell"]) == ["state"] and "no force feature of the r foot" in failed["note"].iloc[0]
+    assert set(table[table["note"] == ""]["cell"]) == {"all"} and "1 failed" in lines[-1]
+
+
+def test_ground_no_walk_can_be_made_on_is_refused_before_any_training(tmp_path, tiny_dataset):
+    from benchmarks.harness.suite_runner import run_suite
+
+    suite_file = tmp_path / "hard.toml"
+    suite_file.write_text('name = "hard"\nestimator = "mean"\n[shifts.hard]\nslope_max = 8.0\n')
+    with pytest.raises(ConfigError, match="hard"):
+        parse_shifts(HERE, {"hard": {"stiffness": [500, 1e9]}})
+    # A window no walk of the profile holds is refused by the suite's own checks, before training.
+    suite_file.write_text('name = "hard"\nestimator = "mean"\nwindow = 100000\n[shifts.hard]\nslope_max = 8.0\n')
+    with pytest.raises(ConfigError):
+        run_suite(str(suite_file), profile="quick", out=tmp_path / "s")
+    assert not (tmp_path / "s" / "cells").exists()
+
+
+def test_two_cells_of_one_estimator_keep_their_own_rows_and_another_runs_cell_is_left_out(tmp_path):
+    """The matrix names an entry by its cell where two cells share the estimator's name; a row of
+    the table whose cell key is not the cell's in suite.json (an earlier run's) is not read."""
+    import hashlib
+    import json
+
+    from benchmarks.harness.shift_runner import SHIFTS_TABLE
+    from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
+
+    rng = np.random.default_rng(2)
+    frame = pd.DataFrame({"episode": np.repeat(np.arange(6), 50), "slope_true": np.zeros(300)})
+    rows, docs, table = [], {}, []
+    for cell, key, scale in (("a", "k1", 1.0), ("b", "k2", 2.0), ("b", "old", 9.0)):
+        shifted = frame.assign(slope_pred=rng.standard_normal(300) * scale * 1.5)
+        place = tmp_path / "cells" / key / "shifts"
+        place.mkdir(parents=True)
+        shifted.to_parquet(place / "s.parquet", index=False)
+        checksum = hashlib.sha256((place / "s.parquet").read_bytes()).hexdigest()
+        (place / "s.json").write_text(json.dumps({"test": {}, "predictions_sha256": checksum}))
+        table.append({"cell": cell, "cell_key": key, "key": "s", "shift": "n", "description": "noise",
+                      "terrain": False, "target": "slope", "metric": "std", "value": 0.0, "note": ""})  # fmt: skip
+        if key != "old":
+            errors = {"slope": TargetErrors(mean=0.0, std=scale)}
+            rows.append(CellRow(cell=cell, status="ok", estimator="lstm", window=30, errors=errors))
+            docs[cell] = CellDocument({}, frame.assign(slope_pred=rng.standard_normal(300) * scale))
+    pd.DataFrame(table).to_parquet(tmp_path / SHIFTS_TABLE, index=False)
+    m = robustness.matrix(tmp_path, rows, docs, {"a": "k1", "b": "k2"})
+    assert m.entries == ["a", "b"] and set(m.ratios) == {("a", "n", "slope"), ("b", "n", "slope")}
+    assert all(1.2 < r.ratio < 1.8 for r in m.ratios.values())  # not the old cell's 9-fold errors
+    assert robustness.matrix(tmp_path / "none", rows, docs, {}) is None  # no table: no matrix
