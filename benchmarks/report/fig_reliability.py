@@ -44,8 +44,9 @@ def reliability_figure(path: Path, panels: list[tuple[str, CellRow]], window: in
         ax.set_aspect("equal")
         if k % cols == 0:
             ax.set_ylabel("observed coverage")
-        if k >= n - cols:
+        if k >= n - cols:  # the lowest panel of its column: its ticks are shown, whichever row it is on
             ax.set_xlabel("nominal coverage")
+            ax.tick_params(labelbottom=True)
         if k == 0:
             ax.legend(fontsize=7, loc="upper left")
     for ax in axes.ravel()[n:]:
