@@ -15,7 +15,8 @@ in ``ignores``.
 
 Everything the harness reads from an estimator is declared on ``BaseEstimator`` below, with its
 default: ``name``, ``ignores``, ``trains_in_epochs``, ``n_params_counting``, ``fitted_``,
-``history_``, ``best_val_loss_``, ``n_params_``, ``param_names``, ``skip``, ``test_params`` /
+``history_``, ``best_val_loss_``, ``sigma_`` (the calibrated predictive sigma, ``estimators.uncertainty``),
+``n_params_``, ``param_names``, ``skip``, ``test_params`` /
 ``quick_params``; the harness fits through ``fit_estimator``, which passes ``progress`` only to a
 ``fit`` that takes it and records ``input_shape_``. Online use goes through ``stream(mode)``
 (``estimators.stream``): ``exact`` for every estimator, ``stateful`` where one has a recursive form;
