@@ -35,11 +35,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from .base import BaseEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
+from .base import PointEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
 from .params import in_range, one_of
 from .precision import PRECISIONS, resolve_precision, training_precision
 from .protocol import OPTIMIZERS, SCHEDULES, TrainingProtocol, Updater
-from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 #: Most threads ``threads`` may ask for (the run flag ``--threads`` has the same bound).
@@ -221,7 +220,7 @@ def evaluate(module: nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int = 2
     return float((sums / steps).sum())
 
 
-class TorchEstimator(BaseEstimator):
+class TorchEstimator(PointEstimator):
     """Shared fit / predict / save for the neural estimators; subclasses build the module."""
 
     trains_in_epochs = True
@@ -347,18 +346,13 @@ class TorchEstimator(BaseEstimator):
         self.device_ = str(device)
         self.precision_ = precision
         self.fitted_ = True
-        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
+        self._calibrate(val)
         return self
 
     @property
     def n_params_(self) -> int | None:
         module = getattr(self, "module_", None)
         return None if module is None else count_parameters(module)
-
-    def predict(self, X: Windows, return_std: bool = False) -> Any:
-        self._check_fitted()
-        mean = self._predict_mean(X)
-        return (mean, self._sigma(mean)) if return_std else mean
 
     def _predict_mean(self, X: Windows) -> np.ndarray:
         outputs = []

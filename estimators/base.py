@@ -290,6 +290,27 @@ class BaseEstimator:
         raise NotImplementedError
 
 
+class PointEstimator(BaseEstimator):
+    """An estimator whose own answer is a point estimate, ``_predict_mean(X)`` ``(n, n_targets)``,
+    with a sigma calibrated on validation walks: ``fit`` ends with ``self._calibrate(val)``
+    (``estimators.uncertainty``), and ``predict(X, return_std=True)`` gives both."""
+
+    def predict(self, X: Windows, return_std: bool = False) -> Any:
+        self._check_fitted()
+        mean = self._predict_mean(X)
+        return (mean, self._sigma(mean)) if return_std else mean
+
+    def _predict_mean(self, X: Windows) -> np.ndarray:
+        """The point estimates of the windows ``X``, before any sigma."""
+        raise NotImplementedError
+
+    def _calibrate(self, val: WindowSet) -> None:
+        """Fit ``sigma_`` to the errors of ``_predict_mean`` on ``val``'s windows (``fitted_`` is set)."""
+        from .uncertainty import calibrate
+
+        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
+
+
 #: What a class must define beyond the base class's placeholders to be used by the harness.
 REQUIRED_METHODS = ("fit", "predict", "_save_state", "_load_state")
 

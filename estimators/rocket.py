@@ -29,10 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from .base import BaseEstimator, Progress, load_arrays, save_arrays, spec_value
+from .base import PointEstimator, Progress, load_arrays, save_arrays, spec_value
 from .params import in_range
 from .ridge import fit_ridge
-from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 #: MiniRocket's kernel length: the shortest series it transforms.
@@ -80,7 +79,7 @@ def _series(windows: Windows) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(windows, dtype=np.float32).transpose(0, 2, 1))
 
 
-class Rocket(BaseEstimator):
+class Rocket(PointEstimator):
     """MiniRocket features -> standardised -> a ridge regression per target."""
 
     name = "rocket"
@@ -155,7 +154,7 @@ class Rocket(BaseEstimator):
         self.coef_, self.intercept_, self.alpha_ = ridge.coef, ridge.intercept, ridge.alpha
         self.n_train_: int | None = len(sub)
         self.fitted_ = True
-        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
+        self._calibrate(val)
         return self
 
     def _features(self, windows: Windows) -> np.ndarray:
@@ -170,11 +169,6 @@ class Rocket(BaseEstimator):
     def n_features_(self) -> int:
         """MiniRocket features the ridge reads."""
         return int(self.coef_.shape[1])
-
-    def predict(self, X: Windows, return_std: bool = False) -> Any:
-        self._check_fitted()
-        mean = self._predict_mean(X)
-        return (mean, self._sigma(mean)) if return_std else mean
 
     def _predict_mean(self, X: Windows) -> np.ndarray:
         outputs = []

@@ -18,9 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .base import BaseEstimator, Progress, load_arrays, save_arrays
+from .base import PointEstimator, Progress, load_arrays, save_arrays
 from .params import at_least, in_range, positive
-from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
 
 REPRESENTATIONS = ("auto", "flat", "summary")
@@ -35,7 +34,7 @@ def window_features(windows: np.ndarray, representation: str) -> np.ndarray:
     )
 
 
-class SVM(BaseEstimator):
+class SVM(PointEstimator):
     name = "svm"
     param_checks = {
         "C": (positive, "> 0"),
@@ -124,13 +123,8 @@ class SVM(BaseEstimator):
         self.gamma_ = np.array([float(m._gamma) for m in models])
         self.n_train_: int | None = len(sub)
         self.fitted_ = True
-        self.sigma_ = calibrate(val, lambda X: (self._predict_mean(X), None))
+        self._calibrate(val)
         return self
-
-    def predict(self, X: Windows, return_std: bool = False) -> Any:
-        self._check_fitted()
-        mean = self._predict_mean(X)
-        return (mean, self._sigma(mean)) if return_std else mean
 
     def _predict_mean(self, X: Windows) -> np.ndarray:
         outputs = []

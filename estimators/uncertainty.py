@@ -32,6 +32,7 @@ return ``self._sigma(mean)`` from ``predict(X, return_std=True)`` (``self._sigma
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -72,7 +73,7 @@ class SigmaModel:
     def __call__(self, mean: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """The sigma ``(n, T)`` of predictions ``mean`` ``(n, T)`` (``base``: the estimator's own sigma)."""
         mean = np.asarray(mean, dtype=np.float64)
-        z = (np.minimum(np.maximum(mean, self.low), self.high) - self.center) / self.spread  # np.clip is slower
+        z = self._z(mean)
         # Horner's form of w . (1, z, z^2), broadcast over the targets: a few microseconds for one
         # sample, which every streaming update pays.
         log_var = self.coef[:, 0] + z * (self.coef[:, 1] + z * self.coef[:, 2])
@@ -80,9 +81,9 @@ class SigmaModel:
             log_var = log_var + _offset(base, mean.shape)
         return self.scale * np.exp(0.5 * log_var)
 
-    def _phi(self, mean: np.ndarray) -> np.ndarray:
-        z = (np.clip(mean, self.low, self.high) - self.center) / self.spread
-        return np.stack([np.ones_like(z), z, z * z], axis=-1)  # (n, T, 3)
+    def _z(self, mean: np.ndarray) -> np.ndarray:
+        """The predictions clipped to the calibration range and standardised (np.clip is slower)."""
+        return (np.minimum(np.maximum(mean, self.low), self.high) - self.center) / self.spread
 
     def to_document(self) -> dict[str, Any]:
         """A JSON-able table (``estimator.json``'s ``sigma``)."""
@@ -154,15 +155,15 @@ def fit_sigma(
         scale=np.ones(error.shape[1]),
         n_windows=len(error),
     )
-    phi, offset = partial._phi(mean), _offset(base, mean.shape)
+    z, offset = partial._z(mean), _offset(base, mean.shape)
+    phi = np.stack([np.ones_like(z), z, z * z], axis=-1)  # (n, T, 3)
     coef = np.stack(
         [_fit_log_variance(error[first, k] ** 2, phi[first, k], offset[first, k]) for k in range(error.shape[1])]
     )
-    sigma = np.exp(0.5 * _log_variance(coef, phi[second], offset[second]))
+    unscaled = dataclasses.replace(partial, coef=coef)
+    sigma = unscaled(mean[second], None if base is None else base[second])
     scale = np.array([_conformal_scale(np.abs(error[second, k]) / sigma[:, k]) for k in range(error.shape[1])])
-    return SigmaModel(
-        coef=coef, center=center, spread=spread, low=partial.low, high=partial.high, scale=scale, n_windows=len(error)
-    )
+    return dataclasses.replace(unscaled, scale=scale)
 
 
 def _halves(n: int, groups: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -184,10 +185,6 @@ def _offset(base: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
     if base.shape != shape:
         raise ValueError(f"the base sigma has shape {base.shape}, the predictions {shape}")
     return 2.0 * np.log(np.maximum(base, 1e-12))
-
-
-def _log_variance(coef: np.ndarray, phi: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    return offset + np.einsum("ntk,tk->nt", phi, coef)
 
 
 def _fit_log_variance(squared: np.ndarray, phi: np.ndarray, offset: np.ndarray) -> np.ndarray:
