@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from estimators.uncertainty import Z_LEVEL
+
 NEAR_BOUNDARY_M = 0.5  # a window is "near" when its last sample has the hip within this of a boundary
 
 
@@ -79,8 +81,9 @@ COVERAGE_LEVELS = (10, 20, 30, 40, 50, 60, 68, 70, 80, 90, 95, 99)
 SIGMA_METRICS = ("nll", "z_std", *(f"coverage_{p}" for p in COVERAGE_LEVELS))
 
 
-#: The half-width, in sigmas, of the central 95 % interval of a Gaussian.
-Z_95 = 1.959963984540054
+#: The half-width, in sigmas, of the central 95 % interval of a Gaussian (the level the estimators'
+#: sigma is calibrated for).
+Z_95 = Z_LEVEL
 
 
 def nominal(level: int) -> float:

@@ -384,7 +384,7 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
     target = run_folder / f"eval-{manifest['hash'][:12]}.json"
     if target.is_symlink() or (target.exists() and not target.is_file()):
         raise ConfigError(f"{target} is a link or a folder, not a result walkbench wrote; move it away first")
-    opened = open_test(run_folder, data, manifest=manifest)
+    opened = open_test(run_folder, data, manifest=manifest, document=document)
     tested = test_model(opened)
     result = EvalResult(str(run_folder), str(data), opened.data_hash, len(opened.test), tested.metrics, tested.notes)
     jsonio.write(target, result.to_document())
@@ -412,15 +412,18 @@ class TestedModel:
     notes: dict[str, str]
 
 
-def open_test(run_folder: Path, data: str | os.PathLike, *, manifest: dict | None = None) -> OpenedTest:
+def open_test(
+    run_folder: Path, data: str | os.PathLike, *, manifest: dict | None = None, document: dict | None = None
+) -> OpenedTest:
     """The run's model and ``data``'s test windows, every check made before anything predicts: the
     run's files, the dataset's checksums and schema (``manifest``: what ``verify(data)`` returned,
-    when the caller checked it already), that its features for the run's group are the model's
+    when the caller checked it already; ``document``: the run's ``metrics.json`` as
+    ``read_document`` returned it, likewise), that its features for the run's group are the model's
     (names, order, groups), and that its test walks hold at least one window."""
     from .data import select_features
     from .run_folder import feature_difference, load_model, read_document
 
-    document = read_document(run_folder)
+    document = document if document is not None else read_document(run_folder)
     spec, scaling = document["spec"], document["scaling"]
     cls = resolve_estimator(document["estimator"]["name"])
     manifest = manifest if manifest is not None else verify(data)

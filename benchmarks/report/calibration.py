@@ -59,17 +59,18 @@ def findings(rows: list[CellRow]) -> list[str]:
     out = []
     lo, hi = COVERAGE_95_BAND
     outside = [
-        f"{r.entry} {target} {r.errors[target].sigma['coverage_95']:.3f}"
+        (str(r.entry), target, r.errors[target].sigma["coverage_95"])
         for r in calibrated
         for target in r.errors
         if not lo <= r.errors[target].sigma.get("coverage_95", float("nan")) <= hi
     ]
     n = len(calibrated)
     if outside:
-        inside = n - len({o.split()[0] for o in outside})
+        inside = n - len({entry for entry, _, _ in outside})
+        listed = ", ".join(f"{entry} {target} {value:.3f}" for entry, target, value in outside)
         out.append(
             f"The 95 % interval covers {lo:.2f}–{hi:.2f} of the test truths for {inside} of {n} estimators with a "
-            f"σ at window {window}; outside the band: {', '.join(outside)}."
+            f"σ at window {window}; outside the band: {listed}."
         )
     else:
         spread = [r.errors[t].sigma["coverage_95"] for r in calibrated for t in r.errors]
