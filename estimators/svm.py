@@ -23,6 +23,12 @@ from .params import at_least, in_range, positive
 from .windows import Windows, WindowSet, iter_windows
 
 REPRESENTATIONS = ("auto", "flat", "summary")
+#: The smallest spread a representation's column is divided by, in the z-scored features' own unit
+#: (a tenth of the feature's training sigma). Some summary columns barely move in training (a foot
+#: sensor's minimum over a window is zero in all but a few windows: a spread of ~1e-5); scaled to unit
+#: spread, a sensor error of 2 % of the feature's sigma would move them by thousands and leave every
+#: test window far from every support vector, so the RBF expansion would give its intercept alone.
+MIN_SCALE = 0.1
 
 
 def window_features(windows: np.ndarray, representation: str) -> np.ndarray:
@@ -104,7 +110,7 @@ class SVM(PointEstimator):
     def _standardised(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         mean = x.mean(axis=0)
         std = x.std(axis=0)
-        std = np.where(std < 1e-8, 1.0, std)
+        std = np.maximum(std, MIN_SCALE)
         return (x - mean) / std, mean, std
 
     def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> SVM:
