@@ -25,7 +25,9 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
     assert soft.stiffness == (500.0, 1000.0)
     assert [s.describe() for s in suite.shifts[2:4]] == ["state noise 2 %", "state noise 10 %"]
     assert suite.shifts[-1].dead == "r" and not suite.shifts[-1].terrain
-    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 8
+    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 9
+    tuned = [c for c in suite.cells if c.name.startswith("lstm_tuned")]
+    assert len(tuned) == 1 and tuned[0].spec.estimator == "lstm" and tuned[0].spec.params["optimizer"] == "adamw"
 
 
 @pytest.mark.parametrize(
