@@ -23,12 +23,15 @@ from .params import at_least, in_range, positive
 from .windows import Windows, WindowSet, iter_windows
 
 REPRESENTATIONS = ("auto", "flat", "summary")
-#: The smallest spread a representation's column is divided by, in the z-scored features' own unit
-#: (a tenth of the feature's training sigma). Some summary columns barely move in training (a foot
-#: sensor's minimum over a window is zero in all but a few windows: a spread of ~1e-5); scaled to unit
-#: spread, a sensor error of 2 % of the feature's sigma would move them by thousands and leave every
-#: test window far from every support vector, so the RBF expansion would give its intercept alone.
+#: The smallest spread a representation's column is divided by, in the z-scored features' unit (a
+#: tenth of a training sigma). Some summary columns barely move in training (a foot sensor's minimum
+#: over a window is zero in all but a few windows: a spread of ~1e-5 on the paper dataset); scaled to
+#: unit spread, a sensor error of 2 % of the feature's sigma would move them by thousands and leave
+#: every test window far from every support vector, so the RBF expansion would give its intercept
+#: alone. A column constant in training (spread below ``CONSTANT``) carries nothing the model learnt
+#: from and gets weight zero, so what a sensor reads there at test time cannot move the estimate.
 MIN_SCALE = 0.1
+CONSTANT = 1e-8
 
 
 def window_features(windows: np.ndarray, representation: str) -> np.ndarray:
@@ -99,10 +102,10 @@ class SVM(PointEstimator):
 
     def _score(self, train: WindowSet, val: WindowSet, representation: str) -> float:
         sub = train.evenly_spaced(self.select_train)
-        x, mean, std = self._standardised(window_features(np.asarray(sub.X), representation))
+        x, mean, std = self._standardised(window_features(np.asarray(sub.X, dtype=np.float64), representation))
         models = self._fit_targets(x, sub.y)
         check = val.evenly_spaced(self.select_val)
-        xv = (window_features(np.asarray(check.X), representation) - mean) / std
+        xv = (window_features(np.asarray(check.X, dtype=np.float64), representation) - mean) / std
         prediction = np.column_stack([m.predict(xv) for m in models])
         return float(((prediction - check.y) ** 2).mean(axis=0).sum())
 
@@ -110,7 +113,7 @@ class SVM(PointEstimator):
     def _standardised(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         mean = x.mean(axis=0)
         std = x.std(axis=0)
-        std = np.maximum(std, MIN_SCALE)
+        std = np.where(std < CONSTANT, np.inf, np.maximum(std, MIN_SCALE))  # x / inf: weight zero
         return (x - mean) / std, mean, std
 
     def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> SVM:
@@ -121,7 +124,8 @@ class SVM(PointEstimator):
             self.selection_ = {}
             self.representation_ = self.representation
         sub = train.evenly_spaced(self.max_train)
-        x, self.x_mean_, self.x_std_ = self._standardised(window_features(np.asarray(sub.X), self.representation_))
+        features = window_features(np.asarray(sub.X, dtype=np.float64), self.representation_)
+        x, self.x_mean_, self.x_std_ = self._standardised(features)
         models = self._fit_targets(x, sub.y)
         self.support_ = [m.support_vectors_.astype(np.float64) for m in models]
         self.dual_coef_ = [m.dual_coef_.ravel().astype(np.float64) for m in models]

@@ -2,21 +2,26 @@
 
     python benchmarks/perf/batched_trials.py [--trials 3] [--threads 1 2] [--repeats 5] [--batches 30]
 
-Each form trains ``trials`` copies of the thesis's LSTM (2 x 128 units, a linear head, RMSprop) on
-batches of 32 windows of 30 samples and 45 features, every trial on batches of its own, as the
-thesis's protocol has it. It prints the milliseconds a training step costs each trial (forward,
-backward, optimiser step), min and median over the repeats, and each form's speed-up over
+Each form trains ``trials`` copies of the thesis's recurrent core (2 x LSTM 128 with dropout
+between the layers) under one linear head, with RMSprop, on batches of 32 windows of 30 samples and
+45 features, every trial on batches of its own, as the thesis's protocol has it. (The estimator's
+own heads, a 128-unit ReLU layer a target, and its input dropout add roughly a sixth to a step;
+they would add it to every form alike.) It prints the milliseconds a training step costs each trial
+(forward, backward, optimiser step), min and median over the repeats, and each form's speed-up over
 ``sequential``:
 
-- ``sequential``: one ``nn.LSTM`` a trial, stepped in turn (the eager loop ``bench run`` runs).
+- ``sequential``: one ``nn.LSTM`` a trial, the trials stepped in turn (``bench run`` trains one
+  trial after the other with the same eager step).
 - ``block``: one ``nn.LSTM`` ``trials`` times as wide whose weights are block-diagonal (each
   trial's block reads only its own features; the gradient of the blocks off the diagonal is zeroed
-  before each step, so the trials stay independent). One fused call for all trials, at the price of
+  before each step, so the trials stay independent; the blocks start from the wide LSTM's own
+  initial scale, which does not change the cost). One fused call for all trials, at the price of
   ``trials``^2 times the recurrent multiply-adds of one trial.
 - ``bmm``: the LSTM written out with stacked weights, one batched matrix product a gate step for all
   trials (the same multiply-adds as ``sequential``, without the fused recurrent kernel).
-- ``vmap``: ``torch.func.vmap`` over the trials' stacked parameters with ``functional_call``
-  (without the dropout between the layers: vmap has no rule for the LSTM that has it).
+- ``vmap``: ``torch.func.vmap`` of each trial's gradient over the trials' stacked parameters with
+  ``functional_call`` (without the dropout between the layers: vmap has no rule for the LSTM that
+  has it; for the one without, torch falls back to a loop over the trials, and says so).
 
 The data are random: the cost of a step does not depend on the values.
 """
