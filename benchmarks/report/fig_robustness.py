@@ -30,12 +30,16 @@ def heatmap_figure(path: Path, m: Matrix) -> Path:
         for i in range(n_rows):
             for j in range(n_cols):
                 if np.isfinite(grid[i, j]):
-                    ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=7)
+                    dark = abs(np.log2(grid[i, j])) > 0.6 * top  # white on the deepest reds and blues
+                    colour = "white" if dark else "black"
+                    ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=7, color=colour)
         ax.set_xticks(range(n_cols), [d for _, d, _ in m.shifts], rotation=35, ha="right", fontsize=8)
         ax.set_yticks(range(n_rows), m.entries, fontsize=8)
         ax.set_title(f"{target}: σ under the shift / σ in distribution", fontsize=9)
     colourbar = fig.colorbar(image, ax=list(axes), shrink=0.8)
-    colourbar.set_label("log2 of the ratio (0: unchanged)", fontsize=8)
+    ticks = [k for k in range(-int(top), int(top) + 1)]
+    colourbar.set_ticks(ticks, labels=[f"×{2.0**k:g}" for k in ticks], fontsize=8)
+    colourbar.set_label("σ ratio (log scale; ×1: unchanged)", fontsize=8)
     fig.suptitle("Robustness: each estimator's test σ under each shift, relative to its own", fontsize=10)
     return fig_scales.save(fig, path)
 
