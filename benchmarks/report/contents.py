@@ -93,6 +93,12 @@ def _robustness_sections(shifted: robustness.Matrix | None) -> list[render.Secti
             "As above for the RMSE, which also counts a bias the shift causes (σ does not): ground softer than "
             "any the estimator was trained on can leave every estimate too stiff by the same amount.",
         ),
+        render.Section(
+            "Robustness: RMSE in distribution and under each shift",
+            robustness.absolute_table(shifted),
+            "The RMSEs those ratios divide (normalised units): an estimator that degrades least need not be the "
+            "most accurate under a shift.",
+        ),
     ]
 
 

@@ -29,12 +29,15 @@ NAN = float("nan")
 @dataclass(frozen=True)
 class Ratio:
     """σ under a shift over σ in distribution, one estimator and target, with its 95 % interval;
-    ``rmse_ratio`` the same for the RMSE (which counts a bias the shift causes, where σ does not)."""
+    ``rmse_ratio`` the same for the RMSE (which counts a bias the shift causes, where σ does not);
+    ``rmse`` and ``base_rmse`` the two RMSEs themselves (normalised units)."""
 
     ratio: float
     lo: float
     hi: float
     rmse_ratio: float
+    rmse: float = NAN
+    base_rmse: float = NAN
 
 
 @dataclass(frozen=True)
@@ -68,17 +71,18 @@ def ratio_interval(
     if shifted.size < 2 or base.size < 2 or base.std() == 0:
         return Ratio(NAN, NAN, NAN, NAN)
     ratio = float(shifted.std() / base.std())
-    rmse = float(np.sqrt(np.mean(shifted**2)) / np.sqrt(np.mean(base**2)))
+    rmse, base_rmse = float(np.sqrt(np.mean(shifted**2))), float(np.sqrt(np.mean(base**2)))
+    absolute = {"rmse_ratio": rmse / base_rmse, "rmse": rmse, "base_rmse": base_rmse}
     a = _moments(shifted, walks_shifted)
     b = _moments(base, walks_base)
     if min(len(a), len(b)) < MIN_WALKS or (paired and len(a) != len(b)):
-        return Ratio(ratio, NAN, NAN, rmse)
+        return Ratio(ratio, NAN, NAN, **absolute)
     rng = np.random.default_rng(seed)
     draw_a = rng.integers(0, len(a), size=(N_RESAMPLES, len(a)))
     draw_b = draw_a if paired else rng.integers(0, len(b), size=(N_RESAMPLES, len(b)))
     ratios = _std(a, draw_a) / _std(b, draw_b)
     lo, hi = np.quantile(ratios, [0.025, 0.975])
-    return Ratio(ratio, float(lo), float(hi), rmse)
+    return Ratio(ratio, float(lo), float(hi), **absolute)
 
 
 #: Fewest walks a side of a ratio needs for an interval.
@@ -160,6 +164,22 @@ def rmse_table(m: Matrix) -> Table:
     return _table(m, "RMSE", lambda r: DASH if r is None or not np.isfinite(r.rmse_ratio) else f"{r.rmse_ratio:.2f}")
 
 
+def absolute_table(m: Matrix) -> Table:
+    """One line per entry: its RMSE in distribution, then under each shift (normalised units)."""
+    header, body = _table(m, "RMSE", lambda r: DASH if r is None or not np.isfinite(r.rmse) else f"{r.rmse:.3f}")
+    header = [header[0], *(f"in distribution: {t} RMSE" for t in TARGETS), *(h.removesuffix(" ×") for h in header[1:])]
+    for line, entry in zip(body, m.entries):
+        base = [_base_rmse(m, entry, t) for t in TARGETS]
+        line[1:1] = [DASH if not np.isfinite(b) else f"{b:.3f}" for b in base]
+    return header, body
+
+
+def _base_rmse(m: Matrix, entry: str, target: str) -> float:
+    """The entry's in-distribution RMSE, as every ratio of it holds it (NaN where none does)."""
+    found = [r.base_rmse for (e, _, t), r in m.ratios.items() if e == entry and t == target]
+    return found[0] if found else NAN
+
+
 def _table(m: Matrix, what: str, cell: Callable[[Ratio | None], str]) -> Table:
     header = ["estimator"] + [f"{name}: {target} {what} ×" for name, _, _ in m.shifts for target in TARGETS]
     body = [
@@ -173,14 +193,18 @@ def findings(m: Matrix) -> list[str]:
     """Per shift, the estimator that degrades least and the one that degrades most, by the mean over
     its targets of the σ ratio for a sensor shift and of the RMSE ratio for a terrain shift (on ground
     it never saw, an estimator's errors share a bias that σ leaves out); entries that read no sensor
-    are left out. For a sensor shift, also those whose intervals reach 1 or below on every target."""
+    are left out of that. For a sensor shift, also those whose intervals reach 1 or below on every
+    target. Then the one with the lowest RMSE under the shift, every entry taking part: an estimator
+    that degrades little may still be less accurate than one that degrades more."""
     out = []
     for name, description, terrain in m.shifts:
-        scored = []
+        scored, accurate = [], []
         for entry in m.entries:
+            values = [(t, m.ratios[(entry, name, t)]) for t in TARGETS if (entry, name, t) in m.ratios]
+            if values and all(np.isfinite([v.rmse for _, v in values])):
+                accurate.append((float(np.mean([v.rmse for _, v in values])), entry, values))
             if entry in m.blind:
                 continue
-            values = [(t, m.ratios[(entry, name, t)]) for t in TARGETS if (entry, name, t) in m.ratios]
             numbers = [v.rmse_ratio if terrain else v.ratio for _, v in values]
             if values and all(np.isfinite(numbers)):
                 scored.append((float(np.mean(numbers)), entry, values))
@@ -196,9 +220,12 @@ def findings(m: Matrix) -> list[str]:
         unharmed = [e for _, e, values in scored if all(v.lo <= 1.0 for _, v in values)]
         if unharmed and not terrain:
             sentence += f"; no worse within the interval on either target: {', '.join(unharmed)}"
+        _, top, top_values = min(accurate, key=lambda item: item[0])
+        rmse = ", ".join(f"{t} {v.rmse:.3f}" for t, v in top_values)
+        sentence += f"; the lowest RMSE under it: {top} ({rmse})"
         out.append(sentence + ".")
     if m.blind:
-        out.append(f"Left out of these comparisons, as they read no sensor: {', '.join(sorted(m.blind))}.")
+        out.append(f"Left out of the comparisons of degradation, as they read no sensor: {', '.join(sorted(m.blind))}.")
     return out
 
 

@@ -126,26 +126,37 @@ def test_the_findings_rank_sensor_shifts_by_sigma_and_terrain_shifts_by_rmse():
     m = robustness.Matrix(
         entries=["lstm", "svm", "mean"],
         shifts=[("noise", "forces noise 10 %", False), ("soft", "stiffness 500–1000 N/m", True)],
-        ratios={
-            ("lstm", "noise", "slope"): r(1.02, 0.99, 1.05, 1.1),
-            ("lstm", "noise", "compliance"): r(1.05, 0.98, 1.1, 1.1),
-            ("svm", "noise", "slope"): r(1.8, 1.6, 2.0, 1.9),
-            ("svm", "noise", "compliance"): r(1.9, 1.7, 2.1, 2.0),
-            ("mean", "noise", "slope"): r(1.0, 1.0, 1.0, 1.0),
-            ("lstm", "soft", "slope"): r(0.5, 0.4, 0.6, 3.0),  # a smaller σ, a large bias
-            ("lstm", "soft", "compliance"): r(0.5, 0.4, 0.6, 3.0),
-            ("svm", "soft", "slope"): r(0.9, 0.8, 1.0, 1.2),
-            ("svm", "soft", "compliance"): r(0.9, 0.8, 1.0, 1.2),
+        ratios={  # ratio, interval, RMSE ratio, then RMSE under the shift and in distribution
+            ("lstm", "noise", "slope"): r(1.02, 0.99, 1.05, 1.1, 0.11, 0.1),
+            ("lstm", "noise", "compliance"): r(1.05, 0.98, 1.1, 1.1, 0.11, 0.1),
+            ("svm", "noise", "slope"): r(1.8, 1.6, 2.0, 1.9, 0.76, 0.4),
+            ("svm", "noise", "compliance"): r(1.9, 1.7, 2.1, 2.0, 0.8, 0.4),
+            ("mean", "noise", "slope"): r(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+            ("mean", "noise", "compliance"): r(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+            ("lstm", "soft", "slope"): r(0.5, 0.4, 0.6, 3.0, 0.3, 0.1),  # a smaller σ, a large bias
+            ("lstm", "soft", "compliance"): r(0.5, 0.4, 0.6, 3.0, 0.3, 0.1),
+            ("svm", "soft", "slope"): r(0.9, 0.8, 1.0, 1.2, 0.48, 0.4),
+            ("svm", "soft", "compliance"): r(0.9, 0.8, 1.0, 1.2, 0.48, 0.4),
+            ("mean", "soft", "slope"): r(0.2, 0.2, 0.2, 0.4, 0.4, 1.0),  # reads no sensor: ranked by RMSE alone
+            ("mean", "soft", "compliance"): r(0.2, 0.2, 0.2, 0.4, 0.4, 1.0),
         },
         blind={"mean"},
     )
     found = robustness.findings(m)
     assert found[0].startswith("forces noise 10 %: lstm degrades least (σ slope ×1.02, compliance ×1.05), svm most")
-    assert found[0].endswith("no worse within the interval on either target: lstm.")
+    assert found[0].endswith(
+        "no worse within the interval on either target: lstm; "
+        "the lowest RMSE under it: lstm (slope 0.110, compliance 0.110)."
+    )
+    # svm degrades least on soft ground, but the LSTM stays the more accurate there.
     assert found[1].startswith("stiffness 500–1000 N/m: svm degrades least (RMSE slope ×1.20")
-    assert found[2] == "Left out of these comparisons, as they read no sensor: mean."
+    assert found[1].endswith("the lowest RMSE under it: lstm (slope 0.300, compliance 0.300).")
+    assert found[2] == "Left out of the comparisons of degradation, as they read no sensor: mean."
     header, body = robustness.ratio_table(m)
     assert header[1] == "noise: slope σ ×" and body[0][1] == "1.02 [0.99, 1.05]"
+    header, body = robustness.absolute_table(m)
+    assert header[1:4] == ["in distribution: slope RMSE", "in distribution: compliance RMSE", "noise: slope RMSE"]
+    assert body[1][1:4] == ["0.400", "0.400", "0.760"] and body[2][-1] == "0.400"
 
 
 def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_dataset):
