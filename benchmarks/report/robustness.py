@@ -220,9 +220,10 @@ def findings(m: Matrix) -> list[str]:
         unharmed = [e for _, e, values in scored if all(v.lo <= 1.0 for _, v in values)]
         if unharmed and not terrain:
             sentence += f"; no worse within the interval on either target: {', '.join(unharmed)}"
-        _, top, top_values = min(accurate, key=lambda item: item[0])
-        rmse = ", ".join(f"{t} {v.rmse:.3f}" for t, v in top_values)
-        sentence += f"; the lowest RMSE under it: {top} ({rmse})"
+        if accurate:
+            _, top, top_values = min(accurate, key=lambda item: item[0])
+            rmse = ", ".join(f"{t} {v.rmse:.3f}" for t, v in top_values)
+            sentence += f"; the lowest RMSE under it: {top} ({rmse})"
         out.append(sentence + ".")
     if m.blind:
         out.append(f"Left out of the comparisons of degradation, as they read no sensor: {', '.join(sorted(m.blind))}.")

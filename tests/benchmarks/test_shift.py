@@ -1,5 +1,6 @@
 """Shifts: their declaration in a suite, what they do to test windows, and the robustness matrix."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -154,6 +155,10 @@ def test_the_findings_rank_sensor_shifts_by_sigma_and_terrain_shifts_by_rmse():
     assert found[2] == "Left out of the comparisons of degradation, as they read no sensor: mean."
     header, body = robustness.ratio_table(m)
     assert header[1] == "noise: slope σ ×" and body[0][1] == "1.02 [0.99, 1.05]"
+    # Ratios without their RMSEs (none finite): the degradation sentences alone, no lowest-RMSE clause.
+    bare = {k: robustness.Ratio(v.ratio, v.lo, v.hi, v.rmse_ratio) for k, v in m.ratios.items()}
+    alone = robustness.findings(dataclasses.replace(m, ratios=bare))
+    assert alone[0].endswith("no worse within the interval on either target: lstm.") and "lowest RMSE" not in alone[1]
     header, body = robustness.absolute_table(m)
     assert header[1:4] == ["in distribution: slope RMSE", "in distribution: compliance RMSE", "noise: slope RMSE"]
     assert body[1][1:4] == ["0.400", "0.400", "0.760"] and body[2][-1] == "0.400"
