@@ -4,10 +4,11 @@ For each shift (``benchmarks.harness.shift``) and each finished cell, the model 
 tested on the shift's test windows, 2,000 evenly spaced as in a run: a terrain shift's own walks
 (made or reused once per shift), or the suite's test walks with the sensors changed. Each test is
 written into the cell's folder, ``shifts/<key>.json`` (metrics, null notes, what it tested on) and
-``shifts/<key>.parquet`` (one row a window: truth, prediction and sigma per target), under a key
-of the shift's spec and the tested data's hash; a rerun reuses a test whose parquet still matches
-the checksum its JSON records, and tests again otherwise. The suite's ``shifts.parquet`` is the
-long-form table of them all: one row per cell x shift x target x metric.
+``shifts/<key>.parquet`` (one row a window, as a run's ``predictions.parquet``: truth, prediction
+and sigma per target), under a key of the shift's spec and the tested data's hash; a rerun reuses
+a test whose parquet still matches the checksum its JSON records, and tests again otherwise. The
+suite's ``shifts.parquet`` is the long-form table of them all: one row per cell x shift x target x
+metric.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from simulation import jsonio
 from simulation.dataset import verify
 
 from .records import CellRecord
-from .runner import open_test, test_model
+from .runner import open_test, predictions_frame, test_model
 from .shift import Shift, apply_sensors, terrain_dataset
 
 #: The suite folder's table of every shifted test.
@@ -123,7 +124,7 @@ def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) ->
     opened = open_test(run_folder, data, manifest=manifest)
     test = apply_sensors(opened.test, shift)
     result = test_model(opened, test)
-    frame = _frame(test, result.prediction, result.std)
+    frame = predictions_frame(result.prediction, test, result.std)
     place.mkdir(parents=True, exist_ok=True)
     frame.to_parquet(table_path, index=False)
     document = {
@@ -150,16 +151,6 @@ def _cached(doc_path: Path, table_path: Path) -> dict | None:
     if not isinstance(document, dict) or document.get("predictions_sha256") != _sha256(table_path):
         return None
     return document if isinstance(document.get("test"), dict) else None
-
-
-def _frame(test, prediction: np.ndarray, std: np.ndarray | None) -> pd.DataFrame:
-    columns = {"episode": test.meta["episode"][test.ends], "boundary_dist": test.meta["boundary_dist"][test.ends]}
-    for k, name in enumerate(test.target_names):
-        columns[f"{name}_true"] = test.y[:, k].astype(np.float64)
-        columns[f"{name}_pred"] = prediction[:, k]
-        if std is not None:
-            columns[f"{name}_std"] = std[:, k]
-    return pd.DataFrame(columns)
 
 
 def _sha256(path: Path) -> str:
