@@ -164,26 +164,33 @@ def test_the_findings_rank_sensor_shifts_by_sigma_and_terrain_shifts_by_rmse():
     assert body[1][1:4] == ["0.400", "0.400", "0.760"] and body[2][-1] == "0.400"
 
 
-def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_dataset):
-    """End to end on the tiny dataset: two estimators, a sensor shift; a rerun reuses the tests."""
+def _run_shift_suite(tmp_path, tiny_dataset, text: str, lines: list) -> tuple[Path, pd.DataFrame]:
+    """Write the suite ``text``, run it on the tiny dataset (log into ``lines``): its folder and shifts table."""
     from benchmarks.harness.shift_runner import SHIFTS_TABLE
     from benchmarks.harness.suite_runner import run_suite
-    from benchmarks.report.report import write_report
 
     suite_file = tmp_path / "shifted.toml"
-    suite_file.write_text(
+    suite_file.write_text(text)
+    folder = run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    return folder, pd.read_parquet(folder / SHIFTS_TABLE)
+
+
+def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_dataset):
+    """End to end on the tiny dataset: two estimators, a sensor shift; a rerun reuses the tests."""
+    from benchmarks.report.report import write_report
+
+    suite_text = (
         'name = "shifted"\nwindow = 5\ntrials = 1\n'
         '[cells.mlp]\nestimator = "mlp"\nwidth = 8\nepochs = 1\nparam.batches_per_epoch = 4\n'
         '[cells.mean]\nestimator = "mean"\n'
         '[shifts.forces]\nnoise = 0.5\ngroup = "forces"\n'
     )
-    lines = []
-    folder = run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
-    table = pd.read_parquet(folder / SHIFTS_TABLE)
+    lines: list[str] = []
+    folder, table = _run_shift_suite(tmp_path, tiny_dataset, suite_text, lines)
     assert set(table["estimator"]) == {"mlp", "mean"} and set(table["shift"]) == {"forces"}
     std = table[(table.metric == "std") & (table.target == "slope")].set_index("estimator")["value"]
     assert std["mlp"] > 0 and "1 shift(s) x 2 cell(s): 2 tested, 0 reused" in lines[-1]
-    run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    _run_shift_suite(tmp_path, tiny_dataset, suite_text, lines)
     assert "2 tested" not in lines[-1] and "0 tested, 2 reused" in lines[-1]
     md, _ = write_report(folder)
     text = md.read_text()
@@ -191,23 +198,18 @@ def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_da
     # A damaged shifted test is tested again, not read.
     damaged = next((folder / "cells").glob("*/shifts/*.parquet"))
     damaged.write_bytes(b"not a parquet")
-    run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
+    _run_shift_suite(tmp_path, tiny_dataset, suite_text, lines)
     assert "1 tested, 1 reused" in lines[-1] and pd.read_parquet(damaged).shape[0] > 0
 
 
 def test_a_shift_a_cell_cannot_take_is_recorded_with_its_reason_and_the_rest_go_on(tmp_path, tiny_dataset):
-    from benchmarks.harness.shift_runner import SHIFTS_TABLE
-    from benchmarks.harness.suite_runner import run_suite
-
-    suite_file = tmp_path / "state.toml"
-    suite_file.write_text(
+    text = (
         'name = "state"\nwindow = 5\ntrials = 1\nestimator = "mean"\n'
         '[cells.all]\n[cells.state]\nfeatures = "state"\n'
         '[shifts.dead]\ndead = "r"\n'
     )
-    lines = []
-    folder = run_suite(str(suite_file), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
-    table = pd.read_parquet(folder / SHIFTS_TABLE)
+    lines: list[str] = []
+    _, table = _run_shift_suite(tmp_path, tiny_dataset, text, lines)
     failed = table[table["note"] != ""]
     assert list(failed["cell"]) == ["state"] and "no force feature of the r foot" in failed["note"].iloc[0]
     assert set(table[table["note"] == ""]["cell"]) == {"all"} and "1 failed" in lines[-1]
