@@ -145,7 +145,7 @@ def _add_run(sub) -> None:
     ev.set_defaults(func=_eval)
     sub.add_parser("list", help="list the registered estimators").set_defaults(func=_list)
     chk = sub.add_parser("check-estimator", help="run the conformance suite on an estimator")
-    chk.add_argument("name")
+    chk.add_argument("name", nargs="+", help="one or more registered estimators")
     chk.set_defaults(func=_check)
 
 
@@ -194,13 +194,14 @@ def _list(args) -> int:
 def _check(args) -> int:
     from .check import check
 
-    _warn_conflicts(args.name)
-    passed, declined = check(args.name)
-    for name in passed:
-        print(f"  ok  {name}")
-    for spec in declined:
-        print(f"  declined: {spec}")
-    print(f"{args.name}: {len(passed)} checks passed" + (f", {len(declined)} spec(s) declined" if declined else ""))
+    for estimator in args.name:
+        _warn_conflicts(estimator)
+        passed, declined = check(estimator)
+        for name in passed:
+            print(f"  ok  {name}")
+        for spec in declined:
+            print(f"  declined: {spec}")
+        print(f"{estimator}: {len(passed)} checks passed" + (f", {len(declined)} spec(s) declined" if declined else ""))
     return 0
 
 

@@ -36,7 +36,7 @@ import torch
 from torch import nn
 
 from .base import PointEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
-from .params import in_range, one_of
+from .params import InvalidParameter, in_range, one_of
 from .precision import PRECISIONS, resolve_precision, training_precision
 from .protocol import OPTIMIZERS, SCHEDULES, TrainingProtocol, Updater
 from .windows import Windows, WindowSet, iter_windows
@@ -297,6 +297,18 @@ class TorchEstimator(PointEstimator):
         raise NotImplementedError
 
     @classmethod
+    def validate_params(cls, params: dict[str, Any]) -> None:
+        """The types and ranges, and ``precision=bfloat16`` only where the device has it natively."""
+        super().validate_params(params)
+        device = params.get("device", "auto")
+        if params.get("precision") != "bfloat16" or (device == "cuda" and not torch.cuda.is_available()):
+            return  # a missing GPU is the device flag's own error
+        try:
+            resolve_precision("bfloat16", resolve_device(device))
+        except ValueError as exc:
+            raise InvalidParameter(str(exc)) from None
+
+    @classmethod
     def test_params(cls) -> dict[str, Any]:
         # The CPU: CUDA's recurrent and convolution kernels are not deterministic, and the
         # conformance suite checks that one seed gives one model.
@@ -358,7 +370,12 @@ class TorchEstimator(PointEstimator):
         outputs = []
         with torch_threads(self.threads), torch.inference_mode():
             for chunk in iter_windows(X):
-                out = self.module_(torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32)))
+                # Copied into torch's own (64-byte aligned) memory: on AVX2 the GEMM's last bits
+                # depend on where its operand starts, and a window may start anywhere in a walk.
+                x = torch.empty(chunk.shape, dtype=torch.float32).copy_(
+                    torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32))
+                )
+                out = self.module_(x)
                 outputs.append((out[:, -1, :] if out.ndim == 3 else out).numpy())
         return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self.shape_[2]))
 

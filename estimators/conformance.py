@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from .base import BaseEstimator, NotFittedError, contract_problems, fit_estimator
+from .stream import aligned_copy
 
 SPEC_DEFAULTS = {"window": 3, "width": 8, "features": "all", "targets": "both"}
 #: Windows tried in order for the spec the checks run at (the first one ``skip`` accepts).
@@ -299,8 +300,11 @@ def _streamed(streamer, walk: np.ndarray) -> list:
 
 
 def check_stream_exact_equals_predict(cls, make_data):
-    """``stream("exact")`` over whole walks is ``predict`` on the same windows: one at a time exactly,
-    batched within 1e-5; NaN until the window fills; ``reset`` starts over."""
+    """``stream("exact")`` over whole walks is ``predict`` on the same windows: one at a time, each
+    window at the streamer's alignment (``estimators.stream.ALIGNMENT``), bit for bit; one at a
+    time where the window lies in the walk, and batched, within 1e-5 (a product's last bits may
+    depend on its operand's address and the batch's size); NaN until the window fills; ``reset``
+    starts over."""
     estimator, train = _fitted(cls, make_data)
     window = train.window
     streamer = estimator.stream("exact")
@@ -319,8 +323,16 @@ def check_stream_exact_equals_predict(cls, make_data):
             f"exact streaming differs from batched predict by {np.abs(streamed - batched).max():.3g}"
         )
         for k in range(window - 1, len(walk)):
-            single = np.asarray(estimator.predict(walk[None, k - window + 1 : k + 1]), dtype=np.float64)[0]
-            assert np.array_equal(out[k].mean, single), f"sample {k}: exact streaming is not predict bit for bit"
+            sliced = walk[None, k - window + 1 : k + 1]
+            single = np.asarray(estimator.predict(aligned_copy(sliced)), dtype=np.float64)[0]
+            assert np.array_equal(out[k].mean, single), (
+                f"sample {k}: exact streaming is not predict on the aligned window bit for bit"
+            )
+            in_place = np.asarray(estimator.predict(sliced), dtype=np.float64)[0]
+            assert np.allclose(in_place, single, rtol=0, atol=1e-5), (
+                f"sample {k}: predict on a window where it lies in the walk differs from the same window"
+                f" aligned by {np.abs(in_place - single).max():.3g}"
+            )
         again = _streamed(streamer, walk[: window + 2])
         assert all(np.array_equal(a.mean, b.mean, equal_nan=True) for a, b in zip(again, out)), (
             "reset() must start the walk over"

@@ -7,7 +7,9 @@ compute in float32 whatever the training precision, so a model's outputs do not 
 its weights do. ``auto`` takes bfloat16 only where the hardware multiplies in it natively: a CPU
 with AVX-512 BF16 or AMX whose kernels torch runs at AVX-512 (not when the AVX2 kernels are pinned,
 as ``bench regress`` pins them), or a CUDA GPU that computes it natively (Ampere and later);
-float32 everywhere else, where bfloat16 would be emulated and slower.
+float32 everywhere else, where bfloat16 would be emulated and slower. Asked for by name where it
+is not native, ``bfloat16`` is refused (``ValueError``, before any work when the harness validates
+the parameters): emulated it is slower, and oneDNN has no LSTM kernel for it there.
 """
 
 from __future__ import annotations
@@ -50,7 +52,19 @@ def resolve_precision(precision: str, device: torch.device) -> str:
         raise ValueError(f"unknown precision {precision!r}; known: {', '.join(PRECISIONS)}")
     if precision == "auto":
         return "bfloat16" if native_bfloat16(device) else "float32"
+    if precision == "bfloat16" and not native_bfloat16(device):
+        # Emulated, it is slower than float32, and oneDNN's LSTM has no bfloat16 kernel to fall back on.
+        raise ValueError(f"precision=bfloat16: {_no_native(device)}; use precision=auto (float32 here) or float32")
     return precision
+
+
+def _no_native(device: torch.device) -> str:
+    if device.type == "cuda":
+        return "this GPU has no native bfloat16 (Ampere or later has)"
+    capability = torch.backends.cpu.get_cpu_capability()
+    if _cpu_flags() & BF16_FLAGS and capability in ("DEFAULT", "NO AVX", "AVX2"):
+        return f"torch's CPU kernels are held at {capability}, which multiply no bfloat16"
+    return "this CPU has no native bfloat16 (AVX-512 BF16 or AMX)"
 
 
 @contextlib.contextmanager

@@ -9,8 +9,11 @@ normalised units and ``std`` ``(n_targets,)``, the predictive sigma, where the e
 Modes:
 
 - ``exact`` (every estimator, plugins included, with nothing to write): a ring buffer of the last
-  ``window`` samples, handed to ``predict`` as one window. Its estimate is ``predict``'s on the same
-  window, bit for bit. Until ``window`` samples have arrived since ``reset`` it returns NaN: there
+  ``window`` samples, handed to ``predict`` as one window in memory aligned to ``ALIGNMENT`` bytes.
+  Its estimate is ``predict``'s on the same window at that alignment, bit for bit. (A matrix
+  product's last bits can depend on where its operand starts in memory, as with the GEMM kernels
+  torch uses on AVX2: the built-in estimators copy their input into memory of their own, so their
+  ``predict`` is the same at any address; a plugin's may differ in the last bits at another.) Until ``window`` samples have arrived since ``reset`` it returns NaN: there
   is no window yet.
 - ``stateful`` (an estimator that has a recursive form of its own): one step a sample, carrying its
   state from sample to sample and never resetting it inside a walk. The recurrent nets carry their
@@ -56,6 +59,26 @@ class Streamer(Protocol):
         ...
 
 
+#: The byte alignment of the window ``exact`` streaming hands to ``predict`` (a cache line, and
+#: what torch's CPU allocator gives).
+ALIGNMENT = 64
+
+
+def aligned_empty(shape: tuple[int, ...], dtype: type = np.float32) -> np.ndarray:
+    """An uninitialised C-contiguous array whose first element sits at an ``ALIGNMENT``-byte address."""
+    itemsize = np.dtype(dtype).itemsize
+    raw = np.empty(int(np.prod(shape)) * itemsize + ALIGNMENT, dtype=np.uint8)
+    offset = -raw.ctypes.data % ALIGNMENT
+    return raw[offset : offset + int(np.prod(shape)) * itemsize].view(dtype).reshape(shape)
+
+
+def aligned_copy(X: np.ndarray) -> np.ndarray:
+    """``X`` as float32, copied into ``aligned_empty`` memory."""
+    out = aligned_empty(np.shape(X))
+    np.copyto(out, X, casting="unsafe")
+    return out
+
+
 class InputShape(NamedTuple):
     """What an estimator was fitted on: the window length and how many features and targets."""
 
@@ -76,7 +99,8 @@ class WindowStreamer:
     """The ``exact`` mode: ``predict`` on a ring buffer of the last ``window`` samples.
 
     The buffer holds every sample twice, at ``i`` and ``i + window``, so the last ``window``
-    samples are always one contiguous slice: no copy a sample beyond the one row written.
+    samples are always one contiguous slice, copied into one aligned window (``ALIGNMENT``) that
+    ``predict`` reads: the same address for every update.
     """
 
     mode = "exact"
@@ -85,6 +109,7 @@ class WindowStreamer:
         self.estimator = estimator
         self.shape = shape
         self._buffer = np.zeros((2 * shape.window, shape.n_features), dtype=np.float32)
+        self._window = aligned_empty((1, shape.window, shape.n_features))
         self._nan = np.full(shape.n_targets, np.nan)
         self._with_std: bool | None = None  # learnt at the first full window
         self._count = 0
@@ -102,7 +127,8 @@ class WindowStreamer:
         if self._count < window:
             return Estimate(self._nan.copy(), None if self._with_std is False else self._nan.copy())
         start = self._count % window
-        return self._predict(self._buffer[None, start : start + window])
+        np.copyto(self._window[0], self._buffer[start : start + window])
+        return self._predict(self._window)
 
     def _predict(self, X: np.ndarray) -> Estimate:
         if self._with_std is not False:

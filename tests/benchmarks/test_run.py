@@ -212,6 +212,18 @@ def test_cuda_without_a_gpu_is_one_line_and_exit_2(capsys):
     assert "torch sees no CUDA GPU" in err
 
 
+@pytest.mark.parametrize("estimator", ["lstm", "gru", "mlp", "tcn"])
+def test_bfloat16_on_a_cpu_without_it_is_one_line_and_exit_2(capsys, monkeypatch, estimator):
+    from estimators import precision
+
+    # An AMD EPYC (AVX2, no bfloat16 products), simulated on any CPU.
+    monkeypatch.setattr(precision, "_cpu_flags", lambda: frozenset({"avx2", "fma"}))
+    argv = ("run", "--estimator", estimator, "--profile", "quick", "--device", "cpu")
+    code, out, err = _run(capsys, *argv, "--param", "precision=bfloat16")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "precision=bfloat16: this CPU has no native bfloat16" in err and "precision=auto" in err
+
+
 def test_out_that_holds_something_else_is_refused(capsys, tmp_path, quick_data):
     (tmp_path / "precious.txt").write_text("do not delete")
     code, _, err = _run(capsys, "run", "--estimator", "mean", "--profile", "quick", "--out", tmp_path)

@@ -134,7 +134,11 @@ def test_auto_precision_is_bfloat16_only_where_native(monkeypatch, native, expec
     cpu = torch.device("cpu")
     assert precision.resolve_precision("auto", cpu) == expected
     assert precision.resolve_precision("float32", cpu) == "float32"
-    assert precision.resolve_precision("bfloat16", cpu) == "bfloat16"
+    if native:
+        assert precision.resolve_precision("bfloat16", cpu) == "bfloat16"
+    else:
+        with pytest.raises(ValueError, match="precision=bfloat16: .*use precision=auto"):
+            precision.resolve_precision("bfloat16", cpu)
     with pytest.raises(ValueError, match="unknown precision"):
         precision.resolve_precision("half", cpu)
 
@@ -154,7 +158,14 @@ def test_native_bfloat16_needs_the_flags_and_kernels_above_avx2(monkeypatch):
 
 @pytest.mark.parametrize("chosen", ["float32", "bfloat16"])
 def test_a_network_records_where_and_in_what_it_trained_and_keeps_it_when_saved(tmp_path, chosen):
+    from estimators.precision import native_bfloat16
+
     train, val = make_data(window=8)
+    if chosen == "bfloat16" and not native_bfloat16(torch.device("cpu")):
+        # This CPU (an AMD EPYC, or AVX2 kernels held) would emulate it: refused before training.
+        with pytest.raises(ValueError, match="precision=bfloat16: .*use precision=auto"):
+            LSTM(**{**LSTM.test_params(), "precision": chosen}).fit(train, val)
+        return
     model = LSTM(**{**LSTM.test_params(), "precision": chosen}).fit(train, val)
     assert (model.precision_, model.device_) == (chosen, "cpu")
     assert next(model.module_.parameters()).device.type == "cpu"  # it predicts on the CPU
