@@ -13,8 +13,8 @@ Modes:
   Its estimate is ``predict``'s on the same window at that alignment, bit for bit. (A matrix
   product's last bits can depend on where its operand starts in memory, as with the GEMM kernels
   torch uses on AVX2: the built-in estimators copy their input into memory of their own, so their
-  ``predict`` is the same at any address; a plugin's may differ in the last bits at another.) Until ``window`` samples have arrived since ``reset`` it returns NaN: there
-  is no window yet.
+  ``predict`` is the same at any address; a plugin's may differ in the last bits at another.)
+  Until ``window`` samples have arrived since ``reset`` it returns NaN: there is no window yet.
 - ``stateful`` (an estimator that has a recursive form of its own): one step a sample, carrying its
   state from sample to sample and never resetting it inside a walk. The recurrent nets carry their
   hidden state (one LSTM step a sample instead of ``window``); the EKF steps its filters. It answers
