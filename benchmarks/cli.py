@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.vocabulary import cpu_count
@@ -138,6 +139,11 @@ def _add_run(sub) -> None:
             run.add_argument(
                 flag.option, type=flag.type, default=flag.default, metavar=declared.metavar, help=declared.help
             )
+    run.add_argument(
+        "--force",
+        action="store_true",
+        help="train again even where the run folder holds a finished run of the same spec, data and code",
+    )
     run.set_defaults(func=_run)
     ev = sub.add_parser("eval", help="test a run's saved model on another dataset")
     ev.add_argument("run", help="a run folder written by `bench run`")
@@ -155,9 +161,10 @@ def _run(args) -> int:
     from .harness.spec import from_flags
     from .harness.summary import summary_table
 
-    spec = from_flags(vars(args))
+    flags = vars(args)
+    spec = from_flags(flags)
     _warn_conflicts(spec.estimator)
-    folder = run(spec, progress=True)
+    folder = run(spec, progress=True, force=bool(flags.get("force")))
     import json
 
     print(summary_table(RunResult.from_document(json.loads((folder / "metrics.json").read_text()))))
@@ -176,6 +183,7 @@ def _eval(args) -> int:
             f"{number(m['std_phys'], 9, 3)}  far {number(m['std_far'], 6, 4)}  near {number(m['std_near'], 6, 4)}"
         )
     print(f"{result['n_test']} test windows of {result['data']}")
+    print(f"eval result {result['written']}")
     return 0
 
 
@@ -223,7 +231,7 @@ def _add_online(sub) -> None:
     default = WalkSpec()
     stream = sub.add_parser("stream", help="replay a dataset's test walks sample by sample through a run's model")
     stream.add_argument("run", help="a run folder written by `bench run`")
-    stream.add_argument("--data", required=True, help="a dataset folder")
+    stream.add_argument("--data", help="a dataset folder (default: the dataset the run was tested on)")
     stream.add_argument("--mode", help="exact or stateful (default: exact and every mode of the estimator)")
     stream.set_defaults(func=_stream)
     walk = sub.add_parser("walk", help="simulate a new walk with a run's model estimating in the loop (GIF)")
@@ -247,8 +255,17 @@ def _stream(args) -> int:
     from .harness.online_model import ELAPSED_BLOCK_S, replay_test
     from .harness.summary import number
 
-    document, results = replay_test(args.run, args.data, args.mode)
-    print(f"bench stream: {document['estimator']['name']} run {args.run} on the test walks of {args.data}")
+    data = args.data
+    if data is None:
+        from simulation.errors import ConfigError
+
+        from .harness.run_folder import read_document
+
+        data = read_document(Path(args.run))["spec"].get("dataset")
+        if not isinstance(data, str) or not data:
+            raise ConfigError(f"{args.run}/metrics.json names no dataset; give one with --data")
+    document, results = replay_test(args.run, data, args.mode)
+    print(f"bench stream: {document['estimator']['name']} run {args.run} on the test walks of {data}")
     for result in results:
         print(
             f"mode {result.mode}: latency p50 {number(result.latency_p50_us, 1, 1)} us, p99 "
@@ -354,13 +371,10 @@ def _suite(args) -> int:
 
 
 def _report(args) -> int:
-    from simulation import outputs
-
     from .report.report import find_suite_folder, write_report
 
     folder = find_suite_folder(args.suite, args.profile)
-    outputs.claim(folder, outputs.SUITE, "suite folder")  # the report is written into it
-    md, html = write_report(folder)
+    md, html = write_report(folder)  # it claims the folder before it writes anything
     print(f"report {md}\nreport {html}")
     return 0
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 from pathlib import Path
 
 ENV_VAR = "WALKBENCH_CACHE"
@@ -54,29 +53,30 @@ def entries() -> list[dict]:
 
 
 def _written_by_walkbench(folder: Path, kind: str) -> bool:
-    """A dataset (its manifest), a marked run or suite folder (or one from before markers), or a
-    folder of kept walks: what walkbench itself writes into its cache."""
+    """Whether every file in ``folder`` is one walkbench recorded writing there (``outputs``): a
+    dataset, a run, a suite, a generation's kept walks. A copied marker, a ``manifest.json`` or
+    files named like walkbench's make nothing walkbench's."""
     from . import outputs
 
-    if (folder / outputs.MARKER).is_file() or (folder / "manifest.json").is_file():
-        return True
-    if outputs.owned(folder, outputs.RUN) or outputs.owned(folder, outputs.SUITE):
-        return True  # also an empty folder, which holds nothing to lose
-    return kind == "walks" and all(
-        f.is_file() and not f.is_symlink() and f.name.startswith(("walk-", ".walk-")) for f in folder.iterdir()
-    )
+    record = outputs.read_record(folder)
+    return record is not None and record["kind"] in outputs.KINDS and not outputs.foreign_entries(folder)
 
 
 def clear(kind: str | None = None) -> tuple[int, list[str]]:
     """Remove the cached folders walkbench wrote (all, or one kind); never a folder it did not write,
     nor anything behind a link. Returns how many were removed and the paths left alone."""
+    from . import outputs
+
     removed, left = 0, []
     for row in entries():
         if kind is not None and row["kind"] != kind:
             continue
         if row["ours"]:
-            shutil.rmtree(row["path"], ignore_errors=True)
-            removed += 1
+            kept = outputs.remove(row["path"])  # checked again file by file: it may have changed
+            if kept:
+                left.append(row["path"])
+            else:
+                removed += 1
         else:
             left.append(row["path"])
     return removed, left

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import cache, integrity, jsonio, lock, outputs
+from .arguments import as_path, whole_number
 from .atomic import atomic_folder
 from .config import PROFILES, DatasetConfig, SimConfig
 from .errors import ConfigError, DatasetError, GenerationInterrupted
@@ -52,8 +53,9 @@ def make_config(
     stiffness: tuple[float, float] | None = None,
 ) -> DatasetConfig:
     """A dataset config from a named profile with optional overrides, validated."""
-    if profile not in PROFILES:
+    if not isinstance(profile, str) or profile not in PROFILES:
         raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
+    whole_number(seed, "seed", 0, MAX_SEED)  # never rounded: 1.5, "7" or True are refused
     values = dict(PROFILES[profile])
     if episodes is not None:
         values["episodes"] = episodes
@@ -285,6 +287,10 @@ def generate(
     generations of one config at once take turns; the second reuses what the first wrote.
     ``log(message)`` hears about waiting, resuming and reusing.
     """
+    if not isinstance(config, DatasetConfig):
+        raise ConfigError(f"generate takes a DatasetConfig (make_config), got {type(config).__name__} {config!r:.60}")
+    if out is not None:
+        out = as_path(out, "out")
     jobs = validate_options(config, jobs, backend, address)
     say = log or (lambda message: None)
     key = config_key(config)
@@ -420,6 +426,7 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
     manifest["schema_hash"] = integrity.schema_hash(manifest)
     # The manifest is written last: a folder without one is never taken for a dataset.
     jsonio.write(folder / MANIFEST, manifest)
+    outputs.write_marker(folder, outputs.DATASET)  # what walkbench wrote, for `bench cache clear`
 
 
 def load_manifest(folder: str | os.PathLike) -> dict:

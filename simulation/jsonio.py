@@ -7,16 +7,15 @@ that nothing non-standard slips through.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import DatasetError
+from .replace import new_file
 
 
 def finite(value):
@@ -44,7 +43,7 @@ def read(path: str | os.PathLike, *, missing: str, hint: str, error: type[Except
         raise error(missing)
     try:
         return json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise error(f"{path} is corrupt ({type(exc).__name__}); {hint}") from None
 
 
@@ -53,21 +52,11 @@ def dumps(value, **kwargs) -> str:
     return json.dumps(finite(value), allow_nan=False, **kwargs)
 
 
-#: Names of the moment's files ``write`` writes before renaming them into place.
-TEMP_PREFIX = ".walkbench-tmp-"
-
-
 def write(path: str | os.PathLike, value, *, indent: int | None = 1, **kwargs) -> Path:
-    """Write ``value`` to ``path`` as strict JSON, atomically: into a file of its own beside it, then
-    renamed over it, so that an interrupted write never leaves half a file; returns the path."""
+    """Write ``value`` to ``path`` as strict JSON, whole or not at all and never through a link
+    (``replace.new_file``); returns the path."""
     path = Path(path)
-    handle, temporary = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(dumps(value, indent=indent, **kwargs) + "\n")
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        raise
+    text = dumps(value, indent=indent, **kwargs) + "\n"
+    with new_file(path) as temporary:
+        temporary.write_text(text)
     return path

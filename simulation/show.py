@@ -15,6 +15,7 @@ from . import outputs
 from .config import DatasetConfig, from_dict
 from .dataset import MAX_SECONDS, SPLITS, load_split, verify
 from .errors import ConfigError, DatasetError
+from .replace import new_file
 
 FEATURES_SHOWN = ("torso_vx", "torso_angle", "r_upper_leg_angvel", "r_foot_force5", "l_foot_force5")
 
@@ -74,11 +75,8 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     folder = Path(folder)
     manifest = verify(folder)  # checksums and schema: the pictures are of the data as written
     target = Path(out) if out is not None else folder / "figures"
-    if out is None and target.is_dir() and not outputs.foreign_entries(target, outputs.FIGURES):
-        # The dataset's own figures folder, drawn before folders were marked: only our three files.
-        outputs.check_location(target, "the figures folder")
-    else:
-        outputs.claim(target, outputs.FIGURES, "--out" if out is not None else "the figures folder")
+    what = "--out" if out is not None else "the figures folder"
+    outputs.claim(target, outputs.FIGURES, what)  # never through a link, never over a file of the user's
     # Figures drawn on their own Agg canvas: no pyplot state, no process-wide backend switch.
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -92,9 +90,7 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     frame = load_split(folder, split)
     if frame.empty:
         raise DatasetError(f"{folder}/{split}.parquet has no samples")
-    out = target
-    out.mkdir(parents=True, exist_ok=True)
-    outputs.write_marker(out, outputs.FIGURES)
+    out = outputs.start(target, outputs.FIGURES, what)
     episode = int(frame["episode"].iloc[0])
     walk = frame[frame["episode"] == episode]
     units = {f["name"]: f["unit"] for f in manifest["features"]}
@@ -114,7 +110,7 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     fig.suptitle(f"Features and labels of walk {episode} ({split})")
     fig.tight_layout()
     written.append(out / "features.png")
-    fig.savefig(written[-1], dpi=90)
+    _save(out, written[-1], lambda path: fig.savefig(path, dpi=90))
 
     # Fig. 1.2: the walker at several instants, foot forces drawn; and the GIF.
     terrain, frames, replay = _replay(manifest, episode, gif_seconds)
@@ -135,7 +131,7 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     fig.suptitle(f"Walk {episode}: the walker and its foot forces (blue)")
     fig.tight_layout()
     written.append(out / "walker.png")
-    fig.savefig(written[-1], dpi=90)
+    _save(out, written[-1], lambda path: fig.savefig(path, dpi=90))
 
     fig = new_figure((5, 4))
     ax = fig.subplots()
@@ -148,5 +144,14 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
 
     animation = FuncAnimation(fig, draw, frames=range(0, len(frames), step))
     written.append(out / "walk.gif")
-    animation.save(written[-1], writer=PillowWriter(fps=15), dpi=60)
+    _save(out, written[-1], lambda path: animation.save(path, writer=PillowWriter(fps=15), dpi=60))
     return written
+
+
+def _save(folder: Path, path: Path, write) -> None:
+    """``write(temporary)``, renamed to ``path`` (never through a link) and recorded as walkbench's."""
+    if not outputs.may_write(folder, path.name):  # changed since the folder was claimed
+        raise ConfigError(f"{path} is not walkbench's any more (changed while the figures were drawn); left it")
+    with new_file(path) as temporary:
+        write(temporary)
+    outputs.record(folder, outputs.FIGURES, path)

@@ -11,12 +11,13 @@ has the same bytes, and the same content hash, as one made in a single run.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from . import outputs
+from .replace import new_file
 
 #: The arrays of a walk (``run_episode``'s result), all with one row a sample.
 ARRAYS = ("features", "labels", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen", "stance_labels")
@@ -36,14 +37,17 @@ class WalkStore:
         return self.folder / f"walk-{episode:05d}.npz"
 
     def save(self, walk: dict) -> None:
-        """Write one finished walk (atomically: a torn file never has the final name)."""
-        self.folder.mkdir(parents=True, exist_ok=True)
+        """Write one finished walk (atomically: a torn file never has the final name), recorded in the
+        folder's marker; never over a file walkbench did not write."""
+        if outputs.read_record(self.folder) is None:
+            outputs.start(self.folder, outputs.WALKS, "the walk cache")
         target = self.path(int(walk["episode"]))
-        temporary = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+        if not outputs.may_write(self.folder, target.name):
+            return  # a file there that walkbench did not write (or that was changed since): left, the walk not kept
         scalars = {k: _plain(walk[k]) for k in SCALARS}
-        with open(temporary, "wb") as handle:
+        with new_file(target) as temporary, open(temporary, "wb") as handle:
             np.savez(handle, scalars=np.array(json.dumps(scalars)), **{k: walk[k] for k in ARRAYS})
-        os.replace(temporary, target)
+        outputs.record(self.folder, outputs.WALKS, target)
 
     def load(self, episode: int) -> dict | None:
         """Walk ``episode`` if a sound copy is kept, else None (a broken file is removed)."""
@@ -57,7 +61,8 @@ class WalkStore:
         except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError, EOFError):
             walk = None
         if walk is None or not self._sound(walk, episode):
-            path.unlink(missing_ok=True)
+            if outputs.may_write(self.folder, path.name):
+                path.unlink(missing_ok=True)  # a broken walk walkbench wrote: simulated again
             return None
         return walk
 
@@ -83,9 +88,9 @@ class WalkStore:
     def count(self) -> int:
         return len(list(self.folder.glob("walk-*.npz"))) if self.folder.is_dir() else 0
 
-    def remove(self) -> None:
-        """Remove the folder once the dataset is written: walkbench made everything in it."""
-        shutil.rmtree(self.folder, ignore_errors=True)
+    def remove(self) -> list[str]:
+        """Remove the folder once the dataset is written: what walkbench wrote there (the rest, left, is returned)."""
+        return outputs.remove(self.folder)
 
 
 def _plain(value):

@@ -27,10 +27,10 @@ def run_checksums(run: Path) -> dict[str, str]:
     return {p.relative_to(run).as_posix(): file_sha256(p) for p in sorted(run.rglob("*")) if p.is_file()}
 
 
-def _run_is_intact(run: Path, recorded: dict | None) -> bool:
+def run_is_intact(run: Path, recorded: dict | None) -> bool:
     try:
         document = json.loads((run / "metrics.json").read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         return False
     if (
         not isinstance(document, dict)
@@ -68,7 +68,7 @@ def finished(folder: Path) -> CellRecord | None:
     path = folder / CELL_DOC
     try:
         record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         return None
     if (
         not isinstance(record, dict)
@@ -77,6 +77,6 @@ def finished(folder: Path) -> CellRecord | None:
         or not isinstance(record.get("name"), str)
     ):
         return None
-    if record["status"] == "ok" and not _run_is_intact(folder / "run", record.get("files")):
+    if record["status"] == "ok" and not run_is_intact(folder / "run", record.get("files")):
         return None
     return CellRecord.from_document(record)

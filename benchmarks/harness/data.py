@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from estimators.windows import WindowSet
+from simulation.arguments import as_path
 from simulation.dataset import SPLITS, generate, load_manifest, load_split, make_config, verify
 from simulation.errors import ConfigError
 from simulation.integrity import check_columns
@@ -130,6 +131,7 @@ def load_splits(
 ) -> Splits:
     """Window sets for train/val/test. ``stats`` (from another dataset's training split) overrides
     the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks."""
+    folder = as_path(folder, "folder")
     return load_dataset(
         folder, window=window, features=features, targets=targets, frames=frames, stats=stats, label=label
     ).splits
@@ -148,9 +150,12 @@ def load_dataset(
 ) -> Dataset:
     """``load_splits`` with the rest of what it read: the manifest (read here unless given) and schema.
     ``label`` (``hip`` or ``stance``) names the segment each sample's targets are labelled with."""
-    if not isinstance(window, int) or window < 1:
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
         raise ConfigError(f"window must be a whole number >= 1, got {window}")
     manifest = manifest if manifest is not None else load_manifest(folder)
+    longest = max((int(w.get("samples", 0)) for w in manifest.get("walks", []) if isinstance(w, dict)), default=None)
+    if longest is not None and window > longest:  # said now, not after every split is read and windowed
+        raise ConfigError(f"window {window} is longer than the longest walk of {folder} ({longest} samples)")
     info = dataset_info(manifest)
     schema = select_features(manifest, features)
     target_names = select_targets(targets)

@@ -22,7 +22,8 @@ from typing import cast
 
 import numpy as np
 
-from estimators.stream import InputShape, Streamer
+from estimators.stream import Streamer
+from simulation.arguments import as_path
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.vocabulary import TARGETS
 
@@ -126,11 +127,13 @@ def load_streamer(
     A folder without a model, a damaged ``metrics.json`` or an unknown mode is a ``ConfigError``.
     """
     from .estimator_params import resolve_estimator
-    from .run_folder import load_model, read_document
+    from .run_folder import load_run_model, read_document
 
-    run_folder = Path(run_folder)
+    run_folder = as_path(run_folder, "run_folder")
+    if not isinstance(mode, str):
+        raise ConfigError(f"mode must be a name (exact or one of the estimator's stream_modes), got {mode!r:.60}")
     document = read_document(run_folder)
-    spec, scaling = document["spec"], document["scaling"]
+    scaling = document["scaling"]
     cls = resolve_estimator(document["estimator"]["name"])
     check_mode(cls, mode)
     names = list(raw_features) if raw_features is not None else run_raw_features(document)
@@ -140,15 +143,7 @@ def load_streamer(
             f"the raw samples lack {len(missing)} feature(s) the model of {run_folder} reads "
             f"({', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''})"
         )
-    estimator = load_model(cls, run_folder / "model")
-    expected = InputShape(int(spec["window"]), len(scaling["features"]), len(scaling["targets"]))
-    if estimator.input_shape_ is None:  # saved before models recorded it: the run's spec and scaling say it
-        estimator.input_shape_ = expected
-    elif tuple(estimator.input_shape_) != tuple(expected):
-        raise ConfigError(
-            f"{run_folder}/model/estimator.json says the model takes {_shape_text(estimator.input_shape_)}, but the "
-            f"run's metrics.json says {_shape_text(expected)}: the model files are damaged"
-        )
+    estimator = load_run_model(cls, run_folder, document)
     if threads is not None:
         if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
             raise ConfigError(f"threads must be a positive whole number, got {threads!r}")
@@ -159,11 +154,6 @@ def load_streamer(
             if torch is not None:
                 torch.set_num_threads(threads)
     return OnlineStreamer(estimator.stream(mode), names, scaling)
-
-
-def _shape_text(shape) -> str:
-    window, n_features, n_targets = shape
-    return f"windows of {window} samples of {n_features} features, {n_targets} target(s)"
 
 
 @dataclass(frozen=True)

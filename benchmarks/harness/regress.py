@@ -144,6 +144,7 @@ def _child(argv: list[str]) -> int:
 
     torch.set_num_threads(int(threads))  # as the cells ran, also when every cell was cached
     jsonio.write(folder / NUMERICS, numerics.in_effect())
+    outputs.record(folder, outputs.SUITE, NUMERICS)
     return 0
 
 

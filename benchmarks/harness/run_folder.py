@@ -12,7 +12,7 @@ from pathlib import Path
 
 from simulation import jsonio
 from simulation.errors import ConfigError, WalkbenchError
-from simulation.vocabulary import LABEL_SOURCES
+from simulation.vocabulary import LABEL_SOURCES, TARGET_SETS
 
 SCALING_KEYS = ("feature_mean", "feature_std", "target_mean", "target_std", "features", "targets")
 
@@ -32,6 +32,7 @@ def read_document(run_folder: Path) -> dict:
         and isinstance(estimator, dict)
         and isinstance(estimator.get("name"), str)
         and isinstance(spec.get("window"), int)
+        and not isinstance(spec.get("window"), bool)
         and isinstance(spec.get("features"), str)
         and isinstance(spec.get("targets"), str)
         and all(isinstance(scaling.get(k), list) for k in SCALING_KEYS)
@@ -39,6 +40,11 @@ def read_document(run_folder: Path) -> dict:
         raise ConfigError(
             f"{path} is malformed (it needs spec.window/features/targets, estimator.name and "
             f"scaling {', '.join(SCALING_KEYS)}); rerun `bench run`"
+        )
+    if spec["targets"] not in TARGET_SETS or tuple(scaling["targets"]) != TARGET_SETS[spec["targets"]]:
+        raise ConfigError(
+            f"{path} is malformed: spec.targets {spec['targets']!r} names other targets than scaling.targets "
+            f"{scaling['targets']}; rerun `bench run`"
         )
     if spec.get("label", "hip") not in LABEL_SOURCES:  # a run made before labels had a source used the hip's
         raise ConfigError(
@@ -117,3 +123,27 @@ def load_model(cls, model_folder: Path):
             f"{model_folder} cannot be loaded ({type(exc).__name__}{': ' + message if message else ''}); "
             f"the model files are damaged or were not written by walkbench (nothing in them was run)"
         ) from None
+
+
+def load_run_model(cls, run_folder: Path, document: dict):
+    """The run's saved estimator, refused where the model's own record of its input (window,
+    features, targets) disagrees with the run's ``metrics.json``: the model's record wins, and an
+    edited document is never used to feed it windows of another length."""
+    from estimators.stream import InputShape
+
+    estimator = load_model(cls, run_folder / "model")
+    spec, scaling = document["spec"], document["scaling"]
+    expected = InputShape(int(spec["window"]), len(scaling["features"]), len(scaling["targets"]))
+    if estimator.input_shape_ is None:  # saved before models recorded it: the run's spec and scaling say it
+        estimator.input_shape_ = expected
+    elif tuple(estimator.input_shape_) != tuple(expected):
+        raise ConfigError(
+            f"{run_folder}/model/estimator.json says the model takes {_shape_text(estimator.input_shape_)}, but "
+            f"the run's metrics.json says {_shape_text(expected)}: one of them was edited or damaged"
+        )
+    return estimator
+
+
+def _shape_text(shape) -> str:
+    window, n_features, n_targets = shape
+    return f"windows of {window} samples of {n_features} features, {n_targets} target(s)"

@@ -88,6 +88,22 @@ def _spec_key(spec: RunSpec, dataset_hash: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def finished_run(folder: Path, spec: RunSpec, dataset_hash: str, version: str) -> bool:
+    """Whether ``folder`` holds an intact finished run of ``spec`` (its output folder and device
+    apart, as in ``_spec_key``) on the dataset ``dataset_hash``, made by code of ``version``."""
+    from .cell_check import run_is_intact
+
+    if not run_is_intact(folder, None):
+        return False
+    done = RunResult.from_document(json.loads((folder / "metrics.json").read_text()))
+    ignored = ("out", "device")
+    as_written = json.loads(jsonio.dumps(spec.to_dict()))  # tuples as lists, as the document has them
+    same_spec = {k: v for k, v in done.spec.items() if k not in ignored} == {
+        k: v for k, v in as_written.items() if k not in ignored
+    }
+    return same_spec and done.dataset_hash == dataset_hash and done.code_version == version
+
+
 def _limit_loaded_torch(threads: int) -> None:
     """``--threads`` for an estimator without a ``threads`` parameter (a plugin): torch's process-wide
     intra-op thread count, as runs have always set it, where torch is loaded (the harness never
@@ -116,10 +132,19 @@ def _streaming_us(estimator, X, n: int = 100) -> float:
 
 
 def run(
-    spec: RunSpec, *, progress: bool = False, log: Callable[..., object] = print, figures: Figures | None = None
+    spec: RunSpec,
+    *,
+    progress: bool = False,
+    log: Callable[..., object] = print,
+    figures: Figures | None = None,
+    force: bool = False,
 ) -> Path:
     """Run ``spec`` and return its run folder. ``figures`` draws the run's figures into the folder
-    before it is published (the CLI passes the report package's; the harness draws nothing itself)."""
+    before it is published (the CLI passes the report package's; the harness draws nothing itself).
+    A run folder that already holds this spec's finished run, on the same data by the same code, is
+    reused as it is unless ``force``."""
+    if not isinstance(spec, RunSpec):
+        raise ConfigError(f"run takes a RunSpec, got {type(spec).__name__} ({spec!r:.60})")
     spec.validate()
     # The output location is checked before any data is made or any model trained.
     if spec.out:
@@ -146,6 +171,12 @@ def run(
         else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, dataset.hash)}"
     )
     outputs.claim(out, outputs.RUN)
+    if not force and finished_run(out, spec, dataset.hash, code_version(cls)):
+        log(
+            f"bench run: {out} holds this run, finished on the same data by the same code: "
+            "reused (--force trains again)"
+        )
+        return out
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     val_check = splits.val.evenly_spaced(VAL_WINDOWS)
     trials: list[TrialResult] = []
@@ -354,7 +385,8 @@ def _write_run(out: Path, document: dict, estimator, prediction, std, test, figu
 
     An earlier run folder at ``out`` is replaced only if walkbench wrote it (checked again here: the
     folder may have changed while the run trained); it is moved aside first, put back if the
-    rename fails, and removed last (``simulation.atomic.atomic_folder``).
+    rename fails, and emptied of what walkbench wrote last, its walk folders and anything else
+    moving into the new one (``simulation.atomic.atomic_folder``).
     """
     from simulation.atomic import atomic_folder
 
@@ -382,13 +414,17 @@ def evaluate(run_folder: str | os.PathLike, data: str | os.PathLike, *, log: Cal
     resolve_estimator(document["estimator"]["name"])  # an estimator no longer installed: said before the data
     manifest = verify(data)
     target = run_folder / f"eval-{manifest['hash'][:12]}.json"
-    if target.is_symlink() or (target.exists() and not target.is_file()):
-        raise ConfigError(f"{target} is a link or a folder, not a result walkbench wrote; move it away first")
+    if not outputs.may_write(run_folder, target.name):
+        raise ConfigError(
+            f"{target} is not a result walkbench wrote there (or the run folder has no record of what it "
+            "wrote); move it away first"
+        )
     opened = open_test(run_folder, data, manifest=manifest, document=document)
     tested = test_model(opened)
     result = EvalResult(str(run_folder), str(data), opened.data_hash, len(opened.test), tested.metrics, tested.notes)
     jsonio.write(target, result.to_document())
-    return result.to_document()
+    outputs.record(run_folder, outputs.RUN, target)
+    return {**result.to_document(), "written": str(target)}
 
 
 @dataclass(frozen=True)
@@ -421,7 +457,7 @@ def open_test(
     ``read_document`` returned it, likewise), that its features for the run's group are the model's
     (names, order, groups), and that its test walks hold at least one window."""
     from .data import select_features
-    from .run_folder import feature_difference, load_model, read_document
+    from .run_folder import feature_difference, load_run_model, read_document
 
     document = document if document is not None else read_document(run_folder)
     spec, scaling = document["spec"], document["scaling"]
@@ -433,7 +469,7 @@ def open_test(
         raise ConfigError(
             f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
         )
-    estimator = load_model(cls, run_folder / "model")
+    estimator = load_run_model(cls, run_folder, document)
     selection = {
         "window": spec["window"],
         "features": spec["features"],

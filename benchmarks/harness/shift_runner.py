@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from simulation import jsonio
+from simulation import jsonio, outputs
 from simulation.dataset import verify
+from simulation.replace import new_file
 
 from .records import CellRecord
 from .runner import open_test, predictions_frame, test_model
@@ -77,7 +78,9 @@ def run_shifts(
         + (f", {failed} failed" if failed else "")
     )
     path = folder / SHIFTS_TABLE
-    pd.DataFrame(rows, columns=COLUMNS).to_parquet(path, index=False)
+    with new_file(path) as temporary:
+        pd.DataFrame(rows, columns=COLUMNS).to_parquet(temporary, index=False)
+    outputs.record(folder, outputs.SUITE, path)
     return path
 
 
@@ -126,7 +129,8 @@ def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) ->
     result = test_model(opened, test)
     frame = predictions_frame(result.prediction, test, result.std)
     place.mkdir(parents=True, exist_ok=True)
-    frame.to_parquet(table_path, index=False)
+    with new_file(table_path) as temporary:
+        frame.to_parquet(temporary, index=False)
     document = {
         "shift": shift.to_dict(),
         "data": str(data),
@@ -137,6 +141,7 @@ def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) ->
         "predictions_sha256": _sha256(table_path),
     }
     jsonio.write(doc_path, document)
+    outputs.record(run_folder.parent, outputs.CELL, table_path, doc_path)
     return key, json.loads(doc_path.read_text()), False
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from types import UnionType
 from typing import Any
 
+from simulation.arguments import as_path
 from simulation.errors import ConfigError
 from simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, PROFILES, TARGET_SETS
 
@@ -170,6 +171,10 @@ class RunSpec:
             raise ConfigError(f"estimator must be a name from `bench list`, got {self.estimator!r}")
         if not isinstance(self.params, dict) or not all(isinstance(k, str) for k in self.params):
             raise ConfigError(f"params must map names to values, got {self.params!r}")
+        for path_field in ("data", "out"):  # a path or None: a number here fails deep in pathlib otherwise
+            value = getattr(self, path_field)
+            if value is not None:
+                as_path(value, path_field)
         for run_flag in run_flags():
             _check(self, run_flag)
         if self.device == "cuda" and not _cuda_available():

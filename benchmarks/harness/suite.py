@@ -127,6 +127,8 @@ def load(name_or_file: str) -> Suite:
     path = resolve(name_or_file)
     try:
         document = tomllib.loads(path.read_text())
+    except RecursionError:
+        raise ConfigError(f"{path}: not a suite (nested too deeply to read)") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
     base = _check_table(path, document, "")

@@ -35,7 +35,7 @@ def read_suite_doc(folder: Path) -> dict:
     path = folder / "suite.json"
     try:
         document = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise _damaged(path, f"is corrupt ({type(exc).__name__})") from None
     if not isinstance(document, dict):
         raise _damaged(path, "is not a suite document")

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 import time
 import traceback
 from collections.abc import Callable
@@ -20,6 +19,7 @@ from pathlib import Path
 from simulation import cache, jsonio, outputs
 from simulation.dataset import connect, is_whole, load_manifest, validate_parallel
 from simulation.errors import ConfigError
+from simulation.replace import new_file
 from simulation.vocabulary import PROFILES, cpu_count
 
 from . import cell_check
@@ -95,6 +95,7 @@ def run_cell(name: str, spec: RunSpec, folder: str, figures: Figures | None = No
     record = CellRecord(name, spec.to_dict(), cell_folder.name, status, reason, error, trace, seconds, files)
     cell_folder.mkdir(parents=True, exist_ok=True)
     jsonio.write(cell_folder / CELL_DOC, record.to_document(), default=str)
+    outputs.write_marker(cell_folder, outputs.CELL)  # cell.json; its run folder has a marker of its own
     return record
 
 
@@ -133,7 +134,7 @@ def run_suite(
     # Checked first (the cells' validation below may import torch; a scheduler may take seconds to
     # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
     # interrupted suite's folder (cells only) is still recognised as walkbench's when it resumes.
-    outputs.claim(folder, outputs.SUITE, "--out" if out else "the suite folder")
+    outputs.claim(folder, outputs.SUITE, "--out" if out else "the suite folder")  # every file in it walkbench's
     if data is None or any(shift.terrain for shift in suite.shifts):  # terrain shifts make walks of their own
         outputs.check_location(cache.dataset_cache(), "the dataset cache")
     validate_suite(suite, profile, data)
@@ -142,8 +143,7 @@ def run_suite(
             terrain_config(shift, profile)  # ground no walk can be made on is refused now, not after training
     if address is not None:
         connect(address).close()  # a dead scheduler is one line now, not after the dataset is made
-    folder.mkdir(parents=True, exist_ok=True)
-    outputs.write_marker(folder, outputs.SUITE)
+    outputs.start(folder, outputs.SUITE, "--out" if out else "the suite folder")
     dataset = Path(data) if data else profile_dataset(profile, progress=progress)
     dataset_hash = load_manifest(dataset)["hash"]
     version = code_version()
@@ -161,8 +161,9 @@ def run_suite(
         if done is not None:
             records[cell.name] = done
         else:
-            if cell_folder.exists():
-                shutil.rmtree(cell_folder)
+            left = outputs.remove(cell_folder)  # what walkbench wrote there; never a file of the user's
+            if left:
+                raise ConfigError(f"{cell_folder} holds {', '.join(left[:3])}, not written by walkbench; move it away")
             todo.append((cell.name, spec, str(cell_folder), figures))
     log(
         f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
@@ -200,10 +201,11 @@ def run_suite(
         "stale_cells": stale,
         "cells": [r.summary() for r in ordered],
     }
-    folder.mkdir(parents=True, exist_ok=True)
     jsonio.write(folder / "suite.json", suite_doc)
     (folder / SHIFTS_TABLE).unlink(missing_ok=True)  # an earlier run's shifts never outlive its cells
-    results_table(folder, ordered).to_parquet(folder / RESULTS, index=False)
+    with new_file(folder / RESULTS) as temporary:
+        results_table(folder, ordered).to_parquet(temporary, index=False)
+    outputs.record(folder, outputs.SUITE, "suite.json", SHIFTS_TABLE, RESULTS)
     if suite.shifts:
         run_shifts(
             folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log

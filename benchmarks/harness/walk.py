@@ -23,6 +23,7 @@ from simulation import outputs
 from simulation.config import DatasetConfig, from_dict
 from simulation.dataset import MAX_EPISODES, load_manifest, validate_config
 from simulation.errors import ConfigError, WalkbenchError
+from simulation.replace import new_file
 
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
@@ -114,9 +115,20 @@ def walk_config(document: dict, spec: WalkSpec) -> tuple[DatasetConfig, str]:
 def default_out(run_folder: Path, spec: WalkSpec) -> Path:
     """The first ``walk-seedK-MODE-N`` folder of the run folder that does not exist yet."""
     n = 1
-    while (run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}").exists():
+    while os.path.lexists(run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}"):
         n += 1
     return run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}"
+
+
+def reserve_default_out(run_folder: Path, spec: WalkSpec) -> Path:
+    """``default_out``, made now (an empty folder): two walks started at once never share one."""
+    while True:
+        out = default_out(run_folder, spec)
+        try:
+            out.mkdir()
+        except FileExistsError:
+            continue  # another walk took it a moment ago
+        return out
 
 
 def prepare(run_folder: str | os.PathLike, spec: WalkSpec) -> tuple[dict, DatasetConfig, str, OnlineStreamer, Path]:
@@ -125,8 +137,11 @@ def prepare(run_folder: str | os.PathLike, spec: WalkSpec) -> tuple[dict, Datase
     document = read_document(run_folder)
     config, source = walk_config(document, spec)
     streamer = load_streamer(run_folder, spec.mode, raw_features=simulator_features(config.sim))
-    out = Path(spec.out) if spec.out is not None else default_out(run_folder, spec)
-    outputs.claim(out, WALK, "--out" if spec.out is not None else "the walk folder")
+    if spec.out is not None:
+        out = outputs.claim(Path(spec.out), WALK, "--out")
+    else:
+        outputs.check_location(run_folder, "the run folder")
+        out = reserve_default_out(run_folder, spec)  # the last check: nothing else can refuse the walk now
     return document, config, source, streamer, out
 
 
@@ -194,9 +209,10 @@ def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
     result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=on_sample)
     loop_seconds = clock() - start - spent["record"]
     frame = estimates_frame(rows, targets, with_std[0])
-    out.mkdir(parents=True, exist_ok=True)
-    outputs.write_marker(out, WALK)
-    frame.to_parquet(out / "estimates.parquet", index=False)
+    out = outputs.start(out, WALK, "--out" if spec.out is not None else "the walk folder")
+    with new_file(out / "estimates.parquet") as temporary:
+        frame.to_parquet(temporary, index=False)
+    outputs.record(out, WALK, "estimates.parquet")
     return InLoopWalk(
         folder=out,
         estimates=frame,

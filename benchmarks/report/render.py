@@ -36,10 +36,15 @@ class Document:
     figures: list[tuple[Path, str]] = field(default_factory=list)
 
 
+def _cell(text: str) -> str:
+    """A table cell's text in markdown: a ``|`` escaped, a line break a space (a cell name may hold either)."""
+    return str(text).replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+
+
 def markdown_table(table: Table) -> str:
     header, body = table
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
+    lines = ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(_cell, row)) + " |" for row in body]
     return "\n".join(lines)
 
 

@@ -18,7 +18,9 @@ from typing import Any
 from benchmarks.harness import suite_files
 from benchmarks.harness.shift_runner import SHIFTS_TABLE
 from benchmarks.harness.suite_files import RESULTS
+from simulation import outputs
 from simulation.errors import ConfigError
+from simulation.replace import new_file
 from simulation.vocabulary import PROFILES
 
 from . import aggregate, contents, fig_labels, figures, online, render, robustness
@@ -68,6 +70,7 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     results = suite_files.read_results(folder, RESULTS)
     rows = aggregate.cell_rows(results, suite_doc)
     docs = aggregate.cell_documents(folder, suite_doc)
+    outputs.claim(folder, outputs.SUITE, "suite folder")  # before anything is written: all in it walkbench's
     boundary = aggregate.boundary_series(fig_labels.boundary_lines(rows), docs)
     since = online.since_boundary_series(fig_labels.online_lines(rows), docs)
     # A quick profile is a smoke test: its figures leave the thesis's published numbers out, as its text does.
@@ -77,9 +80,14 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     if shifted is not None and shifted.ratios:
         drawn.insert(0, figures.robustness_figure(folder / "figures", shifted))
     content = contents.document(suite_doc, results, rows, docs, drawn, shifted)
-    md_path.write_text(render.markdown(content))
-    html_path.write_text(render.html_page(content, suite_doc["suite"]))
-    stamp_path.write_text(inputs)
+    for path, text in (
+        (md_path, render.markdown(content)),
+        (html_path, render.html_page(content, suite_doc["suite"])),
+        (stamp_path, inputs),
+    ):
+        with new_file(path) as temporary:
+            temporary.write_text(text)
+    outputs.record(folder, outputs.SUITE, md_path, html_path, stamp_path, *(path for path, _ in drawn))
     return md_path, html_path
 
 

@@ -18,6 +18,9 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from simulation import outputs
+from simulation.errors import ConfigError
+from simulation.replace import new_file
 from simulation.show import _draw_walker
 
 #: Summed foot force arrows: metres of arrow a newton, and the force of the scale bar.
@@ -193,18 +196,25 @@ def write_walk_figure(folder: str | Path, walk: Any, *, fps: int = FPS, dpi: int
     drawing = WalkAnimation(walk, dpi=dpi)
     indices = drawing.frame_indices(fps)
     images = _gif_frames(drawing, indices)
+    for name in ("walk.gif", "walk.mp4"):
+        if not outputs.may_write(folder, name):
+            raise ConfigError(f"{folder / name} is not walkbench's (put there during the walk?); left it")
     written = [folder / "walk.gif"]
-    images[0].save(written[0], save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    with new_file(written[0]) as temporary:
+        images[0].save(
+            temporary, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
+        )
     mp4 = folder / "walk.mp4"
     if shutil.which("ffmpeg"):
         from matplotlib.animation import FFMpegWriter
 
         writer = FFMpegWriter(fps=fps)
-        with writer.saving(drawing.figure, str(mp4), dpi):
+        with new_file(mp4) as temporary, writer.saving(drawing.figure, str(temporary), dpi):
             for k in indices:
                 drawing.draw(k)
                 writer.grab_frame()
         written.append(mp4)
-    elif mp4.is_file() and not mp4.is_symlink():
-        mp4.unlink()  # an earlier walk's video in this walk folder: it would not match this walk
+    elif outputs.may_write(folder, mp4.name) and mp4.is_file():
+        mp4.unlink()  # an earlier walk's video that walkbench wrote here: it would not match this walk
+    outputs.record(folder, outputs.WALK, *written, mp4)
     return written

@@ -6,6 +6,7 @@ import sys
 import pytest
 
 from benchmarks.cli import main
+from simulation import outputs
 from simulation.errors import ConfigError
 
 
@@ -314,28 +315,43 @@ def test_generate_with_stderr_in_a_file_prints_progress_lines(tmp_path):
     assert [line.split(",")[0] for line in lines] == ["walks 1/3 (33 %)", "walks 2/3 (67 %)", "walks 3/3 (100 %)"]
 
 
-def test_show_redraws_a_dataset_s_figures_folder_from_before_markers(tiny_dataset, monkeypatch):
-    """``DIR/figures`` holding only the three pictures walkbench draws is walkbench's, marker or not."""
+@pytest.mark.parametrize("case", ["unmarked", "link", "link-inside"])
+def test_show_never_draws_over_or_through_what_is_not_walkbench_s(tiny_dataset, tmp_path, case):
+    """``DIR/figures`` without a record of what walkbench drew there (a user's ``walk.gif``, or an
+    older walkbench's pictures: nothing tells them apart), a ``figures`` link to a user's folder, or
+    a link inside it: refused before anything is drawn, the user's files as they were."""
     import shutil
 
     from simulation import show
 
-    class Reached(Exception):
-        pass
-
     figures = tiny_dataset / "figures"
     shutil.rmtree(figures, ignore_errors=True)
-    figures.mkdir()
-    (figures / "features.png").write_bytes(b"drawn by an older walkbench")
-    monkeypatch.setattr(show, "load_split", lambda *a, **k: (_ for _ in ()).throw(Reached()))
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "walk.gif").write_bytes(b"the user's animation")
+    if case == "unmarked":
+        figures.mkdir()
+        (figures / "walk.gif").write_bytes(b"the user's animation")
+        watched = figures / "walk.gif"
+    elif case == "link":
+        figures.symlink_to(mine, target_is_directory=True)
+        watched = mine / "walk.gif"
+    else:
+        figures.mkdir()
+        outputs.write_marker(figures, outputs.FIGURES)
+        (figures / "walk.gif").symlink_to(mine / "walk.gif")
+        watched = mine / "walk.gif"
     try:
-        with pytest.raises(Reached):  # past the folder check: it would draw now
-            show.show(tiny_dataset)
-        (figures / "notes.txt").write_text("mine")
         with pytest.raises(ConfigError, match="figures"):
             show.show(tiny_dataset)
+        assert watched.read_bytes() == b"the user's animation" and sorted(p.name for p in mine.iterdir()) == [
+            "walk.gif"
+        ]
     finally:
-        shutil.rmtree(figures)
+        if figures.is_symlink():
+            figures.unlink()
+        else:
+            shutil.rmtree(figures)
 
 
 def test_cache_clear_removes_only_what_walkbench_wrote_and_never_follows_a_link(capsys, monkeypatch, tmp_path):

@@ -122,7 +122,7 @@ def test_zero_test_windows_is_exit_2_not_nan(capsys, tmp_path, tiny_dataset):
     assert _run(capsys, *argv)[0] == 0
     short = generate(make_config("quick", episodes=3, seconds=1.0, seed=2), tmp_path / "short", jobs=1)
     code, _, err = _run(capsys, "eval", run, "--data", short)
-    _one_line_exit_2(code, err, "no test window of 60 samples")
+    _one_line_exit_2(code, err, "window 60 is longer than the longest walk")
 
 
 class _RunsCode:
@@ -218,6 +218,7 @@ def test_an_older_run_with_torch_weights_still_loads(capsys, run_copy, tiny_data
     [
         ("{truncated", "is corrupt"),
         ("[]", "is malformed"),
+        ("[" * 100_000 + "]" * 100_000, "is corrupt (RecursionError)"),
         ('{"spec": {}, "scaling": {}, "estimator": {}}', "is malformed"),
     ],
 )
@@ -254,5 +255,26 @@ def test_eval_never_writes_through_a_link_or_over_a_folder(capsys, run_copy, tin
     mine.write_text("mine")
     target.symlink_to(mine) if kind == "link" else target.mkdir()
     code, _, err = _run(capsys, "eval", run_copy, "--data", tiny_dataset)
-    _one_line_exit_2(code, err, "a link or a folder")
+    _one_line_exit_2(code, err, "not a result walkbench wrote")
     assert mine.read_text() == "mine" and (target.is_symlink() if kind == "link" else target.is_dir())
+
+
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (lambda d: d["spec"].update(window=True), "is malformed"),
+        (lambda d: d["spec"].update(window=d["spec"]["window"] + 2), "estimator.json says the model takes windows of"),
+        (lambda d: d["spec"].update(targets="slope"), "spec.targets 'slope' names other targets"),
+        (lambda d: d["spec"].update(targets="speed"), "spec.targets 'speed' names other targets"),
+        (lambda d: d["scaling"].update(targets=["compliance", "slope"]), "names other targets than scaling.targets"),
+    ],
+)
+@pytest.mark.parametrize("command", ["eval", "stream"])
+def test_a_metrics_json_that_contradicts_the_model_is_refused(capsys, run_copy, tiny_dataset, edit, needle, command):
+    """The saved model's own record of its input wins over an edited ``metrics.json``: refused, one line."""
+    path = run_copy / "metrics.json"
+    document = json.loads(path.read_text())
+    edit(document)
+    path.write_text(json.dumps(document))
+    code, _, err = _run(capsys, command, run_copy, "--data", tiny_dataset)
+    _one_line_exit_2(code, err, needle)

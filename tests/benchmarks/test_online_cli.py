@@ -130,6 +130,12 @@ def test_stream_prints_latency_and_the_error_sigma_of_every_finite_estimate(caps
         line = next(line for line in out.splitlines() if line.strip().startswith(target))
         assert f"{error.std() / scaling['target_std'][j]:.4f} normalised" in line, line
         assert f"{error.std():.3f}" in line and f"over {len(test)} samples" in line, line
+    # Without --data: the dataset the run was tested on, the same figures.
+    code, again, err = _run(capsys, "stream", trained)
+    assert code == 0 and f"on the test walks of {tiny_dataset}" in again, err
+    assert [line for line in again.splitlines() if "normalised" in line] == [
+        line for line in out.splitlines() if "normalised" in line
+    ]
 
 
 def _tampered_dataset(tiny_dataset, tmp_path):
@@ -154,7 +160,7 @@ def test_stream_refuses_bad_input_in_one_line(capsys, run_copy, tiny_dataset, tm
         else:
             document["input"]["window"] = 10**9  # would need hundreds of GB of ring buffer
         path.write_text(json.dumps(document))
-        needle = "the model files are damaged"
+        needle = "one of them was edited or damaged"
     elif case == "bad label":
         path = run_copy / "metrics.json"
         document = json.loads(path.read_text())

@@ -15,6 +15,7 @@ from benchmarks.harness import suite_runner
 from benchmarks.report import report, tables
 from benchmarks.report.aggregate import cell_rows
 from benchmarks.report.report import QUICK_BANNER, write_report
+from simulation import outputs
 from simulation.vocabulary import TARGETS
 
 # Cells named as the thesis's experiments, run by the cheapest estimator: the report would set them
@@ -57,10 +58,12 @@ def test_a_quick_report_says_it_is_a_smoke_test_and_leaves_the_thesis_out(quick_
     # The same results labelled as the paper profile are compared with the thesis.
     doc = json.loads((folder / "suite.json").read_text())
     (folder / "suite.json").write_text(json.dumps({**doc, "profile": "paper"}))
+    outputs.record(folder, outputs.SUITE, "suite.json")  # as if walkbench had written it so
     try:
         paper = write_report(folder)[0].read_text()
     finally:
         (folder / "suite.json").write_text(json.dumps(doc))
+        outputs.record(folder, outputs.SUITE, "suite.json")
     assert QUICK_BANNER not in paper
     assert "Beside the thesis's published figures" in paper and "thesis trials" in paper
 
@@ -168,3 +171,11 @@ assert "matplotlib.pyplot" not in sys.modules
         "test_predictions.png",
         "validation_loss.png",
     ]
+
+
+def test_a_cell_name_with_a_pipe_or_a_line_break_keeps_the_markdown_table_whole():
+    from benchmarks.report.render import markdown_table
+
+    text = markdown_table((["cell", "σ"], [["a|b", "0.1"], ["two\nlines", "0.2"]]))
+    rows = text.splitlines()
+    assert len(rows) == 4 and rows[2] == "| a\\|b | 0.1 |" and rows[3] == "| two lines | 0.2 |"

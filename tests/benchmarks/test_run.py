@@ -117,7 +117,7 @@ def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, s
     # Every window of the other dataset's one test walk (fewer than the 2,000 a run tests on).
     assert result["n_test"] == len(load_splits(other, window=30).test) < 2000
     assert set(result["test"]) == {"slope", "compliance"}
-    assert [line.split()[0] for line in stdout.splitlines()] == ["slope", "compliance", str(result["n_test"])]
+    assert [line.split()[0] for line in stdout.splitlines()] == ["slope", "compliance", str(result["n_test"]), "eval"]
 
 
 def _network_parameters(name: str, width: int, window: int) -> int:
@@ -236,17 +236,19 @@ def test_eval_of_a_folder_that_is_not_a_run(capsys, tmp_path, quick_data):
     assert code == 2 and "not a run folder" in err
 
 
-def test_a_run_folder_walkbench_wrote_is_replaced(capsys, tmp_path, quick_data):
+def test_a_run_folder_walkbench_wrote_is_reused_or_replaced_and_an_edited_one_refused(capsys, tmp_path, quick_data):
     out = tmp_path / "run"
     out.mkdir()  # an empty folder is as good as a missing one
     argv = ("run", "--estimator", "mean", "--profile", "quick", "--trials", 1, "--data", quick_data, "--out", out)
     assert _run(capsys, *argv)[0] == 0
     assert json.loads((out / ".walkbench.json").read_text())["kind"] == "run"
-    (out / "metrics.json").write_text((out / "metrics.json").read_text().replace('"trials"', '"trials" ', 1))
-    code, _, err = _run(capsys, *argv)
-    assert code == 0, err
-    assert '"trials" ' not in (out / "metrics.json").read_text()  # the folder was replaced
+    code, stdout, err = _run(capsys, *argv, "--force")
+    assert code == 0 and "reused" not in stdout, err  # replaced
     assert not list(tmp_path.glob(".run.*"))  # no staging or old copy left beside it
+    (out / "metrics.json").write_text((out / "metrics.json").read_text().replace('"trials"', '"trials" ', 1))
+    code, _, err = _run(capsys, *argv, "--force")
+    assert code == 2 and "metrics.json, not written by walkbench" in err  # the user's edit is the user's
+    assert '"trials" ' in (out / "metrics.json").read_text()
 
 
 @pytest.mark.parametrize(
@@ -349,7 +351,7 @@ def test_a_window_longer_than_every_walk_is_refused_before_training(capsys, tiny
     code, _, err = _run(
         capsys, "run", "--estimator", "mean", "--profile", "quick", "--data", tiny_dataset, "--window", 500
     )
-    assert code == 2 and "no train window of 500 samples" in err and "120 samples" in err
+    assert code == 2 and "window 500 is longer than the longest walk" in err and "120 samples" in err
     assert len(err.strip().splitlines()) == 1
 
 

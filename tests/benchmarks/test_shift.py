@@ -195,9 +195,14 @@ def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_da
     md, _ = write_report(folder)
     text = md.read_text()
     assert "## Robustness: σ under each shift" in text and (folder / "figures" / "robustness.png").is_file()
-    # A damaged shifted test is tested again, not read.
+    # A shifted test walkbench deleted nothing of is tested again once its files are gone; a changed
+    # one is the user's now, and refused before any work.
     damaged = next((folder / "cells").glob("*/shifts/*.parquet"))
     damaged.write_bytes(b"not a parquet")
+    with pytest.raises(ConfigError, match="shifts/.*not written by walkbench"):
+        _run_shift_suite(tmp_path, tiny_dataset, suite_text, lines)
+    assert damaged.read_bytes() == b"not a parquet"
+    damaged.unlink()
     _run_shift_suite(tmp_path, tiny_dataset, suite_text, lines)
     assert "1 tested, 1 reused" in lines[-1] and pd.read_parquet(damaged).shape[0] > 0
 

@@ -17,7 +17,7 @@ from simulation.vocabulary import FEATURE_GROUPS, PROFILES, TARGET_SETS
 def _run_actions():
     parser = build_parser()
     run = next(a for a in parser._subparsers._group_actions if a.dest == "command").choices["run"]
-    return {a.dest: a for a in run._actions if a.dest != "help"}
+    return {a.dest: a for a in run._actions if a.dest not in ("help", "force")}  # --force: an action, not the spec
 
 
 def test_the_suite_keys_are_the_spec_fields_marked_suite_less_those_the_suite_command_sets():

@@ -70,6 +70,7 @@ def test_lists_expand_to_grids_and_cells_override(tmp_path):
         ('estimator = "mean"\n[cells.x]\nfeatures = "smell"\n', "feature group"),
         ("[cells.x]\nwindow = 3\n", "names no estimator"),
         ('estimator = "mean"\nwindow = [3\n', "not valid TOML"),
+        ("a = " + "[" * 100_000 + "]" * 100_000 + "\n", "nested too deeply"),
     ],
 )
 def test_bad_suite_files_name_file_key_and_expectation(tmp_path, text, needle):
@@ -323,7 +324,8 @@ def test_report_into_a_folder_walkbench_did_not_write_is_refused(capsys, tmp_pat
     (tmp_path / "report.md").write_text("my notes")
     (tmp_path / "thesis.tex").write_text("mine")
     assert main(["report", str(tmp_path)]) == 2
-    assert "other than a suite folder" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and ("other than a suite folder" in err or "malformed" in err)
     assert (tmp_path / "report.md").read_text() == "my notes"
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from benchmarks.cli import main
 from benchmarks.harness import suite_runner
+from simulation.errors import ConfigError
 
 
 def _write(tmp_path, text, name="s.toml"):
@@ -127,20 +128,8 @@ def _metrics_the_results_table_cannot_read(run):
     (run.parent / "cell.json").write_text(json.dumps(record))
 
 
-@pytest.mark.parametrize(
-    "damage",
-    [
-        _delete_predictions,
-        _truncate_metrics,
-        _drop_model,
-        _short_predictions,
-        _edit_metrics,
-        _garble_cell_record,
-        _wrong_type_in_cell_record,
-        _metrics_the_results_table_cannot_read,
-    ],
-)
-def test_a_broken_cached_cell_is_run_again(done, monkeypatch, damage):
+@pytest.mark.parametrize("damage", [_delete_predictions, _drop_model])
+def test_a_cell_missing_files_is_run_again(done, monkeypatch, damage):
     path, folder, data = done
     damage(_cell_run(folder, "b"))
     ran = []
@@ -148,6 +137,36 @@ def test_a_broken_cached_cell_is_run_again(done, monkeypatch, damage):
     monkeypatch.setattr(suite_runner, "run_cell", lambda *a: ran.append(a[0]) or real(*a))
     suite_runner.run_suite(str(path), profile="quick", out=folder, data=str(data), log=lambda *a: None)
     assert ran == ["b"]
+    assert (_cell_run(folder, "b") / "predictions.parquet").is_file()
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        _truncate_metrics,
+        _short_predictions,
+        _edit_metrics,
+        _garble_cell_record,
+        _wrong_type_in_cell_record,
+        _metrics_the_results_table_cannot_read,
+    ],
+)
+def test_a_cell_changed_since_walkbench_wrote_it_is_refused_until_moved_away(done, monkeypatch, damage):
+    """A file walkbench wrote and somebody changed is no longer walkbench's to overwrite: the suite
+    says which, before any work, and runs the cell again once the folder is moved away."""
+    import shutil
+
+    path, folder, data = done
+    cell = _cell_run(folder, "b").parent
+    damage(cell / "run")
+    changed = {p: p.read_bytes() for p in cell.rglob("*") if p.is_file()}
+    monkeypatch.setattr(suite_runner, "run_cell", lambda *a: pytest.fail("a cell ran"))
+    with pytest.raises(ConfigError, match=f"it holds cells/{cell.name}/.*not written by walkbench"):
+        suite_runner.run_suite(str(path), profile="quick", out=folder, data=str(data), log=lambda *a: None)
+    assert {p: p.read_bytes() for p in cell.rglob("*") if p.is_file()} == changed
+    shutil.move(cell, folder.parent / "moved-away")
+    monkeypatch.undo()
+    suite_runner.run_suite(str(path), profile="quick", out=folder, data=str(data), log=lambda *a: None)
     assert (_cell_run(folder, "b") / "predictions.parquet").is_file()
 
 

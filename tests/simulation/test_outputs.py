@@ -77,28 +77,89 @@ def test_missing_empty_and_marked_run_folders_may_be_replaced(tmp_path):
     outputs.claim(tmp_path / "run", outputs.RUN)
 
 
-@pytest.mark.parametrize("case", ["foreign-file", "no-marker", "other-kind", "garbled-marker", "model-is-a-file"])
+@pytest.mark.parametrize(
+    "case",
+    ["foreign-file", "no-marker", "other-kind", "garbled-marker", "edited-file", "copied-marker", "link", "old-marker"],
+)
 def test_folders_walkbench_did_not_write_are_refused(tmp_path, case):
     folder = tmp_path / "run"
     if case == "foreign-file":
-        _run_folder(folder, extra="thesis.tex")
+        _run_folder(folder, extra="my_plot.png")  # named like walkbench's figures: a name decides nothing
     elif case == "no-marker":
-        _run_folder(folder, marker=False, metrics={"mine": 1})  # a metrics.json that is not walkbench's
+        _run_folder(folder, marker=False)
     elif case == "other-kind":
         _run_folder(folder, marker=False)
         outputs.write_marker(folder, outputs.SUITE)
     elif case == "garbled-marker":
         _run_folder(folder)
         (folder / outputs.MARKER).write_text("{not json")
-    else:
+    elif case == "edited-file":
+        _run_folder(folder)
+        (folder / "metrics.json").write_text('{"my": "notes"}')  # recorded, but not this content
+    elif case == "copied-marker":
+        _run_folder(tmp_path / "a-run")
         folder.mkdir()
-        (folder / "model").write_text("a file named like the model folder")
-        outputs.write_marker(folder, outputs.RUN)
-    before = sorted(p.name for p in folder.iterdir())
+        (folder / "metrics.json").write_text('{"my": "metrics"}')
+        (folder / outputs.MARKER).write_bytes((tmp_path / "a-run" / outputs.MARKER).read_bytes())
+    elif case == "link":
+        _run_folder(folder)
+        (tmp_path / "mine.txt").write_text("the user's")
+        (folder / "model" / "weights.npz").symlink_to(tmp_path / "mine.txt")
+    else:
+        _run_folder(folder, marker=False)
+        (folder / outputs.MARKER).write_text(json.dumps({"kind": "run", "written_by": "walkbench"}))  # format 1
+    users = {  # the files that are the user's in each case, with their content
+        "foreign-file": ["my_plot.png"],
+        "edited-file": ["metrics.json"],
+        "copied-marker": ["metrics.json"],
+        "link": ["model/weights.npz"],
+        "other-kind": [],  # walkbench's, as a suite: not a run to replace, but nothing of the user's
+    }.get(
+        case, [p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() and p.name != outputs.MARKER]
+    )
+    contents = {name: (folder / name).read_bytes() for name in users}
     assert not outputs.owned(folder, outputs.RUN)
     with pytest.raises(ConfigError, match="something other than a run folder written by walkbench"):
         outputs.claim(folder, outputs.RUN)
-    assert sorted(p.name for p in folder.iterdir()) == before
+    left = outputs.remove(folder)  # what is not walkbench's is left, and named
+    assert set(contents) <= set(left)
+    assert {name: (folder / name).read_bytes() for name in users} == contents
+    assert (tmp_path / "mine.txt").read_text() == "the user's" if case == "link" else True
+
+
+def test_remove_deletes_exactly_the_recorded_files_and_keeps_the_rest(tmp_path):
+    folder = _run_folder(tmp_path / "run")
+    (folder / "my_plot.png").write_text("the user's")
+    (folder / "model" / "notes.txt").write_text("the user's too")
+    (folder / "metrics.json").write_text('{"edited": true}')  # recorded, then changed: the user's now
+    left = outputs.remove(folder)
+    assert sorted(left) == ["metrics.json", "model/notes.txt", "my_plot.png"]
+    assert (folder / "my_plot.png").read_text() == "the user's"
+    assert (folder / "model" / "notes.txt").read_text() == "the user's too"
+    assert (folder / "metrics.json").read_text() == '{"edited": true}'
+    assert not (folder / "validation_loss.png").exists() and not (folder / "eval-0123456789ab.json").exists()
+
+
+def test_remove_never_follows_a_link(tmp_path):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "data.csv").write_text("precious")
+    folder = _run_folder(tmp_path / "run")
+    (folder / "model" / "linked").symlink_to(outside, target_is_directory=True)
+    assert outputs.remove(folder) == ["model/linked"]
+    assert (outside / "data.csv").read_text() == "precious"
+
+
+def test_may_write_only_a_missing_or_unchanged_recorded_file(tmp_path):
+    folder = _run_folder(tmp_path / "run")
+    assert outputs.may_write(folder, "eval-new.json")
+    assert outputs.may_write(folder, "metrics.json")
+    (folder / "metrics.json").write_text("{}")
+    assert not outputs.may_write(folder, "metrics.json")
+    (tmp_path / "mine").write_text("x")
+    (folder / "eval-link.json").symlink_to(tmp_path / "mine")
+    assert not outputs.may_write(folder, "eval-link.json")
+    assert not outputs.may_write(tmp_path, "anything")  # no record: nothing may be written
 
 
 def test_a_run_folder_holding_bench_walk_folders_is_still_walkbench_s(tmp_path):
@@ -110,43 +171,46 @@ def test_a_run_folder_holding_bench_walk_folders_is_still_walkbench_s(tmp_path):
     assert outputs.owned(folder, outputs.RUN)
 
 
-@pytest.mark.parametrize("case", ["no-marker", "foreign-file", "other-kind"])
+@pytest.mark.parametrize("case", ["no-marker", "added-after", "edited"])
 def test_a_walk_named_folder_walkbench_did_not_write_keeps_the_run_folder_the_user_s(tmp_path, case):
     folder = _run_folder(tmp_path / "run")
     walk = folder / "walk-my-notes"
     walk.mkdir()
-    (walk / ("thesis-draft.txt" if case == "foreign-file" else "walk.gif")).write_text("the user's")
+    (walk / "walk.gif").write_text("walkbench's" if case != "no-marker" else "the user's")
     if case != "no-marker":
-        outputs.write_marker(walk, outputs.SUITE if case == "other-kind" else outputs.WALK)
+        outputs.write_marker(walk, outputs.WALK)
+    name = "thesis-draft.txt" if case == "added-after" else "walk.gif"
+    (walk / name).write_text("the user's")
     assert not outputs.owned(folder, outputs.RUN)
-    with pytest.raises(ConfigError, match=r"it holds walk-my-notes"):
+    with pytest.raises(ConfigError, match=f"it holds walk-my-notes/{name}"):
         outputs.claim(folder, outputs.RUN)
-    assert (walk / ("thesis-draft.txt" if case == "foreign-file" else "walk.gif")).read_text() == "the user's"
+    assert (walk / name).read_text() == "the user's"
 
 
-def test_a_run_folder_from_before_markers_is_recognised_by_its_metrics(tmp_path):
-    assert outputs.owned(_run_folder(tmp_path / "run", marker=False), outputs.RUN)
-
-
-def test_a_suite_folder_from_before_markers_is_recognised_by_its_suite_document(tmp_path):
+def test_folders_from_before_records_are_not_taken_for_walkbench_s(tmp_path):
+    """A run or suite folder an older walkbench wrote (no record of its files) is refused, not guessed at."""
+    assert not outputs.owned(_run_folder(tmp_path / "run", marker=False), outputs.RUN)
     folder = tmp_path / "suite"
     (folder / "figures").mkdir(parents=True)
-    (folder / "report.md").write_text("# Report")
     (folder / "suite.json").write_text(json.dumps({"suite": "s", "profile": "quick", "cells": [], "dataset_hash": "x"}))
-    assert outputs.owned(folder, outputs.SUITE)
-    (folder / "suite.json").write_text(json.dumps({"my": "own suite.json"}))
     assert not outputs.owned(folder, outputs.SUITE)
+    with pytest.raises(ConfigError, match="no record of what walkbench wrote"):
+        outputs.claim(folder, outputs.SUITE)
 
 
-def test_a_suite_interrupted_before_markers_is_recognised_by_its_cells(tmp_path):
-    """Cells only (no suite.json yet): resumable if one of its cells is a walkbench cell record."""
+def test_a_staging_folder_is_walkbench_s_and_a_dead_writer_s_is_cleaned(tmp_path):
     folder = tmp_path / "suite"
-    (folder / "cells" / "a1").mkdir(parents=True)
-    (folder / "cells" / "b2" / ".run.partial-x").mkdir(parents=True)  # the cell that was running
-    (folder / "cells" / "a1" / "cell.json").write_text(json.dumps({"name": "lstm", "spec": {}, "status": "ok"}))
+    cell = folder / "cells" / "a1"
+    cell.mkdir(parents=True)
+    staging = cell / ".run.partial-x"
+    staging.mkdir()
+    outputs.mark_partial(staging)
+    (staging / "metrics.json").write_text("{}")  # a run killed while it was written
+    outputs.write_marker(folder, outputs.SUITE)
     assert outputs.owned(folder, outputs.SUITE)
-    (folder / "cells" / "a1" / "cell.json").write_text(json.dumps({"my": "cell"}))
-    assert not outputs.owned(folder, outputs.SUITE)
+    marker = json.loads((staging / outputs.MARKER).read_text())
+    (staging / outputs.MARKER).write_text(json.dumps({**marker, "pid": 2**22 + 1}))  # no such process
+    assert outputs.clean_partials(cell / "run") == [staging] and not staging.exists()
 
 
 def test_the_figures_kind_has_no_legacy_form(tmp_path):

@@ -74,5 +74,13 @@ def test_a_broken_kept_walk_is_simulated_again(monkeypatch, tmp_path, damage):
         store.path(2).replace(path)
     else:
         store.save({**walk, "features": walk["features"][:, :10]})
-    assert store.load(1) is None
-    assert not path.exists()  # removed, so that it is simulated again
+    damaged = path.read_bytes()
+    assert store.load(1) is None  # simulated again
+    if damage == "wrong-shape":
+        assert not path.exists()  # walkbench's own file: removed
+    else:
+        # Changed by hand, so no longer the file walkbench recorded writing: left as it is, and the
+        # walk simulated again is not kept over it.
+        assert path.read_bytes() == damaged
+        store.save(walk)
+        assert path.read_bytes() == damaged
