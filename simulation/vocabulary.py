@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from .config import PROFILES as _PROFILE_SIZES
 
@@ -51,7 +52,36 @@ def label_schema() -> list[dict]:
 
 
 def cpu_count() -> int:
-    """The cores this process may run on (at least 1)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
+    """The cores this process may run on (at least 1): its CPU affinity, capped by a cgroup CPU quota."""
+    cores = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    quota = _cgroup_quota()
+    return max(1, min(cores, int(quota))) if quota is not None else cores
+
+
+def _cgroup_quota() -> float | None:
+    """The cgroup's CPU quota in cores (``cpu.max``, cgroup v2; ``cfs_quota_us``, v1), or None for none."""
+    try:
+        text = Path("/sys/fs/cgroup/cpu.max").read_text().split()  # "max 100000" or "200000 100000"
+        if text and text[0] != "max":
+            return float(text[0]) / float(text[1])
+        return None
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        quota = float(Path("/sys/fs/cgroup/cpu/cpu.cfs_quota_us").read_text())
+        period = float(Path("/sys/fs/cgroup/cpu/cpu.cfs_period_us").read_text())
+    except (OSError, ValueError):
+        return None
+    return quota / period if quota > 0 and period > 0 else None
+
+
+def free_cores() -> int:
+    """How many of ``cpu_count``'s cores are idle now, by the last minute's load (at least 1): the
+    torch threads a run takes by default, so that a busy machine is not oversubscribed (two threads
+    on a 2-core machine already running two other jobs made training many times slower)."""
+    cores = cpu_count()
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        return cores
+    return max(1, min(cores, int(cores - load + 0.5)))

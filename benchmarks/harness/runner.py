@@ -30,6 +30,7 @@ from simulation import cache, jsonio, outputs
 from simulation.dataset import make_config, verify
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.progress import progress_bar
+from simulation.vocabulary import free_cores
 
 from . import metrics
 from .data import LABEL_SEEN, Splits, load_dataset, open_dataset, stats_of
@@ -158,13 +159,20 @@ def run(
         raise Skipped(f"{spec.estimator} skips this combination: {reason}")
     if spec.data is None:
         check_window_fits_profile(spec)
+    # Torch threads: --threads, else the cores idle now (two threads on a busy 2-core machine made
+    # training many times slower). A plugin without a threads parameter keeps torch's own unless told.
+    threads = spec.threads if spec.threads is not None else free_cores()
+    if "threads" in cls.param_names() and "threads" not in params:
+        params["threads"] = threads
+    applied = "threads" in cls.param_names() or spec.threads is not None
+    log(
+        f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
+        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}, "
+        + (f"{threads} thread(s)" if applied else "torch's own thread count")
+    )  # once the flags are checked, before the dataset is made or read
     dataset = open_dataset(spec, progress=progress)  # made or checked, then its window sets
     splits = dataset.splits
     check_windows(splits, spec.window)
-    log(
-        f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
-        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}"
-    )  # once the input is checked
     out = (
         Path(spec.out)
         if spec.out

@@ -153,7 +153,8 @@ class RunSpec:
         default=None, metadata=flag(help="a dataset folder (default: the profile's dataset, made or reused)")
     )
     threads: int | None = field(
-        default=None, metadata=flag(help="torch threads (default: all cores)", low=1, high=MAX_THREADS)
+        default=None,
+        metadata=flag(help="torch threads (default: the cores idle when the run starts)", low=1, high=MAX_THREADS),
     )
     device: str | None = field(
         default=None,

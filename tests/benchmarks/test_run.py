@@ -410,3 +410,22 @@ def test_the_python_api_writes_the_figures_a_bench_run_does(tmp_path, tiny_datas
         "test_predictions.png",
         "validation_loss.png",
     ]
+
+
+@pytest.mark.parametrize("load, expected", [(0.0, 2), (1.2, 1), (6.0, 1)])
+def test_a_run_takes_the_idle_cores_as_torch_threads_and_says_so(capsys, monkeypatch, tiny_dataset, load, expected):
+    import os
+
+    from estimators.mlp import MLP
+    from simulation import vocabulary
+
+    monkeypatch.setattr(vocabulary, "cpu_count", lambda: 2)
+    monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))
+    assert vocabulary.free_cores() == expected
+    seen = []
+    real = MLP.fit
+    monkeypatch.setattr(MLP, "fit", lambda self, *a, **k: seen.append(self.threads) or real(self, *a, **k))
+    argv = ("run", "--estimator", "mlp", "--profile", "quick", "--window", 5, "--trials", 1, "--epochs", 1)
+    code, out, err = _run(capsys, *argv, "--param", "batches_per_epoch=2", "--data", tiny_dataset, "--force")
+    assert code == 0, err
+    assert f"{expected} thread(s)" in out.splitlines()[0] and seen == [expected]
