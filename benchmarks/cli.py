@@ -319,7 +319,9 @@ def _walk(args) -> int:
 
 def _add_suite(sub) -> None:
     suite = sub.add_parser("suite", help="run a suite of cells (cached, resumable) and write its report")
-    suite.add_argument("suite", help="thesis, compare, regress, or a suite .toml file")
+    from .harness.suite import known_suites
+
+    suite.add_argument("suite", help=f"a shipped suite ({', '.join(known_suites())}) or a suite .toml file")
     suite.add_argument("--profile", default="paper", help="quick or paper (default paper)")
     suite.add_argument("--jobs", type=int, default=1, help="cells in parallel (each gets cores/jobs torch threads)")
     suite.add_argument("--backend", default="loky", help="loky (default) or dask")

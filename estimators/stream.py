@@ -163,8 +163,9 @@ class SigmaStreamer:
 
     def update(self, sample: np.ndarray) -> Estimate:
         mean, base = self.inner.update(sample)
-        std = self.sigma(mean[None], None if base is None else base[None])[0]
-        return Estimate(mean, np.where(np.isfinite(mean), std, np.nan))
+        if not np.isfinite(mean).all():
+            return Estimate(mean, np.where(np.isfinite(mean), self.sigma.one(mean, base), np.nan))
+        return Estimate(mean, self.sigma.one(mean, base))
 
 
 def latency_us(streamer: Streamer, samples: np.ndarray, *, warmup: int = 50) -> np.ndarray:

@@ -32,6 +32,8 @@ return ``self._sigma(mean)`` from ``predict(X, return_std=True)`` (``self._sigma
 
 from __future__ import annotations
 
+import functools
+
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
@@ -80,6 +82,28 @@ class SigmaModel:
         if base is not None:
             log_var = log_var + _offset(base, mean.shape)
         return self.scale * np.exp(0.5 * log_var)
+
+    def one(self, mean: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """``self(mean[None], base[None])[0]`` for one sample ``(T,)``, the same values: the
+        arithmetic in Python floats (the same IEEE operations in the same order), numpy only for
+        ``exp`` and ``log``, where a streaming update would otherwise pay a dozen numpy calls."""
+        offsets = None if base is None else 2.0 * np.log(np.maximum(np.asarray(base, dtype=np.float64), 1e-12))
+        halves = []
+        for t, (low, high, center, spread, c0, c1, c2) in enumerate(self._rows):
+            z = (min(max(float(mean[t]), low), high) - center) / spread
+            log_var = c0 + z * (c1 + z * c2)
+            if offsets is not None:
+                log_var = log_var + float(offsets[t])
+            halves.append(0.5 * log_var)
+        return self.scale * np.exp(np.array(halves))
+
+    @functools.cached_property
+    def _rows(self) -> tuple[tuple[float, ...], ...]:
+        """Per target: low, high, center, spread and the three coefficients, as Python floats."""
+        return tuple(
+            (float(lo), float(hi), float(c), float(sp), *(float(w) for w in coef))
+            for lo, hi, c, sp, coef in zip(self.low, self.high, self.center, self.spread, self.coef)
+        )
 
     def _z(self, mean: np.ndarray) -> np.ndarray:
         """The predictions clipped to the calibration range and standardised (np.clip is slower)."""

@@ -101,8 +101,16 @@ def _check_table(path: Path, table: dict, where: str) -> dict:
     return out
 
 
-def _expand(base: dict, name: str) -> list[tuple[str, dict]]:
+def _expand(base: dict, name: str, path: Path | None = None) -> list[tuple[str, dict]]:
     varying = [k for k, v in base.items() if len(v) > 1]
+    size = 1
+    for values in base.values():
+        size *= len(values)
+    if size > MAX_CELLS:  # counted before any cell is made: a grid of 10^8 would fill the memory first
+        raise ConfigError(
+            f"{path or name}: the grid expands to {size} cells, more than {MAX_CELLS} (a typo in "
+            f"a list? split the suite if you mean it)"
+        )
     cells = []
     for combo in itertools.product(*base.values()):
         values = dict(zip(base.keys(), combo))
@@ -141,9 +149,9 @@ def load(name_or_file: str) -> Suite:
             if not isinstance(overrides, dict):
                 raise ConfigError(f"{path}: cells.{cell_name} must be a table")
             merged = {**base, **_check_table(path, overrides, f"cells.{cell_name}.")}
-            expanded += _expand(merged, cell_name)
+            expanded += _expand(merged, cell_name, path)
     else:
-        expanded = _expand(base, document.get("name", path.stem))
+        expanded = _expand(base, document.get("name", path.stem), path)
     if len(expanded) > MAX_CELLS:
         raise ConfigError(
             f"{path}: the grid expands to {len(expanded)} cells, more than {MAX_CELLS} (a typo in "

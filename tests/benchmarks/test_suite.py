@@ -71,6 +71,14 @@ def test_lists_expand_to_grids_and_cells_override(tmp_path):
         ("[cells.x]\nwindow = 3\n", "names no estimator"),
         ('estimator = "mean"\nwindow = [3\n', "not valid TOML"),
         ("a = " + "[" * 100_000 + "]" * 100_000 + "\n", "nested too deeply"),
+        (
+            'estimator = "mean"\n'
+            + "".join(
+                f"{k} = {list(range(1, 11))}\n"
+                for k in ("window", "seed", "epochs", "patience", "trials", "width", "param.a", "param.b")
+            ),
+            "expands to 100000000 cells",
+        ),
     ],
 )
 def test_bad_suite_files_name_file_key_and_expectation(tmp_path, text, needle):
@@ -332,3 +340,11 @@ def test_report_into_a_folder_walkbench_did_not_write_is_refused(capsys, tmp_pat
 def test_a_suite_folder_is_marked_as_walkbench_s(small_suite):
     _, folder = small_suite
     assert json.loads((folder / ".walkbench.json").read_text())["kind"] == "suite"
+
+
+def test_suite_help_lists_every_shipped_suite(capsys):
+    from benchmarks.harness.suite import known_suites
+
+    assert main(["suite", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert known_suites() and all(name in text for name in known_suites()) and "robustness" in text
