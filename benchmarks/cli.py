@@ -423,7 +423,22 @@ class _SigtermAsInterrupt:
         return False
 
 
+def _one_line(text: object) -> str:
+    """An error message as one line: a line break inside a value (a flag's, a path's) shown as ``\\n``."""
+    return str(text).replace("\r", "\\r").replace("\n", "\\n")
+
+
+def _tolerant_streams() -> None:
+    """stdout and stderr that print any path: a character their encoding lacks comes out escaped
+    (a terminal set to ASCII would otherwise end the command in a UnicodeEncodeError traceback)."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors="backslashreplace")
+
+
 def main(argv=None) -> int:
+    _tolerant_streams()
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a bad flag (2, one line already printed)
@@ -438,16 +453,16 @@ def _dispatch(args, sigterm: _SigtermAsInterrupt) -> int:
     try:
         return args.func(args)
     except AssertionError as exc:  # a conformance check failed
-        print(f"bench: check failed: {exc}", file=sys.stderr)
+        print(f"bench: check failed: {_one_line(exc)}", file=sys.stderr)
         return 1
     except WalkbenchError as exc:
         from .harness.runner import EstimatorFailed
 
-        print(f"bench: error: {exc}", file=sys.stderr)
+        print(f"bench: error: {_one_line(exc)}", file=sys.stderr)
         return 1 if isinstance(exc, EstimatorFailed) else 2
     except OSError as exc:  # the file system refused a path or a write (a name too long, a full disk)
         where = f": {exc.filename}" if exc.filename else ""
-        print(f"bench: error: {exc.strerror or type(exc).__name__}{where}", file=sys.stderr)
+        print(f"bench: error: {_one_line(f'{exc.strerror or type(exc).__name__}{where}')}", file=sys.stderr)
         return 2
     except GenerationInterrupted as exc:
         print(

@@ -32,9 +32,8 @@ return ``self._sigma(mean)`` from ``predict(X, return_std=True)`` (``self._sigma
 
 from __future__ import annotations
 
-import functools
-
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass

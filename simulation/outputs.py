@@ -32,7 +32,10 @@ from .integrity import file_sha256
 from .replace import TEMP_PREFIX
 
 MARKER = ".walkbench.json"  # written by walkbench into every folder it owns
-PROBE_PREFIX = ".walkbench-probe-"  # a moment's file that tests whether a folder can be written
+PROBE_PREFIX = ".walkbench-probe-"
+NAME_MAX = (
+    255  # bytes in one file name, on Linux's file systems  # a moment's file that tests whether a folder can be written
+)
 
 
 #: The marker's format: 2 records every file by its digest (1, by name patterns, is not trusted).
@@ -87,6 +90,15 @@ def check_location(path: str | os.PathLike, what: str = "--out") -> Path:
     path = Path(path).expanduser().absolute()
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{what} {path} is a file, not a folder")
+    if path.is_symlink():
+        raise ConfigError(f"{what} {path} is a link: walkbench writes no folder through a link; give the folder itself")
+    # The staging folder beside it is named ".NAME.partial-XXXXXXXX": it must fit the file system's limit.
+    longest = len(f".{path.name}{PARTIAL}XXXXXXXX".encode())
+    if longest > NAME_MAX:
+        raise ConfigError(
+            f"{what} {path}: the name is too long ({len(path.name.encode())} bytes; at most "
+            f"{NAME_MAX - longest + len(path.name.encode())} leave room for its staging folder)"
+        )
     ancestor = path
     while not ancestor.exists():
         if ancestor.is_symlink():
@@ -204,8 +216,6 @@ def owned(folder: str | os.PathLike, kind: FolderKind) -> bool:
 def claim(path: str | os.PathLike, kind: FolderKind, what: str = "--out") -> Path:
     """Check that ``path`` can be written and is missing, empty or a walkbench folder of ``kind``."""
     path = check_location(path, what)
-    if _lstat(path) is not None and path.is_symlink():
-        raise ConfigError(f"{what} {path} is a link: walkbench writes no folder through a link; give the folder itself")
     if not owned(path, kind):
         raise ConfigError(
             f"{what} {path} holds something other than a {kind.name} folder written by walkbench "
