@@ -113,6 +113,11 @@ def validate_config(config: DatasetConfig) -> None:
         raise ConfigError(f"stiffness must be LO HI with 0 < LO <= HI <= {MAX_STIFFNESS:.0e} (N/m), got {lo} {hi}")
     if len(config.split_fractions) != 3 or abs(sum(config.split_fractions) - 1) > 1e-9:
         raise ConfigError(f"split fractions must be three numbers summing to 1, got {config.split_fractions}")
+    dt, rate = config.sim.body.dt, config.sim.sensors.rate_hz
+    if not (is_number(dt) and math.isfinite(dt) and 0 < dt <= 0.01):
+        raise ConfigError(f"the physics step dt must be in (0, 0.01] s, got {dt}")
+    if not (is_number(rate) and math.isfinite(rate) and 0 < rate <= 1 / dt):
+        raise ConfigError(f"the sensor rate must be in (0, 1/dt] Hz, got {rate}")
 
 
 def validate_options(config: DatasetConfig, jobs, backend: str, address: str | None) -> int:
@@ -312,6 +317,7 @@ def generate(
             if kept:
                 say(f"resuming: {len(kept)} of {config.episodes} walks kept from an earlier run")
             todo = [e for e in range(config.episodes) if e not in kept]
+            say(_plan(config, len(todo), jobs, target))
             try:
                 new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save)
             except Exception as exc:
@@ -329,6 +335,23 @@ def generate(
             raise GenerationInterrupted(store.count(), config.episodes, store.folder) from None
         store.remove()
     return target
+
+
+#: Simulated seconds a job walks per wall second, measured on the 2-core machines this was written
+#: on (the paper dataset, 6.3 h of walking, took about 9 minutes on 2 jobs): for the estimate only.
+SIM_SPEED = 21.0
+
+
+def _plan(config: DatasetConfig, walks: int, jobs: int, target: Path) -> str:
+    """The line said before walks are simulated: what is made, how big, about how long."""
+    simulated = walks * config.seconds
+    parallel = max(1, min(jobs, walks))
+    minutes = simulated / SIM_SPEED / parallel / 60
+    took = f"about {minutes:.0f} min" if minutes >= 1 else "under a minute"
+    return (
+        f"making {target}: {walks} walk(s) of {config.seconds:g} s ({simulated / 3600:.1f} h of walking) "
+        f"on {parallel} job(s), {took} on an idle machine"
+    )
 
 
 def _reusable(target: Path, key: str) -> bool:

@@ -21,7 +21,7 @@ import numpy as np
 
 from simulation import outputs
 from simulation.config import DatasetConfig, from_dict
-from simulation.dataset import MAX_EPISODES, load_manifest, validate_config
+from simulation.dataset import MAX_EPISODES, validate_config, verify
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.replace import new_file
 
@@ -88,12 +88,20 @@ def walk_config(document: dict, spec: WalkSpec) -> tuple[DatasetConfig, str]:
     """The walk's config (validated) and where it came from: the run's dataset manifest, else the default."""
     folder = document.get("spec", {}).get("dataset")
     base, source = DatasetConfig(), "the default config"
-    if isinstance(folder, str) and folder:
+    if isinstance(folder, str) and folder and Path(folder).is_dir():
+        # Checked, not trusted: an edited manifest (a slope range, dt) is refused, never walked on.
         try:
-            base = from_dict(DatasetConfig, load_manifest(folder)["config"])
-            source = f"the config of {folder}"
-        except (WalkbenchError, OSError, KeyError, TypeError):
-            source = f"the default config ({folder} cannot be read)"
+            manifest = verify(folder)
+            base = from_dict(DatasetConfig, manifest["config"])
+            validate_config(base)
+        except (WalkbenchError, KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"the run's dataset {folder} fails its check ({str(exc).splitlines()[0][:160]}); "
+                "repair or remove it (the walk would then take the default config)"
+            ) from None
+        source = f"the config of {folder}"
+    elif isinstance(folder, str) and folder:
+        source = f"the default config ({folder} is gone)"
     terrain = base.sim.terrain
     if spec.slope_max is not None:
         terrain = dataclasses.replace(terrain, slope_max=spec.slope_max)

@@ -289,3 +289,22 @@ def test_stream_splits_the_error_sigma_by_time_into_the_walk(monkeypatch, traine
     for j, target_error in enumerate(results[0].errors):
         expected = [error[block == b, j].std() for b in (0, 1)]
         np.testing.assert_allclose(target_error.std_by_elapsed, expected, rtol=1e-4)
+
+
+@pytest.mark.parametrize("edit", ["slope_max", "dt"])
+def test_walk_refuses_a_run_whose_dataset_manifest_was_edited(capsys, run_copy, tiny_dataset, tmp_path, edit):
+    """The walk's ground comes from the run's dataset manifest: checked first, never used edited."""
+    data = tmp_path / "data"
+    shutil.copytree(tiny_dataset, data)
+    manifest = json.loads((data / "manifest.json").read_text())
+    if edit == "slope_max":
+        manifest["config"]["sim"]["terrain"]["slope_max"] = 30.0
+    else:
+        manifest["config"]["sim"]["body"]["dt"] = 0
+    (data / "manifest.json").write_text(json.dumps(manifest))
+    document = json.loads((run_copy / "metrics.json").read_text())
+    document["spec"]["dataset"] = str(data)
+    (run_copy / "metrics.json").write_text(json.dumps(document))
+    code, out, err = _run(capsys, "walk", run_copy, "--seconds", "2")
+    _one_line_exit_2(code, err, "fails its check")
+    assert not list(run_copy.glob("walk-*"))

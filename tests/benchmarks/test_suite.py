@@ -348,3 +348,14 @@ def test_suite_help_lists_every_shipped_suite(capsys):
     assert main(["suite", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert known_suites() and all(name in text for name in known_suites()) and "robustness" in text
+
+
+def test_the_readme_s_example_suite_loads(tmp_path):
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    block = readme.split("A suite file of your own", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "my-suite.toml"
+    path.write_text(block)
+    cells = load(str(path)).cells
+    assert [c.name for c in cells] == ["short[window=7]", "short[window=15]", "svm[param.C=1.0]", "svm[param.C=10.0]"]
