@@ -322,8 +322,13 @@ def _add_suite(sub) -> None:
     from .harness.suite import known_suites
 
     suite.add_argument("suite", help=f"a shipped suite ({', '.join(known_suites())}) or a suite .toml file")
-    suite.add_argument("--profile", default="paper", help="quick or paper (default paper)")
-    suite.add_argument("--jobs", type=int, default=1, help="cells in parallel (each gets cores/jobs torch threads)")
+    suite.add_argument("--profile", help="quick or paper (default: the suite file's profile, else paper)")
+    suite.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="cells in parallel, each with cores/jobs torch threads (default: the suite file's jobs, else 1)",
+    )
     suite.add_argument("--backend", default="loky", help="loky (default) or dask")
     suite.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
     suite.add_argument("--out", help="the suite folder (default: in the cache)")

@@ -19,6 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from . import outputs
+from .replace import umask
 
 
 @contextlib.contextmanager
@@ -43,6 +44,7 @@ def atomic_folder(
     target.parent.mkdir(parents=True, exist_ok=True)
     outputs.clean_partials(target)  # an earlier writer's, killed before it could remove its own
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}{outputs.PARTIAL}", dir=target.parent))
+    os.chmod(staging, 0o777 & ~umask())  # mkdtemp's 0700, as an ordinary mkdir would make it: colleagues may read it
     outputs.mark_partial(staging)
     old = None
     try:

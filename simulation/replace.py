@@ -19,7 +19,15 @@ from pathlib import Path
 TEMP_PREFIX = ".walkbench-tmp-"
 
 
-def _umask() -> int:
+def umask() -> int:
+    """The process's umask: read from ``/proc/self/status`` where Linux shows it (nothing changes),
+    else set and put back at once."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -35,7 +43,7 @@ def new_file(path: str | os.PathLike) -> Iterator[Path]:
     temporary = Path(name)
     try:
         yield temporary
-        os.chmod(temporary, 0o666 & ~_umask())
+        os.chmod(temporary, 0o666 & ~umask())
         os.replace(temporary, path)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -29,6 +29,8 @@ SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
 #: Suite keys and the types they take: RunSpec's fields marked ``suite`` (not those the suite command sets).
 KEYS: dict[str, type] = {f.name: f.type for f in suite_flags()}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
+#: ``bench suite``'s flags a suite file may set at its top level (the command line wins).
+SETTINGS = ("profile", "jobs")
 MAX_CELLS = 1000  # the compare suite has 24; a grid of thousands is a typo more often than a plan
 
 
@@ -48,6 +50,8 @@ class Suite:
     cells: tuple[Cell, ...]
     #: The ``[shifts.NAME]`` tables: each finished cell is also tested on each (``harness.shift``).
     shifts: tuple[Shift, ...] = ()
+    #: ``profile`` and ``jobs`` where the file sets them (``SETTINGS``).
+    settings: dict = dataclasses.field(default_factory=dict)
 
 
 def known_suites() -> list[str]:
@@ -93,7 +97,7 @@ def _check_table(path: Path, table: dict, where: str) -> dict:
                     raise ConfigError(f"{path}: {where}param.{pkey}: an empty list expands to no cell")
                 out[f"param.{pkey}"] = pvalue if isinstance(pvalue, list) else [pvalue]
             continue
-        if key in ("name", "description", "cells", "shifts") and not where:
+        if key in ("name", "description", "cells", "shifts", *SETTINGS) and not where:
             continue
         if key not in KEYS:
             raise ConfigError(f"{path}: {where}unknown key {key!r}; expected one of {', '.join([*KEYS, 'param.KEY'])}")
@@ -167,7 +171,22 @@ def load(name_or_file: str) -> Suite:
         path=path,
         cells=cells,
         shifts=parse_shifts(path, document.get("shifts", {})),
+        settings=_settings(path, document),
     )
+
+
+def _settings(path: Path, document: dict) -> dict:
+    """The top level's ``profile`` and ``jobs``, checked."""
+    from simulation.dataset import MAX_JOBS
+    from simulation.vocabulary import PROFILES
+
+    settings = {key: document[key] for key in SETTINGS if key in document}
+    if "profile" in settings and settings["profile"] not in PROFILES:
+        raise ConfigError(f"{path}: profile = {settings['profile']!r}: expected one of {', '.join(PROFILES)}")
+    jobs = settings.get("jobs")
+    if "jobs" in settings and (isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS):
+        raise ConfigError(f"{path}: jobs = {jobs!r}: expected a whole number in [1, {MAX_JOBS}]")
+    return settings
 
 
 def check_name(path: Path, name) -> str:

@@ -102,8 +102,8 @@ def run_cell(name: str, spec: RunSpec, folder: str, figures: Figures | None = No
 def run_suite(
     name_or_file: str,
     *,
-    profile: str = "paper",
-    jobs: int = 1,
+    profile: str | None = None,
+    jobs: int | None = None,
     backend: str = "loky",
     address: str | None = None,
     out: str | Path | None = None,
@@ -123,6 +123,9 @@ def run_suite(
     of a cell's key); ``numerics``: a tag of the kernels the cells compute with, part of their cache
     key (see ``cell_key``)."""
     suite = suite_module.load(name_or_file)
+    # The command line's (or caller's) profile and jobs, else the suite file's, else paper on 1 job.
+    profile = profile if profile is not None else suite.settings.get("profile", "paper")
+    jobs = jobs if jobs is not None else suite.settings.get("jobs", 1)
     if profile not in PROFILES:
         raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
     validate_parallel(jobs, backend, address)

@@ -213,10 +213,23 @@ def _stamp(suite_doc: dict[str, Any]) -> str:
     return (
         f"Suite `{suite_doc['suite']}` on the `{suite_doc['profile']}` profile, "
         f"dataset {suite_doc['dataset_hash'][:16]}, "
-        f"code {suite_doc['code_version']}, commit {commit}; produced by `bench suite {suite_doc['suite']} --profile "
-        f"{suite_doc['profile']} --jobs {suite_doc['jobs']}` ({suite_doc['wall_seconds']:.0f} s wall for the "
-        f"{suite_doc['cells_run']} cells it ran; {suite_doc['cell_seconds']:.0f} s in cells in all)."
+        f"code {suite_doc['code_version']}, commit {commit}; produced by "
+        f"`bench suite {_suite_argument(suite_doc)} --profile {suite_doc['profile']} --jobs {suite_doc['jobs']}` "
+        f"({suite_doc['wall_seconds']:.0f} s wall for the {suite_doc['cells_run']} cells it ran; "
+        f"{suite_doc['cell_seconds']:.0f} s in cells in all)."
     )
+
+
+def _suite_argument(suite_doc: dict[str, Any]) -> str:
+    """What ``bench suite`` takes to run this suite again: a shipped suite's name, else its file."""
+    from benchmarks.harness.suite import known_suites
+
+    name, file = str(suite_doc["suite"]), suite_doc.get("file")
+    if not isinstance(file, str) or not file:
+        return name
+    path = Path(file)  # a shipped suite's file is under another checkout's path on another machine
+    shipped = path.parent.name == "suites" and path.name == f"{name}.toml" and name in known_suites()
+    return name if shipped else file
 
 
 def _cost(results: pd.DataFrame, suite_doc: dict[str, Any]) -> str:

@@ -179,3 +179,11 @@ def test_a_cell_name_with_a_pipe_or_a_line_break_keeps_the_markdown_table_whole(
     text = markdown_table((["cell", "σ"], [["a|b", "0.1"], ["two\nlines", "0.2"]]))
     rows = text.splitlines()
     assert len(rows) == 4 and rows[2] == "| a\\|b | 0.1 |" and rows[3] == "| two lines | 0.2 |"
+
+
+def test_the_produced_by_line_names_a_shipped_suite_by_name_and_a_user_s_by_its_file():
+    from benchmarks.report.contents import _suite_argument
+
+    assert _suite_argument({"suite": "thesis", "file": "/another/checkout/benchmarks/suites/thesis.toml"}) == "thesis"
+    assert _suite_argument({"suite": "mine", "file": "/home/me/mine.toml"}) == "/home/me/mine.toml"
+    assert _suite_argument({"suite": "thesis", "file": "/home/me/thesis.toml"}) == "/home/me/thesis.toml"

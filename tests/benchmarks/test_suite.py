@@ -359,3 +359,17 @@ def test_the_readme_s_example_suite_loads(tmp_path):
     path.write_text(block)
     cells = load(str(path)).cells
     assert [c.name for c in cells] == ["short[window=7]", "short[window=15]", "svm[param.C=1.0]", "svm[param.C=10.0]"]
+
+
+def test_a_suite_file_may_set_its_profile_and_jobs_and_the_command_line_wins(capsys, tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('profile = "quick"\njobs = 1\nwindow = 5\ntrials = 1\nestimator = "mean"\n[cells.a]\n')
+    out = tmp_path / "out"
+    assert main(["suite", str(path), "--out", str(out)]) == 0
+    assert json.loads((out / "suite.json").read_text())["profile"] == "quick"
+    report = (out / "report.md").read_text()
+    assert f"`bench suite {path} --profile quick --jobs 1`" in report  # runnable as printed
+    capsys.readouterr()
+    path.write_text('profile = "huge"\nestimator = "mean"\n')
+    assert main(["suite", str(path), "--out", str(out)]) == 2
+    assert "profile = 'huge'" in capsys.readouterr().err

@@ -74,3 +74,24 @@ def test_the_earlier_run_is_put_back_when_the_rename_fails(tmp_path, monkeypatch
         (staging / "metrics.json").write_text('{"new": 1}')
     assert (target / "metrics.json").read_text() == "{}"
     assert _leftovers(tmp_path, "run") == []
+
+
+def test_folders_and_files_follow_the_umask_not_0700(tmp_path):
+    """Colleagues on a shared machine can read results: a published folder and its files get the
+    permissions an ordinary mkdir and open would give them under the umask."""
+    import os
+    import stat
+
+    from simulation import jsonio, outputs
+    from simulation.atomic import atomic_folder
+
+    before = os.umask(0o022)
+    try:
+        with atomic_folder(tmp_path / "run", kind=outputs.RUN) as staging:
+            jsonio.write(staging / "metrics.json", {"a": 1})
+        folder = tmp_path / "run"
+        assert stat.S_IMODE(folder.stat().st_mode) == 0o755
+        assert stat.S_IMODE((folder / "metrics.json").stat().st_mode) == 0o644
+        assert stat.S_IMODE((folder / outputs.MARKER).stat().st_mode) == 0o644
+    finally:
+        os.umask(before)
