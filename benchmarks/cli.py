@@ -105,7 +105,8 @@ def _cache_list(args) -> int:
         print("  (empty)")
     for row in rows:
         note = "" if row["ours"] else "  (not written by walkbench: `cache clear` leaves it)"
-        print(f"  {row['kind']:<10} {row['key']:<18} {row['bytes'] / 1e6:9.1f} MB  {row['path']}{note}")
+        about = f"  {row['about']}" if row.get("about") else ""
+        print(f"  {row['kind']:<10} {row['key']:<18} {row['bytes'] / 1e6:9.1f} MB  {row['path']}{about}{note}")
     return 0
 
 

@@ -128,6 +128,13 @@ class WindowSet:
     def __len__(self) -> int:
         return len(self.ends)
 
+    def __repr__(self) -> str:
+        # One line: the dataclass's default would print every array and the whole manifest.
+        return (
+            f"WindowSet({len(self)} windows of {self.window} samples, {self.n_features} features, "
+            f"targets {', '.join(self.target_names)}, {len(self.walk_starts) - 1} walks)"
+        )
+
     def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """Indices of ``size`` windows drawn uniformly (so walks weigh by their length)."""
         return rng.integers(0, len(self.ends), size=size)

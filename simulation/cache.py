@@ -47,9 +47,43 @@ def entries() -> list[dict]:
                     "bytes": size,
                     "path": str(entry),
                     "ours": not linked and _written_by_walkbench(entry, kind_dir.name),
+                    "about": "" if linked else describe(entry, kind_dir.name),
                 }
             )
     return rows
+
+
+def describe(folder: Path, kind: str) -> str:
+    """A few words on a cached folder: a dataset's profile and walks, a generation left partial, a
+    run's or a suite's profile ("" where its files do not say)."""
+    import json
+
+    def read(name: str) -> dict:
+        try:
+            document = json.loads((folder / name).read_text())
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            return {}
+        return document if isinstance(document, dict) else {}
+
+    if kind == "datasets":
+        config = read("manifest.json").get("config")
+        if not isinstance(config, dict):
+            return "no manifest: partial or not a dataset"
+        from .config import PROFILES
+
+        shape = {"episodes": config.get("episodes"), "seconds": config.get("seconds")}
+        name = next((key for key, values in PROFILES.items() if values == shape), "custom")
+        return f"dataset, profile {name}, {shape['episodes']} walks of {shape['seconds']} s"
+    if kind == "walks":
+        kept = len(list(folder.glob("walk-*.npz")))
+        return f"partial generation: {kept} walk(s) kept (the same command resumes it)"
+    if kind == "runs":
+        spec = read("metrics.json").get("spec")
+        return f"run, profile {spec.get('profile')}" if isinstance(spec, dict) else "no metrics.json: not finished"
+    if kind == "suites":
+        suite_profile = read("suite.json").get("profile")
+        return f"suite, profile {suite_profile}" if suite_profile else "no suite.json: not finished"
+    return ""
 
 
 def _written_by_walkbench(folder: Path, kind: str) -> bool:

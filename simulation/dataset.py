@@ -317,7 +317,10 @@ def generate(
             if kept:
                 say(f"resuming: {len(kept)} of {config.episodes} walks kept from an earlier run")
             todo = [e for e in range(config.episodes) if e not in kept]
-            say(_plan(config, len(todo), jobs, target))
+            if todo and address is not None:
+                connect(address).close()  # a dead scheduler is its one line, before the plan is said
+            if todo:
+                say(_plan(config, len(todo), jobs, target))
             try:
                 new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save)
             except Exception as exc:

@@ -123,10 +123,24 @@ class RunSpec:
             suite=True,
         ),
     )  # which segment each sample is labelled with
-    trials: int = field(default=3, metadata=flag(low=1, high=MAX_TRIALS, suite=True))  # seeds seed, seed+1, ...
+    trials: int = field(
+        default=3,
+        metadata=flag(
+            help="trials, one seed each; the one with the lowest validation loss is tested (default 3)",
+            low=1,
+            high=MAX_TRIALS,
+            suite=True,
+        ),
+    )  # seeds seed, seed+1, ...
     seed: int = field(
         default=0,
-        metadata=flag(low=0, high=lambda spec: _max_seed() - (spec.trials - 1), high_text="2**32 - trials", suite=True),
+        metadata=flag(
+            help="the first trial's seed; trial k takes seed + k (default 0)",
+            low=0,
+            high=lambda spec: _max_seed() - (spec.trials - 1),
+            high_text="2**32 - trials",
+            suite=True,
+        ),
     )  # the first trial's seed
     epochs: int | None = field(
         default=None,

@@ -28,7 +28,8 @@ def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
     code, again, _ = _run(capsys, *args)
     assert code == 0 and again.splitlines()[0] == out.splitlines()[0]
     code, listing, _ = _run(capsys, "cache", "list")
-    assert code == 0 and any(line.split()[0] == "datasets" and line.endswith(folder) for line in listing.splitlines())
+    line = next(line for line in listing.splitlines() if line.split()[0] == "datasets")
+    assert code == 0 and line.endswith(f"{folder}  dataset, profile custom, 3 walks of 2.0 s"), line
     code, cleared, _ = _run(capsys, "cache", "clear")
     assert code == 0 and "removed 1" in cleared
     assert not list((tmp_path / "cache" / "datasets").iterdir())
