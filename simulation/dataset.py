@@ -312,6 +312,7 @@ def generate(
         if _reusable(target, key):
             say(f"reusing {target}: another generation of the same config wrote it meanwhile")
             return target
+        store.open()  # before any walk: a folder there that is not walkbench's is refused now
         try:
             kept = store.load_all(range(config.episodes))
             if kept:

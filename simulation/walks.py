@@ -40,7 +40,7 @@ class WalkStore:
         """Write one finished walk (atomically: a torn file never has the final name), recorded in the
         folder's marker; never over a file walkbench did not write."""
         if outputs.read_record(self.folder) is None:
-            outputs.start(self.folder, outputs.WALKS, "the walk cache")
+            self.open()
         target = self.path(int(walk["episode"]))
         if not outputs.may_write(self.folder, target.name):
             return  # a file there that walkbench did not write (or that was changed since): left, the walk not kept
@@ -48,6 +48,11 @@ class WalkStore:
         with new_file(target) as temporary, open(temporary, "wb") as handle:
             np.savez(handle, scalars=np.array(json.dumps(scalars)), **{k: walk[k] for k in ARRAYS})
         outputs.record(self.folder, outputs.WALKS, target)
+
+    def open(self) -> None:
+        """Claim the folder as walkbench's walk cache before any walk is simulated: one a user put
+        there, or an older walkbench left without a record of its files, is refused now."""
+        outputs.start(self.folder, outputs.WALKS, "the walk cache")
 
     def load(self, episode: int) -> dict | None:
         """Walk ``episode`` if a sound copy is kept, else None (a broken file is removed)."""

@@ -84,3 +84,17 @@ def test_a_broken_kept_walk_is_simulated_again(monkeypatch, tmp_path, damage):
         assert path.read_bytes() == damaged
         store.save(walk)
         assert path.read_bytes() == damaged
+
+
+def test_a_walk_cache_folder_walkbench_did_not_write_is_refused_before_any_walk(monkeypatch, tmp_path):
+    from simulation.errors import ConfigError
+
+    monkeypatch.setenv("WALKBENCH_CACHE", str(tmp_path / "cache"))
+    config = dataset.make_config("quick", episodes=3, seconds=1.0)
+    folder = dataset.walk_store(config).folder
+    folder.mkdir(parents=True)
+    (folder / "walk-00000.npz").write_text("the user's")  # named like a kept walk, written by nobody here
+    monkeypatch.setattr(dataset, "run_episode", lambda *a: pytest.fail("a walk was simulated"))
+    with pytest.raises(ConfigError, match="the walk cache"):
+        dataset.generate(config, tmp_path / "out", jobs=1)
+    assert (folder / "walk-00000.npz").read_text() == "the user's"
