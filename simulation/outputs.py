@@ -32,10 +32,8 @@ from .integrity import file_sha256
 from .replace import TEMP_PREFIX
 
 MARKER = ".walkbench.json"  # written by walkbench into every folder it owns
-PROBE_PREFIX = ".walkbench-probe-"
-NAME_MAX = (
-    255  # bytes in one file name, on Linux's file systems  # a moment's file that tests whether a folder can be written
-)
+PROBE_PREFIX = ".walkbench-probe-"  # a moment's file that tests whether a folder can be written
+NAME_MAX = 255  # bytes in one file name, on Linux's file systems
 
 
 #: The marker's format: 2 records every file by its digest (1, by name patterns, is not trusted).
