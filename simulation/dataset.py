@@ -353,9 +353,13 @@ def _plan(config: DatasetConfig, walks: int, jobs: int, target: Path) -> str:
     minutes = simulated / SIM_SPEED / parallel / 60
     took = f"about {minutes:.0f} min" if minutes >= 1 else "under a minute"
     return (
-        f"making {target}: {walks} walk(s) of {config.seconds:g} s ({simulated / 3600:.1f} h of walking) "
+        f"making {target}: {walks} walk(s) of {config.seconds:g} s ({_duration(simulated)} of walking) "
         f"on {parallel} job(s), {took} on an idle machine"
     )
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
 
 
 def _reusable(target: Path, key: str) -> bool:

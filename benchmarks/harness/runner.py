@@ -167,8 +167,8 @@ def run(
     applied = "threads" in cls.param_names() or spec.threads is not None
     log(
         f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
-        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}, "
-        + (f"{threads} thread(s)" if applied else "torch's own thread count")
+        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}"
+        + (f", {threads} thread(s)" if applied else "")
     )  # once the flags are checked, before the dataset is made or read
     dataset = open_dataset(spec, progress=progress)  # made or checked, then its window sets
     splits = dataset.splits
@@ -231,7 +231,11 @@ def run(
         )
     best = metrics.select_trial([t.best_val_loss for t in trials])
     estimator, prediction, std = models[best]
+    walks = len(splits.test.walk_starts) - 1
+    log(f"  online: trial {best + 1}'s model streamed over the {walks} test walk(s), a sample at a time")
+    start = time.perf_counter()
     online, online_note = _online(estimator, splits.test, label, spec.label)
+    log(f"  online: {time.perf_counter() - start:.1f} s")
     result = RunResult(
         spec=spec.to_dict(),
         dataset_hash=dataset.hash,
