@@ -20,7 +20,7 @@ from .ranking import FINDING_DIGITS
 BINS = 60
 
 #: The x axis of every error histogram.
-ERROR_AXIS = "test error, normalised σ units"
+ERROR_AXIS = "test error (estimate − truth), normalised σ units"
 
 
 def window_errors(frame: pd.DataFrame, target: str) -> np.ndarray:

@@ -52,7 +52,7 @@ def run_figures(
     paths.append(fig_scales.save(fig, folder / "validation_loss.png", dpi=90))
 
     part = frame.iloc[:stretch]
-    fig = Figure(figsize=(9, 2.8 * len(targets)))
+    fig = Figure(figsize=(9.5, 2.8 * len(targets)))
     axes = fig.subplots(len(targets), 1, squeeze=False)
     for ax, target in zip(axes[:, 0], targets):
         x = np.arange(len(part))
@@ -61,8 +61,9 @@ def run_figures(
         ax.plot(x, truth, "o", color="tab:red", ms=3, label="actual")
         ax.plot(x, prediction, "o", color="tab:blue", ms=3, label="estimate")
         ax.set_ylabel(f"{target} (normalised)")
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("test window")
+        _physical_axis(ax, document, target)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.09, 1.0))  # beside the data, not on it
+    axes[-1, 0].set_xlabel("test window (2,000 evenly spaced over the test walks; the first of them)")
     fig.suptitle(f"{run_title}: the first {len(part)} test windows", fontsize=10)
     paths.append(fig_scales.save(fig, folder / "test_predictions.png", dpi=90))
 
@@ -80,6 +81,18 @@ def run_figures(
     fig.suptitle(f"Test error histograms; x range: the central {share} of each target's errors", fontsize=10)
     paths.append(fig_scales.save(fig, folder / "error_histograms.png", dpi=90))
     return paths
+
+
+def _physical_axis(ax, document: dict[str, Any], target: str) -> None:
+    """A right-hand axis in the target's unit (deg; N/m for the stiffness kp), from the run's scaling."""
+    scaling = document.get("scaling") or {}
+    names = list(scaling.get("targets", []))
+    if target not in names or target not in TARGETS:
+        return
+    k = names.index(target)
+    scale, offset = float(scaling["target_std"][k]), float(scaling["target_mean"][k])
+    axis = ax.secondary_yaxis("right", functions=(lambda v: v * scale + offset, lambda v: (v - offset) / scale))
+    axis.set_ylabel("stiffness kp (N/m)" if target == "compliance" else f"{target} ({TARGETS[target]})", fontsize=8)
 
 
 def suite_figures(
