@@ -27,8 +27,8 @@ import numpy as np
 from . import cache, integrity, jsonio, lock, outputs
 from .arguments import as_path, whole_number
 from .atomic import atomic_folder
-from .config import PROFILES, DatasetConfig, SimConfig
-from .errors import ConfigError, DatasetError, GenerationInterrupted
+from .config import PROFILES, DatasetConfig, SimConfig, from_dict
+from .errors import ConfigError, DatasetError, GenerationInterrupted, WalkbenchError
 from .parallel import connect as connect  # re-exported: the harness checks a dask address with it
 from .parallel import fan_out
 from .sensors import LABELS, META, feature_schema
@@ -421,7 +421,6 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
         for r in results
     ]
     fallen = [w["episode"] for w in walks if w["fell"]]
-    body = config.sim.body
     manifest = {
         "format": FORMAT,
         "key": key,
@@ -443,21 +442,62 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
         },
         "falls": {"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / config.episodes, 4)},
         "walks": walks,
-        "physics": {
-            "gravity": body.gravity,
-            "dt": body.dt,
-            "rate_hz": config.sim.sensors.rate_hz,
-            "total_mass": body.torso_mass + 2 * (body.upper_leg_mass + body.lower_leg_mass + body.foot_mass),
-            "sole_vertices": body.n_sole_vertices,
-            "kd_ratio": config.sim.contact.kd_ratio,
-            "mu": config.sim.contact.mu,
-        },
+        "physics": physics(config),
     }
     manifest["files"] = {f"{split}.parquet": integrity.file_sha256(folder / f"{split}.parquet") for split in SPLITS}
     manifest["schema_hash"] = integrity.schema_hash(manifest)
     # The manifest is written last: a folder without one is never taken for a dataset.
     jsonio.write(folder / MANIFEST, manifest)
     outputs.write_marker(folder, outputs.DATASET)  # what walkbench wrote, for `bench cache clear`
+
+
+def physics(config: DatasetConfig) -> dict:
+    """The physical constants a manifest records (what a physical model of the walker reads)."""
+    body = config.sim.body
+    return {
+        "gravity": body.gravity,
+        "dt": body.dt,
+        "rate_hz": config.sim.sensors.rate_hz,
+        "total_mass": body.torso_mass + 2 * (body.upper_leg_mass + body.lower_leg_mass + body.foot_mass),
+        "sole_vertices": body.n_sole_vertices,
+        "kd_ratio": config.sim.contact.kd_ratio,
+        "mu": config.sim.contact.mu,
+    }
+
+
+def _check_meaning(folder: Path, manifest: dict, frames: dict) -> None:
+    """For a folder without checksums: its manifest's config, physics and walk list agree with each
+    other and with the data (the content hash covers the data only, not what the manifest says of it)."""
+    edited = "(an edited manifest?); remove it or run `bench cache clear`"
+    try:
+        config = from_dict(DatasetConfig, manifest["config"])
+        validate_config(config)
+    except (WalkbenchError, KeyError, TypeError, ValueError) as exc:
+        raise DatasetError(f"{folder}/manifest.json: its config is not one walkbench writes ({exc}) {edited}") from None
+    if "physics" in manifest and manifest["physics"] != jsonio.finite(physics(config)):
+        raise DatasetError(f"{folder}/manifest.json: its physics are not its config's {edited}")
+    walks = manifest.get("walks")
+    if walks is not None:
+        if not isinstance(walks, list) or len(walks) != config.episodes or not all(isinstance(w, dict) for w in walks):
+            raise DatasetError(
+                f"{folder}/manifest.json: its walk list does not have the config's {config.episodes} walks {edited}"
+            )
+        for split, frame in frames.items():
+            counts = frame.groupby("episode").size().to_dict() if len(frame) else {}
+            listed = {w.get("episode"): w.get("samples") for w in walks if w.get("split") == split}
+            if counts != listed:
+                raise DatasetError(
+                    f"{folder}/manifest.json: its walk list does not match {split}.parquet's walks {edited}"
+                )
+    terrain = config.sim.terrain
+    lo, hi = terrain.stiffness
+    for split, frame in frames.items():
+        if len(frame) and (
+            frame["slope"].abs().max() > terrain.slope_max + 1e-6
+            or frame["compliance"].min() < lo - 1e-6
+            or frame["compliance"].max() > hi + 1e-6
+        ):
+            raise DatasetError(f"{folder}/{split}.parquet holds labels outside its config's ground {edited}")
 
 
 def load_manifest(folder: str | os.PathLike) -> dict:
@@ -558,4 +598,5 @@ def verify(folder: str | os.PathLike) -> dict:
             raise DatasetError(f"{folder}/{split}.parquet has {len(frame)} samples, the manifest says {expected}")
     if content_hash(frames) != manifest["hash"]:
         raise DatasetError(f"{folder} does not match its manifest hash; remove it or run `bench cache clear`")
+    _check_meaning(folder, manifest, frames)
     return manifest

@@ -177,3 +177,23 @@ def test_the_files_check_wants_every_split_whatever_the_schema_hash_says(folder)
     _edit_manifest(folder, drop_train)
     with pytest.raises(DatasetError, match="files must give a sha256"):
         verify(folder)
+
+
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (lambda m: m["config"]["sim"]["terrain"].update(stiffness=[2900.0, 3000.0]), "labels outside its config's"),
+        (lambda m: m["config"]["sim"]["terrain"].update(slope_max=-1.0), "its config is not one walkbench writes"),
+        (lambda m: m["config"]["sim"]["body"].update(dt=0), "its config is not one walkbench writes"),
+        (lambda m: m["physics"].update(mu=0.1), "its physics are not its config's"),
+        (lambda m: m["walks"][0].update(samples=7), "walk list does not match"),
+        (lambda m: m["walks"].pop(), "walk list does not have the config's 3 walks"),
+    ],
+)
+def test_a_folder_without_checksums_whose_manifest_was_edited_is_refused(folder, edit, needle):
+    """Without checksums the content hash vouches for the data only: what the manifest says of it
+    (config, physics, walk list) is checked against the data and itself."""
+    _as_old_folder(folder)
+    _edit_manifest(folder, edit)
+    with pytest.raises(DatasetError, match=needle):
+        verify(folder)
