@@ -15,9 +15,3 @@ def as_path(value: object, name: str) -> Path:
         raise ConfigError(f"{name} must be a path (str or os.PathLike), got {type(value).__name__} {value!r:.60}")
     return Path(value)
 
-
-def whole_number(value: object, name: str, low: int, high: int) -> int:
-    """``value`` where it is an ``int`` (not a bool) in ``[low, high]``, else ``ConfigError``."""
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigError(f"{name} must be a whole number in [{low}, {high}], got {type(value).__name__} {value!r:.60}")
-    return value

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import cache, integrity, jsonio, lock, outputs
-from .arguments import as_path, whole_number
+from .arguments import as_path
 from .atomic import atomic_folder
 from .config import PROFILES, DatasetConfig, SimConfig, from_dict
 from .errors import ConfigError, DatasetError, GenerationInterrupted, WalkbenchError
@@ -55,7 +55,6 @@ def make_config(
     """A dataset config from a named profile with optional overrides, validated."""
     if not isinstance(profile, str) or profile not in PROFILES:
         raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
-    whole_number(seed, "seed", 0, MAX_SEED)  # never rounded: 1.5, "7" or True are refused
     values = dict(PROFILES[profile])
     if episodes is not None:
         values["episodes"] = episodes
@@ -67,7 +66,8 @@ def make_config(
         terrain = dataclasses.replace(terrain, slope_max=float(slope_max))
     if stiffness is not None:
         terrain = dataclasses.replace(terrain, stiffness=(float(stiffness[0]), float(stiffness[1])))
-    config = DatasetConfig(seed=int(seed), sim=dataclasses.replace(sim, terrain=terrain), **values)
+    # The seed as given, never rounded: validate_config refuses 1.5, "7" or True.
+    config = DatasetConfig(seed=seed, sim=dataclasses.replace(sim, terrain=terrain), **values)
     validate_config(config)
     return config
 
