@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from simulation import outputs
 from simulation.integrity import file_sha256
 
 from .records import CellRecord, RunResult
@@ -21,10 +22,10 @@ METRICS_KEYS = ("trials", "selected_trial", "test", "n_test", "n_params")
 
 
 def run_checksums(run: Path) -> dict[str, str]:
-    """sha256 of every file of a finished run folder, by its path inside the folder."""
-    if not run.is_dir():
-        return {}
-    return {p.relative_to(run).as_posix(): file_sha256(p) for p in sorted(run.rglob("*")) if p.is_file()}
+    """sha256 of every file of a finished run folder, by its path inside the folder: the record its
+    marker took when it was published (``simulation.outputs``), not a second hashing of the files."""
+    record = outputs.read_record(run)
+    return dict(record["files"]) if record is not None else {}
 
 
 def run_is_intact(run: Path, recorded: dict | None) -> bool:
