@@ -14,4 +14,3 @@ def as_path(value: object, name: str) -> Path:
     if isinstance(value, bool) or not isinstance(value, (str, os.PathLike)) or str(value) == "":
         raise ConfigError(f"{name} must be a path (str or os.PathLike), got {type(value).__name__} {value!r:.60}")
     return Path(value)
-
