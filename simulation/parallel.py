@@ -7,11 +7,16 @@ after the other; loky runs ``jobs`` worker processes on this machine; dask runs 
 
 An abandoned map (an interrupt, an error, a consumer that stops early, ``close()``) stops its
 workers at once, so that none outlives the command: loky's workers are killed, dask's client and
-local cluster are closed.
+local cluster are closed. A command that is killed outright (SIGKILL) cannot stop anything, so each
+loky worker watches its parent and exits within ``WATCH_INTERVAL`` seconds of its death instead of
+finishing a walk nobody will read.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 import warnings
 from collections.abc import Callable, Generator, Iterable, Iterator
 from typing import Any
@@ -21,6 +26,11 @@ from .vocabulary import BACKENDS
 
 #: Seconds to wait for a dask scheduler before saying it cannot be reached.
 CONNECT_TIMEOUT = 5
+
+#: Seconds between a loky worker's checks that the command that started it is still alive.
+WATCH_INTERVAL = 0.5
+
+_watched_parent: int | None = None
 
 
 def fan_out(
@@ -51,7 +61,7 @@ def fan_out(
 
             results = iter(
                 Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-                    delayed(fn)(*item) for item in items
+                    delayed(_orphan_safe)(os.getpid(), fn, *item) for item in items
                 )
             )
     else:
@@ -61,6 +71,22 @@ def fan_out(
     except BaseException:  # an interrupt, an error, or GeneratorExit when the caller stops early
         _stop(results, backend)
         raise
+
+
+def _orphan_safe(parent: int, fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` in a loky worker that exits as soon as ``parent`` (the command) is gone."""
+    global _watched_parent
+    if _watched_parent != parent:
+        _watched_parent = parent
+        threading.Thread(target=_watch, args=(parent,), name="walkbench-parent-watch", daemon=True).start()
+    return fn(*args)
+
+
+def _watch(parent: int) -> None:
+    """Exit this worker once its parent has died (it is then re-parented, so ``getppid`` changes)."""
+    while os.getppid() == parent:
+        time.sleep(WATCH_INTERVAL)
+    os._exit(1)
 
 
 def _stop(results: Iterator[Any], backend: str) -> None:

@@ -41,3 +41,56 @@ def test_no_items_start_no_workers_and_an_unknown_backend_is_refused():
     assert list(fan_out(_square_and_pid, [], jobs=4, backend="dask")) == []
     with pytest.raises(ConfigError, match="unknown backend"):
         list(fan_out(_square_and_pid, [(1,)], jobs=2, backend="threads"))
+
+
+_KILLED_MAP = """
+import os, sys, time
+sys.path.insert(0, {root!r})
+from tests.simulation.test_parallel import _write_pid_and_wait
+from simulation.parallel import fan_out
+for _ in fan_out(_write_pid_and_wait, [({folder!r}, k) for k in range(2)], jobs=2, backend="loky"):
+    pass
+"""
+
+
+def _write_pid_and_wait(folder, k):
+    """A task that would run for a minute: it says which process runs it, then sleeps."""
+    import time
+    from pathlib import Path
+
+    Path(folder, f"{k}.pid").write_text(str(os.getpid()))
+    time.sleep(60)
+    return k
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not yet reaped) counts as gone
+    stat = f"/proc/{pid}/stat"
+    return not (os.path.exists(stat) and open(stat).read().split(") ")[-1].startswith("Z"))
+
+
+def test_loky_workers_exit_soon_after_the_command_is_killed(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = str(Path(__file__).resolve().parents[2])
+    script = _KILLED_MAP.format(root=root, folder=str(tmp_path))
+    command = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.monotonic() + 60
+    while sum(bool(p.read_text()) for p in tmp_path.glob("*.pid")) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    workers = [int(p.read_text()) for p in tmp_path.glob("*.pid")]
+    assert len(workers) == 2 and all(_alive(pid) for pid in workers)
+    command.send_signal(signal.SIGKILL)
+    command.wait()
+    deadline = time.monotonic() + 10  # a worker checks twice a second; far less than its 60 s task
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers)
