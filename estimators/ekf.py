@@ -51,7 +51,7 @@ from threadpoolctl import threadpool_limits
 
 from .base import BaseEstimator, Progress, load_arrays, save_arrays
 from .dataset_info import DatasetInfo
-from .params import in_range, positive
+from .params import in_range
 from .stream import InputShape
 from .uncertainty import calibrate
 from .windows import Windows, WindowSet, iter_windows
@@ -205,6 +205,17 @@ class GroundEKF(ExtendedKalmanFilter):
         self.x[HEIGHT] += dz - math.tan(self.x[SLOPE]) * dx
 
 
+#: The continuous parameters' ranges (low, high, unit). Bounded, not merely positive: far outside
+#: these the filter's arithmetic overflows or its covariance becomes singular, which would end a run
+#: only after its work. The tests fit the filter at both ends of each.
+PARAM_BOUNDS: dict[str, tuple[float, float, str]] = {
+    "smooth": (1e-6, 0.1, "m"),
+    "q_height": (1e-9, 0.1, "m"),
+    "h_sigma": (1e-6, 1.0, "m"),
+    "r_inflation": (1e-3, 1e3, "a factor"),
+}
+
+
 class EKF(BaseEstimator):
     """Slope and stiffness from the soles' force against their sinkage into one ground line."""
 
@@ -214,12 +225,9 @@ class EKF(BaseEstimator):
     stream_modes = ("stateful",)
     param_checks = {
         "n_sub": (in_range(1, 100), "in [1, 100]"),
-        "smooth": (positive, "> 0 (m)"),
         "n_models": (in_range(1, 100), "in [1, 100]"),
         "fit_windows": (in_range(1, 1_000_000), "in [1, 1000000]"),
-        "q_height": (positive, "> 0 (m)"),
-        "h_sigma": (positive, "> 0 (m)"),
-        "r_inflation": (positive, "> 0"),
+        **{name: (in_range(lo, hi), f"in [{lo:g}, {hi:g}] ({unit})") for name, (lo, hi, unit) in PARAM_BOUNDS.items()},
     }
 
     def __init__(

@@ -7,7 +7,8 @@ from benchmarks.harness.data import load_splits
 from benchmarks.harness.dataset_info import dataset_info
 from estimators.base import fit_estimator
 from estimators.dataset_info import DatasetInfo
-from estimators.ekf import EKF, model_constants
+from estimators.ekf import EKF, PARAM_BOUNDS, model_constants
+from estimators.params import InvalidParameter
 from estimators.windows import WindowSet
 
 
@@ -236,3 +237,15 @@ def test_the_calibrated_sigma_streams_as_predict_gives_it(streaming):
         _, std = estimator.predict(walk[None, :k], return_std=True)
         assert np.abs(out[k - 1].std - std[0]).max() < 1e-9
     assert isinstance(estimator.stream("stateful"), SigmaStreamer)
+
+
+@pytest.mark.parametrize("name", sorted(PARAM_BOUNDS))
+def test_the_filter_fits_at_both_ends_of_each_range_and_refuses_beyond(splits, name):
+    lo, hi, _ = PARAM_BOUNDS[name]
+    windows = splits.test.evenly_spaced(10).X
+    for value in (lo, hi):
+        mean, std = EKF(**EKF.test_params(), **{name: value}).fit(splits.train).predict(windows, return_std=True)
+        assert np.isfinite(mean).all() and np.isfinite(std).all() and (std > 0).all(), (name, value)
+    for value in (lo / 10, hi * 10):
+        with pytest.raises(InvalidParameter, match=name):
+            EKF.validate_params({name: value})
