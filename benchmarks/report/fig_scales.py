@@ -12,6 +12,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from simulation.figure_text import literal
 from simulation.replace import new_file
 
 #: The share of the pooled errors a histogram's x range holds: the central 99 % (0.5 % to 99.5 %).
@@ -79,6 +80,7 @@ def save(fig: Figure, path: Path, dpi: int = 100) -> Path:
     """Lay the figure out (unless it has its own layout engine) and write it as a PNG, its folder made
     (whole or not at all, and never through a link: ``simulation.replace.new_file``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    literal(fig)  # names with a "$" are drawn as written, not parsed as TeX
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     with new_file(path) as temporary:

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 
 from simulation import outputs
 from simulation.errors import ConfigError
+from simulation.figure_text import literal
 from simulation.replace import new_file
 from simulation.show import _draw_walker
 
@@ -124,6 +125,7 @@ class WalkAnimation:
         if self.series:
             self.series[-1].set_xlabel("t [s]", fontsize=8)
         self.figure.suptitle(f"{walk.estimator} ({walk.mode}) in the loop: a new walk, seed {walk.seed}", fontsize=9)
+        literal(self.figure)  # a plugin's name with a "$" is drawn as written
 
     def frame_indices(self, fps: int = FPS) -> range:
         """The samples drawn at ``fps`` frames a second of simulated time."""

@@ -187,3 +187,26 @@ def test_the_produced_by_line_names_a_shipped_suite_by_name_and_a_user_s_by_its_
     assert _suite_argument({"suite": "thesis", "file": "/another/checkout/benchmarks/suites/thesis.toml"}) == "thesis"
     assert _suite_argument({"suite": "mine", "file": "/home/me/mine.toml"}) == "/home/me/mine.toml"
     assert _suite_argument({"suite": "thesis", "file": "/home/me/thesis.toml"}) == "/home/me/thesis.toml"
+
+
+def test_cell_names_with_dollars_and_braces_are_drawn_as_written(tmp_path, tiny_dataset, monkeypatch):
+    """A "$...$" pair in a name is not TeX to matplotlib (it failed to parse), nor are braces a format."""
+    from matplotlib.figure import Figure
+
+    from benchmarks.report import fig_scales
+
+    names = ["a{b}$x^$", "$\\frac{", "{0}"]
+    suite = tmp_path / "odd.toml"
+    suite.write_text(
+        'trials = 1\nestimator = "mean"\n' + "".join(f"[cells.'{n}']\nwindow = {5 + k}\n" for k, n in enumerate(names))
+    )
+    monkeypatch.setenv("WALKBENCH_CACHE", str(tmp_path / "cache"))
+    folder = suite_runner.run_suite(str(suite), profile="quick", data=str(tiny_dataset), log=lambda *a: None)
+    md, _ = write_report(folder)
+    assert all(n.replace("|", "\\|") in md.read_text() for n in names)
+    assert list((folder / "figures").glob("*.png"))
+    fig = Figure()
+    axes = fig.add_subplot()
+    axes.set_title(names[0])
+    fig_scales.save(fig, tmp_path / "title.png")
+    assert axes.get_title() == names[0] and not axes.title.get_parse_math()
