@@ -22,7 +22,7 @@ TargetMetrics = dict[str, float | None]
 #: ``RunSpec`` fields that are not columns of ``results.parquet`` (params is, as sorted JSON).
 NOT_RESULT_COLUMNS = ("params", "out", "data", "threads", "device")
 #: The per-trial numbers ``results.parquet`` has a row for (besides the test metrics).
-TRIAL_METRICS = ("best_val_loss", "val_loss_last_step", "train_seconds", "epochs")
+TRIAL_METRICS = ("best_val_loss", "val_loss_last_step", "train_seconds", "test_seconds", "epochs")
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,8 @@ class TrialResult:
     best_epoch: int | None
     best_val_loss: float  # the estimator's own, or the last-step loss where it reports none
     val_loss_last_step: float  # MSE of the last step on the validation windows
-    train_seconds: float
+    train_seconds: float  # in fit()
+    test_seconds: float | None  # predicting the test and validation windows (None: made before it was kept)
     epoch_train_seconds: list[float] | None
     history: dict[str, list[float]]  # train_loss, val_loss by epoch, where the estimator keeps them
     test: dict[str, TargetMetrics]  # by target name

@@ -201,6 +201,7 @@ def run(
             train_seconds = time.perf_counter() - start
             prediction, std = predict_with_sigma(estimator, test.X)
             val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
+            test_seconds = time.perf_counter() - start - train_seconds
         except WalkbenchError:
             raise
         except Exception as exc:
@@ -219,6 +220,7 @@ def run(
             best_val_loss=float(best_val) if best_val is not None else val_last,
             val_loss_last_step=val_last,
             train_seconds=round(train_seconds, 3),
+            test_seconds=round(test_seconds, 3),
             epoch_train_seconds=history.get("train_seconds"),
             history={k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
             test=_test_metrics(prediction, test, spec.label, std),
@@ -227,7 +229,8 @@ def run(
         models.append((estimator, prediction, std))
         log(
             f"  trial {k + 1}/{spec.trials}: seed {trial.seed}, val loss {trial.best_val_loss:.4f}, "
-            f"{train_seconds:.1f} s"
+            f"fit {train_seconds:.1f} s, predicting {len(test)} test and {len(val_check)} validation windows "
+            f"{test_seconds:.1f} s"
         )
     best = metrics.select_trial([t.best_val_loss for t in trials])
     estimator, prediction, std = models[best]

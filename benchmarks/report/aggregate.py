@@ -67,7 +67,14 @@ class CellRow:
     val_mean: float = NAN
     val_ci: tuple[float, float] = (NAN, NAN)
     n_params: float = NAN
-    train_seconds: float = NAN
+    train_seconds: float = NAN  # a trial's fit(), mean over the trials
+    test_seconds: float = NAN  # a trial's predictions on the test and validation windows (NaN: not kept)
+
+    @property
+    def trial_seconds(self) -> float:
+        """What a trial costs: its fit and its predictions (the fit alone where those were not kept)."""
+        return self.train_seconds + (0.0 if np.isnan(self.test_seconds) else self.test_seconds)
+
     errors: dict[str, TargetErrors] = field(default_factory=dict)
 
     @property
@@ -156,8 +163,15 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
         val_mean=float(np.mean(val)),
         val_ci=metrics.bootstrap_ci(val),
         n_params=float(selected.loc[selected["metric"] == "n_params", "value"].iloc[0]),
-        train_seconds=float(part.loc[part["metric"] == "train_seconds", "value"].mean()),
+        train_seconds=_mean_of(part, "train_seconds"),
+        test_seconds=_mean_of(part, "test_seconds"),
     )
+
+
+def _mean_of(part: pd.DataFrame, metric: str) -> float:
+    """The mean of a per-trial number over a cell's trials (NaN where none has it)."""
+    values = part.loc[part["metric"] == metric, "value"].dropna()
+    return float(values.mean()) if len(values) else NAN
 
 
 def cell_rows(results: pd.DataFrame, suite_doc: dict[str, Any]) -> list[CellRow]:

@@ -235,12 +235,18 @@ def _suite_argument(suite_doc: dict[str, Any]) -> str:
 def _cost(results: pd.DataFrame, suite_doc: dict[str, Any]) -> str:
     """How the cells' time splits between the estimators' fit() and the harness ("" with no time)."""
     train_total = float(results.loc[results["metric"] == "train_seconds", "value"].sum())
+    test_total = float(results.loc[results["metric"] == "test_seconds", "value"].sum())
     cell_total = float(sum(c.get("seconds") or 0 for c in suite_doc["cells"]))
     if not cell_total:
         return ""
+    tested = (
+        f", {test_total:.0f} s ({test_total / cell_total:.0%}) in their predictions on the test and validation windows"
+        if test_total
+        else ""
+    )
     return (
         f"Time in cells: {cell_total:.0f} s, of which {train_total:.0f} s ({train_total / cell_total:.0%}) in the "
-        f"estimators' fit(); the rest is the harness (data loading, testing, writing)."
+        f"estimators' fit(){tested}; the rest is the harness (data loading, online streaming, writing)."
     )
 
 

@@ -22,6 +22,15 @@ Table = tuple[list[str], list[list[str]]]
 PHYSICAL_DIGITS: dict[str, int] = dict(zip(TARGETS, (3, 1)))
 
 DASH = "–"
+#: The column of what a trial costs: its fit() and its predictions on the test and validation windows.
+TRIAL_SECONDS = "s/trial (fit + test)"
+
+
+def trial_seconds_column(rows: list[CellRow]) -> str:
+    """The cost column's name: fit and test, or "fit s/trial" where a cell was run before its
+    predictions were timed (its figure then counts the fit alone)."""
+    timed = all(not math.isnan(r.test_seconds) for r in rows if r.ok)
+    return TRIAL_SECONDS if timed else "fit s/trial"
 
 
 def fmt(value: float | None, digits: int = 4) -> str:
@@ -47,7 +56,7 @@ def cells_table(rows: list[CellRow]) -> Table:
     header = ["cell", *spec, "val loss min", "val loss mean [95% CI]"]
     for target, unit in TARGETS.items():
         header += [f"{target} μ", f"{target} σ", f"{target} σ ({unit})"]
-    header += ["params", "train s/trial", "status"]
+    header += ["params", trial_seconds_column(rows), "status"]
     body = []
     for r in rows:
         if not r.ok:
@@ -60,7 +69,7 @@ def cells_table(rows: list[CellRow]) -> Table:
         for target in TARGETS:
             t = r.errors.get(target)
             cells += [fmt(t.mean), fmt(t.std), fmt(t.std_phys, PHYSICAL_DIGITS[target])] if t else [DASH] * 3
-        cells += [fmt(r.n_params), fmt(r.train_seconds, 1), "ok"]
+        cells += [fmt(r.n_params), fmt(r.trial_seconds, 1), "ok"]
         body.append(cells)
     return header, body
 
@@ -81,7 +90,7 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
     for target, unit in TARGETS.items():
         header += [f"{target} σ", f"{target} σ ({unit})", f"{target} σ, trials' mean [95% CI]"]
     header += [f"σ far / near {target}" for target in TARGETS]
-    header += ["val loss min", "trials", "params", "train s/trial", "predict µs/window"]
+    header += ["val loss min", "trials", "params", trial_seconds_column(rows), "predict µs/window"]
     header += ["update p50 (online mode)"] + [f"{target} delay median" for target in TARGETS]
     body = []
     for k, r in enumerate(ranking.ranked(table, window), start=1):
@@ -101,7 +110,7 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
             fmt(r.val_min),
             str(len(r.val_trials)),
             fmt(r.n_params) if r.n_params else DASH,
-            fmt(r.train_seconds, 1),
+            fmt(r.trial_seconds, 1),
             f"{predict:,.0f}" if predict is not None else DASH,
         ]
         found = online.summary(docs[r.cell].metrics)

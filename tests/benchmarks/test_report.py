@@ -1,6 +1,7 @@
 """`bench report`: which cached folder a suite name means, and what a quick-profile report leaves out."""
 
 import json
+from dataclasses import replace
 import shutil
 import subprocess
 import sys
@@ -125,6 +126,7 @@ def test_cell_rows_are_typed_and_a_cell_without_results_prints_its_status():
         rows += [{**common, "target": None, "metric": "best_val_loss", "value": val}]
         rows += [{**common, "target": None, "metric": "n_params", "value": 1234.0}]
         rows += [{**common, "target": None, "metric": "train_seconds", "value": 2.0 + trial}]
+        rows += [{**common, "target": None, "metric": "test_seconds", "value": 0.5}]
         for target in TARGETS:
             rows += [{**common, "target": target, "metric": "mean", "value": 0.01}]
             rows += [{**common, "target": target, "metric": "std", "value": sigma}]
@@ -148,6 +150,12 @@ def test_cell_rows_are_typed_and_a_cell_without_results_prints_its_status():
     assert body[0][:3] == ["a", "gru", "7"] and body[0][header.index("slope σ (deg)")] == "4.000"
     assert body[0][header.index("compliance σ (N/m)")] == "4.0" and body[0][header.index("params")] == "1,234"
     assert body[1][:3] == ["b", "", ""] and body[1][-1] == "failed: boom" and set(body[1][6:-1]) == {"–"}
+    # A trial's cost is its fit and its predictions; a cell run before predictions were timed says
+    # that its figure is the fit alone.
+    assert body[0][header.index(tables.TRIAL_SECONDS)] == "3.0"
+    untimed = replace(a, test_seconds=float("nan"))
+    header, body = tables.cells_table([untimed])
+    assert tables.TRIAL_SECONDS not in header and body[0][header.index("fit s/trial")] == "2.5"
 
 
 def test_figures_choose_no_backend_and_never_load_pyplot(tmp_path):

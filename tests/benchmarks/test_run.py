@@ -382,6 +382,10 @@ def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_da
     assert document["test"]["slope"]["std_near"] is None
     assert "boundary" in document["notes"]["slope.std_near"]
     assert json.loads((out / "model" / "estimator.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    # A trial's cost: the fit and, apart, the predictions on the test and validation windows.
+    (trial,) = document["trials"]
+    assert trial["train_seconds"] >= 0 and trial["test_seconds"] >= 0
+    assert f"predicting {document['n_test']} test and" in stdout
 
 
 @pytest.mark.parametrize(
