@@ -51,11 +51,14 @@ def run_figures(
     fig_validation.validation_curves(fig.subplots(), document, f"{run_title}: validation loss per epoch")
     paths.append(fig_scales.save(fig, folder / "validation_loss.png", dpi=90))
 
-    part = frame.iloc[:stretch]
+    # One walk's windows against the time they end at, so the x axis is the walk's own seconds.
+    walk = frame["episode"].iloc[0] if "episode" in frame and len(frame) else None
+    part = (frame if walk is None else frame[frame["episode"] == walk]).iloc[:stretch]
+    timed = walk is not None and "t" in part
     fig = Figure(figsize=(9.5, 2.8 * len(targets)))
     axes = fig.subplots(len(targets), 1, squeeze=False)
     for ax, target in zip(axes[:, 0], targets):
-        x = np.arange(len(part))
+        x = part["t"].to_numpy() if timed else np.arange(len(part))
         truth, prediction = part[f"{target}_true"].to_numpy(), part[f"{target}_pred"].to_numpy()
         ax.vlines(x, truth, prediction, color="black", lw=0.6)
         ax.plot(x, truth, "o", color="tab:red", ms=3, label="actual")
@@ -63,8 +66,14 @@ def run_figures(
         ax.set_ylabel(f"{target} (normalised)")
         _physical_axis(ax, document, target)
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.09, 1.0))  # beside the data, not on it
-    axes[-1, 0].set_xlabel("test window (2,000 evenly spaced over the test walks; the first of them)")
-    fig.suptitle(f"{run_title}: the first {len(part)} test windows", fontsize=10)
+    if timed:
+        axes[-1, 0].set_xlabel(
+            "t (s) in the walk: where each test window ends (windows evenly spaced over the test walks)"
+        )
+        fig.suptitle(f"{run_title}: the {len(part)} test windows of test walk {walk}", fontsize=10)
+    else:
+        axes[-1, 0].set_xlabel("test window (evenly spaced over the test walks; the first of them)")
+        fig.suptitle(f"{run_title}: the first {len(part)} test windows", fontsize=10)
     paths.append(fig_scales.save(fig, folder / "test_predictions.png", dpi=90))
 
     errors = [fig_histograms.window_errors(frame, target) for target in targets]
@@ -78,7 +87,9 @@ def run_figures(
         ax.set_xlabel(fig_histograms.ERROR_AXIS)
         ax.set_ylabel("test windows")
     share = f"{100 * fig_scales.CENTRAL_SHARE:.0f} %"
-    fig.suptitle(f"Test error histograms; x range: the central {share} of each target's errors", fontsize=10)
+    # On one panel's width the title takes two lines, so that neither end is cut off.
+    joint = "\n" if len(targets) == 1 else "; "
+    fig.suptitle(f"Test error histograms{joint}x range: the central {share} of each target's errors", fontsize=10)
     paths.append(fig_scales.save(fig, folder / "error_histograms.png", dpi=90))
     return paths
 

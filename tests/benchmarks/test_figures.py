@@ -235,3 +235,31 @@ def test_the_sweep_puts_far_entries_above_a_break_and_keeps_the_legend_in_rank_o
     assert [t.get_text() for t in fig.legends[0].get_texts()] == ["LSTM", "EKF", "mean label"]
     near = [(label, w) for label, w in lines if label == "LSTM"]
     assert len(fig_sweep.sweep_panels(near, {}).axes) == 2  # nothing far above: one band a target
+
+
+@pytest.mark.parametrize("targets", [["slope"], ["slope", "compliance"]])
+def test_a_run_s_figures_plot_one_walk_in_seconds_with_titles_inside_the_figure(tmp_path, monkeypatch, targets):
+    drawn = {}
+    save = fig_scales.save
+    monkeypatch.setattr(
+        fig_scales, "save", lambda fig, path, dpi=100: drawn.setdefault(path.name, fig) and save(fig, path, dpi)
+    )
+    n = 40
+    frame = pd.DataFrame({"episode": [7] * 30 + [9] * 10, "t": np.r_[np.arange(30) * 1.1 + 1.0, np.arange(10) * 1.1]})
+    for target in targets:
+        frame[f"{target}_true"], frame[f"{target}_pred"] = np.zeros(n), np.linspace(-1, 1, n)
+    doc = {
+        "spec": {"estimator": "lstm", "window": 30},
+        "trials": [{"best_val_loss": 0.5, "history": {"val_loss": [0.9, 0.5]}}],
+        "test": {t: {"mean": 0.0, "std": 0.6, "std_phys": 1.4} for t in targets},
+    }
+    figures.run_figures(tmp_path, doc, frame, targets)
+    predictions = drawn["test_predictions.png"].axes[len(targets) - 1]  # the last target's panel
+    assert predictions.get_xlabel().startswith("t (s) in the walk")
+    (estimate,) = [line for line in predictions.get_lines() if line.get_label() == "estimate"]
+    assert np.array_equal(estimate.get_xdata(), frame["t"][:30])  # walk 7's windows only, at their times
+    for fig in drawn.values():
+        renderer = fig._get_renderer()
+        box = fig._suptitle.get_window_extent(renderer) if fig._suptitle else None
+        margin = 0.02 * fig.bbox.width  # a title that touches the edge reads as cut off
+        assert box is None or (box.x0 >= margin and box.x1 <= fig.bbox.width - margin), fig._suptitle.get_text()

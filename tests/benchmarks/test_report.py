@@ -1,10 +1,10 @@
 """`bench report`: which cached folder a suite name means, and what a quick-profile report leaves out."""
 
 import json
-from dataclasses import replace
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
