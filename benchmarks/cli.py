@@ -270,8 +270,8 @@ def _stream(args) -> int:
     for result in results:
         print(
             f"mode {result.mode}: latency p50 {number(result.latency_p50_us, 1, 1)} us, p99 "
-            f"{number(result.latency_p99_us, 1, 1)} us an update (one thread, {result.timed_updates} updates "
-            f"after {result.warmup} untimed)"
+            f"{number(result.latency_p99_us, 1, 1)} us an update ({result.timed_updates} updates after "
+            f"{result.warmup} untimed; {result.conditions.text() if result.conditions else 'one thread'})"
         )
         for error in result.errors:
             print(

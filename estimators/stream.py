@@ -26,7 +26,8 @@ measures each); ``exact`` is there for every estimator even where it is not list
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -175,18 +176,24 @@ def latency_us(streamer: Streamer, samples: np.ndarray, *, warmup: int = 50) -> 
     ``reset`` (so an ``exact`` streamer's buffer is full once ``warmup`` reaches its window). The
     caller sets the threads (a latency is quoted for one thread).
     """
+    samples = np.asarray(samples, dtype=np.float32)
+    streamer.reset()
+    return call_us(streamer.update, samples, warmup=warmup)
+
+
+def call_us(call: Callable[[Any], Any], inputs: Sequence[Any] | np.ndarray, *, warmup: int) -> np.ndarray:
+    """Microseconds each ``call(x)`` took for ``inputs[warmup:]``, after ``inputs[:warmup]`` untimed
+    (each call timed alone with ``perf_counter_ns``). The caller holds the threads."""
     import time
 
-    samples = np.asarray(samples, dtype=np.float32)
-    if len(samples) <= warmup:
-        raise ValueError(f"{len(samples)} samples leave none to time after a warm-up of {warmup}")
-    streamer.reset()
-    for sample in samples[:warmup]:
-        streamer.update(sample)
+    if len(inputs) <= warmup:
+        raise ValueError(f"{len(inputs)} inputs leave none to time after a warm-up of {warmup}")
+    for x in inputs[:warmup]:
+        call(x)
     clock = time.perf_counter_ns
-    times = np.empty(len(samples) - warmup)
-    for k, sample in enumerate(samples[warmup:]):
+    times = np.empty(len(inputs) - warmup)
+    for k, x in enumerate(inputs[warmup:]):
         start = clock()
-        streamer.update(sample)
+        call(x)
         times[k] = clock() - start
     return times / 1e3

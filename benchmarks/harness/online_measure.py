@@ -11,10 +11,6 @@ every window of every walk, in chunks (the conformance suite checks that the exa
 
 from __future__ import annotations
 
-import contextlib
-import sys
-from collections.abc import Iterator
-
 import numpy as np
 
 from estimators.stream import latency_us
@@ -22,6 +18,7 @@ from estimators.windows import WindowSet, WindowView, valid_ends
 
 from . import online
 from .records import OnlineMode, OnlineResult
+from .timing import one_thread
 
 #: Updates timed after the warm-up.
 TIMED_UPDATES = 300
@@ -29,29 +26,6 @@ TIMED_UPDATES = 300
 MIN_WARMUP = 50
 #: Windows a ``predict`` call at a time for the dense exact estimates.
 CHUNK = 4096
-
-
-@contextlib.contextmanager
-def one_thread(estimator) -> Iterator[None]:
-    """The block on one thread: the estimator's ``threads`` parameter where it has one, else torch's
-    process-wide count where torch is loaded; BLAS pools held to one thread as well."""
-    from threadpoolctl import threadpool_limits
-
-    own = "threads" in estimator.param_names()
-    torch = None if own else sys.modules.get("torch")
-    saved = estimator.threads if own else (torch.get_num_threads() if torch is not None else None)
-    if own:
-        estimator.set_params(threads=1)
-    elif torch is not None:
-        torch.set_num_threads(1)
-    try:
-        with threadpool_limits(1):
-            yield
-    finally:
-        if own:
-            estimator.set_params(threads=saved)
-        elif torch is not None:
-            torch.set_num_threads(saved)
 
 
 def update_latency(estimator, mode: str, test: WindowSet) -> dict[str, float | None]:

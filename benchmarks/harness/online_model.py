@@ -27,6 +27,9 @@ from simulation.arguments import as_path
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.vocabulary import TARGETS
 
+from . import timing
+from .timing import Conditions
+
 
 @dataclass(frozen=True)
 class OnlineEstimate:
@@ -184,6 +187,7 @@ class StreamResult:
     timed_updates: int  # updates timed (of the longest test walk, after the warm-up)
     warmup: int  # untimed updates before them
     errors: tuple[TargetError, ...]
+    conditions: Conditions | None = None  # the machine's state when the updates were timed
 
 
 def replay_test(
@@ -197,8 +201,6 @@ def replay_test(
     target's error over every test sample where the estimate is finite. Returns the run's
     ``metrics.json`` document and one result a mode.
     """
-    from threadpoolctl import threadpool_limits
-
     from estimators.stream import latency_us
     from simulation.dataset import load_split, verify
     from simulation.integrity import check_columns
@@ -258,7 +260,8 @@ def replay_test(
         walk = raw[starts[longest] : starts[longest + 1]]
         # latency_us only resets the streamer and times its updates: the physical one is timed whole.
         timed = cast(Streamer, streamer)
-        with threadpool_limits(1):  # one thread: BLAS too (torch's count was set by load_streamer)
+        state = timing.conditions()
+        with timing.one_thread():  # torch's threads and every BLAS pool held to one
             times = latency_us(timed, walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
         errors = []
         for j, target in enumerate(streamer.targets):
@@ -286,6 +289,7 @@ def replay_test(
                 int(np.isfinite(times).sum()),
                 warmup,
                 tuple(errors),
+                state,
             )
         )
     return document, results

@@ -147,6 +147,8 @@ class RunResult:
     notes: dict[str, str]  # ``target.metric`` -> why it has no value
     n_params_counting: str | None = field(default=None)
     online: OnlineResult | None = field(default=None)
+    #: Under what the latencies were timed (``timing.Conditions``' document; None: before it was kept).
+    timing: dict[str, Any] | None = field(default=None)
 
     @property
     def test(self) -> dict[str, TargetMetrics]:
@@ -172,6 +174,7 @@ class RunResult:
             "test": self.test,
             "n_test": self.n_test,
             "predict_us_per_window": self.predict_us_per_window,
+            "timing": self.timing,
             "scaling": self.scaling,
             "code_version": self.code_version,
             "notes": self.notes,
@@ -198,6 +201,7 @@ class RunResult:
             code_version=document.get("code_version", ""),
             notes=dict(document.get("notes") or {}),
             online=OnlineResult.from_document(document["online"]) if document.get("online") else None,
+            timing=document.get("timing"),
         )
 
 

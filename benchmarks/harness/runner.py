@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -26,13 +25,14 @@ import numpy as np
 
 from estimators import registry
 from estimators.base import fit_estimator
+from estimators.stream import call_us
 from simulation import cache, jsonio, outputs
 from simulation.dataset import make_config, verify
 from simulation.errors import ConfigError, WalkbenchError
 from simulation.progress import progress_bar
 from simulation.vocabulary import free_cores
 
-from . import metrics
+from . import metrics, timing
 from .data import LABEL_SEEN, Splits, load_dataset, open_dataset, stats_of
 from .estimator_params import estimator_params, resolve_estimator
 from .records import EstimatorInfo, EvalResult, OnlineResult, RunResult, TrialResult
@@ -121,15 +121,11 @@ def _label(cls) -> str:
 
 
 def _streaming_us(estimator, X, n: int = 100) -> float:
-    """Median microseconds to predict one window at a time, as a streaming user calls it."""
-    one = [np.asarray(X[k % len(X)])[None] for k in range(n)]
-    estimator.predict(one[0])
-    times = []
-    for window in one:
-        start = time.perf_counter()
-        estimator.predict(window)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e6
+    """Median microseconds to predict one window at a time, as a streaming user calls it: timed as
+    every latency is (``timing``), on one thread, after one untimed call."""
+    one = [np.asarray(X[k % len(X)])[None] for k in range(n + 1)]
+    with timing.one_thread(estimator):
+        return float(np.median(call_us(estimator.predict, one, warmup=1)))
 
 
 def run(
@@ -237,6 +233,7 @@ def run(
     walks = len(splits.test.walk_starts) - 1
     log(f"  online: trial {best + 1}'s model streamed over the {walks} test walk(s), a sample at a time")
     start = time.perf_counter()
+    timed = timing.conditions()  # latencies are timed from here on (one thread each)
     online, online_note = _online(estimator, splits.test, label, spec.label)
     log(f"  online: {time.perf_counter() - start:.1f} s")
     result = RunResult(
@@ -255,6 +252,7 @@ def run(
         selected_trial=best,
         n_test=len(test),
         predict_us_per_window=round(_streaming_us(estimator, test.X), 1),
+        timing=timed.to_document(),
         scaling=stats_of(splits.train),
         code_version=code_version(cls),
         notes={

@@ -11,6 +11,7 @@ import math
 from simulation.vocabulary import TARGETS
 
 from .records import RunResult
+from .timing import Conditions
 
 
 def number(value: float | None, width: int, digits: int) -> str:
@@ -33,5 +34,6 @@ def summary_table(result: RunResult) -> str:
         f"selected trial {result.selected_trial + 1} of {len(result.trials)}: "
         f"val loss {result.selected.best_val_loss:.4f}; n_params {result.n_params}; "
         f"{result.n_test} test windows; predict {result.predict_us_per_window:.0f} us/window"
+        + (f" ({timed.text()})" if (timed := Conditions.from_document(result.timing)) else "")
     )
     return "\n".join(rows)

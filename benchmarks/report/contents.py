@@ -11,6 +11,7 @@ import pandas as pd
 
 from benchmarks.harness import metrics
 from benchmarks.harness import online as online_metrics
+from benchmarks.harness.timing import Conditions
 
 from . import calibration, ranking, render, robustness, tables, thesis
 from .aggregate import CellDocument, CellRow
@@ -116,9 +117,10 @@ def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bo
                 "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
                 "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
                 f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
-                "median time to estimate one window at a time, as a walking agent would. Update p50: the median "
-                "time of one streaming update on one thread in the estimator's first online mode, against the "
-                "33 ms a sample takes at 30 Hz. Delay median: over the boundaries of every test walk, the time from "
+                "median time to estimate one window at a time, as a walking agent would, on one thread. Update "
+                "p50: the median time of one streaming update on one thread in the estimator's first online mode, "
+                f"against the 33 ms a sample takes at 30 Hz. {_timed_under(docs)}"
+                "Delay median: over the boundaries of every test walk, the time from "
                 "the hip crossing a boundary until the online estimate stays within "
                 f"{online_metrics.DETECTION_TOLERANCE:.0%} of the label's jump of the new label for "
                 f"{online_metrics.DETECTION_HOLD_S} s (one that never does counts until the next boundary, "
@@ -230,6 +232,20 @@ def _suite_argument(suite_doc: dict[str, Any]) -> str:
     path = Path(file)  # a shipped suite's file is under another checkout's path on another machine
     shipped = path.parent.name == "suites" and path.name == f"{name}.toml" and name in known_suites()
     return name if shipped else file
+
+
+def _timed_under(docs: dict[str, CellDocument]) -> str:
+    """The machine's load while the cells' latencies were timed, as a sentence ("" where none says)."""
+    states = [c for d in docs.values() if (c := Conditions.from_document(d.metrics.get("timing"))) is not None]
+    loads = [c.load for c in states if c.load is not None]
+    if not loads:
+        return ""
+    cores = sorted({c.cores for c in states})
+    spread = f"{min(loads):.2f}" if min(loads) == max(loads) else f"{min(loads):.2f}–{max(loads):.2f}"
+    return (
+        f"The machine's 1-minute load when the cells timed these: {spread} on "
+        f"{'/'.join(map(str, cores))} core(s); under load the same call takes longer. "
+    )
 
 
 def _cost(results: pd.DataFrame, suite_doc: dict[str, Any]) -> str:

@@ -1,6 +1,7 @@
 """A saved run online: ``load_streamer`` in physical units, ``bench stream`` and ``bench walk``."""
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -119,7 +120,8 @@ def test_stream_prints_latency_and_the_error_sigma_of_every_finite_estimate(caps
 
     code, out, err = _run(capsys, "stream", trained, "--data", tiny_dataset)
     assert code == 0, err
-    assert "mode exact: latency p50" in out and "us an update (one thread" in out
+    assert "mode exact: latency p50" in out and "us an update (" in out
+    assert re.search(r"untimed; one thread, load (\d+\.\d\d|unknown) on \d+ core\(s\)\)", out)  # how it was timed
     # The same sigma from the batch path: every test window predicted at once, errors in physical units.
     document = json.loads((trained / "metrics.json").read_text())
     spec, scaling = document["spec"], document["scaling"]

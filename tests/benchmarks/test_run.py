@@ -386,6 +386,10 @@ def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_da
     (trial,) = document["trials"]
     assert trial["train_seconds"] >= 0 and trial["test_seconds"] >= 0
     assert f"predicting {document['n_test']} test and" in stdout
+    # Latencies are timed on one thread, the machine's state kept beside them and printed.
+    timed = document["timing"]
+    assert timed["threads"] == 1 and timed["cores"] >= 1 and (timed["load_1min"] is None or timed["load_1min"] >= 0)
+    assert "us/window (one thread, load " in stdout
 
 
 @pytest.mark.parametrize(
