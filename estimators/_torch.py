@@ -5,7 +5,7 @@ defaults: learning rate 1e-3, rho 0.9, eps 1e-7), batches of 32 windows drawn un
 training walks, 530 batches an epoch, early stopping with a patience of 10 epochs on the
 validation loss, at most 40 epochs, and the weights with the lowest validation loss kept. The
 optimiser, a learning-rate schedule and gradient clipping are parameters
-(``estimators.protocol``); their defaults are the thesis's.
+(``walkbench.estimators.protocol``); their defaults are the thesis's.
 Recurrent nets train many-to-many (the loss over every step of the window) and are tested
 many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
 evenly spaced validation windows (all of them if fewer), summed over the targets.
@@ -17,9 +17,9 @@ setting as it is. ``device`` (``auto``, ``cpu``, ``cuda``) is where the module t
 ``auto`` takes a CUDA GPU when torch sees one; whatever it trained on, a fitted model predicts and
 streams on the CPU. ``precision``
 (``auto``, ``float32``, ``bfloat16``) is the training forward pass's arithmetic
-(``estimators.precision``: ``auto`` is bfloat16 mixed precision where the hardware has it natively);
+(``walkbench.estimators.precision``: ``auto`` is bfloat16 mixed precision where the hardware has it natively);
 validation and prediction are float32. The predictive sigma is calibrated on validation windows
-after training (``estimators.uncertainty``).
+after training (``walkbench.estimators.uncertainty``).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import contextlib
 import copy
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -156,26 +157,15 @@ def fit_module(
     history: dict[str, Any] = {"train_loss": [], "val_loss": [], "lr": [], "train_seconds": [], "val_seconds": []}
     best, best_state, since_best = float("inf"), None, 0
     bar = _epoch_bar(progress, epochs, label or "epochs")
+    batches = _Batches(train, rng, batch_size, batches_per_epoch, many_to_many, device)
     for _ in range(epochs):
         start = time.perf_counter()
-        module.train()
         history["lr"].append(updater.lr)  # the epoch's first step's
-        total = torch.zeros((), dtype=torch.float64, device=device)  # no sync a batch
-        for _ in range(batches_per_epoch):
-            index = train.sample(rng, batch_size)
-            x = torch.from_numpy(train.X[index]).to(device, non_blocking=True)
-            y = torch.from_numpy(train.y_seq[index] if many_to_many else train.y[index]).to(device, non_blocking=True)
-            updater.zero_grad()
-            with training_precision(precision, device):
-                out = module(x)
-            loss = _loss(out.float(), y)
-            loss.backward()
-            updater.step()
-            total += loss.detach()
+        train_loss = _train_epoch(module, updater, batches, precision)
         trained = time.perf_counter()
         val_loss = evaluate(module, val_x, val_y)
         updater.end_epoch(val_loss)
-        history["train_loss"].append(float(total) / batches_per_epoch)
+        history["train_loss"].append(train_loss)
         history["val_loss"].append(val_loss)
         history["train_seconds"].append(trained - start)
         history["val_seconds"].append(time.perf_counter() - trained)
@@ -194,6 +184,39 @@ def fit_module(
     history["best_epoch"] = int(np.argmin(history["val_loss"])) + 1
     history["best_val_loss"] = float(best)
     return history
+
+
+@dataclass(frozen=True)
+class _Batches:
+    """Where an epoch's random training batches come from: ``count`` batches of ``size`` windows
+    drawn from ``train`` with ``rng``, labelled at every step (``many_to_many``) or at the last."""
+
+    train: WindowSet
+    rng: np.random.Generator
+    size: int
+    count: int
+    many_to_many: bool
+    device: torch.device
+
+
+def _train_epoch(module: nn.Module, updater: Updater, batches: _Batches, precision: str) -> float:
+    """One epoch of updates on random batches; the mean training loss over its batches."""
+    module.train()
+    train, device = batches.train, batches.device
+    total = torch.zeros((), dtype=torch.float64, device=device)  # no sync a batch
+    for _ in range(batches.count):
+        index = train.sample(batches.rng, batches.size)
+        x = torch.from_numpy(train.X[index]).to(device, non_blocking=True)
+        labels = train.y_seq[index] if batches.many_to_many else train.y[index]
+        y = torch.from_numpy(labels).to(device, non_blocking=True)
+        updater.zero_grad()
+        with training_precision(precision, device):
+            out = module(x)
+        loss = _loss(out.float(), y)
+        loss.backward()
+        updater.step()
+        total += loss.detach()
+    return float(total) / batches.count
 
 
 def _epoch_bar(progress: Progress, epochs: int, desc: str) -> ProgressBar:

@@ -15,11 +15,11 @@ in ``ignores``.
 
 Everything the harness reads from an estimator is declared on ``BaseEstimator`` below, with its
 default: ``name``, ``ignores``, ``trains_in_epochs``, ``n_params_counting``, ``fitted_``,
-``history_``, ``best_val_loss_``, ``sigma_`` (the calibrated predictive sigma, ``estimators.uncertainty``),
+``history_``, ``best_val_loss_``, ``sigma_`` (the calibrated predictive sigma, ``walkbench.estimators.uncertainty``),
 ``n_params_``, ``param_names``, ``skip``, ``test_params`` /
 ``quick_params``; the harness fits through ``fit_estimator``, which passes ``progress`` only to a
 ``fit`` that takes it and records ``input_shape_``. Online use goes through ``stream(mode)``
-(``estimators.stream``): ``exact`` for every estimator, ``stateful`` where one has a recursive form;
+(``walkbench.estimators.stream``): ``exact`` for every estimator, ``stateful`` where one has a recursive form;
 ``stream_modes`` lists the modes it is meant to run online in. The full contract for plugin authors
 is ``docs/plugins.md``.
 """
@@ -81,7 +81,7 @@ class BaseEstimator:
     #: Ranges of hyperparameter values, beyond their ``__init__`` annotations: name -> (predicate,
     #: what the value must be). Checked by ``validate_params`` before any work; subclasses add to it.
     param_checks: ClassVar[dict[str, tuple[Callable[[Any], bool], str]]] = {}
-    #: The modes it runs online in (``bench run`` measures each; see ``estimators.stream``).
+    #: The modes it runs online in (``bench run`` measures each; see ``walkbench.estimators.stream``).
     stream_modes: ClassVar[tuple[str, ...]] = ("exact",)
 
     # -- learned state the harness reads after ``fit`` (class-level defaults until fit sets them) --
@@ -97,7 +97,7 @@ class BaseEstimator:
     #: What it was fitted on (window, features, targets): set by ``fit_estimator`` (or ``fit``),
     #: saved and loaded with the model; ``stream`` sizes its buffer by it.
     input_shape_: InputShape | None = None
-    #: The predictive sigma calibrated on validation walks (``estimators.uncertainty``); ``None``:
+    #: The predictive sigma calibrated on validation walks (``walkbench.estimators.uncertainty``); ``None``:
     #: the estimator has none of its own making (``save`` and ``load`` keep it).
     sigma_: SigmaModel | None = None
 
@@ -180,7 +180,7 @@ class BaseEstimator:
 
     # -- online -----------------------------------------------------------------------------
     def stream(self, mode: str = "exact") -> Streamer:
-        """A streamer that takes one z-scored sample at a time (``estimators.stream``).
+        """A streamer that takes one z-scored sample at a time (``walkbench.estimators.stream``).
 
         ``exact`` works for every fitted estimator; another mode must be in ``stream_modes``."""
         from .stream import MODES, WindowStreamer
@@ -193,7 +193,7 @@ class BaseEstimator:
         if self.input_shape_ is None:
             raise ValueError(
                 f"this {type(self).__name__} does not know the shape it was fitted on: fit it through "
-                "estimators.base.fit_estimator (the harness does) or set input_shape_"
+                "walkbench.estimators.base.fit_estimator (the harness does) or set input_shape_"
             )
         if mode == "exact":
             return WindowStreamer(self, InputShape(*self.input_shape_))
@@ -293,7 +293,7 @@ class BaseEstimator:
 class PointEstimator(BaseEstimator):
     """An estimator whose own answer is a point estimate, ``_predict_mean(X)`` ``(n, n_targets)``,
     with a sigma calibrated on validation walks: ``fit`` ends with ``self._calibrate(val)``
-    (``estimators.uncertainty``), and ``predict(X, return_std=True)`` gives both."""
+    (``walkbench.estimators.uncertainty``), and ``predict(X, return_std=True)`` gives both."""
 
     def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
@@ -320,7 +320,7 @@ def contract_problems(cls: object) -> list[str]:
     if not isinstance(cls, type):
         return [f"it is a {type(cls).__name__}, not a class"]
     if not issubclass(cls, BaseEstimator):
-        return ["it does not subclass estimators.base.BaseEstimator"]
+        return ["it does not subclass walkbench.estimators.base.BaseEstimator"]
     problems = []
     if not isinstance(cls.name, str) or not cls.name:
         problems.append("no class attribute `name`")

@@ -2,7 +2,7 @@
 
 ``check_estimator(cls, make_data)`` runs every check and raises ``AssertionError`` naming the first
 that fails. ``make_data(window, features, targets) -> (train, val)`` supplies window sets; the
-harness passes a tiny real dataset (``benchmarks.check``), so a plugin is checked on the data it
+harness passes a tiny real dataset (``walkbench.check``), so a plugin is checked on the data it
 will meet. Each check uses the estimator's ``test_params()`` so the whole suite takes seconds.
 
 The checks run at a spec the estimator accepts: the first of ``CANDIDATE_WINDOWS`` that its
@@ -15,7 +15,7 @@ harness's (so a ``fit`` that takes ``progress`` is exercised with one, and a ``f
 without it still passes), and what the runner reads after ``fit`` is checked against its declared
 types: ``fitted_``, ``history_``, ``best_val_loss_``, ``n_params_`` and ``n_params_counting``.
 
-Streaming (``estimators.stream``) comes with the contract: ``stream("exact")`` over whole walks is
+Streaming (``walkbench.estimators.stream``) comes with the contract: ``stream("exact")`` over whole walks is
 ``predict`` on the same windows, every mode of ``stream_modes`` answers finite estimates, and a
 loaded model streams as the saved one.
 """
@@ -170,7 +170,8 @@ def _check_declared_state(estimator: BaseEstimator) -> None:
 
     sigma = estimator.sigma_
     assert sigma is None or isinstance(sigma, SigmaModel), (
-        f"sigma_ is the calibrated sigma (estimators.uncertainty.SigmaModel) or None, got {type(sigma).__name__}"
+        "sigma_ is the calibrated sigma (walkbench.estimators.uncertainty.SigmaModel) or None, "
+        f"got {type(sigma).__name__}"
     )
 
 
@@ -301,7 +302,7 @@ def _streamed(streamer, walk: np.ndarray) -> list:
 
 def check_stream_exact_equals_predict(cls, make_data):
     """``stream("exact")`` over whole walks is ``predict`` on the same windows: one at a time, each
-    window at the streamer's alignment (``estimators.stream.ALIGNMENT``), bit for bit; one at a
+    window at the streamer's alignment (``walkbench.estimators.stream.ALIGNMENT``), bit for bit; one at a
     time where the window lies in the walk, and batched, within 1e-5 (a product's last bits may
     depend on its operand's address and the batch's size); NaN until the window fills; ``reset``
     starts over."""

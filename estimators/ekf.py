@@ -31,7 +31,7 @@ state on a simulated walk (R fitted per block with slope and kp held at their la
 worse: the free h absorbs part of the mismatch). Prior and Q come from the dataset's terrain
 (slopes U[-m, m] in chunks m, 0, -m; kp U[lo, hi]); a Gaussian sum of ``n_models`` EKFs, weighted
 by their innovation likelihoods, spans the kp range. The posterior sigma is read from P, then
-calibrated on validation walks (``estimators.uncertainty``, with the posterior as its base): read
+calibrated on validation walks (``walkbench.estimators.uncertainty``, with the posterior as its base): read
 raw, the stiffness's is too narrow (on the paper data error / sigma has a spread of ~1.5, not 1).
 
 The walker's geometry, the sampling rate, the contact damping and the terrain ranges are the
@@ -265,7 +265,7 @@ class EKF(BaseEstimator):
         if train.info is None:
             raise ValueError(
                 "the EKF needs the dataset's physical constants (train.info, a DatasetInfo); "
-                "window sets from benchmarks.harness.data.load_splits carry them"
+                "window sets from walkbench.harness.data.load_splits carry them"
             )
         names = train.feature_names
         needed = ["torso_vx", "torso_vz", "torso_angle", "torso_angvel"]
@@ -404,7 +404,7 @@ class EKF(BaseEstimator):
         return mean, np.stack([phys[n][1] / s for n, s in zip(self.target_names_, self.target_std_)], axis=1)
 
     def _stream(self, mode: str) -> Streamer:
-        """``stateful``: the filters stepped once a sample and carried (``estimators.ekf_stream``)."""
+        """``stateful``: the filters stepped once a sample and carried (``walkbench.estimators.ekf_stream``)."""
         from .ekf_stream import EKFStreamer
 
         assert self.input_shape_ is not None  # stream() checked it

@@ -2,7 +2,7 @@
 
 ``predict`` filters each window afresh from the terrain prior (30 steps for one estimate, ~25 ms);
 a filter needs no window: each sample is one predict and one update of the same Gaussian sum of
-EKFs (``estimators.ekf``), whose state is kept for the next sample. What makes it follow a terrain
+EKFs (``walkbench.estimators.ekf``), whose state is kept for the next sample. What makes it follow a terrain
 change is the process noise: the variance of a segment switch per metre walked, times the hip's
 displacement, keeps the posterior of slope and ln kp from collapsing.
 

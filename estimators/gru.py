@@ -18,5 +18,5 @@ class GRU(TorchEstimator):
         return RecurrentNet("gru", n_features, self.width, n_targets, self.dropout)
 
     def _stream(self, mode: str) -> RecurrentStreamer:
-        """``stateful``: one GRU step a sample, the hidden state carried (``estimators.recurrent_stream``)."""
+        """``stateful``: one GRU step a sample, the hidden state carried (``walkbench.estimators.recurrent_stream``)."""
         return RecurrentStreamer(self.module_, "gru")

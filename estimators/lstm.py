@@ -22,5 +22,5 @@ class LSTM(TorchEstimator):
         return RecurrentNet("lstm", n_features, self.width, n_targets, self.dropout)
 
     def _stream(self, mode: str) -> RecurrentStreamer:
-        """``stateful``: one LSTM step a sample, the hidden state carried (``estimators.recurrent_stream``)."""
+        """``stateful``: one LSTM step a sample, the hidden state carried (``recurrent_stream``)."""
         return RecurrentStreamer(self.module_, "lstm")

@@ -153,7 +153,7 @@ class _Layer:
 
 
 class RecurrentStreamer:
-    """``stateful`` for the LSTM and GRU (``estimators._torch.RecurrentNet``): one step a sample."""
+    """``stateful`` for the LSTM and GRU (``walkbench.estimators._torch.RecurrentNet``): one step a sample."""
 
     mode = "stateful"
 

@@ -20,14 +20,14 @@ from .base import contract_problems
 ENTRY_POINT_GROUP = "walkbench.estimators"
 
 BUILTIN: dict[str, str] = {
-    "lstm": "estimators.lstm:LSTM",
-    "gru": "estimators.gru:GRU",
-    "mlp": "estimators.mlp:MLP",
-    "tcn": "estimators.tcn:TCN",
-    "rocket": "estimators.rocket:Rocket",
-    "ekf": "estimators.ekf:EKF",
-    "svm": "estimators.svm:SVM",
-    "mean": "estimators.mean:Mean",
+    "lstm": "walkbench.estimators.lstm:LSTM",
+    "gru": "walkbench.estimators.gru:GRU",
+    "mlp": "walkbench.estimators.mlp:MLP",
+    "tcn": "walkbench.estimators.tcn:TCN",
+    "rocket": "walkbench.estimators.rocket:Rocket",
+    "ekf": "walkbench.estimators.ekf:EKF",
+    "svm": "walkbench.estimators.svm:SVM",
+    "mean": "walkbench.estimators.mean:Mean",
 }
 
 

@@ -6,7 +6,7 @@ MiniRocket (Dempster, Schmidt and Webb, 2021) as sktime implements it: 84 fixed 
 9 at a few dilations, each applied to a random subset of the channels, with biases drawn from the
 convolution outputs of training windows; each feature is the proportion of positive values (PPV).
 The features are standardised and a ridge regression per target is fitted on them, its penalty
-chosen on validation windows (``estimators.ridge``), as the MiniRocket regressors of sktime and
+chosen on validation windows (``walkbench.estimators.ridge``), as the MiniRocket regressors of sktime and
 aeon do with ``RidgeCV``. ``RidgeCV``'s leave-one-out works on an ``n x n`` problem whose cost grows
 as the cube of the windows (130 s at 8,000 windows here, with the test σ still falling); the
 normal equations accumulated in chunks cost ``n p^2`` and take ``max_train`` windows evenly spaced

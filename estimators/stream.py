@@ -144,7 +144,7 @@ class WindowStreamer:
 
 
 class SigmaStreamer:
-    """A mode's streamer with the estimator's calibrated sigma (``estimators.uncertainty``) put on
+    """A mode's streamer with the estimator's calibrated sigma (``walkbench.estimators.uncertainty``) put on
     its estimates: the streamer's own sigma, where it has one, is the calibration's base, as in
     ``predict``."""
 

@@ -6,7 +6,7 @@ z (m) and the torso's pitch (rad). All rotations are about +y: hip positive = ex
 positive = flexion, ankle positive = toe down, pitch positive = forward lean.
 
 pybullet's own collision is not used (the bodies have no collision shapes); the ground acts only
-through ``simulation.contact``. Inertias come from the generated model file (pybullet would otherwise
+through ``walkbench.simulation.contact``. Inertias come from the generated model file (pybullet would otherwise
 compute its own from collision shapes, which there are none of), and pybullet's default joint motors
 and link damping are switched off (a velocity motor on every joint holds it still, and the damping
 slows every link: both are forces the model does not have).

@@ -287,7 +287,7 @@ def generate(
     With ``out`` None the folder is ``<cache>/datasets/<config key>``; an existing complete folder
     there is checked and reused. The folder is written under a temporary name and renamed at the
     end, so an interrupted run never leaves a folder that looks complete. Finished walks are kept
-    (see ``simulation.walks``) until the folder is written: an interrupted run raises
+    (see ``walkbench.simulation.walks``) until the folder is written: an interrupted run raises
     ``GenerationInterrupted`` and a rerun simulates only the walks that are missing. Two
     generations of one config at once take turns; the second reuses what the first wrote.
     ``log(message)`` hears about waiting, resuming and reusing.
@@ -314,31 +314,37 @@ def generate(
             return target
         store.open()  # before any walk: a folder there that is not walkbench's is refused now
         try:
-            kept = store.load_all(range(config.episodes))
-            if kept:
-                say(f"resuming: {len(kept)} of {config.episodes} walks kept from an earlier run")
-            todo = [e for e in range(config.episodes) if e not in kept]
-            if todo and address is not None:
-                connect(address).close()  # a dead scheduler is its one line, before the plan is said
-            if todo:
-                say(_plan(config, len(todo), jobs, target))
-            try:
-                new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save)
-            except Exception as exc:
-                if _worker_died(exc):
-                    raise DatasetError(
-                        f"a simulation worker stopped ({type(exc).__name__}); {store.count()} of "
-                        f"{config.episodes} walks are kept in {store.folder}; run the same "
-                        f"command again to resume"
-                    ) from None
-                raise
-            results = sorted([*kept.values(), *new], key=lambda r: r["episode"])
+            results = _all_walks(config, store, target, jobs, backend, address, progress, say)
             if _publish(config, key, results, target):
                 say(f"reusing {target}: another generation of the same config wrote it meanwhile")
         except KeyboardInterrupt:
             raise GenerationInterrupted(store.count(), config.episodes, store.folder) from None
         store.remove()
     return target
+
+
+def _all_walks(config: DatasetConfig, store, target: Path, jobs: int, backend: str, address, progress, say) -> list:
+    """Every walk of ``config``, in episode order: those ``store`` kept from an earlier run, and the
+    rest simulated now (each saved to ``store`` as it arrives, so an interruption loses only the
+    walks in progress)."""
+    kept = store.load_all(range(config.episodes))
+    if kept:
+        say(f"resuming: {len(kept)} of {config.episodes} walks kept from an earlier run")
+    todo = [e for e in range(config.episodes) if e not in kept]
+    if todo and address is not None:
+        connect(address).close()  # a dead scheduler is its one line, before the plan is said
+    if todo:
+        say(_plan(config, len(todo), jobs, target))
+    try:
+        new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save)
+    except Exception as exc:
+        if _worker_died(exc):
+            raise DatasetError(
+                f"a simulation worker stopped ({type(exc).__name__}); {store.count()} of "
+                f"{config.episodes} walks are kept in {store.folder}; run the same command again to resume"
+            ) from None
+        raise
+    return sorted([*kept.values(), *new], key=lambda r: r["episode"])
 
 
 #: Simulated seconds a job walks per wall second, measured on the 2-core machines this was written

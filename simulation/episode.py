@@ -237,25 +237,29 @@ def seen_since_entry(work: np.ndarray, segment: int, step: int) -> bool:
     return bool(work[TOUCHED + segment] >= entry)
 
 
+def _work_array(terrain, controller, contact) -> np.ndarray:
+    """The compiled step's mutable state in one array: the controller's FSM state, the hip's segment
+    and when it entered it, and when each segment was first touched (the controller and the contact
+    read and write their parts through views of it from here on)."""
+    work = np.zeros(TOUCHED + terrain.x0.size)
+    work[FSM:STEPS] = controller.fsm
+    controller.fsm = work[FSM:STEPS]
+    work[HIP_SEGMENT] = -1.0  # no segment yet: the first step enters the hip's
+    work[TOUCHED:] = -1.0
+    contact.touched = work[TOUCHED:]
+    return work
+
+
 def _run(config, terrain, seconds, biped, controller, contact, record, on_sample) -> Walk:
     body, falls = config.body, config.falls
     dt = body.dt
     n_steps = int(round(seconds / dt))
     steps_per_second = 1.0 / dt
     rate = config.sensors.rate_hz
-    block = config.sensors.force_block
     force_sum = contact.force_sum
-    work = np.zeros(TOUCHED + terrain.x0.size)
-    work[FSM:STEPS] = controller.fsm
-    controller.fsm = work[FSM:STEPS]  # the FSM state lives in the work array from here on
-    work[HIP_SEGMENT] = -1.0  # no segment yet: the first step enters the hip's
-    work[TOUCHED:] = -1.0
-    contact.touched = work[TOUCHED:]  # as does the contact's record of touched segments
-    kp, slope_deg = terrain.kp.tolist(), [math.degrees(a) for a in terrain.slope.tolist()]
-    stance_body = (BODIES.index("r_foot"), BODIES.index("l_foot"))
-    rows_f, rows_l, rows_meta, rows_seen, rows_stance = [], [], [], [], []
-    min_hip = falls.min_hip_height
-    max_tilt = math.radians(falls.max_torso_tilt)
+    work = _work_array(terrain, controller, contact)
+    samples = _SampleLog(terrain, controller, work, force_sum, config.sensors.force_block)
+    min_hip, max_tilt = falls.min_hip_height, math.radians(falls.max_torso_tilt)
     fell, fall_time = False, None
     p, bid, cid = biped.p, biped.id, biped.client
     joint_ids, actuated = biped.joint_ids, list(ACTUATED)
@@ -272,8 +276,7 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
     )
     states = get_states(bid, joint_ids, physicsClientId=cid)
     x_start = states[0][0]
-    step = 0
-    next_sample = 1
+    step, next_sample = 0, 1
     while step < n_steps:
         # The steps up to the next sample (or the end), then the sample.
         sample_step = int(round(next_sample * steps_per_second / rate))
@@ -295,54 +298,84 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
         if step != sample_step:
             break  # the walk ended between two samples
         t = step * dt
-        hip_x, hip_z, torso_pitch = states[0][0], states[1][0], states[2][0]
+        sample, ground = samples.take(t, step, step - first + 1, states, biped)
+        if record is not None:
+            record(t, biped, contact, controller)
+        if on_sample is not None:
+            on_sample(sample)
+        force_sum[:] = 0.0
+        next_sample += 1
+        hip_z, torso_pitch = states[1][0], states[2][0]
+        if hip_z - ground < min_hip or abs(torso_pitch) > max_tilt or not np.all(np.isfinite(sample.features)):
+            fell, fall_time = True, t
+            break
+    return samples.walk(fell, fall_time, falls.drop_seconds, distance=states[0][0] - x_start, sim_seconds=step * dt)
+
+
+class _SampleLog:
+    """A walk's per-sample bookkeeping: at each sample its features (the body's state and the foot
+    forces summed since the last sample), the labels under the hip and the stance foot, where the hip
+    is, and whether its label could be sensed; kept in rows until the walk is built."""
+
+    def __init__(self, terrain, controller, work: np.ndarray, force_sum: np.ndarray, block: int):
+        self.terrain, self.controller, self.work = terrain, controller, work
+        self.force_sum, self.block = force_sum, block
+        self.kp = terrain.kp.tolist()
+        self.slope_deg = [math.degrees(a) for a in terrain.slope.tolist()]
+        self.stance_body = (BODIES.index("r_foot"), BODIES.index("l_foot"))
+        self.features: list[np.ndarray] = []
+        self.labels: list[tuple] = []
+        self.meta: list[tuple] = []
+        self.seen: list[bool] = []
+        self.stance: list[tuple] = []
+
+    def take(self, t: float, step: int, steps: int, states, biped) -> tuple[Sample, float]:
+        """The sample at physics step ``step`` (``steps`` of them since the last), kept; and the
+        ground's height under the hip (for the fall check)."""
+        terrain = self.terrain
+        hip_x, hip_z = states[0][0], states[1][0]
         body_com, body_pitch, body_vel, body_omega = biped.bodies()
         features = np.concatenate(
             [
                 state_features((hip_x, hip_z), body_vel[0], body_com, body_pitch, body_omega),
-                force_features(force_sum, step - first + 1, block),
+                force_features(self.force_sum, steps, self.block),
             ]
         )
         segment, ground, boundary = terrain.locate(hip_x)
         labels = (math.degrees(terrain.slope[segment]), terrain.kp[segment])
-        fsm_state = controller.fsm_state()
-        label_seen = seen_since_entry(work, segment, step)
-        stance_x = body_com[stance_body[0 if fsm_state <= 2 else 1], 0]
+        fsm_state = self.controller.fsm_state()
+        label_seen = seen_since_entry(self.work, segment, step)
+        stance_x = body_com[self.stance_body[0 if fsm_state <= 2 else 1], 0]
         stance_segment = terrain.locate(stance_x)[0]
-        stance_labels = (slope_deg[stance_segment], kp[stance_segment])
-        rows_f.append(features)
-        rows_l.append(labels)
-        rows_meta.append((t, hip_x, segment, boundary, fsm_state))
-        rows_seen.append(label_seen)
-        rows_stance.append(stance_labels)
-        if record is not None:
-            record(t, biped, contact, controller)
-        if on_sample is not None:
-            where = (hip_x, int(segment), float(boundary), int(fsm_state))
-            on_sample(Sample(t, features, *where, *labels, label_seen, *stance_labels))
-        force_sum[:] = 0.0
-        next_sample += 1
-        height = hip_z - ground
-        if height < min_hip or abs(torso_pitch) > max_tilt or not np.all(np.isfinite(features)):
-            fell, fall_time = True, t
-            break
-    keep = len(rows_meta)
-    if fell:
-        keep = sum(1 for m in rows_meta if m[0] <= fall_time - falls.drop_seconds)
-    meta = np.array(rows_meta[:keep], dtype=np.float64).reshape(-1, 5)
-    n_features = len(rows_f[0]) if rows_f else 45
-    return Walk(
-        features=np.array(rows_f[:keep], dtype=np.float64).reshape(-1, n_features),
-        labels=np.array(rows_l[:keep], dtype=np.float64).reshape(-1, 2),
-        t=meta[:, 0],
-        hip_x=meta[:, 1],
-        segment=meta[:, 2].astype(np.int64),
-        boundary_dist=meta[:, 3],
-        fsm_state=meta[:, 4].astype(np.int64),
-        fell=fell,
-        fall_time=fall_time,
-        distance=states[0][0] - x_start,
-        sim_seconds=step * dt,
-        label_seen=np.array(rows_seen[:keep], dtype=np.bool_),
-        stance_labels=np.array(rows_stance[:keep], dtype=np.float64).reshape(-1, 2),
-    )
+        stance_labels = (self.slope_deg[stance_segment], self.kp[stance_segment])
+        self.features.append(features)
+        self.labels.append(labels)
+        self.meta.append((t, hip_x, segment, boundary, fsm_state))
+        self.seen.append(label_seen)
+        self.stance.append(stance_labels)
+        where = (hip_x, int(segment), float(boundary), int(fsm_state))
+        return Sample(t, features, *where, *labels, label_seen, *stance_labels), ground
+
+    def walk(self, fell: bool, fall_time: float | None, drop_seconds: float, *, distance, sim_seconds) -> Walk:
+        """The walk from the kept samples; after a fall, those of its last ``drop_seconds`` left out."""
+        keep = len(self.meta)
+        if fell and fall_time is not None:
+            cut = fall_time - drop_seconds
+            keep = len([m for m in self.meta if m[0] <= cut])
+        meta = np.array(self.meta[:keep], dtype=np.float64).reshape(-1, 5)
+        n_features = len(self.features[0]) if self.features else 45
+        return Walk(
+            features=np.array(self.features[:keep], dtype=np.float64).reshape(-1, n_features),
+            labels=np.array(self.labels[:keep], dtype=np.float64).reshape(-1, 2),
+            t=meta[:, 0],
+            hip_x=meta[:, 1],
+            segment=meta[:, 2].astype(np.int64),
+            boundary_dist=meta[:, 3],
+            fsm_state=meta[:, 4].astype(np.int64),
+            fell=fell,
+            fall_time=fall_time,
+            distance=distance,
+            sim_seconds=sim_seconds,
+            label_seen=np.array(self.seen[:keep], dtype=np.bool_),
+            stance_labels=np.array(self.stance[:keep], dtype=np.float64).reshape(-1, 2),
+        )

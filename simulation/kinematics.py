@@ -35,7 +35,7 @@ def foot_geometry(body: BodyConfig) -> np.ndarray:
 def foot_states(js, geometry, com, pitch, vel, omega):
     """Fill both feet's centre of mass (2, 2), pitch (2,), velocity (2, 2) and rate (2,).
 
-    ``js`` (18,) is the joint positions then velocities in ``simulation.biped.JOINTS`` order.
+    ``js`` (18,) is the joint positions then velocities in ``walkbench.simulation.biped.JOINTS`` order.
     """
     hip_x, hip_z, body_pitch = js[0], js[1], js[2]
     hip_vx, hip_vz, body_rate = js[9], js[10], js[11]

@@ -74,7 +74,7 @@ SUITE = FolderKind(
 )
 FIGURES = FolderKind("figures", ("features.png", "walker.png", "walk.gif"))  # ``bench data show``
 DATASET = FolderKind("dataset", ("manifest.json", "train.parquet", "val.parquet", "test.parquet", "figures/"))
-#: A generation's kept walks (``simulation.walks``), one file a walk as it finishes.
+#: A generation's kept walks (``walkbench.simulation.walks``), one file a walk as it finishes.
 WALKS = FolderKind("walks", ("walk-*.npz",))
 KINDS = {kind.name: kind for kind in (WALK, RUN, CELL, SUITE, FIGURES, DATASET, WALKS)}
 

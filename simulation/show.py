@@ -22,27 +22,15 @@ FEATURES_SHOWN = ("torso_vx", "torso_angle", "r_upper_leg_angvel", "r_foot_force
 
 def _replay(manifest: dict, episode: int, seconds: float):
     """Simulate one walk of a dataset again, recording poses and foot forces at every sample."""
-    from .biped import skeleton
     from .episode import simulate
+    from .frames import FrameRecorder
     from .terrain import walk_terrain
 
     config = from_dict(DatasetConfig, manifest["config"])
     terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, episode)
-    frames = []
-
-    def record(t, biped, contact, controller):
-        q, _ = biped.joint_states()
-        frames.append(
-            {
-                "t": t,
-                "points": skeleton(q, config.sim.body),
-                "forces": contact.vertex_force.copy(),
-                "state": controller.fsm_state(),
-            }
-        )
-
+    record = FrameRecorder(config.sim.body)
     walk = simulate(config.sim, terrain, min(seconds, config.seconds), record=record)
-    return terrain, frames, walk
+    return terrain, record.frames, walk
 
 
 def _draw_walker(ax, terrain, frame, x_window=2.0, force_scale=0.004):
@@ -77,42 +65,13 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     target = Path(out) if out is not None else folder / "figures"
     what = "--out" if out is not None else "the figures folder"
     outputs.claim(target, outputs.FIGURES, what)  # never through a link, never over a file of the user's
-    # Figures drawn on their own Agg canvas: no pyplot state, no process-wide backend switch.
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    def new_figure(figsize: tuple[float, float]) -> Figure:
-        fig = Figure(figsize=figsize)
-        FigureCanvasAgg(fig)
-        return fig
-
     frame = load_split(folder, split)
     if frame.empty:
         raise DatasetError(f"{folder}/{split}.parquet has no samples")
     out = outputs.start(target, outputs.FIGURES, what)
     episode = int(frame["episode"].iloc[0])
     walk = frame[frame["episode"] == episode]
-    units = {f["name"]: f["unit"] for f in manifest["features"]}
-    written = []
-
-    # Fig. 1.1: chosen features against time, with the labels.
-    fig = new_figure((9, 11))
-    axes = fig.subplots(len(FEATURES_SHOWN) + 2, 1, sharex=True)
-    for ax, name in zip(axes, FEATURES_SHOWN):
-        ax.plot(walk["t"], walk[name], lw=0.8)
-        ax.set_ylabel(f"{name}\n[{units[name]}]", fontsize=8)
-    axes[-2].plot(walk["t"], walk["slope"], color="tab:red")
-    axes[-2].set_ylabel("slope [deg]", fontsize=8)
-    axes[-1].plot(walk["t"], walk["compliance"], color="tab:green")
-    axes[-1].set_ylabel("stiffness kp\n[N/m]", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(f"Features and labels of walk {episode} ({split})")
-    fig.tight_layout()
-    written.append(out / "features.png")
-    _save(out, written[-1], lambda path: fig.savefig(path, dpi=90))
-
-    # Fig. 1.2: the walker at several instants, foot forces drawn; and the GIF.
+    written = [_features_figure(out, walk, manifest, f"Features and labels of walk {episode} ({split})")]
     terrain, frames, replay = _replay(manifest, episode, gif_seconds)
     stored = walk[walk["t"] <= replay.t[-1] + 1e-9]
     if len(replay.t) >= len(stored) and not np.allclose(
@@ -122,18 +81,61 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
         atol=1e-4,
     ):
         raise DatasetError(f"walk {episode} does not replay to the stored samples (made by other code?)")
+    written.append(_walker_figure(out, terrain, frames, episode))
+    written.append(_walk_gif(out, terrain, frames, episode))
+    return written
+
+
+def _new_figure(figsize: tuple[float, float]):
+    """A figure on its own Agg canvas: no pyplot state, no process-wide backend switch."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _features_figure(out: Path, walk, manifest: dict, title: str) -> Path:
+    """Fig. 1.1: chosen features of one walk against time, with its labels."""
+    units = {f["name"]: f["unit"] for f in manifest["features"]}
+    fig = _new_figure((9, 11))
+    axes = fig.subplots(len(FEATURES_SHOWN) + 2, 1, sharex=True)
+    for ax, name in zip(axes, FEATURES_SHOWN):
+        ax.plot(walk["t"], walk[name], lw=0.8)
+        ax.set_ylabel(f"{name}\n[{units[name]}]", fontsize=8)
+    axes[-2].plot(walk["t"], walk["slope"], color="tab:red")
+    axes[-2].set_ylabel("slope [deg]", fontsize=8)
+    axes[-1].plot(walk["t"], walk["compliance"], color="tab:green")
+    axes[-1].set_ylabel("stiffness kp\n[N/m]", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = out / "features.png"
+    _save(out, path, lambda temporary: fig.savefig(temporary, dpi=90))
+    return path
+
+
+def _walker_figure(out: Path, terrain, frames: list[dict], episode: int) -> Path:
+    """Fig. 1.2: the walker at six instants of the replayed walk, its foot forces drawn."""
     picks = np.linspace(0, len(frames) - 1, 6).astype(int)
-    fig = new_figure((10, 6.5))
+    fig = _new_figure((10, 6.5))
     axes = fig.subplots(2, 3)
     for ax, k in zip(axes.ravel(), picks):
         _draw_walker(ax, terrain, frames[k])
         ax.set_title(f"t = {frames[k]['t']:.2f} s, state {frames[k]['state']}", fontsize=9)
     fig.suptitle(f"Walk {episode}: the walker and its foot forces (blue)")
     fig.tight_layout()
-    written.append(out / "walker.png")
-    _save(out, written[-1], lambda path: fig.savefig(path, dpi=90))
+    path = out / "walker.png"
+    _save(out, path, lambda temporary: fig.savefig(temporary, dpi=90))
+    return path
 
-    fig = new_figure((5, 4))
+
+def _walk_gif(out: Path, terrain, frames: list[dict], episode: int) -> Path:
+    """The replayed walk as an animation at 15 frames a second."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    fig = _new_figure((5, 4))
     ax = fig.subplots()
     step = 2  # 15 frames a second
 
@@ -143,9 +145,9 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
         ax.set_title(f"walk {episode}, t = {frames[k]['t']:.2f} s", fontsize=9)
 
     animation = FuncAnimation(fig, draw, frames=range(0, len(frames), step))
-    written.append(out / "walk.gif")
-    _save(out, written[-1], lambda path: animation.save(path, writer=PillowWriter(fps=15), dpi=60))
-    return written
+    path = out / "walk.gif"
+    _save(out, path, lambda temporary: animation.save(temporary, writer=PillowWriter(fps=15), dpi=60))
+    return path
 
 
 def _save(folder: Path, path: Path, write) -> None:

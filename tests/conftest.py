@@ -13,7 +13,7 @@ def pytest_configure(config):
 @pytest.fixture(scope="session")
 def tiny_dataset():
     """A small dataset in the test cache, made once: 3 walks of 4 s."""
-    from simulation.dataset import generate, make_config
+    from walkbench.simulation.dataset import generate, make_config
 
     return generate(make_config("quick", episodes=3, seconds=4.0, seed=11))
 
@@ -29,8 +29,8 @@ def as_format_1(tiny_dataset):
 
     import pandas as pd
 
-    from simulation import integrity
-    from simulation.dataset import SPLITS, content_hash
+    from walkbench.simulation import integrity
+    from walkbench.simulation.dataset import SPLITS, content_hash
 
     new_columns = ["slope_stance", "compliance_stance", "label_seen"]
 
@@ -87,7 +87,7 @@ SMALL = {"ekf": ("--param", "n_models=1"), "rocket": ("--param", "num_kernels=16
 def small_settings():
     """``small_settings(name)``: the ``bench run`` flags that make a run of estimator ``name`` small and fast
     (the full-width networks run in the conformance test of the thesis's LSTM and in ``slow`` tests)."""
-    from estimators import registry
+    from walkbench.estimators import registry
 
     def flags(name: str) -> tuple[str, ...]:
         return NETWORK_SMALL if registry.load(name).trains_in_epochs else SMALL.get(name, ())
@@ -99,8 +99,8 @@ def small_settings():
 def accepted_window():
     """``accepted_window(name, shortest=5)``: the shortest window from ``shortest`` up that estimator
     ``name`` does not decline (the TCN's convolutions and MiniRocket's kernels need longer ones)."""
-    from benchmarks.harness.spec import RunSpec
-    from estimators import registry
+    from walkbench.estimators import registry
+    from walkbench.harness.spec import RunSpec
 
     def window(name: str, shortest: int = 5) -> int:
         cls = registry.load(name)

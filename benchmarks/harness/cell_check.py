@@ -12,8 +12,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from simulation import outputs
-from simulation.integrity import file_sha256
+from walkbench.simulation import outputs
+from walkbench.simulation.integrity import file_sha256
 
 from .records import CellRecord, RunResult
 
@@ -23,7 +23,7 @@ METRICS_KEYS = ("trials", "selected_trial", "test", "n_test", "n_params")
 
 def run_checksums(run: Path) -> dict[str, str]:
     """sha256 of every file of a finished run folder, by its path inside the folder: the record its
-    marker took when it was published (``simulation.outputs``), not a second hashing of the files."""
+    marker took when it was published (``walkbench.simulation.outputs``), not a second hashing of the files."""
     record = outputs.read_record(run)
     return dict(record["files"]) if record is not None else {}
 

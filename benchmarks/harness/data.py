@@ -21,13 +21,20 @@ from typing import Any
 
 import numpy as np
 
-from estimators.windows import WindowSet
-from simulation.arguments import as_path
-from simulation.dataset import SPLITS, generate, load_manifest, load_split, make_config, verify
-from simulation.errors import ConfigError
-from simulation.integrity import check_columns
-from simulation.progress import say
-from simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, META_COLUMNS, TARGET_SETS, cpu_count, label_columns
+from walkbench.estimators.windows import WindowSet
+from walkbench.simulation.arguments import as_path
+from walkbench.simulation.dataset import SPLITS, generate, load_manifest, load_split, make_config, verify
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.integrity import check_columns
+from walkbench.simulation.progress import say
+from walkbench.simulation.vocabulary import (
+    FEATURE_GROUPS,
+    LABEL_SOURCES,
+    META_COLUMNS,
+    TARGET_SETS,
+    cpu_count,
+    label_columns,
+)
 
 from .dataset_info import dataset_info
 from .spec import RunSpec

@@ -3,7 +3,7 @@
 The manifest records how its walks were made twice over: the ``physics`` block (rate, sole
 vertices, contact damping, as the simulator ran) and the whole ``config`` (body, terrain, sensors).
 ``physics`` is read first; what it lacks comes from the config, and what the config lacks (a
-manifest written before a key existed) from the simulator's own defaults, ``simulation.config``:
+manifest written before a key existed) from the simulator's own defaults, ``walkbench.simulation.config``:
 the one place those numbers live.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from estimators.dataset_info import DatasetInfo
-from simulation.config import SimConfig, from_dict
+from walkbench.estimators.dataset_info import DatasetInfo
+from walkbench.simulation.config import SimConfig, from_dict
 
 
 def dataset_info(manifest: dict[str, Any]) -> DatasetInfo:

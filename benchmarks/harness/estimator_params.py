@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from estimators import registry
-from estimators.base import BaseEstimator
-from simulation.errors import ConfigError
+from walkbench.estimators import registry
+from walkbench.estimators.base import BaseEstimator
+from walkbench.simulation.errors import ConfigError
 
 from .spec import RunSpec
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.uncertainty import Z_LEVEL
+from walkbench.estimators.uncertainty import Z_LEVEL
 
 NEAR_BOUNDARY_M = 0.5  # a window is "near" when its last sample has the hip within this of a boundary
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.stream import latency_us
-from estimators.windows import WindowSet, WindowView, valid_ends
+from walkbench.estimators.stream import latency_us
+from walkbench.estimators.windows import WindowSet, WindowView, valid_ends
 
 from . import online
 from .records import OnlineMode, OnlineResult

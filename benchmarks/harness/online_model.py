@@ -1,12 +1,12 @@
 """A saved run used online, as a controller would: raw physical samples in, physical estimates out.
 
-``load_streamer(run_folder, mode)`` wraps the run's saved estimator (``estimators.stream``) in the
+``load_streamer(run_folder, mode)`` wraps the run's saved estimator (``walkbench.estimators.stream``) in the
 run's own feature selection and z-scoring (``metrics.json`` ``scaling``), so that a caller hands it
 what the simulator measures and gets slope (deg) and stiffness kp (N/m) back.
 
 A raw sample is one row of a dataset's feature columns, in physical units, in the order of the
-dataset's manifest ``features`` (``simulation.sensors.feature_schema``: the order of
-``simulation.episode.Sample.features``). Which order that is comes from the run's dataset manifest
+dataset's manifest ``features`` (``walkbench.simulation.sensors.feature_schema``: the order of
+``walkbench.simulation.episode.Sample.features``). Which order that is comes from the run's dataset manifest
 when it can be read, else from the default simulator config; a caller whose samples come from
 elsewhere (another dataset) passes the names in its order as ``raw_features``.
 """
@@ -22,10 +22,10 @@ from typing import cast
 
 import numpy as np
 
-from estimators.stream import Streamer
-from simulation.arguments import as_path
-from simulation.errors import ConfigError, WalkbenchError
-from simulation.vocabulary import TARGETS
+from walkbench.estimators.stream import Streamer
+from walkbench.simulation.arguments import as_path
+from walkbench.simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import timing
 from .timing import Conditions
@@ -39,7 +39,7 @@ class OnlineEstimate:
     mean: np.ndarray
     std: np.ndarray | None
     targets: tuple[str, ...]  # the target names, in the order of ``mean``
-    units: tuple[str, ...]  # each target's unit (``simulation.vocabulary.TARGETS``)
+    units: tuple[str, ...]  # each target's unit (``walkbench.simulation.vocabulary.TARGETS``)
 
 
 class OnlineStreamer:
@@ -94,7 +94,7 @@ def check_mode(cls, mode: str) -> None:
 
 def run_raw_features(document: dict) -> list[str]:
     """The raw sample order of a run: its dataset manifest's features, else the default simulator's."""
-    from simulation.dataset import load_manifest
+    from walkbench.simulation.dataset import load_manifest
 
     folder = document.get("spec", {}).get("dataset")
     if isinstance(folder, str) and folder:
@@ -103,14 +103,14 @@ def run_raw_features(document: dict) -> list[str]:
             return [str(f["name"]) for f in manifest["features"]]
         except (WalkbenchError, OSError, KeyError, TypeError):
             pass  # the dataset moved or was removed: the simulator's default order
-    from simulation.config import SimConfig
+    from walkbench.simulation.config import SimConfig
 
     return simulator_features(SimConfig())
 
 
 def simulator_features(sim) -> list[str]:
-    """The names of ``Sample.features`` for a ``SimConfig`` (``simulation.sensors.feature_schema``)."""
-    from simulation.sensors import feature_schema
+    """The names of ``Sample.features`` for a ``SimConfig`` (``walkbench.simulation.sensors.feature_schema``)."""
+    from walkbench.simulation.sensors import feature_schema
 
     return [f["name"] for f in feature_schema(sim.body.n_sole_vertices, sim.sensors.force_block)]
 
@@ -197,99 +197,107 @@ def replay_test(
 
     Checks everything first (the run, the mode, the dataset's checksums and schema, its features
     against the model's), then, for ``mode`` (or ``exact`` and every mode of the estimator), times
-    the updates of the longest test walk (``estimators.stream.latency_us``) and measures each
+    the updates of the longest test walk (``walkbench.estimators.stream.latency_us``) and measures each
     target's error over every test sample where the estimate is finite. Returns the run's
     ``metrics.json`` document and one result a mode.
     """
-    from estimators.stream import latency_us
-    from simulation.dataset import load_split, verify
-    from simulation.integrity import check_columns
-    from simulation.vocabulary import label_columns
-
-    from . import metrics
-    from .data import select_features
-    from .estimator_params import resolve_estimator
-    from .run_folder import feature_difference, read_document
+    from .run_folder import open_run
 
     run_folder, data = Path(run_folder), Path(data)
-    document = read_document(run_folder)
-    spec, scaling = document["spec"], document["scaling"]
-    cls = resolve_estimator(document["estimator"]["name"])
+    opened = open_run(run_folder, data)
     if mode is not None:
-        check_mode(cls, mode)
-    modes = [mode] if mode is not None else list(stream_modes(cls))
-    manifest = verify(data)
-    difference = feature_difference(
-        scaling.get("feature_schema") or scaling["features"], select_features(manifest, spec["features"])
+        check_mode(opened.cls, mode)
+    modes = [mode] if mode is not None else list(stream_modes(opened.cls))
+    walks = _TestWalks.read(data, opened)
+    streamers = [load_streamer(run_folder, m, raw_features=walks.raw_names) for m in modes]
+    warmup = max(50, int(opened.spec["window"]))
+    target_std = np.asarray(opened.scaling["target_std"], np.float64)
+    return opened.document, [_replay(streamer, walks, warmup, target_std) for streamer in streamers]
+
+
+@dataclass(frozen=True)
+class _TestWalks:
+    """A dataset's test walks as ``bench stream`` replays them: raw samples, the run's labels, where
+    each walk starts, and the block of ``ELAPSED_BLOCK_S`` seconds each sample falls in."""
+
+    raw_names: list[str]
+    raw: np.ndarray
+    truth: np.ndarray
+    starts: np.ndarray  # the first sample of each walk, then the end
+    block: np.ndarray
+    n_blocks: int
+
+    @classmethod
+    def read(cls, data: Path, opened) -> _TestWalks:
+        """The test split of ``data``, checked: its columns against the manifest, the run's labels present."""
+        from walkbench.simulation.dataset import load_split
+        from walkbench.simulation.integrity import check_columns
+        from walkbench.simulation.vocabulary import label_columns
+
+        frame = load_split(data, "test")
+        check_columns(data, opened.manifest, list(frame.columns), "test")
+        label = str(opened.spec.get("label", "hip"))  # read_document checked it
+        columns = label_columns(label)
+        truth_columns = [columns.get(t, t) for t in opened.scaling["targets"]]
+        absent = [c for c in truth_columns if c not in frame.columns]
+        if absent or frame.empty:
+            raise ConfigError(
+                f"{data}/test.parquet has no {'samples' if frame.empty else 'column ' + ', '.join(absent)}"
+                f" (the run's labels are {label}'s)"
+            )
+        raw_names = [str(f["name"]) for f in opened.manifest["features"]]
+        t = frame["t"].to_numpy(np.float64)
+        # Blocks [0, B), [B, 2B), ...; the walk's last sample (t = its length) joins the last block.
+        n_blocks = max(1, int(np.ceil(t.max() / ELAPSED_BLOCK_S))) if len(t) else 1
+        episode = frame["episode"].to_numpy()
+        return cls(
+            raw_names=raw_names,
+            raw=frame[raw_names].to_numpy(np.float64),
+            truth=frame[truth_columns].to_numpy(np.float64),
+            starts=np.concatenate([[0], np.flatnonzero(np.diff(episode)) + 1, [len(frame)]]),
+            block=np.minimum(t // ELAPSED_BLOCK_S, n_blocks - 1).astype(np.int64),
+            n_blocks=n_blocks,
+        )
+
+
+def _replay(streamer, walks: _TestWalks, warmup: int, target_std: np.ndarray) -> StreamResult:
+    """One mode: its estimate at every test sample (each walk from ``reset``), the update latency on
+    the longest walk, and each target's error."""
+    from walkbench.estimators.stream import latency_us
+
+    from . import metrics
+
+    estimates = np.full(walks.truth.shape, np.nan)
+    for begin, end in zip(walks.starts[:-1], walks.starts[1:]):
+        streamer.reset()
+        for k in range(begin, end):
+            estimates[k] = streamer.update(walks.raw[k]).mean
+    longest = int(np.argmax(np.diff(walks.starts)))
+    walk = walks.raw[walks.starts[longest] : walks.starts[longest + 1]]
+    # latency_us only resets the streamer and times its updates: the physical one is timed whole.
+    state = timing.conditions()
+    with timing.one_thread():  # torch's threads and every BLAS pool held to one
+        times = latency_us(cast(Streamer, streamer), walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
+    errors = []
+    for j, target in enumerate(streamer.targets):
+        finite = np.isfinite(estimates[:, j])
+        error = estimates[:, j] - walks.truth[:, j]
+        summary = metrics.error_summary(error[finite])
+        by_elapsed = tuple(
+            metrics.error_summary(error[finite & (walks.block == b)])["std"] / target_std[j]
+            for b in range(walks.n_blocks)
+        )
+        errors.append(
+            TargetError(
+                target, streamer.units[j], summary["std"] / target_std[j], summary["std"], int(finite.sum()), by_elapsed
+            )
+        )
+    return StreamResult(
+        streamer.mode,
+        float(np.percentile(times, 50)),
+        float(np.percentile(times, 99)),
+        int(np.isfinite(times).sum()),
+        warmup,
+        tuple(errors),
+        state,
     )
-    if difference:
-        raise ConfigError(
-            f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
-        )
-    frame = load_split(data, "test")
-    check_columns(data, manifest, list(frame.columns), "test")
-    label = str(spec.get("label", "hip"))  # read_document checked it
-    columns = label_columns(label)
-    truth_columns = [columns.get(t, t) for t in scaling["targets"]]
-    absent = [c for c in truth_columns if c not in frame.columns]
-    if absent or frame.empty:
-        raise ConfigError(
-            f"{data}/test.parquet has no {'samples' if frame.empty else 'column ' + ', '.join(absent)}"
-            f" (the run's labels are {label}'s)"
-        )
-    raw_names = [str(f["name"]) for f in manifest["features"]]
-    streamers = [load_streamer(run_folder, m, raw_features=raw_names) for m in modes]
-    raw = frame[raw_names].to_numpy(np.float64)
-    truth = frame[truth_columns].to_numpy(np.float64)
-    episode = frame["episode"].to_numpy()
-    t = frame["t"].to_numpy(np.float64)
-    # Blocks [0, B), [B, 2B), ...; the walk's last sample (t = its length) joins the last block.
-    n_blocks = max(1, int(np.ceil(t.max() / ELAPSED_BLOCK_S))) if len(t) else 1
-    block = np.minimum(t // ELAPSED_BLOCK_S, n_blocks - 1).astype(np.int64)
-    starts = np.concatenate([[0], np.flatnonzero(np.diff(episode)) + 1, [len(frame)]])
-    longest = int(np.argmax(np.diff(starts)))
-    warmup = max(50, int(spec["window"]))
-    target_std = np.asarray(scaling["target_std"], np.float64)
-    results = []
-    for streamer in streamers:
-        estimates = np.full(truth.shape, np.nan)
-        for begin, end in zip(starts[:-1], starts[1:]):
-            streamer.reset()
-            for k in range(begin, end):
-                estimates[k] = streamer.update(raw[k]).mean
-        walk = raw[starts[longest] : starts[longest + 1]]
-        # latency_us only resets the streamer and times its updates: the physical one is timed whole.
-        timed = cast(Streamer, streamer)
-        state = timing.conditions()
-        with timing.one_thread():  # torch's threads and every BLAS pool held to one
-            times = latency_us(timed, walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
-        errors = []
-        for j, target in enumerate(streamer.targets):
-            finite = np.isfinite(estimates[:, j])
-            error = estimates[:, j] - truth[:, j]
-            summary = metrics.error_summary(error[finite])
-            by_elapsed = tuple(
-                metrics.error_summary(error[finite & (block == b)])["std"] / target_std[j] for b in range(n_blocks)
-            )
-            errors.append(
-                TargetError(
-                    target,
-                    streamer.units[j],
-                    summary["std"] / target_std[j],
-                    summary["std"],
-                    int(finite.sum()),
-                    by_elapsed,
-                )
-            )
-        results.append(
-            StreamResult(
-                streamer.mode,
-                float(np.percentile(times, 50)),
-                float(np.percentile(times, 99)),
-                int(np.isfinite(times).sum()),
-                warmup,
-                tuple(errors),
-                state,
-            )
-        )
-    return document, results

@@ -15,7 +15,7 @@ import importlib
 from importlib import metadata
 from pathlib import Path
 
-from estimators import registry
+from walkbench.estimators import registry
 
 #: RECORD entries that say where or how it was installed, not what: left out of the digest.
 INSTALL_RECORDS = {"RECORD", "INSTALLER", "REQUESTED", "direct_url.json"}

@@ -3,7 +3,7 @@
 
 Each record's ``to_document()`` writes exactly the keys (and their order) of its file, and
 ``from_document()`` reads one back. A metric without a value is NaN in memory and ``null`` in the
-JSON (``simulation.jsonio`` writes it), and ``None`` once read back.
+JSON (``walkbench.simulation.jsonio`` writes it), and ``None`` once read back.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ another order), and training amplifies them: a quick LSTM's error sigma moves in
 Two things keep an honest rounding difference from failing:
 
 1. Pinned numerics. Every regress run is a fresh process with torch and numpy held to their AVX2
-   kernels (``benchmarks.harness.numerics``) and one torch thread, so an AVX-512 machine computes what an
+   kernels (``walkbench.harness.numerics``) and one torch thread, so an AVX-512 machine computes what an
    AVX2 machine does, whatever its core count. The data is the same on every x86-64 CPU anyway.
 2. Tolerances from measured noise. ``--update`` runs the suite again under perturbed numerics
    (``NOISE_RUNS``: another thread count, the native kernels) and stores, per metric, its rounding
@@ -29,8 +29,8 @@ import sys
 import threading
 from pathlib import Path
 
-from simulation import cache, jsonio, outputs
-from simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation import cache, jsonio, outputs
+from walkbench.simulation.errors import ConfigError, WalkbenchError
 
 from . import numerics
 from .suite_files import RESULTS
@@ -64,7 +64,7 @@ def run_in_child(suite: str, folder: Path, *, pinned: bool, threads: int, force:
     argv = [
         sys.executable,
         "-m",
-        "benchmarks.harness.regress",
+        "walkbench.harness.regress",
         "--child",
         suite,
         str(folder),
@@ -443,4 +443,4 @@ def _describe(record: dict) -> str:
 if __name__ == "__main__":
     if len(sys.argv) == 7 and sys.argv[1] == "--child":
         sys.exit(_child(sys.argv[2:]))
-    sys.exit("usage: python -m benchmarks.harness.regress --child SUITE FOLDER THREADS force|reuse pinned|native")
+    sys.exit("usage: python -m walkbench.harness.regress --child SUITE FOLDER THREADS force|reuse pinned|native")

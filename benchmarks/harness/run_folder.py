@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
-from simulation import jsonio
-from simulation.errors import ConfigError, WalkbenchError
-from simulation.vocabulary import LABEL_SOURCES, TARGET_SETS
+from walkbench.simulation import jsonio
+from walkbench.simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation.vocabulary import LABEL_SOURCES, TARGET_SETS
 
 SCALING_KEYS = ("feature_mean", "feature_std", "target_mean", "target_std", "features", "targets")
 
@@ -129,7 +130,7 @@ def load_run_model(cls, run_folder: Path, document: dict):
     """The run's saved estimator, refused where the model's own record of its input (window,
     features, targets) disagrees with the run's ``metrics.json``: the model's record wins, and an
     edited document is never used to feed it windows of another length."""
-    from estimators.stream import InputShape
+    from walkbench.estimators.stream import InputShape
 
     estimator = load_model(cls, run_folder / "model")
     spec, scaling = document["spec"], document["scaling"]
@@ -147,3 +148,45 @@ def load_run_model(cls, run_folder: Path, document: dict):
 def _shape_text(shape) -> str:
     window, n_features, n_targets = shape
     return f"windows of {window} samples of {n_features} features, {n_targets} target(s)"
+
+
+@dataclass(frozen=True)
+class RunOnData:
+    """A run folder and a dataset, checked against each other (``open_run``): the run's document, its
+    estimator class and the dataset's verified manifest."""
+
+    document: dict
+    cls: type
+    manifest: dict
+
+    @property
+    def spec(self) -> dict:
+        return self.document["spec"]
+
+    @property
+    def scaling(self) -> dict:
+        return self.document["scaling"]
+
+
+def open_run(run_folder: Path, data, *, manifest: dict | None = None, document: dict | None = None) -> RunOnData:
+    """The checks every reader of a run on a dataset makes first (``bench eval``, ``bench stream``):
+    the run's ``metrics.json`` (``document``: as ``read_document`` returned it, when the caller read it
+    already), its estimator, the dataset's checksums and schema (``manifest``: what ``verify`` returned,
+    likewise), and that the dataset's features for the run's group are the model's (names, order)."""
+    from walkbench.simulation.dataset import verify
+
+    from .data import select_features
+    from .estimator_params import resolve_estimator
+
+    document = document if document is not None else read_document(run_folder)
+    spec, scaling = document["spec"], document["scaling"]
+    cls = resolve_estimator(document["estimator"]["name"])
+    manifest = manifest if manifest is not None else verify(data)
+    difference = feature_difference(
+        scaling.get("feature_schema") or scaling["features"], select_features(manifest, spec["features"])
+    )
+    if difference:
+        raise ConfigError(
+            f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
+        )
+    return RunOnData(document, cls, manifest)

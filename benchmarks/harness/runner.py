@@ -23,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from estimators import registry
-from estimators.base import fit_estimator
-from estimators.stream import call_us
-from simulation import cache, jsonio, outputs
-from simulation.dataset import make_config, verify
-from simulation.errors import ConfigError, WalkbenchError
-from simulation.progress import progress_bar
-from simulation.vocabulary import free_cores
+from walkbench.estimators import registry
+from walkbench.estimators.base import BaseEstimator, fit_estimator
+from walkbench.estimators.stream import call_us
+from walkbench.simulation import cache, jsonio, outputs
+from walkbench.simulation.dataset import make_config, verify
+from walkbench.simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation.progress import progress_bar
+from walkbench.simulation.vocabulary import free_cores
 
 from . import metrics, timing
 from .data import LABEL_SEEN, Splits, load_dataset, open_dataset, stats_of
@@ -128,6 +128,27 @@ def _streaming_us(estimator, X, n: int = 100) -> float:
         return float(np.median(call_us(estimator.predict, one, warmup=1)))
 
 
+@dataclass
+class _Plan:
+    """What a run was checked to need before any work: its estimator class, hyperparameters (the
+    flags it does not use apart) and torch threads."""
+
+    cls: type[BaseEstimator]
+    params: dict[str, Any]
+    not_applicable: list[str]
+    threads: int
+    threads_applied: bool  # whether the thread count reaches the estimator (its header says so)
+
+
+@dataclass
+class _Trained:
+    """A trial's model and its predictions on the test windows (``std`` None: it gives no σ)."""
+
+    estimator: Any
+    prediction: np.ndarray
+    std: np.ndarray | None
+
+
 def run(
     spec: RunSpec,
     *,
@@ -140,10 +161,41 @@ def run(
     before it is published (the CLI passes the report package's; the harness draws nothing itself).
     A run folder that already holds this spec's finished run, on the same data by the same code, is
     reused as it is unless ``force``."""
+    plan = _plan(spec)
+    log(
+        f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
+        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}"
+        + (f", {plan.threads} thread(s)" if plan.threads_applied else "")
+    )  # once the flags are checked, before the dataset is made or read
+    dataset = open_dataset(spec, progress=progress)  # made or checked, then its window sets
+    check_windows(dataset.splits, spec.window)
+    out = (
+        Path(spec.out)
+        if spec.out
+        else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, dataset.hash)}"
+    )
+    outputs.claim(out, outputs.RUN)
+    if not force and finished_run(out, spec, dataset.hash, code_version(plan.cls)):
+        log(
+            f"bench run: {out} holds this run, finished on the same data by the same code: "
+            "reused (--force trains again)"
+        )
+        return out
+    test = dataset.splits.test.evenly_spaced(TEST_WINDOWS)
+    trials, models = _train_trials(spec, plan, dataset.splits, test, progress=progress, log=log)
+    best = metrics.select_trial([t.best_val_loss for t in trials])
+    result = _result(spec, plan, dataset, test, trials, best, models[best], log)
+    chosen = models[best]
+    _write_run(out, result.to_document(), chosen.estimator, chosen.prediction, chosen.std, test, figures)
+    return out
+
+
+def _plan(spec: RunSpec) -> _Plan:
+    """Every check a run makes before any data is made or any model trained: the spec, the output
+    location, the estimator and its hyperparameters, whether it takes this combination, the window."""
     if not isinstance(spec, RunSpec):
         raise ConfigError(f"run takes a RunSpec, got {type(spec).__name__} ({spec!r:.60})")
     spec.validate()
-    # The output location is checked before any data is made or any model trained.
     if spec.out:
         outputs.claim(spec.out, outputs.RUN)
     else:
@@ -161,82 +213,82 @@ def run(
     if "threads" in cls.param_names() and "threads" not in params:
         params["threads"] = threads
     applied = "threads" in cls.param_names() or spec.threads is not None
-    log(
-        f"bench run: {spec.estimator}, window {spec.window}, features {spec.features}, "
-        f"targets {spec.targets}, {spec.trials} trial(s), profile {spec.profile}"
-        + (f", {threads} thread(s)" if applied else "")
-    )  # once the flags are checked, before the dataset is made or read
-    dataset = open_dataset(spec, progress=progress)  # made or checked, then its window sets
-    splits = dataset.splits
-    check_windows(splits, spec.window)
-    out = (
-        Path(spec.out)
-        if spec.out
-        else cache.cache_root() / "runs" / f"{spec.estimator}-{_spec_key(spec, dataset.hash)}"
-    )
-    outputs.claim(out, outputs.RUN)
-    if not force and finished_run(out, spec, dataset.hash, code_version(cls)):
-        log(
-            f"bench run: {out} holds this run, finished on the same data by the same code: "
-            "reused (--force trains again)"
-        )
-        return out
-    test = splits.test.evenly_spaced(TEST_WINDOWS)
+    return _Plan(cls, params, not_applicable, threads, applied)
+
+
+def _train_trials(
+    spec: RunSpec, plan: _Plan, splits: Splits, test, *, progress: bool, log: Callable[..., object]
+) -> tuple[list[TrialResult], list[_Trained]]:
+    """Every trial of the run, one seed each: fitted, then tested on ``test`` and the validation check."""
+    cls = plan.cls
     val_check = splits.val.evenly_spaced(VAL_WINDOWS)
-    trials: list[TrialResult] = []
-    models = []
-    label = _label(cls)
     if spec.threads is not None and "threads" not in cls.param_names():
         _limit_loaded_torch(spec.threads)
     fit_progress = progress_bar if progress else False  # a bar on a terminal, plain lines elsewhere
+    trials, models = [], []
     for k in range(spec.trials):
-        estimator = cls(**{**params, **({"seed": spec.seed + k} if "seed" in cls.param_names() else {})})
-        start = time.perf_counter()
-        try:
-            fit_estimator(estimator, splits.train, splits.val, progress=fit_progress)
-            train_seconds = time.perf_counter() - start
-            prediction, std = predict_with_sigma(estimator, test.X)
-            val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
-            test_seconds = time.perf_counter() - start - train_seconds
-        except WalkbenchError:
-            raise
-        except Exception as exc:
-            raise EstimatorFailed(f"{label} failed in trial {k + 1}: {type(exc).__name__}: {exc}") from exc
-        if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
-            raise EstimatorFailed(
-                f"{label} predicted shape {prediction.shape} (want {test.y.shape}) or non-finite values"
-            )
-        history = estimator.history_ or {}  # the attributes read here are declared on BaseEstimator
-        val_last = metrics.last_step_loss(val_prediction, val_check.y)
-        best_val = estimator.best_val_loss_
-        trial = TrialResult(
-            seed=spec.seed + k,
-            epochs=len(history.get("val_loss", [])) if cls.trains_in_epochs else None,
-            best_epoch=history.get("best_epoch"),
-            best_val_loss=float(best_val) if best_val is not None else val_last,
-            val_loss_last_step=val_last,
-            train_seconds=round(train_seconds, 3),
-            test_seconds=round(test_seconds, 3),
-            epoch_train_seconds=history.get("train_seconds"),
-            history={k2: history[k2] for k2 in ("train_loss", "val_loss") if k2 in history},
-            test=_test_metrics(prediction, test, spec.label, std),
-        )
+        seed = spec.seed + k
+        estimator = cls(**{**plan.params, **({"seed": seed} if "seed" in cls.param_names() else {})})
+        trial, trained = _one_trial(spec, estimator, seed, splits, test, val_check, fit_progress, f"trial {k + 1}")
         trials.append(trial)
-        models.append((estimator, prediction, std))
+        models.append(trained)
         log(
             f"  trial {k + 1}/{spec.trials}: seed {trial.seed}, val loss {trial.best_val_loss:.4f}, "
-            f"fit {train_seconds:.1f} s, predicting {len(test)} test and {len(val_check)} validation windows "
-            f"{test_seconds:.1f} s"
+            f"fit {trial.train_seconds:.1f} s, predicting {len(test)} test and {len(val_check)} validation "
+            f"windows {trial.test_seconds:.1f} s"
         )
-    best = metrics.select_trial([t.best_val_loss for t in trials])
-    estimator, prediction, std = models[best]
-    walks = len(splits.test.walk_starts) - 1
+    return trials, models
+
+
+def _one_trial(
+    spec: RunSpec, estimator, seed: int, splits: Splits, test, val_check, fit_progress, name: str
+) -> tuple[TrialResult, _Trained]:
+    """One trial: ``estimator`` fitted, its test predictions and σ, and what its record holds."""
+    label = _label(type(estimator))
+    start = time.perf_counter()
+    try:
+        fit_estimator(estimator, splits.train, splits.val, progress=fit_progress)
+        train_seconds = time.perf_counter() - start
+        prediction, std = predict_with_sigma(estimator, test.X)
+        val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
+        test_seconds = time.perf_counter() - start - train_seconds
+    except WalkbenchError:
+        raise
+    except Exception as exc:
+        raise EstimatorFailed(f"{label} failed in {name}: {type(exc).__name__}: {exc}") from exc
+    if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
+        raise EstimatorFailed(f"{label} predicted shape {prediction.shape} (want {test.y.shape}) or non-finite values")
+    history = estimator.history_ or {}  # the attributes read here are declared on BaseEstimator
+    val_last = metrics.last_step_loss(val_prediction, val_check.y)
+    best_val = estimator.best_val_loss_
+    trial = TrialResult(
+        seed=seed,
+        epochs=len(history.get("val_loss", [])) if type(estimator).trains_in_epochs else None,
+        best_epoch=history.get("best_epoch"),
+        best_val_loss=float(best_val) if best_val is not None else val_last,
+        val_loss_last_step=val_last,
+        train_seconds=round(train_seconds, 3),
+        test_seconds=round(test_seconds, 3),
+        epoch_train_seconds=history.get("train_seconds"),
+        history={key: history[key] for key in ("train_loss", "val_loss") if key in history},
+        test=_test_metrics(prediction, test, spec.label, std),
+    )
+    return trial, _Trained(estimator, prediction, std)
+
+
+def _result(
+    spec: RunSpec, plan: _Plan, dataset, test, trials: list[TrialResult], best: int, chosen: _Trained, log
+) -> RunResult:
+    """The run's record: the selected trial's model streamed online and timed, beside every trial."""
+    estimator, cls = chosen.estimator, plan.cls
+    walks = len(dataset.splits.test.walk_starts) - 1
     log(f"  online: trial {best + 1}'s model streamed over the {walks} test walk(s), a sample at a time")
     start = time.perf_counter()
     timed = timing.conditions()  # latencies are timed from here on (one thread each)
-    online, online_note = _online(estimator, splits.test, label, spec.label)
+    online, online_note = _online(estimator, dataset.splits.test, _label(cls), spec.label)
     log(f"  online: {time.perf_counter() - start:.1f} s")
-    result = RunResult(
+    observability = unobservable(test, spec.label)
+    return RunResult(
         spec=spec.to_dict(),
         dataset_hash=dataset.hash,
         dataset=str(dataset.folder),
@@ -244,7 +296,7 @@ def run(
             name=spec.estimator,
             target=f"{cls.__module__}:{cls.__qualname__}",
             params={**estimator.get_params()},
-            not_applicable=not_applicable,
+            not_applicable=plan.not_applicable,
         ),
         n_params=estimator.n_params_,
         n_params_counting=estimator.n_params_counting if estimator.n_params_ else None,
@@ -253,16 +305,14 @@ def run(
         n_test=len(test),
         predict_us_per_window=round(_streaming_us(estimator, test.X), 1),
         timing=timed.to_document(),
-        scaling=stats_of(splits.train),
+        scaling=stats_of(dataset.splits.train),
         code_version=code_version(cls),
         notes={
-            **null_notes(trials[best].test, observability=unobservable(test, spec.label), sigma=no_sigma(std)),
+            **null_notes(trials[best].test, observability=observability, sigma=no_sigma(chosen.std)),
             **online_note,
         },
         online=online,
     )
-    _write_run(out, result.to_document(), estimator, prediction, std, test, figures)
-    return out
 
 
 def _online(estimator, test, label: str, label_source: str) -> tuple[OnlineResult | None, dict[str, str]]:
@@ -399,9 +449,9 @@ def _write_run(out: Path, document: dict, estimator, prediction, std, test, figu
     An earlier run folder at ``out`` is replaced only if walkbench wrote it (checked again here: the
     folder may have changed while the run trained); it is moved aside first, put back if the
     rename fails, and emptied of what walkbench wrote last, its walk folders and anything else
-    moving into the new one (``simulation.atomic.atomic_folder``).
+    moving into the new one (``walkbench.simulation.atomic.atomic_folder``).
     """
-    from simulation.atomic import atomic_folder
+    from walkbench.simulation.atomic import atomic_folder
 
     with atomic_folder(out, kind=outputs.RUN) as staging:
         estimator.save(staging / "model")
@@ -469,20 +519,11 @@ def open_test(
     when the caller checked it already; ``document``: the run's ``metrics.json`` as
     ``read_document`` returned it, likewise), that its features for the run's group are the model's
     (names, order, groups), and that its test walks hold at least one window."""
-    from .data import select_features
-    from .run_folder import feature_difference, load_run_model, read_document
+    from .run_folder import load_run_model, open_run
 
-    document = document if document is not None else read_document(run_folder)
-    spec, scaling = document["spec"], document["scaling"]
-    cls = resolve_estimator(document["estimator"]["name"])
-    manifest = manifest if manifest is not None else verify(data)
-    schema = select_features(manifest, spec["features"])
-    difference = feature_difference(scaling.get("feature_schema") or scaling["features"], schema)
-    if difference:
-        raise ConfigError(
-            f"{data} does not have the features the model was trained on (group {spec['features']}): {difference}"
-        )
-    estimator = load_run_model(cls, run_folder, document)
+    opened = open_run(run_folder, data, manifest=manifest, document=document)
+    spec, scaling, manifest = opened.spec, opened.scaling, opened.manifest
+    estimator = load_run_model(opened.cls, run_folder, opened.document)
     selection = {
         "window": spec["window"],
         "features": spec["features"],

@@ -34,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from estimators.windows import WindowSet
-from simulation.dataset import MAX_STIFFNESS, generate, make_config, split_sizes, validate_config
-from simulation.errors import ConfigError
-from simulation.vocabulary import FEATURE_GROUPS
+from walkbench.estimators.windows import WindowSet
+from walkbench.simulation.dataset import MAX_STIFFNESS, generate, make_config, split_sizes, validate_config
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.vocabulary import FEATURE_GROUPS
 
 #: The dataset seed of terrain-shift walks (the profiles' own datasets use seed 0).
 TERRAIN_SEED = 7_000

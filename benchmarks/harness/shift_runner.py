@@ -1,6 +1,6 @@
 """A suite's shifts: every finished cell's saved model tested on every shift, cached, into ``shifts.parquet``.
 
-For each shift (``benchmarks.harness.shift``) and each finished cell, the model the cell selected is
+For each shift (``walkbench.harness.shift``) and each finished cell, the model the cell selected is
 tested on the shift's test windows, 2,000 evenly spaced as in a run: a terrain shift's own walks
 (made or reused once per shift), or the suite's test walks with the sensors changed. Each test is
 written into the cell's folder, ``shifts/<key>.json`` (metrics, null notes, what it tested on) and
@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from simulation import jsonio, outputs
-from simulation.dataset import verify
-from simulation.replace import new_file
+from walkbench.simulation import jsonio, outputs
+from walkbench.simulation.dataset import verify
+from walkbench.simulation.replace import new_file
 
 from .records import CellRecord
 from .runner import open_test, predictions_frame, test_model

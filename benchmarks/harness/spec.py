@@ -1,6 +1,6 @@
 """``RunSpec``: one ``bench run``, declared once. Each field's metadata (``flag``) says what the rest is
 derived from: the ``bench run`` flag (type, default, help), the suite key (``suite=True``) and the
-checks of ``RunSpec.validate`` (bounds, choices from ``simulation.vocabulary``).
+checks of ``RunSpec.validate`` (bounds, choices from ``walkbench.simulation.vocabulary``).
 
 ``run_flags()`` lists the fields with that metadata, in declaration order; the CLI builds its
 arguments from it, the suite loader its keys and their types, and ``from_flags`` a spec from
@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 from types import UnionType
 from typing import Any
 
-from simulation.arguments import as_path
-from simulation.errors import ConfigError
-from simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, PROFILES, TARGET_SETS
+from walkbench.simulation.arguments import as_path
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.vocabulary import FEATURE_GROUPS, LABEL_SOURCES, PROFILES, TARGET_SETS
 
 #: Upper bounds: beyond them a typo (an extra zero) would run for days or exhaust memory.
 MAX_WINDOW = 10_000  # samples (over 5 minutes at 30 Hz)
@@ -211,14 +211,14 @@ def _cuda_available() -> bool:
 
 
 def _max_seed() -> int:
-    from simulation.dataset import MAX_SEED  # here, not on import: the CLI builds its flags from this module
+    from walkbench.simulation.dataset import MAX_SEED  # here, not on import: the CLI builds its flags from this module
 
     return MAX_SEED
 
 
 def _check(spec: RunSpec, run_flag: RunFlag) -> None:
     """One field against its declared bounds or choices (None passes where the field is optional)."""
-    from simulation.dataset import is_whole
+    from walkbench.simulation.dataset import is_whole
 
     declared, value = run_flag.declared, getattr(spec, run_flag.name)
     if run_flag.optional and value is None:

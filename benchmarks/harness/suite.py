@@ -8,7 +8,7 @@
     window = [15, 7, 3]         # three cells: windows[window=15], ...
     epochs = 20
     [shifts.steep]              # every finished cell also tested on other walks or sensors
-    slope_max = 8.0             # (benchmarks.harness.shift)
+    slope_max = 8.0             # (walkbench.harness.shift)
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from simulation.errors import ConfigError
+from walkbench.simulation.errors import ConfigError
 
 from .shift import Shift, parse_shifts
 from .spec import RunSpec, suite_flags
 
-SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
+SUITES_DIR = Path(__file__).parent.parent / "suites"  # walkbench/suites (benchmarks/suites in a checkout)
 #: Suite keys and the types they take: RunSpec's fields marked ``suite`` (not those the suite command sets).
 KEYS: dict[str, type] = {f.name: f.type for f in suite_flags()}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
@@ -177,8 +177,8 @@ def load(name_or_file: str) -> Suite:
 
 def _settings(path: Path, document: dict) -> dict:
     """The top level's ``profile`` and ``jobs``, checked."""
-    from simulation.dataset import MAX_JOBS
-    from simulation.vocabulary import PROFILES
+    from walkbench.simulation.dataset import MAX_JOBS
+    from walkbench.simulation.vocabulary import PROFILES
 
     settings = {key: document[key] for key in SETTINGS if key in document}
     if "profile" in settings and settings["profile"] not in PROFILES:

@@ -7,7 +7,7 @@ import json
 from numbers import Number
 from pathlib import Path
 
-from simulation.errors import ConfigError
+from walkbench.simulation.errors import ConfigError
 
 #: ``suite.json`` entries a report reads, and the types it reads them as.
 SUITE_KEYS = {

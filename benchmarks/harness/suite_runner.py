@@ -16,11 +16,11 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 
-from simulation import cache, jsonio, outputs
-from simulation.dataset import connect, is_whole, load_manifest, validate_parallel
-from simulation.errors import ConfigError
-from simulation.replace import new_file
-from simulation.vocabulary import PROFILES, cpu_count
+from walkbench.simulation import cache, jsonio, outputs
+from walkbench.simulation.dataset import connect, is_whole, load_manifest, validate_parallel
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.replace import new_file
+from walkbench.simulation.vocabulary import PROFILES, cpu_count
 
 from . import cell_check
 from . import suite as suite_module
@@ -126,48 +126,15 @@ def run_suite(
     # The command line's (or caller's) profile and jobs, else the suite file's, else paper on 1 job.
     profile = profile if profile is not None else suite.settings.get("profile", "paper")
     jobs = jobs if jobs is not None else suite.settings.get("jobs", 1)
-    if profile not in PROFILES:
-        raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
-    validate_parallel(jobs, backend, address)
-    if threads is not None and (not is_whole(threads) or threads < 1):
-        raise ConfigError(f"threads must be a whole number >= 1, got {threads!r}")
-    if device is not None:
-        RunSpec(estimator="-", device=device).validate()  # a known device, and cuda only with a GPU
     folder = Path(out) if out else cache.cache_root() / "suites" / f"{suite.name}-{profile}"
-    # Checked first (the cells' validation below may import torch; a scheduler may take seconds to
-    # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
-    # interrupted suite's folder (cells only) is still recognised as walkbench's when it resumes.
-    outputs.claim(folder, outputs.SUITE, "--out" if out else "the suite folder")  # every file in it walkbench's
-    if data is None or any(shift.terrain for shift in suite.shifts):  # terrain shifts make walks of their own
-        outputs.check_location(cache.dataset_cache(), "the dataset cache")
-    validate_suite(suite, profile, data)
-    for shift in suite.shifts:
-        if shift.terrain:
-            terrain_config(shift, profile)  # ground no walk can be made on is refused now, not after training
-    if address is not None:
-        connect(address).close()  # a dead scheduler is one line now, not after the dataset is made
-    outputs.start(folder, outputs.SUITE, "--out" if out else "the suite folder")
+    _check(
+        suite, folder, "--out" if out else "the suite folder", profile, jobs, backend, address, data, threads, device
+    )
     dataset = Path(data) if data else profile_dataset(profile, progress=progress)
     dataset_hash = load_manifest(dataset)["hash"]
-    version = code_version()
     threads = threads or max(1, cpu_count() // jobs)
-    todo: list[tuple[str, RunSpec, str, Figures | None]] = []
-    records: dict[str, CellRecord] = {}
-    for cell in suite.cells:
-        spec = cell.spec.replace(profile=profile, data=str(dataset), threads=threads, device=device)
-        try:
-            cell_version = code_version(resolve_estimator(spec.estimator))
-        except ConfigError:
-            cell_version = version  # an unknown estimator: the cell will record the error
-        cell_folder = folder / "cells" / cell_key(spec, dataset_hash, cell_version, numerics)
-        done = None if force else cell_check.finished(cell_folder)
-        if done is not None:
-            records[cell.name] = done
-        else:
-            left = outputs.remove(cell_folder)  # what walkbench wrote there; never a file of the user's
-            if left:
-                raise ConfigError(f"{cell_folder} holds {', '.join(left[:3])}, not written by walkbench; move it away")
-            todo.append((cell.name, spec, str(cell_folder), figures))
+    settings = {"profile": profile, "data": str(dataset), "threads": threads, "device": device}
+    records, todo = _plan_cells(suite, folder, settings, dataset_hash, numerics, force, figures)
     log(
         f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
         f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)"
@@ -179,26 +146,87 @@ def run_suite(
         records[record.name] = record
         if record.status == "failed":
             log(f"  cell {record.name} failed: {record.error}")
-    wall = time.perf_counter() - start
+    wall = round(time.perf_counter() - start, 2)
+    this_run = {"jobs": jobs, "threads": threads, "wall_seconds": wall, "cells_run": len(todo), "commit": commit}
     ordered = [records[c.name] for c in suite.cells]
+    stale = _write_results(folder, suite, ordered, settings, dataset_hash, this_run)
+    if suite.shifts:
+        run_shifts(
+            folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
+        )
+    if stale:
+        log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
+    return folder
+
+
+def _check(
+    suite, folder: Path, what: str, profile: str, jobs: int, backend: str, address, data, threads, device
+) -> None:
+    """Every check a suite makes before the dataset is made or any cell runs; then its folder is started."""
+    if profile not in PROFILES:
+        raise ConfigError(f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
+    validate_parallel(jobs, backend, address)
+    if threads is not None and (not is_whole(threads) or threads < 1):
+        raise ConfigError(f"threads must be a whole number >= 1, got {threads!r}")
+    if device is not None:
+        RunSpec(estimator="-", device=device).validate()  # a known device, and cuda only with a GPU
+    # Checked first (the cells' validation below may import torch; a scheduler may take seconds to
+    # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
+    # interrupted suite's folder (cells only) is still recognised as walkbench's when it resumes.
+    outputs.claim(folder, outputs.SUITE, what)  # every file in it walkbench's
+    if data is None or any(shift.terrain for shift in suite.shifts):  # terrain shifts make walks of their own
+        outputs.check_location(cache.dataset_cache(), "the dataset cache")
+    validate_suite(suite, profile, data)
+    for shift in suite.shifts:
+        if shift.terrain:
+            terrain_config(shift, profile)  # ground no walk can be made on is refused now, not after training
+    if address is not None:
+        connect(address).close()  # a dead scheduler is one line now, not after the dataset is made
+    outputs.start(folder, outputs.SUITE, what)
+
+
+def _plan_cells(
+    suite, folder: Path, settings: dict, dataset_hash: str, numerics, force: bool, figures
+) -> tuple[dict[str, CellRecord], list[tuple[str, RunSpec, str, Figures | None]]]:
+    """The cells already finished (by name) and those to run, each as ``run_cell``'s arguments; a
+    cell folder to be rerun is emptied of what walkbench wrote there (a file of the user's stops it)."""
+    version = code_version()
+    todo: list[tuple[str, RunSpec, str, Figures | None]] = []
+    records: dict[str, CellRecord] = {}
+    for cell in suite.cells:
+        spec = cell.spec.replace(**settings)
+        try:
+            cell_version = code_version(resolve_estimator(spec.estimator))
+        except ConfigError:
+            cell_version = version  # an unknown estimator: the cell will record the error
+        cell_folder = folder / "cells" / cell_key(spec, dataset_hash, cell_version, numerics)
+        done = None if force else cell_check.finished(cell_folder)
+        if done is not None:
+            records[cell.name] = done
+            continue
+        left = outputs.remove(cell_folder)  # what walkbench wrote there; never a file of the user's
+        if left:
+            raise ConfigError(f"{cell_folder} holds {', '.join(left[:3])}, not written by walkbench; move it away")
+        todo.append((cell.name, spec, str(cell_folder), figures))
+    return records, todo
+
+
+def _write_results(
+    folder: Path, suite, ordered: list[CellRecord], settings: dict, dataset_hash: str, this_run: dict
+) -> list[str]:
+    """``suite.json`` and ``results.parquet`` of the cells ``ordered``; returns the stale cell folders
+    (other code versions or specs), which the results leave out."""
     stale = _stale_cells(folder, {r.key for r in ordered})
     previous = _previous_run(folder)
-    last_run: dict[str, object] = {
-        "jobs": jobs,
-        "threads": threads,
-        "wall_seconds": round(wall, 2),
-        "cells_run": len(todo),
-        "commit": commit,
-    }
-    if not todo and previous:
-        last_run = previous  # nothing ran: keep the figures of the run that made these results
+    # Nothing ran: keep the figures of the run that made these results.
+    last_run = previous if not this_run["cells_run"] and previous else this_run
     suite_doc = {
         "suite": suite.name,
         "file": str(suite.path),
-        "profile": profile,
-        "dataset": str(dataset),
+        "profile": settings["profile"],
+        "dataset": settings["data"],
         "dataset_hash": dataset_hash,
-        "code_version": version,
+        "code_version": code_version(),
         **last_run,
         "cell_seconds": round(sum(r.seconds or 0 for r in ordered), 1),
         "stale_cells": stale,
@@ -209,21 +237,15 @@ def run_suite(
     with new_file(folder / RESULTS) as temporary:
         results_table(folder, ordered).to_parquet(temporary, index=False)
     outputs.record(folder, outputs.SUITE, "suite.json", SHIFTS_TABLE, RESULTS)
-    if suite.shifts:
-        run_shifts(
-            folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
-        )
-    if stale:
-        log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
-    return folder
+    return stale
 
 
 def _execute(todo, jobs: int, backend: str, address: str | None, progress: bool):
     """Run the cells ``todo`` (``run_cell``'s arguments each) and yield their records as they finish."""
     import contextlib
 
-    from simulation.parallel import fan_out
-    from simulation.progress import progress_bar
+    from walkbench.simulation.parallel import fan_out
+    from walkbench.simulation.progress import progress_bar
 
     with (
         progress_bar(len(todo), "cells", "cell", enabled=progress) as bar,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from .records import RunResult
 from .timing import Conditions

@@ -4,7 +4,7 @@ Every latency the harness reports (``bench run``'s predict µs a window, the onl
 latencies in ``metrics.json``, ``bench stream``'s) is timed the same way:
 
 - single calls, each timed with ``perf_counter_ns``, after untimed warm-up calls
-  (``estimators.stream.call_us``; ``latency_us`` for a streamer's updates);
+  (``walkbench.estimators.stream.call_us``; ``latency_us`` for a streamer's updates);
 - on one thread: the estimator's own ``threads`` parameter, else torch's process-wide count, and
   every BLAS/OpenMP pool held to one (``one_thread``); a latency is a property of one core;
 - summarised as the median and the 99th percentile;
@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from simulation.vocabulary import cpu_count
+from walkbench.simulation.vocabulary import cpu_count
 
 
 @dataclass(frozen=True)

@@ -29,36 +29,40 @@ RESULT_CODE = (
     "records.py",
 )
 _HARNESS = Path(__file__).resolve().parent
-_ROOT = _HARNESS.parents[1]  # the checkout (or site-packages) holding simulation/, estimators/, benchmarks/
+#: The installed walkbench package: simulation/ and estimators/ are its subpackages (in a checkout,
+#: links to the repository's folders).
+_PACKAGE = Path(__file__).parent.parent
+_ESTIMATORS = (_PACKAGE / "estimators").resolve()
 
 
 def code_version(cls: type | None = None) -> str:
     """Version of the code behind a run: package version, the simulation, the estimators, the
     harness files that compute results, and, for a plugin ``cls``, its whole distribution."""
-    from simulation.version import package_version, source_digest
+    from walkbench.simulation.version import package_version, source_digest
 
-    digest = hashlib.sha256(source_digest(str(_ROOT / "estimators")).encode())
+    digest = hashlib.sha256(source_digest(str(_ESTIMATORS)).encode())
     for name in RESULT_CODE:
         digest.update((_HARNESS / name).read_bytes())
     if cls is not None:
         source = inspect.getsourcefile(cls)
-        if source and not Path(source).resolve().is_relative_to(_ROOT / "estimators"):
+        if source and not Path(source).resolve().is_relative_to(_ESTIMATORS):
             digest.update(plugin_digest(cls).encode())
-    return f"{package_version()}+sim.{source_digest(str(_ROOT / 'simulation'))}+est.{digest.hexdigest()[:12]}"
+    simulation = source_digest(str((_PACKAGE / "simulation").resolve()))
+    return f"{package_version()}+sim.{simulation}+est.{digest.hexdigest()[:12]}"
 
 
 def git_commit() -> str | None:
     """The commit of the checkout this code runs from (``+dirty`` with uncommitted changes), if any."""
     try:
         head = subprocess.run(
-            ["git", "-C", str(_ROOT), "rev-parse", "--short", "HEAD"],
+            ["git", "-C", str(_HARNESS), "rev-parse", "--short", "HEAD"],
             capture_output=True,
             text=True,
             timeout=10,
             check=True,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "-C", str(_ROOT), "status", "--porcelain", "--untracked-files=no"],
+            ["git", "-C", str(_HARNESS), "status", "--porcelain", "--untracked-files=no"],
             capture_output=True,
             text=True,
             timeout=10,

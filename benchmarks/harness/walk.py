@@ -1,11 +1,11 @@
 """``bench walk``: a new walk in the simulator with a run's saved estimator in the loop.
 
-The walker walks new ground (``simulation.terrain.walk_terrain``) under the config of the run's
+The walker walks new ground (``walkbench.simulation.terrain.walk_terrain``) under the config of the run's
 dataset, with optional overrides; at each 30 Hz sample ``simulate`` hands the sample to
 ``on_sample``, which steps the run's streamer (``online_model.load_streamer``), so the estimate of
 a sample exists before the walk goes on, as it would for a controller. The estimator only reads the
 samples: the walk is the same with it and without it. ``record`` keeps the poses and foot forces for
-the drawing (``benchmarks.report.walk_figure``); the harness itself draws nothing.
+the drawing (``walkbench.report.walk_figure``); the harness itself draws nothing.
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from simulation import outputs
-from simulation.config import DatasetConfig, from_dict
-from simulation.dataset import MAX_EPISODES, validate_config, verify
-from simulation.errors import ConfigError, WalkbenchError
-from simulation.replace import new_file
+from walkbench.simulation import outputs
+from walkbench.simulation.config import DatasetConfig, from_dict
+from walkbench.simulation.dataset import MAX_EPISODES, validate_config, verify
+from walkbench.simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation.replace import new_file
 
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
@@ -61,8 +61,8 @@ class InLoopWalk:
     folder: Path
     estimates: Any  # pandas DataFrame: one row a sample, physical units (see ``estimates_frame``)
     frames: list[dict]  # a pose a sample: t, points (``simulation.biped.skeleton``), forces (2, V, 2) N, state
-    terrain: Any  # simulation.terrain.Terrain
-    walk: Any  # simulation.episode.Walk
+    terrain: Any  # walkbench.simulation.terrain.Terrain
+    walk: Any  # walkbench.simulation.episode.Walk
     estimator: str  # the run's estimator name
     seed: int  # the seed of the ground
     targets: tuple[str, ...]
@@ -165,58 +165,52 @@ def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], with_std: b
     return pd.DataFrame(columns)
 
 
+class _EstimateRecorder:
+    """The ``on_sample`` callback of a walk with the estimator in the loop: each sample goes to the
+    streamer, and its time, hip position, truths (by ``fields``, the run's label source) and
+    estimates are kept in ``rows``; ``seconds`` counts the time spent in the streamer."""
+
+    def __init__(self, streamer: Any, fields: dict[str, str]):
+        self.streamer = streamer
+        self.fields = fields
+        self.rows: dict[str, list] = {"t": [], "hip_x": []}
+        for target in streamer.targets:
+            self.rows.update({target: [], f"{target}_est": [], f"{target}_std": []})
+        self.seconds = 0.0
+        # Whether the estimator has a sigma: known from its last estimate (an exact streamer answers
+        # NaN sigmas until its window fills, before it has asked the estimator).
+        self.with_std = False
+
+    def __call__(self, sample: Any) -> None:
+        start = time.perf_counter()
+        estimate = self.streamer.update(sample.features)
+        self.seconds += time.perf_counter() - start
+        rows = self.rows
+        rows["t"].append(sample.t)
+        rows["hip_x"].append(sample.hip_x)
+        for k, target in enumerate(self.streamer.targets):
+            rows[target].append(getattr(sample, self.fields.get(target, target), np.nan))
+            rows[f"{target}_est"].append(estimate.mean[k])
+            rows[f"{target}_std"].append(np.nan if estimate.std is None else estimate.std[k])
+        self.with_std = estimate.std is not None
+
+
 def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
     """Check everything, then walk ``spec.seconds`` with the estimator in the loop and write
     ``estimates.parquet`` into the walk folder (the caller draws ``walk.gif`` from the result)."""
-    from simulation.biped import skeleton
-    from simulation.episode import Sample, simulate
-    from simulation.terrain import walk_terrain
+    from walkbench.simulation.episode import simulate
+    from walkbench.simulation.frames import FrameRecorder
+    from walkbench.simulation.terrain import walk_terrain
 
     document, config, source, streamer, out = prepare(run_folder, spec)
-    label = str(document["spec"].get("label", "hip"))
-    fields = LABEL_FIELDS[label]  # read_document checked it
-    targets = streamer.targets
     terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, NEW_WALK)
-    rows: dict[str, list] = {"t": [], "hip_x": []}
-    for target in targets:
-        rows.update({target: [], f"{target}_est": [], f"{target}_std": []})
-    frames: list[dict] = []
-    clock = time.perf_counter
-    spent = {"estimator": 0.0, "record": 0.0}
-    # Whether the estimator has a sigma: known from its last estimate (an exact streamer answers
-    # NaN sigmas until its window fills, before it has asked the estimator).
-    with_std = [False]
-
-    def record(t, biped, contact, controller) -> None:
-        start = clock()
-        q, _ = biped.joint_states()
-        frames.append(
-            {
-                "t": t,
-                "points": skeleton(q, config.sim.body),
-                "forces": contact.vertex_force.copy(),
-                "state": controller.fsm_state(),
-            }
-        )
-        spent["record"] += clock() - start
-
-    def on_sample(sample: Sample) -> None:
-        start = clock()
-        estimate = streamer.update(sample.features)
-        spent["estimator"] += clock() - start
-        rows["t"].append(sample.t)
-        rows["hip_x"].append(sample.hip_x)
-        for k, target in enumerate(targets):
-            rows[target].append(getattr(sample, fields.get(target, target), np.nan))
-            rows[f"{target}_est"].append(estimate.mean[k])
-            rows[f"{target}_std"].append(np.nan if estimate.std is None else estimate.std[k])
-        with_std[0] = estimate.std is not None
-
+    record = FrameRecorder(config.sim.body)
+    estimates = _EstimateRecorder(streamer, LABEL_FIELDS[str(document["spec"].get("label", "hip"))])
     streamer.reset()
-    start = clock()
-    result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=on_sample)
-    loop_seconds = clock() - start - spent["record"]
-    frame = estimates_frame(rows, targets, with_std[0])
+    start = time.perf_counter()
+    result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=estimates)
+    loop_seconds = time.perf_counter() - start - record.seconds
+    frame = estimates_frame(estimates.rows, streamer.targets, estimates.with_std)
     out = outputs.start(out, WALK, "--out" if spec.out is not None else "the walk folder")
     with new_file(out / "estimates.parquet") as temporary:
         frame.to_parquet(temporary, index=False)
@@ -224,16 +218,16 @@ def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
     return InLoopWalk(
         folder=out,
         estimates=frame,
-        frames=frames,
+        frames=record.frames,
         terrain=terrain,
         walk=result,
         estimator=str(document["estimator"]["name"]),
         seed=config.seed,
-        targets=targets,
+        targets=streamer.targets,
         units=streamer.units,
         mode=streamer.mode,
         config_source=source,
         loop_seconds=loop_seconds,
-        estimator_seconds=spent["estimator"],
+        estimator_seconds=estimates.seconds,
         samples=len(frame),
     )

@@ -27,8 +27,8 @@ WINDOWS = 11_000
 
 
 def export(path: Path) -> None:
-    from benchmarks.harness.data import load_splits
-    from simulation.dataset import generate, make_config
+    from walkbench.harness.data import load_splits
+    from walkbench.simulation.dataset import generate, make_config
 
     splits = load_splits(generate(make_config("paper"), jobs=2), window=30)
     pool = splits.train.evenly_spaced(WINDOWS)
@@ -39,9 +39,9 @@ def export(path: Path) -> None:
 
 def epoch_seconds(x: torch.Tensor, y: torch.Tensor, device: torch.device, precision: str, epochs: int) -> list[float]:
     """Seconds of each of ``epochs`` epochs after a warm-up one."""
-    from estimators._torch import RecurrentNet, _loss
-    from estimators.precision import training_precision
-    from estimators.protocol import TrainingProtocol, Updater
+    from walkbench.estimators._torch import RecurrentNet, _loss
+    from walkbench.estimators.precision import training_precision
+    from walkbench.estimators.protocol import TrainingProtocol, Updater
 
     torch.manual_seed(0)
     module = RecurrentNet("lstm", x.shape[2], 128, y.shape[2], 0.2).to(device)

@@ -40,12 +40,12 @@ def bare_epoch(module, windows: torch.Tensor, labels: torch.Tensor, batches: int
 
 
 def main(argv=None) -> int:
-    from benchmarks.harness.data import load_splits
-    from estimators._torch import RecurrentNet, fit_module
-    from estimators.lstm import LSTM
-    from estimators.precision import resolve_precision
-    from estimators.protocol import TrainingProtocol
-    from simulation.dataset import generate, make_config
+    from walkbench.estimators._torch import RecurrentNet, fit_module
+    from walkbench.estimators.lstm import LSTM
+    from walkbench.estimators.precision import resolve_precision
+    from walkbench.estimators.protocol import TrainingProtocol
+    from walkbench.harness.data import load_splits
+    from walkbench.simulation.dataset import generate, make_config
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", help="dataset folder (default: the paper dataset, made or reused)")

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.harness import online_measure
-from benchmarks.harness.data import load_dataset
-from benchmarks.harness.estimator_params import resolve_estimator
-from benchmarks.harness.run_folder import load_model, read_document
-from benchmarks.harness.runner import TEST_WINDOWS, _test_metrics
+from walkbench.harness import online_measure
+from walkbench.harness.data import load_dataset
+from walkbench.harness.estimator_params import resolve_estimator
+from walkbench.harness.run_folder import load_model, read_document
+from walkbench.harness.runner import TEST_WINDOWS, _test_metrics
 
 
 def cpu_model() -> str:

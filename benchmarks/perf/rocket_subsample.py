@@ -19,12 +19,12 @@ import numpy as np
 
 
 def main(argv=None) -> int:
-    from benchmarks.harness.data import load_splits
-    from benchmarks.harness.runner import TEST_WINDOWS
-    from estimators.base import fit_estimator
-    from estimators.rocket import Rocket
-    from simulation.dataset import generate, make_config
-    from simulation.vocabulary import TARGETS
+    from walkbench.estimators.base import fit_estimator
+    from walkbench.estimators.rocket import Rocket
+    from walkbench.harness.data import load_splits
+    from walkbench.harness.runner import TEST_WINDOWS
+    from walkbench.simulation.dataset import generate, make_config
+    from walkbench.simulation.vocabulary import TARGETS
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", help="dataset folder (default: the paper dataset, made or reused)")

@@ -17,7 +17,7 @@
 - ``--paper``: time to generate the paper dataset with ``--jobs 2`` (target <= 10 min); it lands in
   the cache, where ``bench run`` will find it.
 
-All walks go through ``simulation.dataset.generate``, the same code as ``bench data generate``.
+All walks go through ``walkbench.simulation.dataset.generate``, the same code as ``bench data generate``.
 """
 
 from __future__ import annotations
@@ -34,12 +34,12 @@ from typing import Any
 
 import numpy as np
 
-from simulation import jsonio
-from simulation.biped import ACTUATED
+from walkbench.simulation import jsonio
+from walkbench.simulation.biped import ACTUATED
 
 
 def _walks(profile_kwargs: dict, jobs: int, out: Path):
-    from simulation.dataset import generate, load_manifest, make_config
+    from walkbench.simulation.dataset import generate, load_manifest, make_config
 
     config = make_config("paper", **profile_kwargs)
     start = time.perf_counter()
@@ -66,9 +66,9 @@ def robustness(label: str, n: int, jobs: int, tmp: Path, **terrain) -> dict:
 
 
 def real_time_factor(repeats: int = 5, seconds: float = 60.0) -> dict:
-    from simulation.config import SimConfig
-    from simulation.episode import simulate
-    from simulation.terrain import Terrain
+    from walkbench.simulation.config import SimConfig
+    from walkbench.simulation.episode import simulate
+    from walkbench.simulation.terrain import Terrain
 
     config = SimConfig()
     simulate(config, Terrain.flat(), 1.0)  # compile / load the kernels first
@@ -116,7 +116,7 @@ class _Recorder:
 
 def _start(config, terrain):
     """A biped in the pose ``simulate`` starts a walk from, and the pieces it builds."""
-    from simulation import episode
+    from walkbench.simulation import episode
 
     body = config.body
     biped = episode.Biped(body)
@@ -194,9 +194,9 @@ def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
     a repeat (the pair ran close together) and over the minima. Both the wall clock and the thread's
     CPU time are given: the target is on the wall clock, on a quiet machine.
     """
-    from simulation import episode
-    from simulation.config import SimConfig
-    from simulation.terrain import Terrain
+    from walkbench.simulation import episode
+    from walkbench.simulation.config import SimConfig
+    from walkbench.simulation.terrain import Terrain
 
     config = SimConfig()
     terrain = Terrain.generate(config.terrain, 3 * seconds + 20, np.random.default_rng([7, 0]))
@@ -274,7 +274,7 @@ def parallel_speedup(tmp: Path, n: int = 16, seconds: float = 60.0) -> dict:
 
 
 def paper_generation(jobs: int = 2) -> dict:
-    from simulation.dataset import generate, load_manifest, make_config
+    from walkbench.simulation.dataset import generate, load_manifest, make_config
 
     config = make_config("paper")
     start = time.perf_counter()

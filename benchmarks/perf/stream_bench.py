@@ -7,7 +7,7 @@ Without run folders it fits every built-in estimator on the quick profile's data
 reused) with its ``quick_params`` at window 30; with them it loads each run's model and streams
 its dataset's first test walk. For each estimator and each mode (``exact`` and its
 ``stream_modes``): the p50 and p99 of ``--samples`` timed updates after ``--warmup`` untimed ones
-(``estimators.stream.latency_us``; torch and the BLAS held to one thread), and for ``exact`` the
+(``walkbench.estimators.stream.latency_us``; torch and the BLAS held to one thread), and for ``exact`` the
 largest difference to ``predict`` over the first ``--check`` windows of the walk, one window at a
 time (``1 window``: should be 0) and all of them batched (``batched``: float rounding); and each
 mode's error sigma per target (slope/compliance, normalised) over the whole walk from its
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from estimators.base import BaseEstimator
+from walkbench.estimators.base import BaseEstimator
 
 
 def cpu_model() -> str:
@@ -44,10 +44,10 @@ def first_walk(test) -> tuple[np.ndarray, np.ndarray]:
 
 def quick_models(window: int) -> list[tuple[str, BaseEstimator, tuple[np.ndarray, np.ndarray]]]:
     """Every built-in estimator fitted with its quick_params on the quick dataset, and its first test walk."""
-    from benchmarks.harness.data import load_splits
-    from estimators import registry
-    from estimators.base import fit_estimator
-    from simulation.dataset import generate, make_config
+    from walkbench.estimators import registry
+    from walkbench.estimators.base import fit_estimator
+    from walkbench.harness.data import load_splits
+    from walkbench.simulation.dataset import generate, make_config
 
     folder = generate(make_config("quick"), jobs=1)
     splits = load_splits(folder, window=window)
@@ -63,9 +63,9 @@ def quick_models(window: int) -> list[tuple[str, BaseEstimator, tuple[np.ndarray
 
 def run_models(folders: list[str]) -> list[tuple[str, BaseEstimator, tuple[np.ndarray, np.ndarray]]]:
     """Each run folder's saved model and its dataset's first test walk."""
-    from benchmarks.harness.data import load_splits
-    from benchmarks.harness.run_folder import load_model, read_document
-    from estimators import registry
+    from walkbench.estimators import registry
+    from walkbench.harness.data import load_splits
+    from walkbench.harness.run_folder import load_model, read_document
 
     models = []
     for folder in map(Path, folders):
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     import torch
     from threadpoolctl import threadpool_limits
 
-    from estimators.stream import latency_us
+    from walkbench.estimators.stream import latency_us
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="*", help="run folders (default: quick models of every built-in)")

@@ -4,7 +4,7 @@
 cell: the validation losses of its trials and, per target, the selected trial's test errors with the
 trials' spread. Ranking, tables, the thesis comparison and the figures all read these rows, so the
 shape of a row is declared here once. ``cell_documents`` reads what the rows do not hold (each
-finished cell's ``metrics.json`` and test predictions), through ``benchmarks.harness.suite_files``.
+finished cell's ``metrics.json`` and test predictions), through ``walkbench.harness.suite_files``.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.harness import metrics, suite_files
-from simulation.vocabulary import TARGETS
+from walkbench.harness import metrics, suite_files
+from walkbench.simulation.vocabulary import TARGETS
 
 NAN = float("nan")
 

@@ -1,12 +1,12 @@
 """How far to trust each estimator's predictive σ: the calibration table and its findings.
 
-Reads the selected trial's ``nll``, ``z_std`` and ``coverage_<p>`` (``benchmarks.harness.metrics``)
+Reads the selected trial's ``nll``, ``z_std`` and ``coverage_<p>`` (``walkbench.harness.metrics``)
 from the ranked rows at the ranking window; computes nothing but comparisons with the nominal levels.
 """
 
 from __future__ import annotations
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from .aggregate import CellRow
 from .fig_labels import ranked_entries

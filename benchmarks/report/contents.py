@@ -9,9 +9,9 @@ from typing import Any
 
 import pandas as pd
 
-from benchmarks.harness import metrics
-from benchmarks.harness import online as online_metrics
-from benchmarks.harness.timing import Conditions
+from walkbench.harness import metrics
+from walkbench.harness import online as online_metrics
+from walkbench.harness.timing import Conditions
 
 from . import calibration, ranking, render, robustness, tables, thesis
 from .aggregate import CellDocument, CellRow
@@ -104,109 +104,134 @@ def _robustness_sections(shifted: robustness.Matrix | None) -> list[render.Secti
 
 
 def _sections(rows: list[CellRow], docs: dict[str, CellDocument], smoke_test: bool) -> list[render.Section]:
-    """The table sections in the report's order: the ranking, σ against window, the cells, then the
-    thesis's Table 5.1 and (not for a smoke test) its published figures."""
-    out = []
+    """The table sections in the report's order: the ranking, the online modes, the σ calibration, σ
+    against window, the cells, then the thesis's Table 5.1 and (not for a smoke test) the seen and
+    unseen labels and its published figures. A section without rows is left out."""
+    sections = [
+        _ranking_section(rows, docs),
+        _online_section(rows, docs),
+        _calibration_section(rows),
+        _window_section(rows),
+        _cells_section(rows, docs),
+        _table_5_1_section(rows, smoke_test),
+    ]
+    if not smoke_test:
+        sections += [_observability_section(rows), _published_section(rows)]
+    return [section for section in sections if section is not None]
+
+
+def _ranking_section(rows: list[CellRow], docs: dict[str, CellDocument]) -> render.Section | None:
     ranked = tables.ranking_table(rows, docs)
-    if ranked:
-        out.append(
-            render.Section(
-                ranked[0],
-                ranked[1],
-                "Sorted by the mean over targets of the selected trial's test σ "
-                "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
-                "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
-                f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
-                "median time to estimate one window at a time, as a walking agent would, on one thread. Update "
-                "p50: the median time of one streaming update on one thread in the estimator's first online mode, "
-                f"against the 33 ms a sample takes at 30 Hz. {_timed_under(docs)}"
-                "Delay median: over the boundaries of every test walk, the time from "
-                "the hip crossing a boundary until the online estimate stays within "
-                f"{online_metrics.DETECTION_TOLERANCE:.0%} of the label's jump of the new label for "
-                f"{online_metrics.DETECTION_HOLD_S} s (one that never does counts until the next boundary, "
-                "'unsettled'); n/a: a run made without online metrics.",
-            )
-        )
-    modes = tables.online_modes_table(rows, docs)
-    if modes:
-        out.append(
-            render.Section(
-                modes[0],
-                modes[1],
-                "Each estimator's selected model streamed over every sample of every test walk in each mode it "
-                "runs online in (exact: a window of the last samples handed to predict; stateful: the hidden "
-                "state or the filters carried from sample to sample). Update: one sample in, one estimate out, "
-                "on one thread after a warm-up. σ: the error σ of those estimates (normalised), over every test "
-                "sample that has one (exact has none before a walk's first window fills), so it differs a little "
-                "from the ranking's σ over the evenly spaced test windows. Delays as in the ranking. Cover 95 %: the "
-                "share of those estimates whose truth lies within 1.96 σ of the predictive σ the mode gives "
-                "(–: none, or a run made before runs measured it).",
-            )
-        )
-    calibrated = calibration.calibration_table(rows)
-    if calibrated:
-        low, high = calibration.COVERAGE_95_BAND
-        out.append(
-            render.Section(
-                calibrated[0],
-                calibrated[1],
-                "How far to trust each estimator's predictive σ (the selected trial's, calibrated on validation "
-                "walks, never on test ones): the share of test windows whose truth lies in μ ± σ (nominal 68 %) "
-                f"and in μ ± 1.96 σ (nominal 95 %; the goal is {low:.2f}–{high:.2f}); the Gaussian negative "
-                "log-likelihood a window (nats, normalised units; lower is better); the standard deviation of "
-                "error / σ (1 for a calibrated σ; above 1, too narrow).",
-            )
-        )
-    by_window = tables.window_table(rows)
-    if by_window:
-        out.append(
-            render.Section(
-                "σ against window, per estimator",
-                by_window,
-                "The selected trial's test σ (normalised) at each window it was run at.",
-            )
-        )
-    n_test = next(iter(docs.values())).metrics["n_test"] if docs else 0
-    out.append(
-        render.Section(
-            "Cells",
-            tables.cells_table(rows),
-            "Validation loss: lowest over trials, and the mean over trials with a "
-            "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
-            f"{n_test} test windows, normalised by the training labels' σ, and σ in physical units.",
-        )
+    if not ranked:
+        return None
+    return render.Section(
+        ranked[0],
+        ranked[1],
+        "Sorted by the mean over targets of the selected trial's test σ "
+        "(normalised; the selected trial has the lowest validation loss). Beside it, the mean of "
+        "the trials' σ with a 95 % bootstrap interval (a single trial has none). σ far / "
+        f"near: more / less than {metrics.NEAR_BOUNDARY_M} m from a segment boundary. Predict: "
+        "median time to estimate one window at a time, as a walking agent would, on one thread. Update "
+        "p50: the median time of one streaming update on one thread in the estimator's first online mode, "
+        f"against the 33 ms a sample takes at 30 Hz. {_timed_under(docs)}"
+        "Delay median: over the boundaries of every test walk, the time from "
+        "the hip crossing a boundary until the online estimate stays within "
+        f"{online_metrics.DETECTION_TOLERANCE:.0%} of the label's jump of the new label for "
+        f"{online_metrics.DETECTION_HOLD_S} s (one that never does counts until the next boundary, "
+        "'unsettled'); n/a: a run made without online metrics.",
     )
+
+
+def _online_section(rows: list[CellRow], docs: dict[str, CellDocument]) -> render.Section | None:
+    modes = tables.online_modes_table(rows, docs)
+    if not modes:
+        return None
+    return render.Section(
+        modes[0],
+        modes[1],
+        "Each estimator's selected model streamed over every sample of every test walk in each mode it "
+        "runs online in (exact: a window of the last samples handed to predict; stateful: the hidden "
+        "state or the filters carried from sample to sample). Update: one sample in, one estimate out, "
+        "on one thread after a warm-up. σ: the error σ of those estimates (normalised), over every test "
+        "sample that has one (exact has none before a walk's first window fills), so it differs a little "
+        "from the ranking's σ over the evenly spaced test windows. Delays as in the ranking. Cover 95 %: the "
+        "share of those estimates whose truth lies within 1.96 σ of the predictive σ the mode gives "
+        "(–: none, or a run made before runs measured it).",
+    )
+
+
+def _calibration_section(rows: list[CellRow]) -> render.Section | None:
+    calibrated = calibration.calibration_table(rows)
+    if not calibrated:
+        return None
+    low, high = calibration.COVERAGE_95_BAND
+    return render.Section(
+        calibrated[0],
+        calibrated[1],
+        "How far to trust each estimator's predictive σ (the selected trial's, calibrated on validation "
+        "walks, never on test ones): the share of test windows whose truth lies in μ ± σ (nominal 68 %) "
+        f"and in μ ± 1.96 σ (nominal 95 %; the goal is {low:.2f}–{high:.2f}); the Gaussian negative "
+        "log-likelihood a window (nats, normalised units; lower is better); the standard deviation of "
+        "error / σ (1 for a calibrated σ; above 1, too narrow).",
+    )
+
+
+def _window_section(rows: list[CellRow]) -> render.Section | None:
+    by_window = tables.window_table(rows)
+    if not by_window:
+        return None
+    return render.Section(
+        "σ against window, per estimator",
+        by_window,
+        "The selected trial's test σ (normalised) at each window it was run at.",
+    )
+
+
+def _cells_section(rows: list[CellRow], docs: dict[str, CellDocument]) -> render.Section:
+    n_test = next(iter(docs.values())).metrics["n_test"] if docs else 0
+    return render.Section(
+        "Cells",
+        tables.cells_table(rows),
+        "Validation loss: lowest over trials, and the mean over trials with a "
+        "95 % bootstrap interval. Test errors (μ, σ) are the selected trial's (lowest validation loss) on "
+        f"{n_test} test windows, normalised by the training labels' σ, and σ in physical units.",
+    )
+
+
+def _table_5_1_section(rows: list[CellRow], smoke_test: bool) -> render.Section | None:
     table_5_1 = thesis.table_5_1(rows, with_thesis=not smoke_test)
-    if table_5_1:
-        out.append(
-            render.Section(
-                "Table 5.1 on our data: validation losses per trial, shared against separate",
-                table_5_1,
-                "" if smoke_test else "The last column is the thesis's own Table 5.1.",
-            )
-        )
-    observed = None if smoke_test else thesis.observability_table(rows)
-    if observed:
-        out.append(
-            render.Section(
-                "Seen and unseen labels",
-                observed,
-                "The selected trial's test σ (normalised) over the windows whose label could be sensed at "
-                "their last sample (a sole vertex touches, or has touched since the hip entered it, the segment "
-                "under the hip) and over those whose could not, and the share of the latter.",
-            )
-        )
-    published = None if smoke_test else thesis.comparison_table(rows)
-    if published:
-        out.append(
-            render.Section(
-                "Beside the thesis's published figures",
-                published,
-                "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
-                f"(normalised units). The thesis's mean-label validation loss was {thesis.MEAN_BASELINE_VAL_LOSS}.",
-            )
-        )
-    return out
+    if not table_5_1:
+        return None
+    return render.Section(
+        "Table 5.1 on our data: validation losses per trial, shared against separate",
+        table_5_1,
+        "" if smoke_test else "The last column is the thesis's own Table 5.1.",
+    )
+
+
+def _observability_section(rows: list[CellRow]) -> render.Section | None:
+    observed = thesis.observability_table(rows)
+    if not observed:
+        return None
+    return render.Section(
+        "Seen and unseen labels",
+        observed,
+        "The selected trial's test σ (normalised) over the windows whose label could be sensed at "
+        "their last sample (a sole vertex touches, or has touched since the hip entered it, the segment "
+        "under the hip) and over those whose could not, and the share of the latter.",
+    )
+
+
+def _published_section(rows: list[CellRow]) -> render.Section | None:
+    published = thesis.comparison_table(rows)
+    if not published:
+        return None
+    return render.Section(
+        "Beside the thesis's published figures",
+        published,
+        "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
+        f"(normalised units). The thesis's mean-label validation loss was {thesis.MEAN_BASELINE_VAL_LOSS}.",
+    )
 
 
 def _stamp(suite_doc: dict[str, Any]) -> str:
@@ -224,7 +249,7 @@ def _stamp(suite_doc: dict[str, Any]) -> str:
 
 def _suite_argument(suite_doc: dict[str, Any]) -> str:
     """What ``bench suite`` takes to run this suite again: a shipped suite's name, else its file."""
-    from benchmarks.harness.suite import known_suites
+    from walkbench.harness.suite import known_suites
 
     name, file = str(suite_doc["suite"]), suite_doc.get("file")
     if not isinstance(file, str) or not file:
@@ -268,7 +293,7 @@ def _cost(results: pd.DataFrame, suite_doc: dict[str, Any]) -> str:
 
 def _version_note(suite_doc: dict[str, Any]) -> str:
     """A note when the code reading the results is not the code that made them ("" when it is)."""
-    from benchmarks.harness.versions import code_version
+    from walkbench.harness.versions import code_version
 
     current = code_version()
     if current == suite_doc["code_version"]:

@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import fig_scales, fig_sweep
 from .aggregate import CellRow

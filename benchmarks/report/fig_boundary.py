@@ -8,7 +8,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import fig_scales
 from .aggregate import BoundarySeries

@@ -10,7 +10,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import fig_scales
 from .aggregate import CellDocument, CellRow

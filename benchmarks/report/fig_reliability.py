@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from benchmarks.harness.metrics import COVERAGE_LEVELS, nominal
-from simulation.vocabulary import TARGETS
+from walkbench.harness.metrics import COVERAGE_LEVELS, nominal
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import fig_scales
 from .aggregate import CellRow

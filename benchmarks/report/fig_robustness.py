@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.colors import TwoSlopeNorm
 from matplotlib.figure import Figure
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import fig_scales
 from .robustness import Matrix

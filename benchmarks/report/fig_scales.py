@@ -12,8 +12,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from simulation.figure_text import literal
-from simulation.replace import new_file
+from walkbench.simulation.figure_text import literal
+from walkbench.simulation.replace import new_file
 
 #: The share of the pooled errors a histogram's x range holds: the central 99 % (0.5 % to 99.5 %).
 CENTRAL_SHARE = 0.99
@@ -78,7 +78,7 @@ def integer_ticks(ax: Axes) -> None:
 
 def save(fig: Figure, path: Path, dpi: int = 100) -> Path:
     """Lay the figure out (unless it has its own layout engine) and write it as a PNG, its folder made
-    (whole or not at all, and never through a link: ``simulation.replace.new_file``)."""
+    (whole or not at all, and never through a link: ``walkbench.simulation.replace.new_file``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     literal(fig)  # names with a "$" are drawn as written, not parsed as TeX
     if fig.get_layout_engine() is None:

@@ -11,7 +11,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import fig_scales
 from .aggregate import CellRow
@@ -57,6 +57,39 @@ def sweep_figure(
     return fig_scales.save(sweep_panels(lines, colours, reference, reference_label), path)
 
 
+def _panel(fig: Figure, cell: Any, top: float, highest: float) -> tuple[Any, Any]:
+    """A target's axes in the grid ``cell``: one, or (when a line rises above ``top``) an upper band
+    on a coarser scale over a lower one, with break marks; returns (upper, lower), the same axes for one."""
+    if highest <= top:
+        lower = fig.add_subplot(cell)
+    else:
+        bands = cell.subgridspec(2, 1, height_ratios=[1, LOWER_BAND], hspace=0.06)
+        lower = fig.add_subplot(bands[1])
+        upper = fig.add_subplot(bands[0], sharex=lower)
+        upper.set_ylim(top, highest * 1.08)
+        _break_marks(upper, lower)
+    lower.set_ylim(0.0, top)
+    return (upper if highest > top else lower), lower
+
+
+def _line(axes: list[Any], by_window: dict[int, CellRow], target: str, colour: str | None, label: str) -> Any:
+    """One entry's σ against window on each of ``axes``, with its 95 % interval; returns the legend handle."""
+    steps = sorted(by_window)
+    values = [interval(by_window[w], target) for w in steps]
+    for ax in axes:
+        drawn = ax.errorbar(
+            steps,
+            [v[0] for v in values],
+            yerr=[[v[1] for v in values], [v[2] for v in values]],
+            marker="o",
+            ms=4,
+            capsize=3,
+            color=colour,
+            label=label,
+        )
+    return drawn
+
+
 def sweep_panels(
     lines: list[tuple[str, dict[int, CellRow]]],
     colours: dict[str, str],
@@ -76,34 +109,14 @@ def sweep_panels(
         maxima = [max(row.errors[target].std for row in by_window.values()) for _, by_window in lines]
         top = fig_scales.limited_top(maxima + ([max(published.values())] if published else []))
         highest = max(maxima + list(published.values()))
-        if highest > top:
-            bands = grid[0, column].subgridspec(2, 1, height_ratios=[1, LOWER_BAND], hspace=0.06)
-            lower = fig.add_subplot(bands[1])
-            upper = fig.add_subplot(bands[0], sharex=lower)
-            upper.set_ylim(top, highest * 1.08)
-            _break_marks(upper, lower)
-            banded = True
-            axes = [upper, lower]
-        else:
-            lower = fig.add_subplot(grid[0, column])
-            upper, axes = lower, [lower]
-        lower.set_ylim(0.0, top)
+        upper, lower = _panel(fig, grid[0, column], top, highest)
+        banded |= upper is not lower
+        axes = [upper, lower] if upper is not lower else [lower]
         for (label, by_window), highest_here in zip(lines, maxima):
-            steps = sorted(by_window)
-            values = [interval(by_window[w], target) for w in steps]
             # The upper band holds only the lines that reach it: a marker just below its edge would show.
-            for ax in axes if highest_here > top else [lower]:
-                drawn = ax.errorbar(
-                    steps,
-                    [v[0] for v in values],
-                    yerr=[[v[1] for v in values], [v[2] for v in values]],
-                    marker="o",
-                    ms=4,
-                    capsize=3,
-                    color=colours.get(label),
-                    label=label,
-                )
-            handles.setdefault(label, drawn)
+            handles.setdefault(
+                label, _line(axes if highest_here > top else [lower], by_window, target, colours.get(label), label)
+            )
         if published:
             steps = sorted(published)
             for ax in axes if max(published.values()) > top else [lower]:

@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from benchmarks.harness import metrics
-from simulation.vocabulary import FEATURE_GROUPS, TARGETS
+from walkbench.harness import metrics
+from walkbench.simulation.vocabulary import FEATURE_GROUPS, TARGETS
 
 from . import (
     calibration,
@@ -133,44 +133,59 @@ def suite_figures(
         which = "one panel per cell"
     colours = fig_labels.entry_colours([label for label, _ in panels])
     out: list[tuple[Path, str]] = []
-
     if window is not None:
-        title = f"Test σ per target per estimator, best first (window {window})"
-        out.append(
-            (
-                fig_bars.bars_figure(folder / "sigma_per_estimator.png", [t for t, _ in panels], entries, title),
-                f"Test σ (normalised) per target per estimator at window {window}, best first; bars: 95 % "
-                "interval over trials.",
-            )
-        )
+        out.append(_bars(folder, panels, entries, window))
     out += _histograms(folder, panels, docs, which)
     if window is not None:
         out += _reliability(folder, panels, window)
     out += _sweep(folder, ok, colours, with_thesis, ranked=window is not None)
+    out += _ablation(folder, ok)
+    out += _boundaries(folder, boundary, since, colours)
+    out += _validation(folder, panels, docs, which)
+    return out
 
+
+def _bars(folder: Path, panels: list[tuple[str, CellRow]], entries: list[CellRow], window: int) -> tuple[Path, str]:
+    """The headline: test σ per target per ranked estimator."""
+    title = f"Test σ per target per estimator, best first (window {window})"
+    return (
+        fig_bars.bars_figure(folder / "sigma_per_estimator.png", [t for t, _ in panels], entries, title),
+        f"Test σ (normalised) per target per estimator at window {window}, best first; bars: 95 % "
+        "interval over trials.",
+    )
+
+
+def _ablation(folder: Path, ok: list[CellRow]) -> list[tuple[Path, str]]:
+    """The thesis network's σ per feature group, where the suite ran more than one group."""
     ablation = {r.features: r for r in thesis.ablation(ok, "features")}
-    if len(ablation) > 1:
-        groups = [g for g in FEATURE_GROUPS if g in ablation]
-        network = fig_labels.estimator_name(thesis.NETWORK)
-        out.append(
-            (
-                fig_bars.bars_figure(
-                    folder / "feature_ablation.png",
-                    [f"{g} features" for g in groups],
-                    [ablation[g] for g in groups],
-                    f"Feature ablation ({network}, window {thesis.SPEC.window})",
-                ),
-                "Which sensors carry which target: test σ (normalised) per feature group; bars: 95 % interval "
-                "over trials.",
-            )
+    if len(ablation) <= 1:
+        return []
+    groups = [g for g in FEATURE_GROUPS if g in ablation]
+    network = fig_labels.estimator_name(thesis.NETWORK)
+    path = fig_bars.bars_figure(
+        folder / "feature_ablation.png",
+        [f"{g} features" for g in groups],
+        [ablation[g] for g in groups],
+        f"Feature ablation ({network}, window {thesis.SPEC.window})",
+    )
+    return [
+        (
+            path,
+            "Which sensors carry which target: test σ (normalised) per feature group; bars: 95 % interval over trials.",
         )
+    ]
 
-    out.append(
+
+def _boundaries(
+    folder: Path, boundary: BoundarySeries, since: BoundarySeries | None, colours: dict
+) -> list[tuple[Path, str]]:
+    """Where the error lives: σ against the distance to a boundary, and (online) the time since one."""
+    out = [
         (
             fig_boundary.boundary_figure(folder / "error_vs_boundary.png", boundary, colours),
             "Test error σ against the hip's signed distance to the nearest segment boundary (0.25 m bins).",
         )
-    )
+    ]
     if since and any(since.values()):
         out.append(
             (
@@ -179,7 +194,6 @@ def suite_figures(
                 f"every sample of the test walks, in each estimator's first online mode; window {thesis.SPEC.window}).",
             )
         )
-    out += _validation(folder, panels, docs, which)
     return out
 
 

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness.records import OnlineMode, OnlineResult
-from simulation.vocabulary import TARGETS
+from walkbench.harness.records import OnlineMode, OnlineResult
+from walkbench.simulation.vocabulary import TARGETS
 
 from ..harness.online import BUDGET_US  # one sample's time at 30 Hz, for runs that did not record theirs
 from .aggregate import BoundarySeries, CellDocument, CellRow

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.harness.spec import RunSpec
-from simulation.vocabulary import TARGETS
+from walkbench.harness.spec import RunSpec
+from walkbench.simulation.vocabulary import TARGETS
 
 from .aggregate import CellRow
 

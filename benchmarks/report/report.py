@@ -15,13 +15,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-from benchmarks.harness import suite_files
-from benchmarks.harness.shift_runner import SHIFTS_TABLE
-from benchmarks.harness.suite_files import RESULTS
-from simulation import outputs
-from simulation.errors import ConfigError
-from simulation.replace import new_file
-from simulation.vocabulary import PROFILES
+from walkbench.harness import suite_files
+from walkbench.harness.shift_runner import SHIFTS_TABLE
+from walkbench.harness.suite_files import RESULTS
+from walkbench.simulation import outputs
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.replace import new_file
+from walkbench.simulation.vocabulary import PROFILES
 
 from . import aggregate, contents, fig_labels, figures, online, render, robustness
 
@@ -31,8 +31,8 @@ QUICK_BANNER = contents.QUICK_BANNER
 def find_suite_folder(suite: str, profile: str | None = None) -> Path:
     """The folder ``bench report SUITE`` reads: ``suite`` itself when it is a folder, else the suite's
     folder in the cache for ``profile``, or for the one profile it has been run on when none is given."""
-    from benchmarks.harness.suite import load
-    from simulation import cache
+    from walkbench.harness.suite import load
+    from walkbench.simulation import cache
 
     if Path(suite).is_dir():
         return Path(suite)

@@ -1,6 +1,6 @@
 """The robustness matrix: each estimator's test σ under each shift relative to its in-distribution σ.
 
-Reads a suite folder's ``shifts.parquet`` (``benchmarks.harness.shift_runner``) and, for the
+Reads a suite folder's ``shifts.parquet`` (``walkbench.harness.shift_runner``) and, for the
 intervals, the per-window predictions of each cell's in-distribution test and shifted tests. A
 ratio's 95 % interval is a percentile bootstrap over whole test walks: the same walks drawn for both
 sides of a sensor shift (the same windows, changed sensors), each side's own for a terrain shift
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from benchmarks.harness.shift_runner import SHIFTS_TABLE, shifted_predictions
-from simulation.vocabulary import TARGETS
+from walkbench.harness.shift_runner import SHIFTS_TABLE, shifted_predictions
+from walkbench.simulation.vocabulary import TARGETS
 
 from .aggregate import CellDocument, CellRow
 from .tables import DASH, Table

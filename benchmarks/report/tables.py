@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import online, ranking
 from .aggregate import CellDocument, CellRow

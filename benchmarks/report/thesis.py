@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from benchmarks.harness.spec import RunSpec
-from simulation.vocabulary import TARGETS
+from walkbench.harness.spec import RunSpec
+from walkbench.simulation.vocabulary import TARGETS
 
 from . import ranking
 from .aggregate import CellRow, finished

@@ -1,6 +1,6 @@
 """``bench walk``'s pictures: the walker with its estimate, as in the thesis's Fig. 1.2, as a GIF.
 
-Top: the walker on the ground (``simulation.show``'s drawing: right leg red, left leg blue, each
+Top: the walker on the ground (``walkbench.simulation.show``'s drawing: right leg red, left leg blue, each
 sole vertex's contact force a light blue line), with each foot's summed contact force as a green
 arrow from its centre of pressure, to the scale of the arrow in the corner. Below: each target's estimate (blue,
 with its sigma band where the estimator has one) against the truth (red) over the walk, a cursor
@@ -18,16 +18,16 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from simulation import outputs
-from simulation.errors import ConfigError
-from simulation.figure_text import literal
-from simulation.replace import new_file
-from simulation.show import _draw_walker
+from walkbench.simulation import outputs
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.figure_text import literal
+from walkbench.simulation.replace import new_file
+from walkbench.simulation.show import _draw_walker
 
 #: Summed foot force arrows: metres of arrow a newton, and the force of the scale bar.
 ARROW_M_PER_N = 0.2 / 500.0
 SCALE_BAR_N = 500.0
-#: Each sole vertex's force line (``simulation.show``'s scale): metres a newton.
+#: Each sole vertex's force line (``walkbench.simulation.show``'s scale): metres a newton.
 VERTEX_M_PER_N = 0.0015
 #: Frames a second of the GIF and its resolution.
 FPS = 10

@@ -2,9 +2,9 @@
 
 from PIL import Image
 
-from benchmarks.harness.metrics import COVERAGE_LEVELS, nominal
-from benchmarks.report import calibration, fig_reliability
-from benchmarks.report.aggregate import CellRow, TargetErrors
+from walkbench.harness.metrics import COVERAGE_LEVELS, nominal
+from walkbench.report import calibration, fig_reliability
+from walkbench.report.aggregate import CellRow, TargetErrors
 
 
 def _sigma(coverage_95, coverage_68=0.70, nll=0.1):

@@ -5,15 +5,10 @@ import sys
 
 import pytest
 
-from benchmarks.cli import main
-from simulation import outputs
-from simulation.errors import ConfigError
-
-
-def _run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.helpers import bench as _run
+from tests.helpers import one_line
+from walkbench.simulation import outputs
+from walkbench.simulation.errors import ConfigError
 
 
 def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
@@ -70,7 +65,7 @@ def test_bad_generate_input_is_one_line_and_exit_2(capsys, argv, needle):
     code, out, err = _run(capsys, "data", "generate", "--out", "/nonexistent/never-written", *argv)
     assert code == 2
     assert needle in err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert one_line(err)
 
 
 def test_a_dead_dask_address_is_one_line_within_seconds(capsys, tmp_path):
@@ -93,13 +88,13 @@ def test_a_dead_dask_address_is_one_line_within_seconds(capsys, tmp_path):
         str(tmp_path / "d"),
     )
     assert code == 2 and "cannot reach the dask scheduler" in err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert one_line(err)
     # The old client waited 30 s and then printed a traceback; the connect timeout is 5 s.
     assert time.perf_counter() - start < 25 and not (tmp_path / "d").exists()
 
 
 def test_jobs_are_capped_by_the_episodes():
-    from simulation.dataset import make_config, validate_options
+    from walkbench.simulation.dataset import make_config, validate_options
 
     assert validate_options(make_config("quick", episodes=3), 64, "loky", None) == 3
 
@@ -117,7 +112,7 @@ def test_corrupt_cache_from_the_console_script(tmp_path):
     args = [
         sys.executable,
         "-m",
-        "benchmarks.cli",
+        "walkbench.cli",
         "data",
         "generate",
         "--profile",
@@ -151,12 +146,12 @@ def test_corrupt_cache_from_the_console_script(tmp_path):
 )
 def test_bad_show_input_is_one_line_and_exit_2(capsys, tiny_dataset, tmp_path, argv, needle):
     code, _, err = _run(capsys, "data", "show", str(tiny_dataset), "--out", str(tmp_path / "figs"), *argv)
-    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert code == 2 and needle in err and one_line(err)
     assert not (tmp_path / "figs").exists()
 
 
 def test_show_refuses_a_changed_dataset(capsys, tmp_path):
-    from simulation.dataset import generate, make_config
+    from walkbench.simulation.dataset import generate, make_config
 
     folder = generate(make_config("quick", episodes=3, seconds=1.0, seed=4), tmp_path / "d", jobs=1)
     path = folder / "test.parquet"
@@ -214,7 +209,7 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
         [
             sys.executable,
             "-m",
-            "benchmarks.cli",
+            "walkbench.cli",
             "data",
             "generate",
             "--profile",
@@ -292,7 +287,7 @@ def test_generate_with_stderr_in_a_file_prints_progress_lines(tmp_path):
             [
                 sys.executable,
                 "-m",
-                "benchmarks.cli",
+                "walkbench.cli",
                 "data",
                 "generate",
                 "--profile",
@@ -323,7 +318,7 @@ def test_show_never_draws_over_or_through_what_is_not_walkbench_s(tiny_dataset, 
     a link inside it: refused before anything is drawn, the user's files as they were."""
     import shutil
 
-    from simulation import show
+    from walkbench.simulation import show
 
     figures = tiny_dataset / "figures"
     shutil.rmtree(figures, ignore_errors=True)

@@ -7,18 +7,13 @@ import sys
 
 import pytest
 
-from benchmarks.cli import main
-
-
-def _run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.helpers import bench as _run
+from tests.helpers import one_line
 
 
 def _one_line_exit_2(code, out, err, needle):
     assert code == 2, err
-    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert needle in err and one_line(err), err
     assert out == ""
 
 
@@ -54,7 +49,7 @@ def test_a_path_the_terminal_cannot_print_is_escaped_not_a_traceback(tmp_path):
     folder.mkdir()
     env = {**os.environ, "PYTHONIOENCODING": "ascii"}
     done = subprocess.run(
-        [sys.executable, "-m", "benchmarks.cli", "eval", str(folder), "--data", str(folder)],
+        [sys.executable, "-m", "walkbench.cli", "eval", str(folder), "--data", str(folder)],
         capture_output=True,
         env=env,
         timeout=120,

@@ -8,15 +8,11 @@ import shutil
 import numpy as np
 import pytest
 
-from benchmarks.cli import main
-from estimators import registry
-from simulation.dataset import generate, make_config
-
-
-def _run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.helpers import bench as _run
+from tests.helpers import one_line
+from walkbench.cli import main
+from walkbench.estimators import registry
+from walkbench.simulation.dataset import generate, make_config
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +33,7 @@ def run_copy(trained, tmp_path):
 def _one_line_exit_2(code, err, needle):
     assert code == 2, err
     assert needle in err, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert one_line(err)
 
 
 def test_weights_are_plain_arrays_and_eval_of_the_same_data_works(capsys, trained, tiny_dataset):
@@ -246,7 +242,7 @@ def test_implausible_scaling_statistics_are_refused(capsys, run_copy, tiny_datas
 
 @pytest.mark.parametrize("kind", ["link", "folder"])
 def test_eval_never_writes_through_a_link_or_over_a_folder(capsys, run_copy, tiny_dataset, tmp_path, kind):
-    from simulation.dataset import load_manifest
+    from walkbench.simulation.dataset import load_manifest
 
     target = run_copy / f"eval-{load_manifest(tiny_dataset)['hash'][:12]}.json"
     for old in run_copy.glob("eval-*.json"):

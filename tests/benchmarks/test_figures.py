@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-from benchmarks.report import (
+from walkbench.report import (
     aggregate,
     fig_histograms,
     fig_labels,
@@ -19,8 +19,8 @@ from benchmarks.report import (
     ranking,
     render,
 )
-from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
-from simulation.vocabulary import TARGETS
+from walkbench.report.aggregate import CellDocument, CellRow, TargetErrors
+from walkbench.simulation.vocabulary import TARGETS
 
 
 def _row(cell, estimator, window=30, slope=0.2, compliance=0.2, width=128, trials=(0.1,), params="{}"):

@@ -4,10 +4,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.harness import metrics, runner
-from benchmarks.harness.data import load_dataset
-from benchmarks.harness.spec import RunSpec, suite_flags
-from simulation.errors import ConfigError
+from walkbench.harness import metrics, runner
+from walkbench.harness.data import load_dataset
+from walkbench.harness.spec import RunSpec, suite_flags
+from walkbench.simulation.errors import ConfigError
 
 FEATURES = [{"name": "f0", "group": "state", "unit": ""}, {"name": "f1", "group": "forces", "unit": "N"}]
 MANIFEST = {"features": FEATURES, "labels": [{"name": "slope"}, {"name": "compliance"}], "config": {}, "hash": "x"}
@@ -95,7 +95,7 @@ def test_observability_metrics_are_null_with_the_reason_on_an_older_dataset(tmp_
 def test_bench_run_label_stance_on_an_older_dataset_is_refused_before_any_training(
     capsys, monkeypatch, as_format_1, tmp_path
 ):
-    from benchmarks.cli import main
+    from walkbench.cli import main
 
     older = as_format_1(tmp_path / "older")
     assert "slope_stance" not in pd.read_parquet(older / "test.parquet").columns

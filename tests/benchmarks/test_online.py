@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.harness import online, online_measure
-from benchmarks.harness.records import OnlineResult, RunResult
-from estimators.base import BaseEstimator
-from estimators.stream import Estimate, InputShape
-from estimators.windows import WindowSet, as_array
+from walkbench.estimators.base import BaseEstimator
+from walkbench.estimators.stream import Estimate, InputShape
+from walkbench.estimators.windows import WindowSet, as_array
+from walkbench.harness import online, online_measure
+from walkbench.harness.records import OnlineResult, RunResult
 
 RATE = 10.0  # Hz: samples 0.1 s apart keep the expected delays exact
 
@@ -221,7 +221,7 @@ def test_measure_reports_every_listed_mode_and_the_delays_of_a_known_lag(monkeyp
 
 
 def test_a_streamer_that_raises_leaves_online_null_with_a_reason_and_the_run_goes_on():
-    from benchmarks.harness.runner import _online
+    from walkbench.harness.runner import _online
 
     result, notes = _online(_fitted(fail=True), _test_split(), "plugin estimator 'last-sample'", "hip")
     assert result is None

@@ -8,21 +8,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import load_streamer
-from benchmarks.cli import main
-from simulation.errors import ConfigError
-
-
-def _run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.helpers import bench as _run
+from tests.helpers import one_line
+from walkbench import load_streamer
+from walkbench.cli import main
+from walkbench.simulation.errors import ConfigError
 
 
 def _one_line_exit_2(code, err, needle):
     assert code == 2, err
     assert needle in err, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert one_line(err)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +46,7 @@ def run_copy(trained, tmp_path):
 
 
 def _test_walks(tiny_dataset):
-    from simulation.dataset import load_manifest, load_split
+    from walkbench.simulation.dataset import load_manifest, load_split
 
     names = [f["name"] for f in load_manifest(tiny_dataset)["features"]]
     frame = load_split(tiny_dataset, "test")
@@ -114,9 +110,9 @@ def test_a_model_saved_without_its_input_shape_gets_it_from_the_run(trained, run
 
 
 def test_stream_prints_latency_and_the_error_sigma_of_every_finite_estimate(capsys, trained, tiny_dataset):
-    from benchmarks.harness.data import load_dataset
-    from benchmarks.harness.run_folder import load_model
-    from estimators import registry
+    from walkbench.estimators import registry
+    from walkbench.harness.data import load_dataset
+    from walkbench.harness.run_folder import load_model
 
     code, out, err = _run(capsys, "stream", trained, "--data", tiny_dataset)
     assert code == 0, err
@@ -219,11 +215,11 @@ def test_walk_of_a_single_target_with_a_sigma_writes_only_its_columns(capsys, sl
 
 
 def test_the_estimator_in_the_loop_only_reads_the_walk(trained, tmp_path):
-    from benchmarks.harness.walk import NEW_WALK, WalkSpec, walk
-    from simulation.config import DatasetConfig, from_dict
-    from simulation.dataset import load_manifest
-    from simulation.episode import simulate
-    from simulation.terrain import walk_terrain
+    from walkbench.harness.walk import NEW_WALK, WalkSpec, walk
+    from walkbench.simulation.config import DatasetConfig, from_dict
+    from walkbench.simulation.dataset import load_manifest
+    from walkbench.simulation.episode import simulate
+    from walkbench.simulation.terrain import walk_terrain
 
     result = walk(trained, WalkSpec(seconds=2.0, seed=3, out=str(tmp_path / "walk")))
     dataset = json.loads((trained / "metrics.json").read_text())["spec"]["dataset"]
@@ -234,7 +230,7 @@ def test_the_estimator_in_the_loop_only_reads_the_walk(trained, tmp_path):
 
 
 def test_the_default_walk_folder_is_a_new_one_in_the_run_folder(capsys, run_copy):
-    from simulation import outputs
+    from walkbench.simulation import outputs
 
     first = run_copy / "walk-seed0-exact-1"
     first.mkdir()
@@ -276,10 +272,10 @@ def test_walk_refuses_bad_input_in_one_line_before_walking(capsys, run_copy, tmp
 
 
 def test_stream_splits_the_error_sigma_by_time_into_the_walk(monkeypatch, trained, tiny_dataset):
-    from benchmarks.harness import online_model
-    from benchmarks.harness.data import load_dataset
-    from benchmarks.harness.run_folder import load_model
-    from estimators import registry
+    from walkbench.estimators import registry
+    from walkbench.harness import online_model
+    from walkbench.harness.data import load_dataset
+    from walkbench.harness.run_folder import load_model
 
     monkeypatch.setattr(online_model, "ELAPSED_BLOCK_S", 2.0)  # the tiny walks last 4 s: two blocks
     _, results = online_model.replay_test(trained, tiny_dataset, "exact")

@@ -6,11 +6,11 @@ import json
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from benchmarks.harness.spec import parse_param
-from benchmarks.harness.suite import KEYS, load
-from simulation import outputs
-from simulation.dataset import load_manifest
-from simulation.errors import WalkbenchError
+from walkbench.harness.spec import parse_param
+from walkbench.harness.suite import KEYS, load
+from walkbench.simulation import outputs
+from walkbench.simulation.dataset import load_manifest
+from walkbench.simulation.errors import WalkbenchError
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PLUGIN = ROOT / "examples" / "plugin"
 
 FAILING = """
-from estimators.mean import Mean
+from walkbench.estimators.mean import Mean
 
 
 class Exploding(Mean):
@@ -60,7 +60,7 @@ def _bench(plugin_path, *args, cache=None):
     if cache:
         env["WALKBENCH_CACHE"] = str(cache)
     return subprocess.run(
-        [sys.executable, "-m", "benchmarks.cli", *map(str, args)], capture_output=True, text=True, env=env, timeout=300
+        [sys.executable, "-m", "walkbench.cli", *map(str, args)], capture_output=True, text=True, env=env, timeout=300
     )
 
 
@@ -100,8 +100,8 @@ OLD_STYLE = '''
 """A plugin written against the contract as it was first published: nothing newer is used."""
 import numpy as np
 
-from estimators.base import BaseEstimator, load_arrays, save_arrays
-from estimators.windows import iter_windows
+from walkbench.estimators.base import BaseEstimator, load_arrays, save_arrays
+from walkbench.estimators.windows import iter_windows
 
 
 class LastStep(BaseEstimator):
@@ -143,7 +143,7 @@ class LastStep(BaseEstimator):
 
 
 def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys):
-    from benchmarks.cli import main
+    from walkbench.cli import main
 
     install_plugin("wb-laststep", {"wb_laststep.py": OLD_STYLE}, {"laststep": "wb_laststep:LastStep"})
     assert main(["check-estimator", "laststep"]) == 0
@@ -166,14 +166,16 @@ def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys
 
 PACKAGE = {
     "wb_versioned/__init__.py": "from .model import Versioned\n",
-    "wb_versioned/model.py": "from estimators.mean import Mean\n\n\nclass Versioned(Mean):\n    name = 'versioned'\n",
+    "wb_versioned/model.py": (
+        "from walkbench.estimators.mean import Mean\n\n\nclass Versioned(Mean):\n    name = 'versioned'\n"
+    ),
     "wb_versioned/helper.py": "SCALE = 1.0\n",
 }
 
 
 def test_the_code_version_of_a_plugin_covers_its_whole_distribution(install_plugin):
-    from benchmarks.harness.versions import code_version
-    from estimators import registry
+    from walkbench.estimators import registry
+    from walkbench.harness.versions import code_version
 
     folder = install_plugin("wb-versioned", PACKAGE, {"versioned": "wb_versioned.model:Versioned"})
     cls = registry.load("versioned")

@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.report import ranking
-from benchmarks.report.aggregate import CellRow, TargetErrors
-from simulation.vocabulary import TARGETS
+from walkbench.report import ranking
+from walkbench.report.aggregate import CellRow, TargetErrors
+from walkbench.simulation.vocabulary import TARGETS
 
 
 def _row(estimator, window=30, slope=0.1, compliance=0.1, features="all", width=128):
@@ -136,7 +136,7 @@ def test_a_variant_is_compared_with_its_own_estimator_on_paired_windows():
 
 
 def test_the_thesis_s_sigma_is_beaten_only_on_both_targets():
-    from benchmarks.report.thesis import below_thesis_findings
+    from walkbench.report.thesis import below_thesis_findings
 
     rows = [_row("lstm", slope=0.10, compliance=0.10), _row("gru", slope=0.08, compliance=0.12)]
     (sentence,) = below_thesis_findings(rows)
@@ -148,7 +148,7 @@ def test_the_thesis_s_sigma_is_beaten_only_on_both_targets():
 
 
 def test_the_thesis_s_window_ablation_leaves_a_cell_with_its_own_protocol_out():
-    from benchmarks.report.thesis import ablation
+    from walkbench.report.thesis import ablation
 
     tuned = replace(_row("lstm"), cell="lstm_tuned", params='{"schedule": "cosine"}')
     rows = [_row("lstm"), _row("lstm", window=7), tuned]

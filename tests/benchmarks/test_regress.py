@@ -6,9 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.cli import main
-from benchmarks.harness import numerics
-from benchmarks.harness.regress import NUMERICS, TOLERANCE, allowance, compare, load_baseline, measure_noise
+from tests.helpers import one_line
+from walkbench.cli import main
+from walkbench.harness import numerics
+from walkbench.harness.regress import NUMERICS, TOLERANCE, allowance, compare, load_baseline, measure_noise
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "results" / "baseline" / "quick.json"
@@ -78,7 +79,7 @@ def test_missing_or_malformed_baseline_is_one_line_and_exit_2(capsys, tmp_path, 
         path.write_text(content)
     assert main(["regress", "--baseline", str(path)]) == 2
     err = capsys.readouterr().err
-    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert needle in err and one_line(err)
 
 
 def test_committed_baseline_records_its_data_numerics_and_noise():
@@ -192,19 +193,19 @@ def test_update_never_overwrites_a_file_that_is_not_a_baseline(capsys, tmp_path,
     ],
 )
 def test_an_impossible_regress_output_fails_before_the_suite(capsys, monkeypatch, argv, needle):
-    from benchmarks.harness import regress
+    from walkbench.harness import regress
 
     monkeypatch.setattr(regress, "run_in_child", lambda *a, **k: pytest.fail("work started before the check"))
     argv = ["--baseline", str(COMMITTED), *argv]  # a later --baseline wins
     assert main(["regress", *argv]) == 2
     err = capsys.readouterr().err
-    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert needle in err and one_line(err)
 
 
 def test_a_regress_cell_is_never_a_plain_suite_s_cell():
     """The kernels and threads are part of a regress cell's cache key; a plain suite's key is as before."""
-    from benchmarks.harness.spec import RunSpec
-    from benchmarks.harness.suite_runner import cell_key
+    from walkbench.harness.spec import RunSpec
+    from walkbench.harness.suite_runner import cell_key
 
     spec = RunSpec(estimator="lstm", profile="quick")
     plain = cell_key(spec, "d" * 64, "v1")
@@ -219,7 +220,7 @@ def test_an_interrupted_regress_stops_its_child(processes):
     import signal
     import sys
 
-    from benchmarks.harness import regress
+    from walkbench.harness import regress
 
     def interrupt(*_):
         raise KeyboardInterrupt
@@ -245,7 +246,7 @@ def test_an_interrupted_regress_stops_its_child(processes):
 
 
 def test_the_default_baseline_is_the_checkouts_whatever_the_working_directory(tmp_path, monkeypatch):
-    from benchmarks.harness import regress
+    from walkbench.harness import regress
 
     monkeypatch.chdir(tmp_path)  # no results/ here: a path relative to the working directory would miss
     root = Path(regress.__file__).resolve().parents[2]

@@ -11,13 +11,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.cli import main
-from benchmarks.harness import suite_runner
-from benchmarks.report import report, tables
-from benchmarks.report.aggregate import cell_rows
-from benchmarks.report.report import QUICK_BANNER, write_report
-from simulation import outputs
-from simulation.vocabulary import TARGETS
+from walkbench.cli import main
+from walkbench.harness import suite_runner
+from walkbench.report import report, tables
+from walkbench.report.aggregate import cell_rows
+from walkbench.report.report import QUICK_BANNER, write_report
+from walkbench.simulation import outputs
+from walkbench.simulation.vocabulary import TARGETS
 
 # Cells named as the thesis's experiments, run by the cheapest estimator: the report would set them
 # beside the thesis's figures if it were not the quick profile.
@@ -165,7 +165,7 @@ import numpy as np, pandas as pd, matplotlib
 def refuse(*args, **kwargs):
     raise AssertionError("a library function chose the process's backend")
 matplotlib.use = refuse
-from benchmarks.report import figures
+from walkbench.report import figures
 frame = pd.DataFrame({{"slope_true": np.zeros(20), "slope_pred": np.linspace(-1, 1, 20)}})
 trial = {{"best_val_loss": 0.5, "history": {{"val_loss": [0.9, 0.5, 0.6]}}}}
 doc = {{"spec": {{"estimator": "x"}}, "trials": [trial], "test": {{"slope": {{"mean": 0.0, "std": 0.6}}}}}}
@@ -182,7 +182,7 @@ assert "matplotlib.pyplot" not in sys.modules
 
 
 def test_a_cell_name_with_a_pipe_or_a_line_break_keeps_the_markdown_table_whole():
-    from benchmarks.report.render import markdown_table
+    from walkbench.report.render import markdown_table
 
     text = markdown_table((["cell", "σ"], [["a|b", "0.1"], ["two\nlines", "0.2"]]))
     rows = text.splitlines()
@@ -190,7 +190,7 @@ def test_a_cell_name_with_a_pipe_or_a_line_break_keeps_the_markdown_table_whole(
 
 
 def test_the_produced_by_line_names_a_shipped_suite_by_name_and_a_user_s_by_its_file():
-    from benchmarks.report.contents import _suite_argument
+    from walkbench.report.contents import _suite_argument
 
     assert _suite_argument({"suite": "thesis", "file": "/another/checkout/benchmarks/suites/thesis.toml"}) == "thesis"
     assert _suite_argument({"suite": "mine", "file": "/home/me/mine.toml"}) == "/home/me/mine.toml"
@@ -201,7 +201,7 @@ def test_cell_names_with_dollars_and_braces_are_drawn_as_written(tmp_path, tiny_
     """A "$...$" pair in a name is not TeX to matplotlib (it failed to parse), nor are braces a format."""
     from matplotlib.figure import Figure
 
-    from benchmarks.report import fig_scales
+    from walkbench.report import fig_scales
 
     names = ["a{b}$x^$", "$\\frac{", "{0}"]
     suite = tmp_path / "odd.toml"

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.report import fig_boundary, fig_labels, online, ranking, tables, thesis
-from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
+from walkbench.report import fig_boundary, fig_labels, online, ranking, tables, thesis
+from walkbench.report.aggregate import CellDocument, CellRow, TargetErrors
 
 
 def _row(estimator: str, *, label: str | None = "hip", seen: tuple[float, float, float] | None = None) -> CellRow:

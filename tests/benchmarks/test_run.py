@@ -9,19 +9,14 @@ import pandas as pd
 import pytest
 import torch
 
-from benchmarks.cli import main
-from estimators import registry
-
-
-def _run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.helpers import bench as _run
+from tests.helpers import one_line
+from walkbench.estimators import registry
 
 
 @pytest.fixture(scope="module")
 def quick_data():
-    from simulation.dataset import generate, make_config
+    from walkbench.simulation.dataset import generate, make_config
 
     return generate(make_config("quick"), jobs=1)
 
@@ -42,7 +37,7 @@ CONTRACT_CASES = [
 def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_path, small_settings, name, settings):
     """The small variant runs on the tiny dataset with small settings; the slow one is the quick profile as is
     (its dataset made from the profile, the one ``quick_data`` made already)."""
-    from simulation.dataset import load_manifest
+    from walkbench.simulation.dataset import load_manifest
 
     out = tmp_path / name
     if settings == "small":
@@ -99,8 +94,8 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_p
 
 
 def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, small_settings):
-    from benchmarks.harness.data import load_splits
-    from simulation.dataset import generate, load_manifest, make_config
+    from walkbench.harness.data import load_splits
+    from walkbench.simulation.dataset import generate, load_manifest, make_config
 
     out = tmp_path / "run"
     argv = ("run", "--estimator", "lstm", "--profile", "quick", "--trials", 1, *small_settings("lstm"), "--out", out)
@@ -122,8 +117,8 @@ def test_eval_tests_a_saved_model_on_other_walks(capsys, tmp_path, quick_data, s
 
 def _network_parameters(name: str, width: int, window: int) -> int:
     """PyTorch's parameter count of the built-in network ``name`` on 45 features and both targets."""
-    from estimators._torch import RecurrentNet, WindowMLP, count_parameters
-    from estimators.tcn import TemporalConvNet
+    from walkbench.estimators._torch import RecurrentNet, WindowMLP, count_parameters
+    from walkbench.estimators.tcn import TemporalConvNet
 
     if name in ("mlp", "tcn"):
         return count_parameters((WindowMLP if name == "mlp" else TemporalConvNet)(window, 45, width, 2, 0.2))
@@ -132,14 +127,16 @@ def _network_parameters(name: str, width: int, window: int) -> int:
 
 def test_list_names_every_builtin_without_importing_torch():
     code = (
-        "import sys; from benchmarks.cli import main; main(['list']); "
+        "import sys; from walkbench.cli import main; main(['list']); "
         "assert 'torch' not in sys.modules, 'bench list imported torch'"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     for name in registry.BUILTIN:
         assert name in result.stdout
-    result = subprocess.run([sys.executable, "-c", "import estimators, sys; assert 'torch' not in sys.modules"])
+    result = subprocess.run(
+        [sys.executable, "-c", "import walkbench.estimators, sys; assert 'torch' not in sys.modules"]
+    )
     assert result.returncode == 0
 
 
@@ -201,7 +198,7 @@ def test_list_names_every_builtin_without_importing_torch():
 def test_bad_run_input_is_one_line_and_exit_2(capsys, argv, needle):
     code, out, err = _run(capsys, "run", "--profile", "quick", *argv)  # a later --profile wins
     assert code == 2, err
-    assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert needle in err and one_line(err)
     assert out == ""  # nothing else: the one line is all a refused run says
 
 
@@ -214,13 +211,13 @@ def test_cuda_without_a_gpu_is_one_line_and_exit_2(capsys):
 
 @pytest.mark.parametrize("estimator", ["lstm", "gru", "mlp", "tcn"])
 def test_bfloat16_on_a_cpu_without_it_is_one_line_and_exit_2(capsys, monkeypatch, estimator):
-    from estimators import precision
+    from walkbench.estimators import precision
 
     # An AMD EPYC (AVX2, no bfloat16 products), simulated on any CPU.
     monkeypatch.setattr(precision, "_cpu_flags", lambda: frozenset({"avx2", "fma"}))
     argv = ("run", "--estimator", estimator, "--profile", "quick", "--device", "cpu")
     code, out, err = _run(capsys, *argv, "--param", "precision=bfloat16")
-    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert code == 2 and out == "" and one_line(err)
     assert "precision=bfloat16: this CPU has no native bfloat16" in err and "precision=auto" in err
 
 
@@ -281,17 +278,17 @@ def test_out_with_a_metrics_file_walkbench_did_not_write_is_left_alone(capsys, t
 
 @pytest.mark.parametrize("where", ["/proc/walkbench-test", "under-a-file"])
 def test_an_impossible_out_fails_before_any_data_or_training(capsys, tmp_path, monkeypatch, where):
-    from benchmarks.harness import runner
+    from walkbench.harness import runner
 
     monkeypatch.setattr(runner, "open_dataset", lambda *a, **k: pytest.fail("work started before the check"))
     (tmp_path / "file").write_text("x")
     out = where if where.startswith("/") else tmp_path / "file" / "run"
     code, _, err = _run(capsys, "run", "--estimator", "lstm", "--profile", "quick", "--out", out)
-    assert code == 2 and "--out" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "--out" in err and one_line(err)
 
 
 def test_eval_into_a_run_folder_that_cannot_be_written_fails_first(capsys, tmp_path, monkeypatch, quick_data):
-    from simulation import outputs
+    from walkbench.simulation import outputs
 
     out = tmp_path / "run"
     assert (
@@ -345,7 +342,7 @@ def test_training_off_a_terminal_prints_plain_progress_lines(capsys, tmp_path, t
 
 
 def test_a_window_longer_than_every_walk_is_refused_before_training(capsys, tiny_dataset, monkeypatch):
-    from estimators.mean import Mean
+    from walkbench.estimators.mean import Mean
 
     monkeypatch.setattr(Mean, "fit", lambda *a, **k: pytest.fail("trained"))
     code, _, err = _run(
@@ -356,7 +353,7 @@ def test_a_window_longer_than_every_walk_is_refused_before_training(capsys, tiny
 
 
 def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_dataset, monkeypatch):
-    from benchmarks.harness import metrics
+    from walkbench.harness import metrics
 
     monkeypatch.setattr(metrics, "NEAR_BOUNDARY_M", -1.0)  # no window is near: std_near has no value
     out = tmp_path / "run"
@@ -402,17 +399,15 @@ def test_metrics_json_is_strict_with_null_and_a_reason(capsys, tmp_path, tiny_da
 )
 def test_a_name_too_long_for_the_file_system_is_one_line_and_exit_2(capsys, tmp_path, command):
     code, out, err = _run(capsys, *command, "--out", tmp_path / ("x" * 300))
-    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert code == 2 and one_line(err), err
     assert "too long" in err and out == ""
 
 
 def test_the_python_api_writes_the_figures_a_bench_run_does(tmp_path, tiny_dataset):
-    import benchmarks
-    from benchmarks.runner import run as run_by_old_name
+    import walkbench
 
-    assert run_by_old_name is benchmarks.run
-    spec = benchmarks.RunSpec(estimator="mean", window=5, trials=1, profile="quick", data=tiny_dataset)
-    folder = benchmarks.run(spec.replace(out=str(tmp_path / "api")), log=lambda *a: None)
+    spec = walkbench.RunSpec(estimator="mean", window=5, trials=1, profile="quick", data=tiny_dataset)
+    folder = walkbench.run(spec.replace(out=str(tmp_path / "api")), log=lambda *a: None)
     assert sorted(p.name for p in folder.glob("*.png")) == [
         "error_histograms.png",
         "test_predictions.png",
@@ -424,8 +419,8 @@ def test_the_python_api_writes_the_figures_a_bench_run_does(tmp_path, tiny_datas
 def test_a_run_takes_the_idle_cores_as_torch_threads_and_says_so(capsys, monkeypatch, tiny_dataset, load, expected):
     import os
 
-    from estimators.mlp import MLP
-    from simulation import vocabulary
+    from walkbench.estimators.mlp import MLP
+    from walkbench.simulation import vocabulary
 
     monkeypatch.setattr(vocabulary, "cpu_count", lambda: 2)
     monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))

@@ -7,12 +7,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.check import make_data
-from benchmarks.harness import suite as suite_module
-from benchmarks.harness.shift import Shift, apply_sensors, parse_shifts, terrain_config
-from benchmarks.report import robustness
-from simulation.dataset import make_config, split_sizes
-from simulation.errors import ConfigError
+from walkbench.check import make_data
+from walkbench.harness import suite as suite_module
+from walkbench.harness.shift import Shift, apply_sensors, parse_shifts, terrain_config
+from walkbench.report import robustness
+from walkbench.simulation.dataset import make_config, split_sizes
+from walkbench.simulation.errors import ConfigError
 
 HERE = Path("suite.toml")
 
@@ -166,8 +166,8 @@ def test_the_findings_rank_sensor_shifts_by_sigma_and_terrain_shifts_by_rmse():
 
 def _run_shift_suite(tmp_path, tiny_dataset, text: str, lines: list) -> tuple[Path, pd.DataFrame]:
     """Write the suite ``text``, run it on the tiny dataset (log into ``lines``): its folder and shifts table."""
-    from benchmarks.harness.shift_runner import SHIFTS_TABLE
-    from benchmarks.harness.suite_runner import run_suite
+    from walkbench.harness.shift_runner import SHIFTS_TABLE
+    from walkbench.harness.suite_runner import run_suite
 
     suite_file = tmp_path / "shifted.toml"
     suite_file.write_text(text)
@@ -177,7 +177,7 @@ def _run_shift_suite(tmp_path, tiny_dataset, text: str, lines: list) -> tuple[Pa
 
 def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_dataset):
     """End to end on the tiny dataset: two estimators, a sensor shift; a rerun reuses the tests."""
-    from benchmarks.report.report import write_report
+    from walkbench.report.report import write_report
 
     suite_text = (
         'name = "shifted"\nwindow = 5\ntrials = 1\n'
@@ -221,7 +221,7 @@ def test_a_shift_a_cell_cannot_take_is_recorded_with_its_reason_and_the_rest_go_
 
 
 def test_ground_no_walk_can_be_made_on_is_refused_before_any_training(tmp_path, tiny_dataset):
-    from benchmarks.harness.suite_runner import run_suite
+    from walkbench.harness.suite_runner import run_suite
 
     suite_file = tmp_path / "hard.toml"
     suite_file.write_text('name = "hard"\nestimator = "mean"\n[shifts.hard]\nslope_max = 8.0\n')
@@ -240,8 +240,8 @@ def test_two_cells_of_one_estimator_keep_their_own_rows_and_another_runs_cell_is
     import hashlib
     import json
 
-    from benchmarks.harness.shift_runner import SHIFTS_TABLE
-    from benchmarks.report.aggregate import CellDocument, CellRow, TargetErrors
+    from walkbench.harness.shift_runner import SHIFTS_TABLE
+    from walkbench.report.aggregate import CellDocument, CellRow, TargetErrors
 
     rng = np.random.default_rng(2)
     frame = pd.DataFrame({"episode": np.repeat(np.arange(6), 50), "slope_true": np.zeros(300)})

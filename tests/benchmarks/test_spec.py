@@ -6,12 +6,12 @@ import math
 
 import pytest
 
-from benchmarks.cli import build_parser, main
-from benchmarks.harness import suite as suite_module
-from benchmarks.harness.records import CellRecord, ResultRow, RunResult, result_rows
-from benchmarks.harness.spec import RunSpec, from_flags, run_flags, suite_flags
-from simulation.errors import ConfigError
-from simulation.vocabulary import FEATURE_GROUPS, PROFILES, TARGET_SETS
+from walkbench.cli import build_parser, main
+from walkbench.harness import suite as suite_module
+from walkbench.harness.records import TRIAL_METRICS, CellRecord, ResultRow, RunResult, result_rows
+from walkbench.harness.spec import RunSpec, from_flags, run_flags, suite_flags
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.vocabulary import FEATURE_GROUPS, PROFILES, TARGET_SETS
 
 
 def _run_actions():
@@ -143,6 +143,7 @@ def _document():
         "best_val_loss": 0.5,
         "val_loss_last_step": 0.6,
         "train_seconds": 1.25,
+        "test_seconds": 0.25,
         "epoch_train_seconds": [0.5, 0.75],
         "history": {"train_loss": [1.0, 0.9], "val_loss": [0.7, 0.5]},
         "test": {"slope": _metrics(), "compliance": _metrics()},
@@ -150,7 +151,12 @@ def _document():
     spec = RunSpec(estimator="mlp", trials=2, seed=4, params={"lr": 0.01}).to_dict()
     return {
         "spec": {**spec, "dataset_hash": "abc", "dataset": "/d"},
-        "estimator": {"name": "mlp", "class": "estimators.mlp:MLP", "params": {"lr": 0.01}, "not_applicable": []},
+        "estimator": {
+            "name": "mlp",
+            "class": "walkbench.estimators.mlp:MLP",
+            "params": {"lr": 0.01},
+            "not_applicable": [],
+        },
         "n_params": 12,
         "n_params_counting": "PyTorch (LSTM/GRU keep two bias vectors a gate)",
         "trials": [trial, {**trial, "seed": 5, "best_val_loss": 0.4}],
@@ -158,6 +164,7 @@ def _document():
         "test": trial["test"],
         "n_test": 9,
         "predict_us_per_window": 3.5,
+        "timing": {"threads": 1, "load_1min": 0.5, "cores": 2},
         "scaling": {"feature_mean": [0.0]},
         "code_version": "v",
         "notes": {"slope.std_far": "no test window farther than 0.5 m from a segment boundary"},
@@ -213,7 +220,7 @@ def test_result_rows_carry_the_spec_columns_and_each_trials_seed():
         "c", {k: v for k, v in document["spec"].items() if k not in ("dataset_hash", "dataset")}, "k", "ok"
     )
     rows = result_rows(cell, RunResult.from_document(document))
-    assert len(rows) == 2 * (4 + 1 + 2 * 4)
+    assert len(rows) == 2 * (len(TRIAL_METRICS) + 1 + 2 * 4)
     first = rows[0].to_row()
     assert list(first)[:3] == ["cell", "status", "estimator"] and list(first)[-5:] == [
         "trial",
@@ -224,7 +231,8 @@ def test_result_rows_carry_the_spec_columns_and_each_trials_seed():
     ]
     assert "out" not in first and "data" not in first and "threads" not in first
     assert first["params"] == '{"lr": 0.01}' and first["seed"] == 4 and rows[-1].to_row()["seed"] == 5
-    assert [r.selected for r in rows] == [False] * 13 + [True] * 13
+    per_trial = len(rows) // 2
+    assert [r.selected for r in rows] == [False] * per_trial + [True] * per_trial
     assert math.isnan(next(r.value for r in rows if r.metric == "std_far"))
     (skipped,) = result_rows(CellRecord("s", cell.spec, "k", "skipped", reason="r"), None)
     assert skipped == ResultRow("s", "skipped", skipped.spec) and "selected" not in skipped.to_row()

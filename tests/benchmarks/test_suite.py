@@ -5,14 +5,15 @@ import json
 import pandas as pd
 import pytest
 
-from benchmarks.cli import main
-from benchmarks.harness import suite_runner
-from benchmarks.harness.suite import load
-from benchmarks.report.aggregate import CellRow, TargetErrors
-from benchmarks.report.report import write_report
-from benchmarks.report.thesis import findings
-from estimators import registry
-from simulation.errors import ConfigError
+from tests.helpers import one_line
+from walkbench.cli import main
+from walkbench.estimators import registry
+from walkbench.harness import suite_runner
+from walkbench.harness.suite import load
+from walkbench.report.aggregate import CellRow, TargetErrors
+from walkbench.report.report import write_report
+from walkbench.report.thesis import findings
+from walkbench.simulation.errors import ConfigError
 
 
 def _write(tmp_path, text, name="s.toml"):
@@ -127,7 +128,7 @@ def _fails_at_window_7(real):
 
 @pytest.fixture(scope="module")
 def small_suite(tmp_path_factory):
-    from estimators.mean import Mean
+    from walkbench.estimators.mean import Mean
 
     tmp = tmp_path_factory.mktemp("suite")
     path = _write(tmp, SMALL)
@@ -165,7 +166,7 @@ def test_results_are_one_long_table_and_failures_are_recorded(small_suite):
 
 
 def test_rerun_is_cached_and_force_reruns(small_suite, monkeypatch):
-    from estimators.mean import Mean
+    from walkbench.estimators.mean import Mean
 
     path, folder = small_suite
     monkeypatch.setattr(Mean, "fit", _fails_at_window_7(Mean.fit))  # the broken cell stays broken
@@ -317,7 +318,7 @@ def test_suite_out_that_walkbench_cannot_own_fails_before_any_work(capsys, tmp_p
     out = {"foreign": foreign, "under-a-file": tmp_path / "file" / "out"}.get(where, where)
     assert main(["suite", str(path), "--profile", "quick", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "--out" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "--out" in err and one_line(err)
     assert {p.name: p.read_text() for p in foreign.iterdir()} == {
         "report.md": "my report",
         "suite.json": '{"mine": true}',
@@ -343,7 +344,7 @@ def test_a_suite_folder_is_marked_as_walkbench_s(small_suite):
 
 
 def test_suite_help_lists_every_shipped_suite(capsys):
-    from benchmarks.harness.suite import known_suites
+    from walkbench.harness.suite import known_suites
 
     assert main(["suite", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())

@@ -6,9 +6,10 @@ import json
 import pandas as pd
 import pytest
 
-from benchmarks.cli import main
-from benchmarks.harness import suite_runner
-from simulation.errors import ConfigError
+from tests.helpers import one_line
+from walkbench.cli import main
+from walkbench.harness import suite_runner
+from walkbench.simulation.errors import ConfigError
 
 
 def _write(tmp_path, text, name="s.toml"):
@@ -45,7 +46,7 @@ def test_a_suite_is_validated_whole_before_its_first_cell(capsys, tmp_path, monk
     code = main(["suite", str(path), "--profile", "quick", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and needle in err and str(path) in err, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert one_line(err)
     assert not (tmp_path / "out").exists()
 
 
@@ -66,7 +67,7 @@ def test_bad_suite_flags_are_one_line_and_exit_2(capsys, tmp_path, monkeypatch, 
     code = main(["suite", str(path), "--profile", "quick", "--out", str(tmp_path / "out"), *argv])
     err = capsys.readouterr().err
     assert code == 2 and needle in err, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert one_line(err)
 
 
 @pytest.fixture()
@@ -185,8 +186,8 @@ def test_cell_records_and_suite_json_are_strict_json(done):
 
 
 def test_a_suite_with_a_failed_cell_exits_1_and_lists_it(capsys, tmp_path, tiny_dataset, monkeypatch):
-    from benchmarks import cli
-    from estimators.mean import Mean
+    from walkbench import cli
+    from walkbench.estimators.mean import Mean
 
     def fit(self, train, val=None):
         raise RuntimeError("no luck")
@@ -220,7 +221,7 @@ def test_a_damaged_suite_folder_is_one_line_exit_2_for_report(capsys, done, dama
     code = main(["report", str(folder)])
     err = capsys.readouterr().err
     assert code == 2 and needle in err, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert one_line(err)
 
 
 def _edit_json(path, change):
@@ -248,13 +249,13 @@ _TOLERANCE = {"k": 4.0, "rel": 1e-4, "abs": 1e-6}
     ],
 )
 def test_a_baseline_of_the_wrong_types_is_one_line_exit_2(capsys, tmp_path, monkeypatch, baseline, needle):
-    monkeypatch.setattr("benchmarks.harness.regress.run_in_child", lambda *a, **k: pytest.fail("the suite ran"))
+    monkeypatch.setattr("walkbench.harness.regress.run_in_child", lambda *a, **k: pytest.fail("the suite ran"))
     path = tmp_path / "b.json"
     path.write_text(json.dumps(baseline))
     code = main(["regress", "--baseline", str(path)])
     err = capsys.readouterr().err
     assert code == 2 and needle in err, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert one_line(err)
 
 
 def test_a_committed_results_folder_says_its_report_needs_the_cells(capsys, tmp_path):
@@ -267,7 +268,7 @@ def test_a_committed_results_folder_says_its_report_needs_the_cells(capsys, tmp_
     before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
     assert main(["report", str(folder)]) == 2
     err = capsys.readouterr().err
-    assert "holds no cells/" in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "holds no cells/" in err and one_line(err)
     assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == before
 
 

@@ -2,10 +2,10 @@
 
 import torch
 
-from benchmarks.harness.timing import Conditions, conditions, one_thread
-from estimators.mean import Mean
-from estimators.mlp import MLP
-from estimators.stream import call_us
+from walkbench.estimators.mean import Mean
+from walkbench.estimators.mlp import MLP
+from walkbench.estimators.stream import call_us
+from walkbench.harness.timing import Conditions, conditions, one_thread
 
 
 def test_one_thread_holds_torch_to_one_and_restores_it():

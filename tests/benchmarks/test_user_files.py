@@ -11,16 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.cli import main
-from benchmarks.harness import runner
-from benchmarks.harness.spec import RunSpec
-from simulation import cache, outputs
-
-
-def _run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.helpers import bench as _run
+from walkbench.cli import main
+from walkbench.harness import runner
+from walkbench.harness.spec import RunSpec
+from walkbench.simulation import cache, outputs
 
 
 @pytest.fixture(scope="module")

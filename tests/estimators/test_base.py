@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from estimators.base import BaseEstimator
+from walkbench.estimators.base import BaseEstimator
 
 
 class _Constant(BaseEstimator):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from benchmarks.check import assert_conforms
-from estimators import registry
-from estimators.conformance import CHECKS
+from walkbench.check import assert_conforms
+from walkbench.estimators import registry
+from walkbench.estimators.conformance import CHECKS
 
 #: Every check of the suite, in its order: an estimator passes all of them or fails the suite.
 ALL_CHECKS = [check.__name__ for check in CHECKS]
@@ -33,7 +33,7 @@ def test_registered_estimator_conforms(name):
 
 def test_the_thesis_lstm_conforms_at_full_width():
     """The one conformance run at the thesis's width, 128 units a layer (the other runs are 8 wide)."""
-    from estimators.lstm import LSTM
+    from walkbench.estimators.lstm import LSTM
 
     class FullWidthLSTM(LSTM):
         @classmethod
@@ -48,7 +48,7 @@ def test_a_broken_estimator_fails_the_suite():
     """The suite can fail: an estimator whose predictions ignore the seed contract is caught."""
     import numpy as np
 
-    from estimators.mean import Mean
+    from walkbench.estimators.mean import Mean
 
     class Jittery(Mean):
         name = "jittery"
@@ -61,7 +61,7 @@ def test_a_broken_estimator_fails_the_suite():
 
 
 LONG_HISTORY = '''
-from estimators.mean import Mean
+from walkbench.estimators.mean import Mean
 
 
 class LongHistory(Mean):
@@ -81,8 +81,8 @@ class LongHistory(Mean):
 
 
 def test_an_estimator_that_declines_short_windows_is_checked_at_one_it_accepts(install_plugin, capsys):
-    from benchmarks.cli import main
-    from estimators.conformance import base_spec, declined
+    from walkbench.cli import main
+    from walkbench.estimators.conformance import base_spec, declined
 
     install_plugin("wb-longhistory", {"wb_longhistory.py": LONG_HISTORY}, {"longhistory": "wb_longhistory:LongHistory"})
     cls = registry.load("longhistory")
@@ -96,7 +96,7 @@ def test_an_estimator_that_declines_short_windows_is_checked_at_one_it_accepts(i
 
 
 def test_an_estimator_that_accepts_no_candidate_spec_is_one_line_and_exit_2(install_plugin, capsys):
-    from benchmarks.cli import main
+    from walkbench.cli import main
 
     source = LONG_HISTORY.replace("< 16", "< 1000").replace('"longhistory"', '"picky"')
     install_plugin("wb-picky", {"wb_picky.py": source}, {"picky": "wb_picky:LongHistory"})
@@ -117,13 +117,13 @@ class _Constant:
         pass
 
     def update(self, sample):
-        from estimators.stream import Estimate
+        from walkbench.estimators.stream import Estimate
 
         return Estimate(np.full(self.n_targets, self.value), None)
 
 
 def _mean_with(**members):
-    from estimators.mean import Mean
+    from walkbench.estimators.mean import Mean
 
     return type("Streaming", (Mean,), {"name": "streaming", **members})
 
@@ -151,8 +151,8 @@ def _mean_with(**members):
     ],
 )
 def test_a_broken_streamer_fails_its_check(members, check, message):
-    from benchmarks.check import make_data
-    from estimators.conformance import check_estimator
+    from walkbench.check import make_data
+    from walkbench.estimators.conformance import check_estimator
 
     cls = _mean_with(**members)
     chosen = tuple(c for c in CHECKS if c.__name__ == check)
@@ -161,9 +161,9 @@ def test_a_broken_streamer_fails_its_check(members, check, message):
 
 
 def test_a_model_that_forgets_its_input_shape_on_load_fails():
-    from benchmarks.check import make_data
-    from estimators.conformance import check_estimator, check_stream_after_save_load
-    from estimators.mean import Mean
+    from walkbench.check import make_data
+    from walkbench.estimators.conformance import check_estimator, check_stream_after_save_load
+    from walkbench.estimators.mean import Mean
 
     def load(cls, folder):
         estimator = Mean.load.__func__(cls, folder)

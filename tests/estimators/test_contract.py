@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from benchmarks.check import make_data
-from benchmarks.harness.estimator_params import estimator_params
-from benchmarks.harness.spec import RunSpec
-from estimators import registry
-from estimators.base import BaseEstimator, fit_accepts_progress, fit_estimator
+from walkbench.check import make_data
+from walkbench.estimators import registry
+from walkbench.estimators.base import BaseEstimator, fit_accepts_progress, fit_estimator
+from walkbench.harness.estimator_params import estimator_params
+from walkbench.harness.spec import RunSpec
 
 
 class _NoProgress(BaseEstimator):
@@ -116,7 +116,7 @@ def test_threads_and_device_are_parameters_of_the_estimators_that_use_them():
 def test_a_torch_estimator_sets_its_threads_while_it_works_and_restores_them():
     import torch
 
-    from estimators.lstm import LSTM
+    from walkbench.estimators.lstm import LSTM
 
     train, val = make_data(window=3)
     before = torch.get_num_threads()
@@ -152,7 +152,7 @@ def test_the_same_seed_gives_the_same_bytes_whether_threads_is_given_or_set_by_t
     """``threads=n`` inside fit gives what ``torch.set_num_threads(n)`` around it gave (the runner did so)."""
     import torch
 
-    from estimators.lstm import LSTM
+    from walkbench.estimators.lstm import LSTM
 
     train, val = make_data(window=3)
     inside = LSTM(**LSTM.test_params(), threads=1).fit(train, val).predict(train.X)
@@ -168,9 +168,9 @@ def test_the_same_seed_gives_the_same_bytes_whether_threads_is_given_or_set_by_t
 def test_the_runner_and_the_svm_never_import_torch():
     code = (
         "import sys\n"
-        "import benchmarks.harness.runner, benchmarks.harness.estimator_params\n"
-        "from benchmarks.check import make_data\n"
-        "from estimators.svm import SVM\n"
+        "import walkbench.harness.runner, walkbench.harness.estimator_params\n"
+        "from walkbench.check import make_data\n"
+        "from walkbench.estimators.svm import SVM\n"
         "train, val = make_data(window=3)\n"
         "SVM(**SVM.test_params()).fit(train, val).predict(train.X)\n"
         "print('torch' in sys.modules)\n"

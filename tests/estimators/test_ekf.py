@@ -3,19 +3,19 @@
 import numpy as np
 import pytest
 
-from benchmarks.harness.data import load_splits
-from benchmarks.harness.dataset_info import dataset_info
-from estimators.base import fit_estimator
-from estimators.dataset_info import DatasetInfo
-from estimators.ekf import EKF, PARAM_BOUNDS, model_constants
-from estimators.params import InvalidParameter
-from estimators.windows import WindowSet
+from walkbench.estimators.base import fit_estimator
+from walkbench.estimators.dataset_info import DatasetInfo
+from walkbench.estimators.ekf import EKF, PARAM_BOUNDS, model_constants
+from walkbench.estimators.params import InvalidParameter
+from walkbench.estimators.windows import WindowSet
+from walkbench.harness.data import load_splits
+from walkbench.harness.dataset_info import dataset_info
 
 
 @pytest.fixture(scope="session")
 def ekf_data(tmp_path_factory):
     """12 walks of 20 s (9 train, 2 val, 1 test): small, but several segments of each kind."""
-    from simulation.dataset import generate, make_config
+    from walkbench.simulation.dataset import generate, make_config
 
     return generate(make_config("quick", episodes=12, seconds=20, seed=3), tmp_path_factory.mktemp("ekf"), jobs=1)
 
@@ -113,7 +113,7 @@ def _without_info(train, info=None):
 
 
 def test_the_constants_come_from_the_typed_info_the_harness_built(splits, ekf_data):
-    from simulation.dataset import load_manifest
+    from walkbench.simulation.dataset import load_manifest
 
     info = splits.train.info
     assert isinstance(info, DatasetInfo) and info == dataset_info(load_manifest(ekf_data))
@@ -129,7 +129,7 @@ def test_the_constants_come_from_the_typed_info_the_harness_built(splits, ekf_da
 
 
 def test_a_manifest_without_physics_falls_back_to_the_simulator_defaults(splits):
-    from simulation.config import SimConfig
+    from walkbench.simulation.config import SimConfig
 
     defaults = SimConfig()
     bare = dataset_info({})
@@ -182,7 +182,7 @@ def test_without_forgetting_a_stream_from_the_walks_start_is_the_window_filter(s
     """The lean update equals filterpy's to rounding: k samples streamed are predict on those k samples."""
     import math
 
-    from estimators.ekf_stream import EKFStreamer
+    from walkbench.estimators.ekf_stream import EKFStreamer
 
     estimator, walk = streaming
     streamer = EKFStreamer(estimator, estimator.input_shape_, weight_memory=math.inf)
@@ -222,9 +222,9 @@ def test_the_calibrated_sigma_streams_as_predict_gives_it(streaming):
     calibration to its own posterior (equal to the window filter's without forgetting)."""
     import math
 
-    from estimators.ekf_stream import EKFStreamer
-    from estimators.stream import SigmaStreamer
-    from estimators.uncertainty import SigmaModel
+    from walkbench.estimators.ekf_stream import EKFStreamer
+    from walkbench.estimators.stream import SigmaStreamer
+    from walkbench.estimators.uncertainty import SigmaModel
 
     estimator, walk = streaming
     assert isinstance(estimator.sigma_, SigmaModel)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.check import make_data
-from estimators.base import fit_estimator
-from estimators.rocket import MIN_WINDOW, Rocket
-from estimators.tcn import LAYERS, TCN, TemporalConvNet, output_length, receptive_field
+from walkbench.check import make_data
+from walkbench.estimators.base import fit_estimator
+from walkbench.estimators.rocket import MIN_WINDOW, Rocket
+from walkbench.estimators.tcn import LAYERS, TCN, TemporalConvNet, output_length, receptive_field
 
 
 def test_the_receptive_field_is_the_shortest_window_the_stack_takes():
@@ -64,7 +64,7 @@ def test_rocket_fits_a_ridge_on_its_features_and_refuses_a_state_that_does_not_m
 
 
 def test_ridge_recovers_a_linear_map_and_chunking_changes_nothing():
-    from estimators.ridge import fit_ridge
+    from walkbench.estimators.ridge import fit_ridge
 
     rng = np.random.default_rng(0)
     x = rng.normal(size=(3000, 6)) * [1, 2, 3, 4, 5, 0] + [0, 1, -1, 2, 0, 7]  # the last one constant
@@ -85,7 +85,7 @@ def test_ridge_recovers_a_linear_map_and_chunking_changes_nothing():
 
 
 def test_ridge_takes_a_larger_penalty_where_the_features_are_noise():
-    from estimators.ridge import fit_ridge
+    from walkbench.estimators.ridge import fit_ridge
 
     rng = np.random.default_rng(1)
     x = rng.normal(size=(400, 50))

@@ -2,8 +2,8 @@
 
 import pytest
 
-from estimators._torch import RecurrentNet, count_parameters
-from estimators.lstm import LSTM
+from walkbench.estimators._torch import RecurrentNet, count_parameters
+from walkbench.estimators.lstm import LSTM
 
 
 @pytest.mark.parametrize(
@@ -36,8 +36,8 @@ def test_a_network_predicts_a_window_the_same_wherever_it_lies_in_memory(name):
     at a time, ``predict`` bit for bit)."""
     import numpy as np
 
-    from benchmarks.check import make_data
-    from estimators import registry
+    from walkbench.check import make_data
+    from walkbench.estimators import registry
 
     cls = registry.load(name)
     train, val = make_data(window=30)

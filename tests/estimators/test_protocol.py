@@ -7,10 +7,10 @@ import pytest
 import torch
 from torch import nn
 
-from benchmarks.check import make_data
-from estimators._torch import TorchEstimator, fit_module
-from estimators.lstm import LSTM
-from estimators.protocol import PLATEAU_FACTOR, PLATEAU_PATIENCE, TrainingProtocol, Updater
+from walkbench.check import make_data
+from walkbench.estimators._torch import TorchEstimator, fit_module
+from walkbench.estimators.lstm import LSTM
+from walkbench.estimators.protocol import PLATEAU_FACTOR, PLATEAU_PATIENCE, TrainingProtocol, Updater
 
 
 def _net() -> nn.Module:
@@ -110,7 +110,7 @@ def test_protocol_parameters_are_checked(param, value, message):
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA GPU")
 def test_auto_takes_the_cpu_without_a_gpu_and_cuda_is_refused():
-    from estimators._torch import resolve_device
+    from walkbench.estimators._torch import resolve_device
 
     assert resolve_device("auto") == torch.device("cpu") == resolve_device("cpu")
     with pytest.raises(RuntimeError, match="no CUDA GPU"):
@@ -128,7 +128,7 @@ def test_plateau_acts_within_a_short_early_stopping_patience():
 
 @pytest.mark.parametrize("native, expected", [(True, "bfloat16"), (False, "float32")])
 def test_auto_precision_is_bfloat16_only_where_native(monkeypatch, native, expected):
-    from estimators import precision
+    from walkbench.estimators import precision
 
     monkeypatch.setattr(precision, "native_bfloat16", lambda device: native)
     cpu = torch.device("cpu")
@@ -144,7 +144,7 @@ def test_auto_precision_is_bfloat16_only_where_native(monkeypatch, native, expec
 
 
 def test_native_bfloat16_needs_the_flags_and_kernels_above_avx2(monkeypatch):
-    from estimators import precision
+    from walkbench.estimators import precision
 
     monkeypatch.setattr(precision, "_cpu_flags", lambda: frozenset({"avx2", "amx_bf16"}))
     monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "AVX512")
@@ -158,7 +158,7 @@ def test_native_bfloat16_needs_the_flags_and_kernels_above_avx2(monkeypatch):
 
 @pytest.mark.parametrize("chosen", ["float32", "bfloat16"])
 def test_a_network_records_where_and_in_what_it_trained_and_keeps_it_when_saved(tmp_path, chosen):
-    from estimators.precision import native_bfloat16
+    from walkbench.estimators.precision import native_bfloat16
 
     train, val = make_data(window=8)
     if chosen == "bfloat16" and not native_bfloat16(torch.device("cpu")):

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.check import make_data
-from estimators._torch import RecurrentNet
-from estimators.base import fit_estimator
-from estimators.gru import GRU
-from estimators.lstm import LSTM
-from estimators.recurrent_stream import RecurrentStreamer
+from walkbench.check import make_data
+from walkbench.estimators._torch import RecurrentNet
+from walkbench.estimators.base import fit_estimator
+from walkbench.estimators.gru import GRU
+from walkbench.estimators.lstm import LSTM
+from walkbench.estimators.recurrent_stream import RecurrentStreamer
 
 
 def _many_to_many(module, walk: np.ndarray) -> np.ndarray:
@@ -62,7 +62,7 @@ def test_a_fitted_net_streams_its_walks_from_zero_state_after_reset(cls):
 
 
 def test_the_mlp_has_no_stateful_mode():
-    from estimators.mlp import MLP
+    from walkbench.estimators.mlp import MLP
 
     train, val = make_data(window=3)
     estimator = fit_estimator(MLP(**MLP.test_params()), train, val)

@@ -2,11 +2,11 @@
 
 import pytest
 
-from benchmarks.cli import main
-from estimators import registry
+from walkbench.cli import main
+from walkbench.estimators import registry
 
 GOOD = """
-from estimators.mean import Mean
+from walkbench.estimators.mean import Mean
 
 
 class Good(Mean):
@@ -22,7 +22,7 @@ class Loose:
 """
 
 NO_FIT = """
-from estimators.base import BaseEstimator
+from walkbench.estimators.base import BaseEstimator
 
 
 class Lazy(BaseEstimator):
@@ -51,9 +51,9 @@ def test_two_plugins_of_one_name_the_second_is_refused(install_plugin):
 
 def test_a_shadowing_plugin_warns_on_check_estimator(install_plugin, capsys, monkeypatch):
     install_plugin("wb-shadow2", {"wb_shadow2.py": GOOD.format(name="mean")}, {"mean": "wb_shadow2:Good"})
-    import benchmarks.check
+    import walkbench.check
 
-    monkeypatch.setattr(benchmarks.check, "check", lambda name: (["check_x"], []))
+    monkeypatch.setattr(walkbench.check, "check", lambda name: (["check_x"], []))
     assert main(["check-estimator", "mean"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("bench: warning: plugin estimator 'mean' (wb_shadow2:Good")
@@ -66,7 +66,7 @@ def test_a_shadowing_plugin_warns_on_check_estimator(install_plugin, capsys, mon
 @pytest.mark.parametrize(
     "modules, target, needle",
     [
-        ({"wb_nobase.py": NO_BASE}, "wb_nobase:Loose", "does not subclass estimators.base.BaseEstimator"),
+        ({"wb_nobase.py": NO_BASE}, "wb_nobase:Loose", "does not subclass walkbench.estimators.base.BaseEstimator"),
         ({"wb_nofit.py": NO_FIT}, "wb_nofit:Lazy", "no class attribute `name`; no method `fit`"),
         ({"wb_broken.py": "import no_such_module_here\n"}, "wb_broken:X", "does not import: ModuleNotFoundError"),
         ({"wb_noattr.py": "X = 1\n"}, "wb_noattr:Missing", "wb_noattr has no attribute 'Missing'"),

@@ -3,10 +3,10 @@ move every test window out of the support vectors' reach."""
 
 import numpy as np
 
-from benchmarks.check import make_data
-from benchmarks.harness.shift import Shift, apply_sensors
-from estimators.base import fit_estimator
-from estimators.svm import CONSTANT, MIN_SCALE, SVM, window_features
+from walkbench.check import make_data
+from walkbench.estimators.base import fit_estimator
+from walkbench.estimators.svm import CONSTANT, MIN_SCALE, SVM, window_features
+from walkbench.harness.shift import Shift, apply_sensors
 
 
 def test_a_column_that_barely_moves_in_training_is_divided_by_the_floor_and_a_constant_one_weighs_nothing():

@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks.check import make_data
-from benchmarks.harness.metrics import sigma_metrics
-from estimators.base import fit_estimator
-from estimators.mlp import MLP
-from estimators.uncertainty import LEVEL, SigmaModel, fit_sigma
+from walkbench.check import make_data
+from walkbench.estimators.base import fit_estimator
+from walkbench.estimators.mlp import MLP
+from walkbench.estimators.uncertainty import LEVEL, SigmaModel, fit_sigma
+from walkbench.harness.metrics import sigma_metrics
 
 
 def _errors(n, rng, *, tail=None):
@@ -126,7 +126,7 @@ def test_a_fitted_estimator_has_a_sigma_calibrated_on_validation_and_saves_it(tm
 
 
 def test_the_conformal_quantile_is_the_ceil_n_plus_1_times_95_percent_th_smallest():
-    from estimators.uncertainty import Z_LEVEL, _conformal_scale
+    from walkbench.estimators.uncertainty import Z_LEVEL, _conformal_scale
 
     assert _conformal_scale(np.arange(1.0, 101.0)) == pytest.approx(96 / Z_LEVEL)  # ceil(101 * 0.95) = 96
     assert _conformal_scale(np.arange(1.0, 1501.0)[::-1]) == pytest.approx(1426 / Z_LEVEL)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from estimators.windows import WindowSet, as_array, n_windows, valid_ends
+from walkbench.estimators.windows import WindowSet, as_array, n_windows, valid_ends
 
 
 def _set(window=4, lengths=(10, 3, 7)):

@@ -5,9 +5,9 @@ import os
 
 import pytest
 
-from simulation import atomic, outputs
-from simulation.atomic import atomic_folder
-from simulation.errors import ConfigError
+from walkbench.simulation import atomic, outputs
+from walkbench.simulation.atomic import atomic_folder
+from walkbench.simulation.errors import ConfigError
 
 
 def _leftovers(parent, name):
@@ -82,8 +82,8 @@ def test_folders_and_files_follow_the_umask_not_0700(tmp_path):
     import os
     import stat
 
-    from simulation import jsonio, outputs
-    from simulation.atomic import atomic_folder
+    from walkbench.simulation import jsonio, outputs
+    from walkbench.simulation.atomic import atomic_folder
 
     before = os.umask(0o022)
     try:

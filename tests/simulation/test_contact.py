@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from simulation.biped import foot_urdf, import_pybullet, load_model
-from simulation.config import BodyConfig, TerrainConfig
-from simulation.contact import ContactModel, contact_forces, ground_rows, sole_vertices
-from simulation.terrain import Terrain
+from walkbench.simulation.biped import foot_urdf, import_pybullet, load_model
+from walkbench.simulation.config import BodyConfig, TerrainConfig
+from walkbench.simulation.contact import ContactModel, contact_forces, ground_rows, sole_vertices
+from walkbench.simulation.terrain import Terrain
 
 BODY = BodyConfig()
 SOLE = sole_vertices(BODY.foot_length, BODY.heel_behind_ankle, BODY.foot_height, BODY.n_sole_vertices)

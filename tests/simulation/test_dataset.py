@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from simulation import dataset
-from simulation.dataset import generate, load_manifest, load_split, make_config, verify
-from simulation.errors import ConfigError, DatasetError
+from walkbench.simulation import dataset
+from walkbench.simulation.dataset import generate, load_manifest, load_split, make_config, verify
+from walkbench.simulation.errors import ConfigError, DatasetError
 
 
 def _small(**kw):
@@ -155,14 +155,14 @@ def test_two_generations_of_one_config_at_once_both_succeed(tmp_path):
     import subprocess
     import sys
 
-    from simulation import lock
+    from walkbench.simulation import lock
 
     env = {**os.environ, "WALKBENCH_CACHE": str(tmp_path / "cache")}
     config = make_config("quick", episodes=3, seconds=2.0)
     argv = [
         sys.executable,
         "-m",
-        "benchmarks.cli",
+        "walkbench.cli",
         "data",
         "generate",
         "--profile",
@@ -192,7 +192,7 @@ def test_two_generations_of_one_config_at_once_both_succeed(tmp_path):
 def test_a_rename_lost_to_the_same_dataset_reuses_it(monkeypatch, tmp_path):
     import contextlib
 
-    from simulation import lock
+    from walkbench.simulation import lock
 
     config = _small(episodes=3, seconds=1.0)
     target = generate(config, tmp_path / "d")

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from simulation import integrity
-from simulation.dataset import (
+from walkbench.simulation import integrity
+from walkbench.simulation.dataset import (
     FORMAT,
     SPLITS,
     has_observability,
@@ -17,8 +17,8 @@ from simulation.dataset import (
     load_split,
     verify,
 )
-from simulation.errors import DatasetError
-from simulation.vocabulary import LABEL_SOURCES, META_COLUMNS, label_columns
+from walkbench.simulation.errors import DatasetError
+from walkbench.simulation.vocabulary import LABEL_SOURCES, META_COLUMNS, label_columns
 
 NEW_COLUMNS = ("slope_stance", "compliance_stance", "label_seen")
 

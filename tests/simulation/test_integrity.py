@@ -5,10 +5,11 @@ import os
 
 import pytest
 
-from benchmarks.cli import main
-from simulation import dataset
-from simulation.dataset import generate, load_manifest, make_config, verify
-from simulation.errors import ConfigError, DatasetError
+from tests.helpers import one_line
+from walkbench.cli import main
+from walkbench.simulation import dataset
+from walkbench.simulation.dataset import generate, load_manifest, make_config, verify
+from walkbench.simulation.errors import ConfigError, DatasetError
 
 
 @pytest.fixture()
@@ -66,7 +67,7 @@ def test_an_edited_manifest_is_one_line_and_exit_2_for_bench_run(capsys, folder)
     _edit_manifest(folder, lambda m: [f.update(group="forces") for f in m["features"] if f["group"] == "state"])
     code = main(["run", "--estimator", "mean", "--profile", "quick", "--data", str(folder), "--features", "state"])
     err = capsys.readouterr().err
-    assert code == 2 and "features" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "features" in err and one_line(err)
 
 
 def _as_old_folder(folder):
@@ -168,7 +169,7 @@ def test_every_manifest_entry_is_covered_by_its_schema_hash(folder, change, need
 
 def test_the_files_check_wants_every_split_whatever_the_schema_hash_says(folder):
     """The second layer alone: a manifest rewritten with a matching schema_hash but fewer checksums."""
-    from simulation import integrity
+    from walkbench.simulation import integrity
 
     def drop_train(manifest):
         manifest["files"].pop("train.parquet")

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from simulation.biped import Biped
-from simulation.config import BodyConfig
-from simulation.kinematics import foot_geometry, foot_states
+from walkbench.simulation.biped import Biped
+from walkbench.simulation.config import BodyConfig
+from walkbench.simulation.kinematics import foot_geometry, foot_states
 
 
 def test_feet_from_joint_state_match_pybullet():

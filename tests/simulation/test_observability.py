@@ -4,11 +4,11 @@ import math
 
 import numpy as np
 
-from simulation import episode
-from simulation.biped import BODIES
-from simulation.config import SimConfig
-from simulation.contact import ContactModel
-from simulation.terrain import Terrain
+from walkbench.simulation import episode
+from walkbench.simulation.biped import BODIES
+from walkbench.simulation.config import SimConfig
+from walkbench.simulation.contact import ContactModel
+from walkbench.simulation.terrain import Terrain
 
 FEET = (BODIES.index("r_foot"), BODIES.index("l_foot"))
 

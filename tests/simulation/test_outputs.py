@@ -5,8 +5,8 @@ import os
 
 import pytest
 
-from simulation import outputs
-from simulation.errors import ConfigError
+from walkbench.simulation import outputs
+from walkbench.simulation.errors import ConfigError
 
 
 def test_a_missing_folder_whose_parents_can_be_made_is_accepted_and_nothing_is_created(tmp_path):

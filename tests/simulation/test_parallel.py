@@ -4,8 +4,8 @@ import os
 
 import pytest
 
-from simulation.errors import ConfigError
-from simulation.parallel import fan_out
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.parallel import fan_out
 
 
 def _square_and_pid(x):
@@ -47,7 +47,7 @@ _KILLED_MAP = """
 import os, sys, time
 sys.path.insert(0, {root!r})
 from tests.simulation.test_parallel import _write_pid_and_wait
-from simulation.parallel import fan_out
+from walkbench.simulation.parallel import fan_out
 for _ in fan_out(_write_pid_and_wait, [({folder!r}, k) for k in range(2)], jobs=2, backend="loky"):
     pass
 """

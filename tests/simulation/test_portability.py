@@ -13,18 +13,18 @@ import sys
 import numpy as np
 import pytest
 
-from simulation.dataset import generate, load_manifest, make_config
-from simulation.terrain import Terrain, per_segment
+from walkbench.simulation.dataset import generate, load_manifest, make_config
+from walkbench.simulation.terrain import Terrain, per_segment
 
 
 def _numpy_avx512_targets():
-    from benchmarks.harness.numerics import numpy_avx512_targets
+    from walkbench.harness.numerics import numpy_avx512_targets
 
     return numpy_avx512_targets()
 
 
 def _avx512_in_use() -> bool:
-    from benchmarks.harness import numerics
+    from walkbench.harness import numerics
 
     features, _ = numerics._numpy_cpu_tables()
     return any(features.get(name) for name in _numpy_avx512_targets())
@@ -40,8 +40,8 @@ def test_the_walk_s_terrain_never_calls_numpy_s_trigonometry(monkeypatch):
     use them (on a CPU without AVX-512 that would go unseen by the dataset test below)."""
     import math
 
-    from simulation.config import TerrainConfig
-    from simulation.contact import ground_rows
+    from walkbench.simulation.config import TerrainConfig
+    from walkbench.simulation.contact import ground_rows
 
     def refuse(*args, **kwargs):
         raise AssertionError("numpy's CPU-dependent trigonometry was called")

@@ -2,7 +2,7 @@
 
 import io
 
-from simulation.progress import PlainProgress, progress_bar
+from walkbench.simulation.progress import PlainProgress, progress_bar
 
 
 class Clock:

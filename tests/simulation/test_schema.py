@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from simulation.dataset import load_manifest, load_split, make_config
-from simulation.sensors import LABELS, feature_schema, force_features
+from walkbench.simulation.dataset import load_manifest, load_split, make_config
+from walkbench.simulation.sensors import LABELS, feature_schema, force_features
 
 
 def test_schema_has_23_state_and_22_force_features():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from simulation.config import TerrainConfig
-from simulation.terrain import Terrain
+from walkbench.simulation.config import TerrainConfig
+from walkbench.simulation.terrain import Terrain
 
 
 @pytest.fixture

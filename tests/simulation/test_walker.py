@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from simulation.config import SimConfig
-from simulation.episode import simulate
-from simulation.terrain import Terrain
+from walkbench.simulation.config import SimConfig
+from walkbench.simulation.episode import simulate
+from walkbench.simulation.terrain import Terrain
 
 
 def _chunked(slope_deg: float, kp: float) -> Terrain:

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from simulation import dataset
-from simulation.dataset import generate, load_manifest, make_config, walk_store
-from simulation.errors import GenerationInterrupted
-from simulation.walks import WalkStore
+from walkbench.simulation import dataset
+from walkbench.simulation.dataset import generate, load_manifest, make_config, walk_store
+from walkbench.simulation.errors import GenerationInterrupted
+from walkbench.simulation.walks import WalkStore
 
 
 def _config():
@@ -87,7 +87,7 @@ def test_a_broken_kept_walk_is_simulated_again(monkeypatch, tmp_path, damage):
 
 
 def test_a_walk_cache_folder_walkbench_did_not_write_is_refused_before_any_walk(monkeypatch, tmp_path):
-    from simulation.errors import ConfigError
+    from walkbench.simulation.errors import ConfigError
 
     monkeypatch.setenv("WALKBENCH_CACHE", str(tmp_path / "cache"))
     config = dataset.make_config("quick", episodes=3, seconds=1.0)

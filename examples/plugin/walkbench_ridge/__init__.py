@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.base import BaseEstimator, load_arrays, save_arrays
-from estimators.windows import iter_windows
+from walkbench.estimators.base import BaseEstimator, load_arrays, save_arrays
+from walkbench.estimators.windows import iter_windows
 
 
 def _summary(windows: np.ndarray) -> np.ndarray:

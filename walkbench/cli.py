@@ -9,8 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from simulation.errors import ConfigError, WalkbenchError
-from simulation.vocabulary import cpu_count
+from walkbench.simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation.vocabulary import cpu_count
 
 #: The kinds of folder walkbench keeps in its cache (``bench cache clear --kind``).
 CACHE_KINDS = ("datasets", "runs", "suites")
@@ -60,8 +60,8 @@ def _add_cache(sub) -> None:
 def _data_generate(args) -> int:
     import time
 
-    from simulation.dataset import generate, make_config
-    from simulation.progress import say
+    from walkbench.simulation.dataset import generate, make_config
+    from walkbench.simulation.progress import say
 
     config = make_config(
         args.profile,
@@ -74,7 +74,7 @@ def _data_generate(args) -> int:
     jobs = args.jobs if args.jobs is not None else cpu_count()
     start = time.perf_counter()
     folder = generate(config, args.out, jobs=jobs, backend=args.backend, address=args.address, progress=True, log=say)
-    from simulation.dataset import load_manifest
+    from walkbench.simulation.dataset import load_manifest
 
     manifest = load_manifest(folder)
     splits = ", ".join(
@@ -89,7 +89,7 @@ def _data_generate(args) -> int:
 
 
 def _data_show(args) -> int:
-    from simulation.show import show
+    from walkbench.simulation.show import show
 
     for path in show(args.dir, args.out, split=args.split, gif_seconds=args.gif_seconds):
         print(path)
@@ -97,7 +97,7 @@ def _data_show(args) -> int:
 
 
 def _cache_list(args) -> int:
-    from simulation import cache
+    from walkbench.simulation import cache
 
     rows = cache.entries()
     print(f"cache: {cache.cache_root()}")
@@ -111,7 +111,7 @@ def _cache_list(args) -> int:
 
 
 def _cache_clear(args) -> int:
-    from simulation import cache
+    from walkbench.simulation import cache
 
     kinds = sorted({row["kind"] for row in cache.entries()} | set(CACHE_KINDS))
     if args.kind is not None and args.kind not in kinds:
@@ -189,7 +189,7 @@ def _eval(args) -> int:
 
 
 def _list(args) -> int:
-    from estimators import registry
+    from walkbench.estimators import registry
 
     for name, target in registry.available().items():
         origin = "built-in" if registry.is_builtin(name) else "plugin"
@@ -216,7 +216,7 @@ def _check(args) -> int:
 
 def _warn_conflicts(name: str) -> None:
     """One line on stderr for each plugin registered under ``name`` that is refused (say, it shadows a built-in)."""
-    from estimators import registry
+    from walkbench.estimators import registry
 
     for plugin in registry.conflicts(name):
         print(
@@ -258,7 +258,7 @@ def _stream(args) -> int:
 
     data = args.data
     if data is None:
-        from simulation.errors import ConfigError
+        from walkbench.simulation.errors import ConfigError
 
         from .harness.run_folder import read_document
 
@@ -454,7 +454,7 @@ def main(argv=None) -> int:
 
 
 def _dispatch(args, sigterm: _SigtermAsInterrupt) -> int:
-    from simulation.errors import GenerationInterrupted
+    from walkbench.simulation.errors import GenerationInterrupted
 
     try:
         return args.func(args)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import functools
 
-from estimators.conformance import CHECKS, NoAcceptedSpec, check_estimator, declined
-from simulation.dataset import generate, make_config
-from simulation.errors import ConfigError
+from walkbench.estimators.conformance import CHECKS, NoAcceptedSpec, check_estimator, declined
+from walkbench.simulation.dataset import generate, make_config
+from walkbench.simulation.errors import ConfigError
 
 from .harness.data import load_splits
 from .harness.estimator_params import resolve_estimator
