@@ -387,7 +387,7 @@ class EKF(BaseEstimator):
 
     def _posterior(self, X: Windows) -> tuple[np.ndarray, np.ndarray]:
         """The filters' posterior means and sigmas, normalised, before calibration."""
-        with threadpool_limits(1):  # a threaded inverse of the 22 x 22 S costs ~1 ms a step
+        with threadpool_limits(1):  # the 22 x 22 inverses a step are too small to gain from threads
             state, var = self._run(X)
         return self._normalised(state, var)
 

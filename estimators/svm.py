@@ -4,8 +4,8 @@ Two window representations are tried: the flattened window (window x features va
 summary statistics of each feature over the window (mean, std, min, max, last value). On a small
 subsample both are fitted and scored on validation windows; the better one is then fitted on the
 full training subsample. SVR's fit cost grows as n^2, so training uses at most ``max_train``
-windows evenly spaced over the training walks (measured once: 17,000 windows took ~29 s per target
-on the summary features and ~206 s on the flattened window).
+windows evenly spaced over the training walks (the flattened window, with many times the summary's
+values a window, costs several times as much to fit).
 
 Prediction evaluates the RBF expansion from the stored support vectors with numpy, so a saved
 model is plain arrays (npz) and loads without pickle.

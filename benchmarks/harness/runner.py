@@ -107,7 +107,7 @@ def finished_run(folder: Path, spec: RunSpec, dataset_hash: str, version: str) -
 
 def _limit_loaded_torch(threads: int) -> None:
     """``--threads`` for an estimator without a ``threads`` parameter (a plugin): torch's process-wide
-    intra-op thread count, as runs have always set it, where torch is loaded (the harness never
+    intra-op thread count, where torch is loaded (the harness never
     imports it: an estimator that does not use torch pays nothing)."""
     torch = sys.modules.get("torch")
     if torch is not None:
