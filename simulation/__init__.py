@@ -8,7 +8,9 @@
   ``parallel`` (the one fan-out over processes), ``integrity`` (checksums and schema hash),
   ``show`` (figures of a dataset).
 - The files: ``cache``, ``outputs`` (where walkbench may write), ``atomic`` (folders published
-  whole), ``jsonio``, ``lock``, ``progress``, ``version``, ``errors``.
+  whole), ``replace`` (a file written whole, never through a link), ``jsonio``, ``lock``,
+  ``progress``, ``version``, ``errors``; ``arguments``, the public functions' arguments checked.
+- For figures of a walk: ``frames`` (one pose a sample) and ``figure_text`` (names drawn as written).
 - ``vocabulary``: the words the three packages share (targets and units, groups, profiles, ...).
 
 Import-light on purpose: pybullet and numba load only when a walk is simulated.

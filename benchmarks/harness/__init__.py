@@ -6,9 +6,16 @@ Data flows one way through it:
 - ``data``: ``open_dataset``, the dataset made or checked and its z-scored window sets;
   ``dataset_info`` the physical constants estimators get in place of the manifest.
 - ``estimator_params``: an estimator by name and the hyperparameters a spec gives it.
-- ``metrics``: error metrics, pure functions of arrays.
-- ``runner``: one run folder (``bench run``) and ``bench eval``.
-- ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells.
+- ``metrics``: error metrics, pure functions of arrays; ``online``: the online metrics (detection
+  delays, σ against the time since a boundary), likewise.
+- ``runner``: one run folder (``bench run``) and ``bench eval``; ``timing``: the one way a latency
+  is timed (one thread, warm-up, median) and the machine's load kept beside it.
+- ``online_measure``: the selected model streamed over the test walks in each of its modes (the
+  run's ``online`` record); ``online_model``: a saved run used online (``load_streamer``, ``bench
+  stream``); ``walk``: ``bench walk``, a new walk with the estimator in the loop.
+- ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells; ``shift``
+  / ``shift_runner``: the robustness suite's shifted test walks and sensors, and every finished
+  cell's model tested on them.
 - ``regress``: CI's comparison with the committed baseline, under ``numerics``' pinned kernels.
 
 What they write is typed in ``records`` (a run's metrics, a cell, a results row) and labelled by

@@ -105,3 +105,15 @@ def test_a_plugin_written_against_the_old_base_class_is_a_walkbench_estimator(tm
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "walkbench.estimators.mean"
+
+
+@pytest.mark.parametrize("package", ["simulation", "estimators", "harness", "report"])
+def test_each_package_s_map_names_every_module_it_holds(package):
+    """A newcomer reads a package's docstring first: it names each of its modules."""
+    import importlib
+    from pathlib import Path
+
+    module = importlib.import_module(f"walkbench.{package}")
+    names = sorted(p.stem for p in Path(module.__file__).parent.glob("*.py") if p.stem != "__init__")
+    missing = [name for name in names if f"``{name}``" not in (module.__doc__ or "")]
+    assert not missing, f"walkbench.{package}'s docstring does not name {missing}"
