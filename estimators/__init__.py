@@ -1,6 +1,8 @@
 """Terrain estimators that read the walker's sensor stream: the contract, the built-ins, the registry.
 
-- The contract: ``base`` (``BaseEstimator``: what the harness reads, ``fit_estimator``), ``windows``
+- The contract: ``base`` (``BaseEstimator``: what the harness reads) with ``shape`` (what a model
+  was fitted on), ``calling`` (an estimator called as walkbench calls it: fit, predict with σ,
+  threads; the harness, the streamers and the conformance suite share it), ``windows``
   (the window sets ``fit`` receives) with ``dataset_info`` (the walks' physical constants, typed),
   ``params`` (hyperparameters checked before any work), ``stream`` (one estimate a sample online),
   ``uncertainty`` (a predictive σ calibrated on validation walks), ``conformance`` (the checks every
@@ -9,7 +11,8 @@
   (optimiser, schedule, clipping), ``precision`` (float32 or native bfloat16), ``recurrent_stream``
   (the recurrent nets' stateful step in numpy); ``lstm``, ``gru``, ``mlp``, ``tcn``.
 - The others: ``rocket`` (MiniRocket features with the chunked ``ridge``), ``svm``, ``ekf`` (the
-  system-identification filter, streamed by ``ekf_stream``) and ``mean`` (the mean-label baseline).
+  system-identification filter: its model of the walk in ``ekf_model``, streamed by ``ekf_stream``)
+  and ``mean`` (the mean-label baseline).
 
 It imports nothing of the harness or the report (a contract CI checks).
 """

@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
 
-from .stream import InputShape
+from .shape import InputShape
 
 if TYPE_CHECKING:
     from .stream import Streamer

@@ -261,10 +261,9 @@ def check_save_load_round_trip(cls, make_data):
 
 
 def _sigma_or_none(estimator, X):
-    try:
-        return np.asarray(estimator.predict(X, return_std=True)[1])
-    except NotImplementedError:
-        return None
+    from .calling import predict_with_sigma
+
+    return predict_with_sigma(estimator, X)[1]
 
 
 def check_windows_features_and_targets(cls, make_data):

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .ekf import BOUNDS, HEIGHT, R_FLOOR, R_RELATIVE, SLOPE, contact_model, sole_kinematics
+from .ekf_model import BOUNDS, HEIGHT, R_FLOOR, R_RELATIVE, SLOPE, contact_model, sole_kinematics
 from .stream import Estimate, InputShape, check_sample
 
 if TYPE_CHECKING:
@@ -56,7 +56,7 @@ class EKFStreamer:
         self.col = {name: i for i, name in enumerate(ekf.column_names_)}
         self.switch = np.asarray(const["switch_var"]) / const["segment_length"]  # rad^2 or ln^2 per m
         self.to_model = np.array([0.0, math.log(ekf.stiffness_scale_), 0.0])  # state -> model's ln kp
-        self.bank_mean, self.bank_var = ekf._bank()
+        self.bank_mean, self.bank_var = ekf.bank()
         #: The weights' forgetting factor a sample (``math.inf`` memory: 1, they never forget).
         self.forgetting = math.exp(-const["dt"] / weight_memory)
         self.reset()
@@ -91,7 +91,7 @@ class EKFStreamer:
         weight /= weight.sum()
         mean = weight @ self.x[:, :2]
         variance = weight @ (self.P[:, [0, 1], [0, 1]] + (self.x[:, :2] - mean) ** 2)
-        out, std = ekf._normalised(mean[None], variance[None])
+        out, std = ekf.normalised(mean[None], variance[None])
         return Estimate(out[0], std[0])
 
     def _predict(self, dx: float, dz: float) -> None:

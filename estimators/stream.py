@@ -31,6 +31,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 
+from .calling import predict_with_sigma
+from .shape import InputShape
+
 if TYPE_CHECKING:
     from .base import BaseEstimator
     from .uncertainty import SigmaModel
@@ -80,14 +83,6 @@ def aligned_copy(X: np.ndarray) -> np.ndarray:
     return out
 
 
-class InputShape(NamedTuple):
-    """What an estimator was fitted on: the window length and how many features and targets."""
-
-    window: int
-    n_features: int
-    n_targets: int
-
-
 def check_sample(sample: np.ndarray, n_features: int) -> np.ndarray:
     """``sample`` as a float32 vector of ``n_features`` (``ValueError`` for another shape)."""
     x = np.asarray(sample, dtype=np.float32)
@@ -132,14 +127,10 @@ class WindowStreamer:
         return self._predict(self._window)
 
     def _predict(self, X: np.ndarray) -> Estimate:
-        if self._with_std is not False:
-            try:
-                mean, std = self.estimator.predict(X, return_std=True)
-            except NotImplementedError:
-                self._with_std = False
-            else:
-                self._with_std = True
-                return Estimate(np.asarray(mean, np.float64)[0], np.asarray(std, np.float64)[0])
+        if self._with_std is not False:  # asked until the estimator shows it has no sigma
+            mean, std = predict_with_sigma(self.estimator, X)
+            self._with_std = std is not None
+            return Estimate(mean[0], None if std is None else std[0])
         return Estimate(np.asarray(self.estimator.predict(X), np.float64)[0], None)
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from walkbench.estimators.calling import predict_with_sigma
 from walkbench.estimators.stream import latency_us
 from walkbench.estimators.windows import WindowSet, WindowView, valid_ends
 
@@ -43,7 +44,6 @@ def dense_estimates(estimator, mode: str, test: WindowSet) -> tuple[np.ndarray, 
     """One estimate a sample of the split, ``(N, n_targets)`` normalised, and its predictive sigma
     (``None`` where the mode gives none); NaN where there is no estimate (``exact`` before a walk's
     first full window)."""
-    from .runner import predict_with_sigma
 
     out = np.full((len(test.features), test.n_targets), np.nan)
     std: np.ndarray | None = np.full_like(out, np.nan)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from walkbench.estimators import registry
-from walkbench.estimators.base import BaseEstimator, fit_estimator
+from walkbench.estimators.base import BaseEstimator
+from walkbench.estimators.calling import fit_estimator, hold_torch_threads, predict_with_sigma
 from walkbench.estimators.stream import call_us
 from walkbench.simulation import cache, jsonio, outputs
 from walkbench.simulation.dataset import make_config, verify
@@ -103,15 +103,6 @@ def finished_run(folder: Path, spec: RunSpec, dataset_hash: str, version: str) -
         k: v for k, v in as_written.items() if k not in ignored
     }
     return same_spec and done.dataset_hash == dataset_hash and done.code_version == version
-
-
-def _limit_loaded_torch(threads: int) -> None:
-    """``--threads`` for an estimator without a ``threads`` parameter (a plugin): torch's process-wide
-    intra-op thread count, where torch is loaded (the harness never
-    imports it: an estimator that does not use torch pays nothing)."""
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(threads)
 
 
 def _label(cls) -> str:
@@ -223,7 +214,7 @@ def _train_trials(
     cls = plan.cls
     val_check = splits.val.evenly_spaced(VAL_WINDOWS)
     if spec.threads is not None and "threads" not in cls.param_names():
-        _limit_loaded_torch(spec.threads)
+        hold_torch_threads(spec.threads)
     fit_progress = progress_bar if progress else False  # a bar on a terminal, plain lines elsewhere
     trials, models = [], []
     for k in range(spec.trials):
@@ -327,22 +318,6 @@ def _online(estimator, test, label: str, label_source: str) -> tuple[OnlineResul
         raise
     except Exception as exc:
         return None, {"online": f"{label} could not stream: {type(exc).__name__}: {exc}"}
-
-
-def predict_with_sigma(estimator, X) -> tuple[np.ndarray, np.ndarray | None]:
-    """``predict(X, return_std=True)`` as float arrays; the sigma is ``None`` (its metrics null) for an
-    estimator that has none: one that raises ``NotImplementedError``, whose ``predict`` takes no
-    ``return_std`` (``TypeError``; a plugin written before sigmas were asked for), that returns no
-    ``(mean, std)`` pair, or a sigma of another shape than the mean."""
-    try:
-        out = estimator.predict(X, return_std=True)
-    except (NotImplementedError, TypeError):
-        return np.asarray(estimator.predict(X), dtype=np.float64), None
-    if not (isinstance(out, tuple) and len(out) == 2):
-        return np.asarray(out, dtype=np.float64), None
-    mean = np.asarray(out[0], dtype=np.float64)
-    std = np.asarray(out[1], dtype=np.float64)
-    return mean, (std if std.shape == mean.shape else None)
 
 
 def no_sigma(std: np.ndarray | None) -> str | None:

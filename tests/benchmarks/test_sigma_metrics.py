@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from walkbench.estimators.calling import predict_with_sigma
 from walkbench.harness import metrics
-from walkbench.harness.runner import SIGMA_INVALID, SIGMA_NONE, no_sigma, predict_with_sigma
+from walkbench.harness.runner import SIGMA_INVALID, SIGMA_NONE, no_sigma
 
 
 def test_the_sigma_metrics_of_known_errors():
