@@ -36,10 +36,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from .base import PointEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
+from .base import NotFittedError, PointEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
 from .params import InvalidParameter, in_range, one_of
 from .precision import PRECISIONS, resolve_precision, training_precision
 from .protocol import OPTIMIZERS, SCHEDULES, TrainingProtocol, Updater
+from .shape import InputShape
 from .windows import Windows, WindowSet, iter_windows
 
 #: Most threads ``threads`` may ask for (the run flag ``--threads`` has the same bound).
@@ -348,7 +349,7 @@ class TorchEstimator(PointEstimator):
         return False, None
 
     def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> TorchEstimator:
-        self.shape_ = (train.window, train.n_features, train.n_targets)
+        self.input_shape_ = InputShape(train.window, train.n_features, train.n_targets)
         device = resolve_device(self.device)
         precision = resolve_precision(self.precision, device)
         # Initial weights and dropout masks come from torch's global generator: seed a private
@@ -356,7 +357,7 @@ class TorchEstimator(PointEstimator):
         # fork_rng forks the GPUs' generators too unless told which: none for a fit on the CPU.
         with torch_threads(self.threads), torch.random.fork_rng(devices=[] if device.type == "cpu" else None):
             torch.manual_seed(self.seed)
-            self.module_ = self._build(*self.shape_)
+            self.module_ = self._build(*self.input_shape_)
             self.history_ = fit_module(
                 self.module_,
                 train,
@@ -384,6 +385,12 @@ class TorchEstimator(PointEstimator):
         self._calibrate(val)
         return self
 
+    def _shape(self) -> InputShape:
+        """The shape the model was fitted on: ``input_shape_``, its one record."""
+        if self.input_shape_ is None:
+            raise NotFittedError(f"{type(self).__name__} is not fitted")
+        return self.input_shape_
+
     @property
     def n_params_(self) -> int | None:
         module = getattr(self, "module_", None)
@@ -400,13 +407,13 @@ class TorchEstimator(PointEstimator):
                 )
                 out = self.module_(x)
                 outputs.append((out[:, -1, :] if out.ndim == 3 else out).numpy())
-        return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self.shape_[2]))
+        return np.concatenate(outputs).astype(np.float64) if outputs else np.zeros((0, self._shape().n_targets))
 
     def _save_state(self, folder: Path) -> dict[str, Any]:
         # Plain arrays in an npz (never a pickle): the state_dict's tensors, by their names.
         save_arrays(folder / WEIGHTS, **{k: v.detach().cpu().numpy() for k, v in self.module_.state_dict().items()})
         return {
-            "shape": list(self.shape_),
+            "shape": list(self._shape()),  # what the module is built from when it loads
             "history": self.history_,
             "device": getattr(self, "device_", "cpu"),  # where it was trained, and in what arithmetic
             "precision": getattr(self, "precision_", "float32"),
@@ -416,10 +423,10 @@ class TorchEstimator(PointEstimator):
         shape = state.get("shape")
         if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(n, int) and n >= 1 for n in shape)):
             raise ValueError(f"estimator.json: state.shape must be three positive whole numbers, got {shape!r}")
-        self.shape_ = tuple(shape)
+        self.input_shape_ = InputShape(*shape)
         self.history_ = state.get("history", {})
         self.best_val_loss_ = self.history_.get("best_val_loss")
-        self.module_ = self._build(*self.shape_)
+        self.module_ = self._build(*self.input_shape_)
         self.module_.load_state_dict(_weights(folder), strict=True)
         self.module_.eval()
         self.device_ = state.get("device", "cpu")  # where and in what it was trained

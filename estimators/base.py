@@ -269,7 +269,11 @@ class BaseEstimator:
         cls.validate_params(params)
         estimator = cls(**params)
         estimator._load_state(folder, doc.get("state", {}))
-        estimator.input_shape_ = _input_shape(doc.get("input"))
+        recorded = _input_shape(doc.get("input"))
+        own = estimator.input_shape_  # where the model's own state records it (the networks' does)
+        if recorded is not None and own is not None and tuple(own) != tuple(recorded):
+            raise ValueError(f"estimator.json: input {tuple(recorded)} disagrees with the model's state {tuple(own)}")
+        estimator.input_shape_ = recorded if recorded is not None else own
         if doc.get("sigma") is not None:
             from .uncertainty import SigmaModel
 

@@ -178,3 +178,22 @@ def test_the_runner_and_the_svm_never_import_torch():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "False"
+
+
+def test_a_network_s_input_shape_is_its_one_record_and_a_file_that_contradicts_it_is_refused(tmp_path):
+    import json
+
+    from walkbench.estimators.mlp import MLP
+    from walkbench.estimators.shape import InputShape
+
+    train, val = make_data(window=3)
+    fitted = MLP(**MLP.test_params()).fit(train, val)
+    assert fitted.input_shape_ == InputShape(3, train.n_features, train.n_targets)
+    assert not hasattr(fitted, "shape_")
+    fitted.save(tmp_path / "m")
+    assert MLP.load(tmp_path / "m").input_shape_ == fitted.input_shape_
+    doc = json.loads((tmp_path / "m" / "estimator.json").read_text())
+    doc["input"] = {**doc["input"], "window": 7}  # edited: the weights are of a window of 3
+    (tmp_path / "m" / "estimator.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="disagrees with the model's state"):
+        MLP.load(tmp_path / "m")
