@@ -354,7 +354,7 @@ def check_stream_modes(cls, make_data):
         first = train.window - 1 if mode == "exact" else 0
         for walk in _walks(train):
             for k, estimate in enumerate(_streamed(streamer, walk)[first:], start=first):
-                mean, std = np.asarray(estimate.mean), estimate.std
+                mean, std = np.asarray(estimate.mean), estimate.sigma
                 assert mean.shape == (train.n_targets,), f"{mode}: sample {k}: mean of shape {mean.shape}"
                 assert np.isfinite(mean).all(), f"{mode}: sample {k}: a non-finite estimate"
                 if std is not None:
@@ -385,9 +385,11 @@ def check_stream_after_save_load(cls, make_data):
     for mode in dict.fromkeys(("exact", *cls.stream_modes)):
         for a, b in zip(_streamed(estimator.stream(mode), walk), _streamed(again.stream(mode), walk)):
             assert np.allclose(a.mean, b.mean, atol=1e-6, equal_nan=True), f"{mode}: a loaded model streams otherwise"
-            assert (a.std is None) == (b.std is None), f"{mode}: a loaded model's sigma differs"
-            if a.std is not None:
-                assert np.allclose(a.std, b.std, atol=1e-6, equal_nan=True), f"{mode}: a loaded model's sigma differs"
+            assert (a.sigma is None) == (b.sigma is None), f"{mode}: a loaded model's sigma differs"
+            if a.sigma is not None:
+                assert np.allclose(a.sigma, b.sigma, atol=1e-6, equal_nan=True), (
+                    f"{mode}: a loaded model's sigma differs"
+                )
 
 
 CHECKS = (

@@ -43,10 +43,19 @@ MODES = ("exact", "stateful")
 
 
 class Estimate(NamedTuple):
-    """One sample's estimate: ``mean`` (n_targets,) and ``std`` (n_targets,) or ``None``, normalised."""
+    """One sample's estimate: ``mean`` (n_targets,) and its predictive ``sigma`` (n_targets,) or
+    ``None``, normalised. (``std`` is the error spread in walkbench's vocabulary, never this σ.)"""
 
     mean: np.ndarray
-    std: np.ndarray | None
+    sigma: np.ndarray | None
+
+    @property
+    def std(self) -> np.ndarray | None:
+        """The predictive σ under its name before walkbench 0.2 (``sigma``); removed in 0.3."""
+        import warnings
+
+        warnings.warn("Estimate.std is now Estimate.sigma (removed in walkbench 0.3)", DeprecationWarning, stacklevel=2)
+        return self.sigma
 
 
 class Streamer(Protocol):

@@ -15,6 +15,12 @@
   whether a sole vertex of either foot touches, or has touched since the hip entered it, the
   segment under the hip: whether the ``hip`` label could be sensed at all (format 2; a format-1
   dataset lacks the column).
+- ``std`` and ``sigma``: ``std`` is always the spread of an error (``metrics.json``'s
+  ``test.<target>.std``, "slope σ" in the reports); ``sigma`` is always an estimator's own
+  predictive uncertainty (``<target>_sigma`` in ``predictions.parquet`` and walk tables,
+  ``Estimate.sigma``; ``predict(X, return_std=True)`` keeps scikit-learn's keyword).
+- A walk and an episode are one thing: the dataset's column and manifest keys say ``episode`` (their
+  hashes must not move); a walk's index in them is its episode number.
 - ``PROFILES``: the named dataset sizes (their values live with the dataset config).
 - ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
 - ``cpu_count()``: the cores this process may use (its affinity where the platform has one).

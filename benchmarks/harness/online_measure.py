@@ -64,10 +64,10 @@ def dense_estimates(estimator, mode: str, test: WindowSet) -> tuple[np.ndarray, 
         for k in range(start, stop):
             estimate = streamer.update(test.features[k])
             out[k] = estimate.mean
-            if estimate.std is None:
+            if estimate.sigma is None:
                 std = None
             elif std is not None:
-                std[k] = estimate.std
+                std[k] = estimate.sigma
     return out, std
 
 

@@ -33,11 +33,11 @@ from .timing import Conditions
 
 @dataclass(frozen=True)
 class OnlineEstimate:
-    """One sample's estimate in physical units: ``mean`` (n_targets,), ``std`` (n_targets,) or ``None``
-    (an estimator without a predictive sigma); NaN until the estimator has enough samples."""
+    """One sample's estimate in physical units: ``mean`` (n_targets,), its predictive ``sigma``
+    (n_targets,) or ``None`` (an estimator without one); NaN until the estimator has enough samples."""
 
     mean: np.ndarray
-    std: np.ndarray | None
+    sigma: np.ndarray | None
     targets: tuple[str, ...]  # the target names, in the order of ``mean``
     units: tuple[str, ...]  # each target's unit (``walkbench.simulation.vocabulary.TARGETS``)
 
@@ -76,8 +76,8 @@ class OnlineStreamer:
         """Take one raw sample ``(n_raw,)`` in physical units; return the estimate at it."""
         estimate = self.inner.update(self.normalise(raw))
         mean = np.asarray(estimate.mean, np.float64) * self._target_std + self._target_mean
-        std = None if estimate.std is None else np.asarray(estimate.std, np.float64) * self._target_std
-        return OnlineEstimate(mean, std, self.targets, self.units)
+        sigma = None if estimate.sigma is None else np.asarray(estimate.sigma, np.float64) * self._target_std
+        return OnlineEstimate(mean, sigma, self.targets, self.units)
 
 
 def stream_modes(cls) -> tuple[str, ...]:

@@ -397,8 +397,8 @@ def null_notes(test: dict, *, observability: str | None = None, sigma: str | Non
 
 
 def predictions_frame(prediction: np.ndarray, test, std: np.ndarray | None = None):
-    """The test windows' predictions, one row a window; with the estimator's sigma (``<target>_std``
-    and ``<target>_std_phys``) where it has one."""
+    """The test windows' predictions, one row a window; with the estimator's predictive σ
+    (``<target>_sigma`` and ``<target>_sigma_phys``) where it has one."""
     import pandas as pd
 
     columns = {
@@ -413,8 +413,8 @@ def predictions_frame(prediction: np.ndarray, test, std: np.ndarray | None = Non
         columns[f"{name}_true_phys"] = test.y[:, k] * scale + offset
         columns[f"{name}_pred_phys"] = prediction[:, k] * scale + offset
         if std is not None:
-            columns[f"{name}_std"] = std[:, k]
-            columns[f"{name}_std_phys"] = std[:, k] * scale
+            columns[f"{name}_sigma"] = std[:, k]
+            columns[f"{name}_sigma_phys"] = std[:, k] * scale
     return pd.DataFrame(columns)
 
 

@@ -4,6 +4,7 @@ checked so that a damaged or edited file is one line (``ConfigError``), never a 
 from __future__ import annotations
 
 import json
+import re
 from numbers import Number
 from pathlib import Path
 
@@ -24,6 +25,8 @@ SUITE_KEYS = {
 CELL_KEYS = {"name": str, "key": str, "status": str}
 #: The suite folder's long-form results table.
 RESULTS = "results.parquet"
+#: A predictions column of the predictive σ as runs before walkbench 0.2 named it.
+_OLD_SIGMA = re.compile(r"^(slope|compliance)_std(_phys)?$")
 RESULT_COLUMNS = ("cell", "status", "trial", "target", "metric", "value")
 
 
@@ -72,7 +75,8 @@ def read_results(folder: Path, name: str):
 
 
 def read_cell_run(folder: Path, cell: dict) -> dict:
-    """A finished cell's metrics and predictions."""
+    """A finished cell's metrics and predictions (the predictive σ as ``<target>_sigma`` whatever
+    version wrote the run)."""
     import pandas as pd
 
     if not (folder / "cells").is_dir():
@@ -84,6 +88,8 @@ def read_cell_run(folder: Path, cell: dict) -> dict:
     try:
         metrics = json.loads((run / "metrics.json").read_text())
         predictions = pd.read_parquet(run / "predictions.parquet")
+        # Runs made before walkbench 0.2 called the predictive σ "<target>_std": the same column.
+        predictions = predictions.rename(columns=lambda c: _OLD_SIGMA.sub(r"\1_sigma\2", c))
     except Exception as exc:  # noqa: BLE001 - json, OS and pyarrow errors alike
         raise ConfigError(
             f"cell {cell['name']!r} of {folder} is damaged ({type(exc).__name__} reading {run}); "

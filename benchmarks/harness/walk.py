@@ -153,12 +153,13 @@ def prepare(run_folder: str | os.PathLike, spec: WalkSpec) -> tuple[dict, Datase
     return document, config, source, streamer, out
 
 
-def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], with_std: bool):
-    """The ``estimates.parquet`` table: t, hip_x, each target's truth, then each ``_est``, then each ``_std``."""
+def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], with_sigma: bool):
+    """The ``estimates.parquet`` table: t, hip_x, each target's truth, then each ``_est``, then each
+    ``_sigma`` (the predictive σ, where the estimator has one)."""
     import pandas as pd
 
     columns: dict[str, np.ndarray] = {"t": np.asarray(rows["t"]), "hip_x": np.asarray(rows["hip_x"])}
-    suffixes = ("", "_est", "_std") if with_std else ("", "_est")
+    suffixes = ("", "_est", "_sigma") if with_sigma else ("", "_est")
     for suffix in suffixes:
         for target in targets:
             columns[f"{target}{suffix}"] = np.asarray(rows[f"{target}{suffix}"], np.float64)
@@ -175,11 +176,11 @@ class _EstimateRecorder:
         self.fields = fields
         self.rows: dict[str, list] = {"t": [], "hip_x": []}
         for target in streamer.targets:
-            self.rows.update({target: [], f"{target}_est": [], f"{target}_std": []})
+            self.rows.update({target: [], f"{target}_est": [], f"{target}_sigma": []})
         self.seconds = 0.0
         # Whether the estimator has a sigma: known from its last estimate (an exact streamer answers
         # NaN sigmas until its window fills, before it has asked the estimator).
-        self.with_std = False
+        self.with_sigma = False
 
     def __call__(self, sample: Any) -> None:
         start = time.perf_counter()
@@ -191,8 +192,8 @@ class _EstimateRecorder:
         for k, target in enumerate(self.streamer.targets):
             rows[target].append(getattr(sample, self.fields.get(target, target), np.nan))
             rows[f"{target}_est"].append(estimate.mean[k])
-            rows[f"{target}_std"].append(np.nan if estimate.std is None else estimate.std[k])
-        self.with_std = estimate.std is not None
+            rows[f"{target}_sigma"].append(np.nan if estimate.sigma is None else estimate.sigma[k])
+        self.with_sigma = estimate.sigma is not None
 
 
 def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
@@ -210,7 +211,7 @@ def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
     start = time.perf_counter()
     result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=estimates)
     loop_seconds = time.perf_counter() - start - record.seconds
-    frame = estimates_frame(estimates.rows, streamer.targets, estimates.with_std)
+    frame = estimates_frame(estimates.rows, streamer.targets, estimates.with_sigma)
     out = outputs.start(out, WALK, "--out" if spec.out is not None else "the walk folder")
     with new_file(out / "estimates.parquet") as temporary:
         frame.to_parquet(temporary, index=False)

@@ -106,8 +106,8 @@ class WalkAnimation:
             mean = self.table[f"{target}_est"].to_numpy()
             ax.plot(t, truth, color="tab:red", lw=1.2, label="truth")
             ax.plot(t, mean, color="tab:blue", lw=1.0, label="estimate")
-            if f"{target}_std" in self.table:
-                std = self.table[f"{target}_std"].to_numpy()
+            if f"{target}_sigma" in self.table:
+                std = self.table[f"{target}_sigma"].to_numpy()
                 ax.fill_between(t, mean - std, mean + std, color="tab:blue", alpha=0.25, lw=0, label="± σ")
             self.cursors.append(ax.axvline(t[0], color="gray", lw=1))
             self.truth_dots.append(ax.plot([t[0]], [truth[0]], "o", color="tab:red", ms=6)[0])
@@ -147,7 +147,7 @@ class WalkAnimation:
         row = self.table.iloc[min(k, len(self.table) - 1)]
         parts = []
         for target, unit in zip(self.walk.targets, self.walk.units):
-            estimate, sigma = row[f"{target}_est"], row.get(f"{target}_std", np.nan)
+            estimate, sigma = row[f"{target}_est"], row.get(f"{target}_sigma", np.nan)
             told = _value(target, estimate) + (f" ± {_value(target, sigma)}" if np.isfinite(sigma) else "")
             parts.append(f"{TARGET_LABELS.get(target, target)} {_value(target, row[target])} {unit} (estimate {told})")
         ax.set_title(f"t = {frame['t']:.2f} s\n" + ";  ".join(parts), fontsize=8)

@@ -158,7 +158,7 @@ def test_stream_refuses_bad_input_in_one_line(capsys, run_copy, tiny_dataset, tm
         else:
             document["input"]["window"] = 10**9  # would need hundreds of GB of ring buffer
         path.write_text(json.dumps(document))
-        needle = "one of them was edited or damaged"
+        needle = "damaged"  # the model file against its own state, or against metrics.json
     elif case == "bad label":
         path = run_copy / "metrics.json"
         document = json.loads(path.read_text())
@@ -193,13 +193,15 @@ def test_walk_writes_estimates_and_a_gif(capsys, trained, tmp_path):
     assert "real-time factor" in printed and "% of the loop" in printed
     table = pd.read_parquet(out / "estimates.parquet")
     assert list(table.columns) == [
-        "t", "hip_x", "slope", "compliance", "slope_est", "compliance_est", "slope_std", "compliance_std"
+        "t", "hip_x", "slope", "compliance", "slope_est", "compliance_est", "slope_sigma", "compliance_sigma"
     ]  # fmt: skip
     assert len(table) == 90 and np.allclose(np.diff(table["t"]), 1 / 30, atol=1e-3)
     window = json.loads((trained / "metrics.json").read_text())["spec"]["window"]
     assert table["slope_est"].isna().sum() == window - 1 and table["compliance"].between(1000, 3000).all()
     # The sigma is there wherever the estimate is, and positive.
-    assert (table["slope_std"].isna() == table["slope_est"].isna()).all() and (table["slope_std"].dropna() > 0).all()
+    assert (table["slope_sigma"].isna() == table["slope_est"].isna()).all() and (
+        table["slope_sigma"].dropna() > 0
+    ).all()
     with Image.open(out / "walk.gif") as gif:
         assert gif.n_frames == 30  # 3 s at 10 frames a second
     assert (out / "walk.gif").stat().st_size < 3e6
@@ -210,8 +212,8 @@ def test_walk_of_a_single_target_with_a_sigma_writes_only_its_columns(capsys, sl
     code, _, err = _run(capsys, "walk", slope_only, "--seconds", "1", "--out", out)
     assert code == 0, err
     table = pd.read_parquet(out / "estimates.parquet")
-    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_std"]
-    assert (table["slope_std"].dropna() > 0).all() and table["slope_std"].notna().sum() == len(table) - 4
+    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_sigma"]
+    assert (table["slope_sigma"].dropna() > 0).all() and table["slope_sigma"].notna().sum() == len(table) - 4
 
 
 def test_the_estimator_in_the_loop_only_reads_the_walk(trained, tmp_path):

@@ -161,7 +161,7 @@ def test_an_old_style_plugin_is_checked_and_run(install_plugin, tmp_path, capsys
         for key in ("nll", "z_std", "coverage_68", "coverage_95"):
             assert document["test"][target][key] is None
             assert "no predictive sigma" in document["notes"][f"{target}.{key}"]
-    assert "slope_std" not in pd.read_parquet(out / "predictions.parquet").columns
+    assert "slope_sigma" not in pd.read_parquet(out / "predictions.parquet").columns
 
 
 PACKAGE = {

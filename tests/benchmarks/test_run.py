@@ -66,9 +66,9 @@ def test_quick_run_of_every_estimator_writes_the_contract(capsys, request, tmp_p
     predictions = pd.read_parquet(out / "predictions.parquet")
     assert len(predictions) == document["n_test"]
     for target in ("slope", "compliance"):
-        inside = (predictions[f"{target}_pred"] - predictions[f"{target}_true"]).abs() <= predictions[f"{target}_std"]
+        inside = (predictions[f"{target}_pred"] - predictions[f"{target}_true"]).abs() <= predictions[f"{target}_sigma"]
         assert inside.mean() == pytest.approx(document["test"][target]["coverage_68"])
-        assert (predictions[f"{target}_std"] > 0).all()
+        assert (predictions[f"{target}_sigma"] > 0).all()
     assert {p.name for p in out.glob("*.png")} == {
         "validation_loss.png",
         "test_predictions.png",
