@@ -91,7 +91,7 @@ def test_one_target_at_a_time(ekf_data):
         assert out.shape == std.shape == (10, 1) and np.isfinite(out).all()
         streamer = estimator.stream("stateful")
         streamed = [streamer.update(sample) for sample in s.test.features[:10]]
-        assert all(e.mean.shape == e.std.shape == (1,) and np.isfinite(e.mean).all() for e in streamed)
+        assert all(e.mean.shape == e.sigma.shape == (1,) and np.isfinite(e.mean).all() for e in streamed)
 
 
 def _without_info(train, info=None):
@@ -191,7 +191,7 @@ def test_without_forgetting_a_stream_from_the_walks_start_is_the_window_filter(s
     for k in (1, 2, 7, 30):
         mean, std = estimator._posterior(walk[None, :k])  # the filters' own sigma, before calibration
         assert np.abs(out[k - 1].mean - mean[0]).max() < 1e-9
-        assert np.abs(out[k - 1].std - std[0]).max() < 1e-9
+        assert np.abs(out[k - 1].sigma - std[0]).max() < 1e-9
 
 
 def test_a_whole_walk_streams_finite_estimates_with_bounded_weights_and_follows_the_ground(streaming, splits):
@@ -203,7 +203,7 @@ def test_a_whole_walk_streams_finite_estimates_with_bounded_weights_and_follows_
         estimates.append(streamer.update(sample))
         lowest.append(streamer.log_weight.min())
     mean = np.array([e.mean for e in estimates])
-    std = np.array([e.std for e in estimates])
+    std = np.array([e.sigma for e in estimates])
     assert mean.shape == std.shape == (len(walk), 2) and np.isfinite(mean).all()
     assert np.isfinite(std).all() and (std > 0).all()
     # Forgetting bounds the log-weights (without it they part by the walk's whole evidence).
@@ -214,7 +214,7 @@ def test_a_whole_walk_streams_finite_estimates_with_bounded_weights_and_follows_
     assert error.std(axis=0)[0] < 0.6 and error.std(axis=0)[1] < 0.9, error.std(axis=0)
     streamer.reset()
     again = [streamer.update(sample) for sample in walk[:20]]
-    assert all(np.array_equal(a.mean, b.mean) and np.array_equal(a.std, b.std) for a, b in zip(again, estimates))
+    assert all(np.array_equal(a.mean, b.mean) and np.array_equal(a.sigma, b.sigma) for a, b in zip(again, estimates))
 
 
 def test_the_calibrated_sigma_streams_as_predict_gives_it(streaming):
@@ -235,7 +235,7 @@ def test_the_calibrated_sigma_streams_as_predict_gives_it(streaming):
     out = [streamer.update(sample) for sample in walk[:30]]
     for k in (1, 7, 30):
         _, std = estimator.predict(walk[None, :k], return_std=True)
-        assert np.abs(out[k - 1].std - std[0]).max() < 1e-9
+        assert np.abs(out[k - 1].sigma - std[0]).max() < 1e-9
     assert isinstance(estimator.stream("stateful"), SigmaStreamer)
 
 

@@ -56,7 +56,7 @@ def test_a_fitted_net_streams_its_walks_from_zero_state_after_reset(cls):
     # Its sigma is predict's calibration of its mean, a sample at a time.
     streamer.reset()
     first = streamer.update(walk[0])
-    assert np.array_equal(first.std, estimator.sigma_(first.mean[None])[0]) and (first.std > 0).all()
+    assert np.array_equal(first.sigma, estimator.sigma_(first.mean[None])[0]) and (first.sigma > 0).all()
     with pytest.raises(ValueError, match="features"):
         streamer.update(walk[0][:-1])
 
