@@ -3,7 +3,8 @@
 - ``TARGETS``: the labels an estimator predicts, with their units. ``slope`` is the ground's slope
   under the walker in degrees. ``compliance`` is the thesis's word for the second label, kept as the
   column name; it holds the ground **stiffness kp in N/m** (larger is harder ground), the kp of the
-  contact springs (section 3.2).
+  contact springs (section 3.2). Axes and tables say so: ``physical_axis`` and ``physical_unit``
+  ("stiffness kp (N/m)", "compliance σ (stiffness kp, N/m)").
 - ``TARGET_SETS``: what a run's ``targets`` flag may name (``both`` trains one shared model).
 - ``FEATURE_GROUPS``: what a run's ``features`` flag may name (groups of the feature schema).
 - ``LABEL_SOURCES``: which segment a sample is labelled with (a run's ``label`` flag): ``hip``, the
@@ -38,6 +39,22 @@ TARGET_SETS: dict[str, tuple[str, ...]] = {"both": tuple(TARGETS), "slope": ("sl
 FEATURE_GROUPS: tuple[str, ...] = ("all", "state", "forces")
 LABEL_SOURCES: tuple[str, ...] = ("hip", "stance")
 META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen")
+
+
+#: What each target measures, as axes and tables name it (the target names stay the thesis's).
+QUANTITIES: dict[str, str] = {"slope": "slope", "compliance": "stiffness kp"}
+
+
+def physical_unit(target: str) -> str:
+    """A target's unit as a table's column says it: ``deg``; ``stiffness kp, N/m`` for ``compliance``."""
+    unit = TARGETS.get(target, "")
+    quantity = QUANTITIES.get(target, target)
+    return unit if quantity == target else f"{quantity}, {unit}"
+
+
+def physical_axis(target: str) -> str:
+    """A target's physical axis label: ``slope (deg)``, ``stiffness kp (N/m)``."""
+    return f"{QUANTITIES.get(target, target)} ({TARGETS.get(target, '')})"
 
 
 def label_columns(source: str = "hip") -> dict[str, str]:

@@ -19,7 +19,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from walkbench.harness import metrics
-from walkbench.simulation.vocabulary import FEATURE_GROUPS, TARGETS
+from walkbench.simulation.vocabulary import FEATURE_GROUPS, TARGETS, physical_axis
 
 from . import (
     calibration,
@@ -103,7 +103,7 @@ def _physical_axis(ax, document: dict[str, Any], target: str) -> None:
     k = names.index(target)
     scale, offset = float(scaling["target_std"][k]), float(scaling["target_mean"][k])
     axis = ax.secondary_yaxis("right", functions=(lambda v: v * scale + offset, lambda v: (v - offset) / scale))
-    axis.set_ylabel("stiffness kp (N/m)" if target == "compliance" else f"{target} ({TARGETS[target]})", fontsize=8)
+    axis.set_ylabel(physical_axis(target), fontsize=8)
 
 
 def suite_figures(

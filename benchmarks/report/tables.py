@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from walkbench.simulation.vocabulary import TARGETS
+from walkbench.simulation.vocabulary import TARGETS, physical_unit
 
 from . import online, ranking
 from .aggregate import CellDocument, CellRow
@@ -54,8 +54,8 @@ def cells_table(rows: list[CellRow]) -> Table:
     if any((r.label or "hip") != "hip" for r in rows):
         spec += ("label",)
     header = ["cell", *spec, "val loss min", "val loss mean [95% CI]"]
-    for target, unit in TARGETS.items():
-        header += [f"{target} μ", f"{target} σ", f"{target} σ ({unit})"]
+    for target in TARGETS:
+        header += [f"{target} μ", f"{target} σ", f"{target} σ ({physical_unit(target)})"]
     header += ["params", trial_seconds_column(rows), "status"]
     body = []
     for r in rows:
@@ -87,8 +87,8 @@ def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[s
     if window is None:
         return None
     header = ["rank", "estimator", "mean σ"]
-    for target, unit in TARGETS.items():
-        header += [f"{target} σ", f"{target} σ ({unit})", f"{target} σ, trials' mean [95% CI]"]
+    for target in TARGETS:
+        header += [f"{target} σ", f"{target} σ ({physical_unit(target)})", f"{target} σ, trials' mean [95% CI]"]
     header += [f"σ far / near {target}" for target in TARGETS]
     header += ["val loss min", "trials", "params", trial_seconds_column(rows), "predict µs/window"]
     header += ["update p50 (online mode)"] + [f"{target} delay median" for target in TARGETS]

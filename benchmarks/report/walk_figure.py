@@ -23,6 +23,7 @@ from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.figure_text import literal
 from walkbench.simulation.replace import new_file
 from walkbench.simulation.show import _draw_walker
+from walkbench.simulation.vocabulary import QUANTITIES
 
 #: Summed foot force arrows: metres of arrow a newton, and the force of the scale bar.
 ARROW_M_PER_N = 0.2 / 500.0
@@ -35,7 +36,6 @@ DPI = 72
 #: Metres of ground shown either side of the hip.
 HALF_WIDTH_M = 1.3
 ARROW_COLOUR = "tab:green"
-TARGET_LABELS = {"slope": "slope", "compliance": "stiffness kp"}
 #: How a target's values are written in the titles (``compliance`` is kp in N/m: whole newtons).
 VALUE_FORMATS = {"slope": "{:.1f}", "compliance": "{:.0f}"}
 
@@ -112,7 +112,7 @@ class WalkAnimation:
             self.cursors.append(ax.axvline(t[0], color="gray", lw=1))
             self.truth_dots.append(ax.plot([t[0]], [truth[0]], "o", color="tab:red", ms=6)[0])
             self.estimate_dots.append(ax.plot([t[0]], [mean[0]], "o", color="tab:blue", ms=6, mfc="none", mew=2)[0])
-            ax.set_ylabel(f"{TARGET_LABELS.get(target, target)}\n[{unit}]", fontsize=8)
+            ax.set_ylabel(f"{QUANTITIES.get(target, target)}\n[{unit}]", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.set_xlim(t[0], t[-1])
             ax.legend(loc="best", fontsize=6, ncol=3, framealpha=0.8)
@@ -149,7 +149,7 @@ class WalkAnimation:
         for target, unit in zip(self.walk.targets, self.walk.units):
             estimate, sigma = row[f"{target}_est"], row.get(f"{target}_sigma", np.nan)
             told = _value(target, estimate) + (f" ± {_value(target, sigma)}" if np.isfinite(sigma) else "")
-            parts.append(f"{TARGET_LABELS.get(target, target)} {_value(target, row[target])} {unit} (estimate {told})")
+            parts.append(f"{QUANTITIES.get(target, target)} {_value(target, row[target])} {unit} (estimate {told})")
         ax.set_title(f"t = {frame['t']:.2f} s\n" + ";  ".join(parts), fontsize=8)
         for cursor, truth_dot, estimate_dot, target in zip(
             self.cursors, self.truth_dots, self.estimate_dots, self.walk.targets

@@ -148,7 +148,10 @@ def test_cell_rows_are_typed_and_a_cell_without_results_prints_its_status():
     header, body = tables.cells_table([a, b])
     assert len(body[0]) == len(body[1]) == len(header)
     assert body[0][:3] == ["a", "gru", "7"] and body[0][header.index("slope σ (deg)")] == "4.000"
-    assert body[0][header.index("compliance σ (N/m)")] == "4.0" and body[0][header.index("params")] == "1,234"
+    assert (
+        body[0][header.index("compliance σ (stiffness kp, N/m)")] == "4.0"
+        and body[0][header.index("params")] == "1,234"
+    )
     assert body[1][:3] == ["b", "", ""] and body[1][-1] == "failed: boom" and set(body[1][6:-1]) == {"–"}
     # A trial's cost is its fit and its predictions; a cell run before predictions were timed says
     # that its figure is the fit alone.
