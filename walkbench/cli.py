@@ -256,16 +256,17 @@ def _stream(args) -> int:
     from .harness.online_model import ELAPSED_BLOCK_S, replay_test
     from .harness.summary import number
 
-    data = args.data
+    data, document = args.data, None
     if data is None:
         from walkbench.simulation.errors import ConfigError
 
         from .harness.run_folder import read_document
 
-        data = read_document(Path(args.run))["spec"].get("dataset")
+        document = read_document(Path(args.run))  # read once: replay_test checks the run with it
+        data = document["spec"].get("dataset")
         if not isinstance(data, str) or not data:
             raise ConfigError(f"{args.run}/metrics.json names no dataset; give one with --data")
-    document, results = replay_test(args.run, data, args.mode)
+    document, results = replay_test(args.run, data, args.mode, document=document)
     print(f"bench stream: {document['estimator']['name']} run {args.run} on the test walks of {data}")
     for result in results:
         print(

@@ -27,8 +27,7 @@ from walkbench.simulation.arguments import as_path
 from walkbench.simulation.errors import ConfigError, WalkbenchError
 from walkbench.simulation.vocabulary import TARGETS
 
-from . import timing
-from .timing import Conditions
+from .timing import Conditions, conditions, one_thread
 
 
 @dataclass(frozen=True)
@@ -191,7 +190,7 @@ class StreamResult:
 
 
 def replay_test(
-    run_folder: str | os.PathLike, data: str | os.PathLike, mode: str | None = None
+    run_folder: str | os.PathLike, data: str | os.PathLike, mode: str | None = None, *, document: dict | None = None
 ) -> tuple[dict, list[StreamResult]]:
     """``bench stream``: replay a dataset's test walks sample by sample through ``load_streamer``.
 
@@ -199,12 +198,13 @@ def replay_test(
     against the model's), then, for ``mode`` (or ``exact`` and every mode of the estimator), times
     the updates of the longest test walk (``walkbench.estimators.stream.latency_us``) and measures each
     target's error over every test sample where the estimate is finite. Returns the run's
-    ``metrics.json`` document and one result a mode.
+    ``metrics.json`` document (``document``: as ``read_document`` returned it, when the caller read
+    it already) and one result a mode.
     """
     from .run_folder import open_run
 
     run_folder, data = Path(run_folder), Path(data)
-    opened = open_run(run_folder, data)
+    opened = open_run(run_folder, data, document=document)
     if mode is not None:
         check_mode(opened.cls, mode)
     modes = [mode] if mode is not None else list(stream_modes(opened.cls))
@@ -275,8 +275,8 @@ def _replay(streamer, walks: _TestWalks, warmup: int, target_std: np.ndarray) ->
     longest = int(np.argmax(np.diff(walks.starts)))
     walk = walks.raw[walks.starts[longest] : walks.starts[longest + 1]]
     # latency_us only resets the streamer and times its updates: the physical one is timed whole.
-    state = timing.conditions()
-    with timing.one_thread():  # torch's threads and every BLAS pool held to one
+    state = conditions()
+    with one_thread():  # torch's threads and every BLAS pool held to one
         times = latency_us(cast(Streamer, streamer), walk, warmup=warmup) if len(walk) > warmup else np.array([np.nan])
     errors = []
     for j, target in enumerate(streamer.targets):

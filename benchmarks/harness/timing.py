@@ -57,13 +57,13 @@ class Conditions:
         return f"{threads}, {load} on {self.cores} core(s)"
 
 
-def conditions(threads: int = 1) -> Conditions:
-    """The machine's state now, for a figure timed on ``threads`` threads."""
+def conditions() -> Conditions:
+    """The machine's state now, for a figure timed on one thread (``one_thread``)."""
     try:
         load: float | None = round(os.getloadavg()[0], 2)
     except (OSError, AttributeError):
         load = None
-    return Conditions(threads=threads, load=load, cores=cpu_count())
+    return Conditions(threads=1, load=load, cores=cpu_count())
 
 
 @contextlib.contextmanager
