@@ -155,17 +155,17 @@ def config_key(config: DatasetConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def run_episode(sim: SimConfig, seconds: float, seed: int, episode: int) -> dict:
-    """Simulate walk ``episode`` of a dataset; a plain function so that any worker can run it.
+def simulate_walk(sim: SimConfig, seconds: float, seed: int, index: int) -> dict:
+    """Simulate walk ``index`` of a dataset; a plain function so that any worker can run it.
 
     ``sim`` travels to the worker as the frozen dataclass itself (it pickles), not rebuilt from a
     dict a walk.
     """
-    from .episode import simulate
+    from .walking import simulate
 
-    walk = simulate(sim, walk_terrain(sim.terrain, seconds, seed, episode), seconds)
+    walk = simulate(sim, walk_terrain(sim.terrain, seconds, seed, index), seconds)
     return {
-        "episode": episode,
+        "episode": index,
         "features": walk.features.astype(np.float32),
         "labels": walk.labels,
         "t": walk.t,
@@ -190,21 +190,21 @@ def _progress(total: int, enabled: bool, desc: str):
 
 def _simulate_all(
     config: DatasetConfig,
-    episodes: list[int],
+    indices: list[int],
     jobs: int,
     backend: str,
     address: str | None,
     progress: bool,
     on_result=None,
 ) -> list[dict]:
-    """Simulate the walks ``episodes``; ``on_result(walk)`` is called here, in this process, as each
+    """Simulate the walks ``indices``; ``on_result(walk)`` is called here, in this process, as each
     one arrives (so a killed worker loses only the walk it was simulating)."""
-    args = [(config.sim, config.seconds, config.seed, e) for e in episodes]
+    args = [(config.sim, config.seconds, config.seed, k) for k in indices]
     results = []
     jobs = min(jobs, max(len(args), 1))  # one walk (a resumed run's last) runs here
     with (
         _progress(len(args), progress, "walks") as bar,
-        contextlib.closing(fan_out(run_episode, args, jobs=jobs, backend=backend, address=address)) as walks,
+        contextlib.closing(fan_out(simulate_walk, args, jobs=jobs, backend=backend, address=address)) as walks,
     ):
         for result in walks:
             if on_result is not None:
@@ -233,11 +233,11 @@ def check_usable(config: DatasetConfig, results: list[dict], frames: dict) -> No
         )
 
 
-def _frame(results: list[dict], episodes: list[int], schema: list[dict]):
+def _frame(results: list[dict], indices: list[int], schema: list[dict]):
     import pandas as pd
 
     by_id = {r["episode"]: r for r in results}
-    parts = [by_id[e] for e in episodes]
+    parts = [by_id[k] for k in indices]
     columns: dict[str, np.ndarray] = {}
     columns["episode"] = np.concatenate([np.full(len(r["t"]), r["episode"], np.int64) for r in parts])
     columns["t"] = np.concatenate([r["t"] for r in parts])
@@ -324,7 +324,7 @@ def generate(
 
 
 def _all_walks(config: DatasetConfig, store, target: Path, jobs: int, backend: str, address, progress, say) -> list:
-    """Every walk of ``config``, in episode order: those ``store`` kept from an earlier run, and the
+    """Every walk of ``config``, in walk order: those ``store`` kept from an earlier run, and the
     rest simulated now (each saved to ``store`` as it arrives, so an interruption loses only the
     walks in progress)."""
     kept = store.load_all(range(config.episodes))

@@ -1,6 +1,6 @@
 """One pose a sample, for the figures and animations of a walk (``bench data show``, ``bench walk``).
 
-``FrameRecorder`` is the ``record`` callback of ``episode.simulate``: at every sample it keeps the
+``FrameRecorder`` is the ``record`` callback of ``walking.simulate``: at every sample it keeps the
 time, the body's points (``biped.skeleton``), each sole vertex's contact force and the controller's
 state, and counts the seconds it spent (so a caller timing the loop can leave them out).
 """

@@ -20,14 +20,14 @@ from .replace import new_file
 FEATURES_SHOWN = ("torso_vx", "torso_angle", "r_upper_leg_angvel", "r_foot_force5", "l_foot_force5")
 
 
-def _replay(manifest: dict, episode: int, seconds: float):
+def _replay(manifest: dict, index: int, seconds: float):
     """Simulate one walk of a dataset again, recording poses and foot forces at every sample."""
-    from .episode import simulate
     from .frames import FrameRecorder
     from .terrain import walk_terrain
+    from .walking import simulate
 
     config = from_dict(DatasetConfig, manifest["config"])
-    terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, episode)
+    terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, index)
     record = FrameRecorder(config.sim.body)
     walk = simulate(config.sim, terrain, min(seconds, config.seconds), record=record)
     return terrain, record.frames, walk
@@ -69,10 +69,10 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     if frame.empty:
         raise DatasetError(f"{folder}/{split}.parquet has no samples")
     out = outputs.start(target, outputs.FIGURES, what)
-    episode = int(frame["episode"].iloc[0])
-    walk = frame[frame["episode"] == episode]
-    written = [_features_figure(out, walk, manifest, f"Features and labels of walk {episode} ({split})")]
-    terrain, frames, replay = _replay(manifest, episode, gif_seconds)
+    index = int(frame["episode"].iloc[0])
+    walk = frame[frame["episode"] == index]
+    written = [_features_figure(out, walk, manifest, f"Features and labels of walk {index} ({split})")]
+    terrain, frames, replay = _replay(manifest, index, gif_seconds)
     stored = walk[walk["t"] <= replay.t[-1] + 1e-9]
     if len(replay.t) >= len(stored) and not np.allclose(
         replay.features[: len(stored)],
@@ -80,9 +80,9 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
         rtol=1e-5,
         atol=1e-4,
     ):
-        raise DatasetError(f"walk {episode} does not replay to the stored samples (made by other code?)")
-    written.append(_walker_figure(out, terrain, frames, episode))
-    written.append(_walk_gif(out, terrain, frames, episode))
+        raise DatasetError(f"walk {index} does not replay to the stored samples (made by other code?)")
+    written.append(_walker_figure(out, terrain, frames, index))
+    written.append(_walk_gif(out, terrain, frames, index))
     return written
 
 
@@ -116,7 +116,7 @@ def _features_figure(out: Path, walk, manifest: dict, title: str) -> Path:
     return path
 
 
-def _walker_figure(out: Path, terrain, frames: list[dict], episode: int) -> Path:
+def _walker_figure(out: Path, terrain, frames: list[dict], index: int) -> Path:
     """Fig. 1.2: the walker at six instants of the replayed walk, its foot forces drawn."""
     picks = np.linspace(0, len(frames) - 1, 6).astype(int)
     fig = _new_figure((10, 6.5))
@@ -124,14 +124,14 @@ def _walker_figure(out: Path, terrain, frames: list[dict], episode: int) -> Path
     for ax, k in zip(axes.ravel(), picks):
         _draw_walker(ax, terrain, frames[k])
         ax.set_title(f"t = {frames[k]['t']:.2f} s, state {frames[k]['state']}", fontsize=9)
-    fig.suptitle(f"Walk {episode}: the walker and its foot forces (blue)")
+    fig.suptitle(f"Walk {index}: the walker and its foot forces (blue)")
     fig.tight_layout()
     path = out / "walker.png"
     _save(out, path, lambda temporary: fig.savefig(temporary, dpi=90))
     return path
 
 
-def _walk_gif(out: Path, terrain, frames: list[dict], episode: int) -> Path:
+def _walk_gif(out: Path, terrain, frames: list[dict], index: int) -> Path:
     """The replayed walk as an animation at 15 frames a second."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -142,7 +142,7 @@ def _walk_gif(out: Path, terrain, frames: list[dict], episode: int) -> Path:
     def draw(k):
         ax.clear()
         _draw_walker(ax, terrain, frames[k])
-        ax.set_title(f"walk {episode}, t = {frames[k]['t']:.2f} s", fontsize=9)
+        ax.set_title(f"walk {index}, t = {frames[k]['t']:.2f} s", fontsize=9)
 
     animation = FuncAnimation(fig, draw, frames=range(0, len(frames), step))
     path = out / "walk.gif"

@@ -131,11 +131,11 @@ def per_segment(function, values: np.ndarray) -> np.ndarray:
     return np.array([function(v) for v in np.asarray(values, dtype=np.float64).tolist()], dtype=np.float64)
 
 
-def walk_terrain(config: TerrainConfig, seconds: float, seed: int, episode: int) -> Terrain:
+def walk_terrain(config: TerrainConfig, seconds: float, seed: int, index: int) -> Terrain:
     """The ground of walk ``episode`` of a dataset of ``seconds``-long walks and seed ``seed``.
 
-    Drawn from the generator seeded ``[seed, episode]``, long enough for a fast walker (3 m/s for
+    Drawn from the generator seeded ``[seed, index]``, long enough for a fast walker (3 m/s for
     the whole walk, plus a margin). Generation and ``bench data show``'s replay both build a walk's
     ground here: the replay reproduces the stored walk only because they share this recipe.
     """
-    return Terrain.generate(config, 3.0 * seconds + 20.0, np.random.default_rng([seed, episode]))
+    return Terrain.generate(config, 3.0 * seconds + 20.0, np.random.default_rng([seed, index]))

@@ -20,8 +20,12 @@
   ``test.<target>.std``, "slope σ" in the reports); ``sigma`` is always an estimator's own
   predictive uncertainty (``<target>_sigma`` in ``predictions.parquet`` and walk tables,
   ``Estimate.sigma``; ``predict(X, return_std=True)`` keeps scikit-learn's keyword).
-- A walk and an episode are one thing: the dataset's column and manifest keys say ``episode`` (their
-  hashes must not move); a walk's index in them is its episode number.
+- A walk and an episode are one thing, and the code says ``walk`` (a walk's number is its
+  ``index``); only the files keep ``episode``: the dataset's ``episode`` column, the manifest's
+  ``episodes`` keys and the ``--episodes`` flag (dataset hashes must not move).
+- ``label`` names the truth; which segment it is taken from is the ``label_source`` (``hip`` or
+  ``stance``), spelled ``label`` only where files and flags have it: ``--label``, the suite key,
+  ``metrics.json``'s ``spec.label`` and the tables' column.
 - ``PROFILES``: the named dataset sizes (their values live with the dataset config).
 - ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
 - ``cpu_count()``: the cores this process may use (its affinity where the platform has one).

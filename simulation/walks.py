@@ -1,6 +1,6 @@
 """Finished walks kept on disk while a dataset is generated, so that an interrupted run resumes.
 
-Each walk is one ``walk-<episode>.npz`` file in a folder keyed by the dataset's config key, written
+Each walk is one ``walk-<index>.npz`` file in a folder keyed by the dataset's config key, written
 atomically (a temporary name, then a rename) by the process that collects the results, as each
 walk arrives. A rerun of the same config loads the walks that are there, checks each one (it loads,
 it is the walk its name says, its arrays have the right shapes) and simulates only the rest; a walk
@@ -19,7 +19,7 @@ import numpy as np
 from . import outputs
 from .replace import new_file
 
-#: The arrays of a walk (``run_episode``'s result), all with one row a sample.
+#: The arrays of a walk (``simulate_walk``'s result), all with one row a sample.
 ARRAYS = ("features", "labels", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen", "stance_labels")
 #: The scalars of a walk, kept as JSON beside the arrays (``fall_time`` may be None).
 SCALARS = ("episode", "fell", "fall_time", "distance", "sim_seconds")
@@ -33,8 +33,8 @@ class WalkStore:
         self.n_features = n_features
         self.n_labels = n_labels
 
-    def path(self, episode: int) -> Path:
-        return self.folder / f"walk-{episode:05d}.npz"
+    def path(self, index: int) -> Path:
+        return self.folder / f"walk-{index:05d}.npz"
 
     def save(self, walk: dict) -> None:
         """Write one finished walk (atomically: a torn file never has the final name), recorded in the
@@ -54,9 +54,9 @@ class WalkStore:
         there, or an older walkbench left without a record of its files, is refused now."""
         outputs.start(self.folder, outputs.WALKS, "the walk cache")
 
-    def load(self, episode: int) -> dict | None:
+    def load(self, index: int) -> dict | None:
         """Walk ``episode`` if a sound copy is kept, else None (a broken file is removed)."""
-        path = self.path(episode)
+        path = self.path(index)
         if not path.is_file():
             return None
         try:
@@ -65,14 +65,14 @@ class WalkStore:
                 walk.update(json.loads(str(data["scalars"][()])))
         except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError, EOFError):
             walk = None
-        if walk is None or not self._sound(walk, episode):
+        if walk is None or not self._sound(walk, index):
             if outputs.may_write(self.folder, path.name):
                 path.unlink(missing_ok=True)  # a broken walk walkbench wrote: simulated again
             return None
         return walk
 
-    def _sound(self, walk: dict, episode: int) -> bool:
-        if set(walk) != set(ARRAYS) | set(SCALARS) or walk["episode"] != episode:
+    def _sound(self, walk: dict, index: int) -> bool:
+        if set(walk) != set(ARRAYS) | set(SCALARS) or walk["episode"] != index:
             return False
         n = len(walk["t"])
         if walk["features"].shape != (n, self.n_features):
@@ -81,13 +81,13 @@ class WalkStore:
             return False
         return all(walk[k].shape == (n,) for k in ARRAYS if k not in ("features", "labels", "stance_labels"))
 
-    def load_all(self, episodes) -> dict[int, dict]:
-        """Every sound kept walk among ``episodes``, by episode."""
+    def load_all(self, indices) -> dict[int, dict]:
+        """Every sound kept walk among ``indices``, by index."""
         found = {}
-        for episode in episodes:
-            walk = self.load(episode)
+        for index in indices:
+            walk = self.load(index)
             if walk is not None:
-                found[episode] = walk
+                found[index] = walk
         return found
 
     def count(self) -> int:

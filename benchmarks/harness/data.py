@@ -8,13 +8,15 @@ targets (``both``, ``slope``, ``compliance``), reading groups from the manifest'
 index ranges. Features and targets are z-scored with training statistics (section 4.3.2); a
 constant column (two of the state values are) keeps its mean and gets a standard deviation of 1.
 
-A run's ``label`` picks which columns hold the targets' labels (``vocabulary.label_columns``): the
-window sets' targets keep their names (``slope``, ``compliance``) whichever segment labels them.
+A run's ``label_source`` (the ``--label`` flag) picks which columns hold the targets' labels
+(``vocabulary.label_columns``): the window sets' targets keep their names (``slope``,
+``compliance``) whichever segment labels them.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,17 +60,20 @@ def select_targets(targets: str) -> list[str]:
     return list(TARGET_SETS[targets])
 
 
-def label_sources(label: str, target_names: list[str], columns: list[str], folder: str | os.PathLike) -> list[str]:
-    """The split columns holding ``target_names``' labels from ``label`` (``ConfigError`` when the
-    dataset lacks them: the ``stance`` labels exist only in datasets made by a newer walkbench)."""
-    if label not in LABEL_SOURCES:
-        raise ConfigError(f"unknown label source {label!r}; known: {', '.join(LABEL_SOURCES)}")
-    sources = [label_columns(label)[name] for name in target_names]
+def label_sources(
+    label_source: str, target_names: list[str], columns: list[str], folder: str | os.PathLike
+) -> list[str]:
+    """The split columns holding ``target_names``' labels from ``label_source`` (``ConfigError`` when
+    the dataset lacks them: the ``stance`` labels exist only in datasets made by a newer walkbench)."""
+    if label_source not in LABEL_SOURCES:
+        raise ConfigError(f"unknown label source {label_source!r}; known: {', '.join(LABEL_SOURCES)}")
+    sources = [label_columns(label_source)[name] for name in target_names]
     missing = [c for c in sources if c not in columns]
     if missing:
         raise ConfigError(
             f"{folder} has no {', '.join(missing)} column{'s' if len(missing) > 1 else ''} (made by an older "
-            f"walkbench): --label {label} needs a dataset that labels it; use --label hip or make the dataset again"
+            f"walkbench): --label {label_source} needs a dataset that labels it; use --label hip or make "
+            "the dataset again"
         )
     return sources
 
@@ -115,7 +120,12 @@ def open_dataset(spec: RunSpec, *, progress: bool = False) -> Dataset:
         folder = profile_dataset(spec.profile, progress=progress)
         manifest = load_manifest(folder)
     return load_dataset(
-        folder, window=spec.window, features=spec.features, targets=spec.targets, label=spec.label, manifest=manifest
+        folder,
+        window=spec.window,
+        features=spec.features,
+        targets=spec.targets,
+        label_source=spec.label_source,
+        manifest=manifest,
     )
 
 
@@ -134,13 +144,23 @@ def load_splits(
     targets: str = "both",
     frames: dict | None = None,
     stats: dict | None = None,
-    label: str = "hip",
+    label_source: str = "hip",
+    label: str | None = None,
 ) -> Splits:
     """Window sets for train/val/test. ``stats`` (from another dataset's training split) overrides
-    the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks."""
+    the z-scoring statistics, as ``bench eval`` needs when testing a model on new walks.
+    ``label_source`` (``hip`` or ``stance``) names the segment each sample's targets are labelled
+    with; ``label`` is its deprecated spelling."""
     folder = as_path(folder, "folder")
+    if label is not None:
+        warnings.warn(
+            "load_splits(label=...) is load_splits(label_source=...); label goes in walkbench 0.3",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        label_source = label
     return load_dataset(
-        folder, window=window, features=features, targets=targets, frames=frames, stats=stats, label=label
+        folder, window=window, features=features, targets=targets, frames=frames, stats=stats, label_source=label_source
     ).splits
 
 
@@ -153,10 +173,9 @@ def load_dataset(
     frames: dict | None = None,
     stats: dict | None = None,
     manifest: dict | None = None,
-    label: str = "hip",
+    label_source: str = "hip",
 ) -> Dataset:
-    """``load_splits`` with the rest of what it read: the manifest (read here unless given) and schema.
-    ``label`` (``hip`` or ``stance``) names the segment each sample's targets are labelled with."""
+    """``load_splits`` with the rest of what it read: the manifest (read here unless given) and schema."""
     if isinstance(window, bool) or not isinstance(window, int) or window < 1:
         raise ConfigError(f"window must be a whole number >= 1, got {window}")
     manifest = manifest if manifest is not None else load_manifest(folder)
@@ -170,7 +189,7 @@ def load_dataset(
     frames = frames or {split: load_split(folder, split) for split in SPLITS}
     for split, frame in frames.items():
         check_columns(Path(folder), manifest, list(frame.columns), split)
-        sources = label_sources(label, target_names, list(frame.columns), folder)
+        sources = label_sources(label_source, target_names, list(frame.columns), folder)
     if stats is None:
         train = frames["train"]
         f_mean, f_std = _standardise(train[names].to_numpy(np.float64))
@@ -182,8 +201,8 @@ def load_dataset(
     sets = {}
     for split in SPLITS:
         frame = frames[split]
-        episode = frame["episode"].to_numpy()
-        change = np.flatnonzero(np.diff(episode)) + 1
+        walk_ids = frame["episode"].to_numpy()
+        change = np.flatnonzero(np.diff(walk_ids)) + 1
         walk_starts = np.concatenate([[0], change, [len(frame)]]).astype(np.int64)
         sets[split] = WindowSet(
             features=((frame[names].to_numpy(np.float64) - f_mean) / f_std).astype(np.float32),

@@ -28,7 +28,7 @@ def target_metrics(
     scale: float,
     boundary_dist: np.ndarray,
     label_seen: np.ndarray | None = None,
-    std: np.ndarray | None = None,
+    sigma: np.ndarray | None = None,
 ) -> dict:
     """Metrics of one target: normalised errors ``(n,)``, the target's training sigma ``scale``,
     each window's hip-to-boundary distance ``(n,)`` (m) and whether its label was seen ``(n,)``
@@ -48,7 +48,7 @@ def target_metrics(
         out.update(dict.fromkeys(OBSERVABILITY, float("nan")))
     else:
         out.update(observability(error, label_seen, scale))
-    out.update(sigma_metrics(error, std))
+    out.update(sigma_metrics(error, sigma))
     return out
 
 
@@ -91,25 +91,25 @@ def nominal(level: int) -> float:
     return 0.682689492137086 if level == 68 else level / 100
 
 
-def sigma_metrics(error: np.ndarray, std: np.ndarray | None) -> dict[str, float]:
-    """How well a predictive sigma ``std`` ``(n,)`` describes normalised errors ``(n,)``: ``nll``,
+def sigma_metrics(error: np.ndarray, sigma: np.ndarray | None) -> dict[str, float]:
+    """How well a predictive sigma ``sigma`` ``(n,)`` describes normalised errors ``(n,)``: ``nll``,
     the Gaussian negative log-likelihood a window (nats, normalised units; lower is better);
-    ``z_std``, the standard deviation of ``error / std`` (1 for a calibrated sigma, above 1 for one
+    ``z_std``, the standard deviation of ``error / sigma`` (1 for a calibrated sigma, above 1 for one
     too narrow); ``coverage_<p>``, the fraction of windows whose truth lies in the central interval
     of nominal coverage ``p`` (``nominal``). All NaN without a sigma, or with one that is not finite
     and positive on every window."""
     from scipy.stats import norm
 
     error = np.asarray(error, dtype=np.float64)
-    if std is None or error.size == 0:
+    if sigma is None or error.size == 0:
         return dict.fromkeys(SIGMA_METRICS, float("nan"))
-    std = np.asarray(std, dtype=np.float64)
-    if std.shape != error.shape or not (np.isfinite(std).all() and (std > 0).all()):
+    sigma = np.asarray(sigma, dtype=np.float64)
+    if sigma.shape != error.shape or not (np.isfinite(sigma).all() and (sigma > 0).all()):
         return dict.fromkeys(SIGMA_METRICS, float("nan"))
-    z = np.abs(error) / std
+    z = np.abs(error) / sigma
     out = {
-        "nll": float(np.mean(0.5 * np.log(2 * np.pi * std**2) + 0.5 * z**2)),
-        "z_std": float((error / std).std()),
+        "nll": float(np.mean(0.5 * np.log(2 * np.pi * sigma**2) + 0.5 * z**2)),
+        "z_std": float((error / sigma).std()),
     }
     for level in COVERAGE_LEVELS:
         out[f"coverage_{level}"] = float(np.mean(z <= norm.ppf(0.5 + nominal(level) / 2)))

@@ -6,7 +6,7 @@ what the simulator measures and gets slope (deg) and stiffness kp (N/m) back.
 
 A raw sample is one row of a dataset's feature columns, in physical units, in the order of the
 dataset's manifest ``features`` (``walkbench.simulation.sensors.feature_schema``: the order of
-``walkbench.simulation.episode.Sample.features``). Which order that is comes from the run's dataset manifest
+``walkbench.simulation.walking.Sample.features``). Which order that is comes from the run's dataset manifest
 when it can be read, else from the default simulator config; a caller whose samples come from
 elsewhere (another dataset) passes the names in its order as ``raw_features``.
 """
@@ -236,25 +236,25 @@ class _TestWalks:
 
         frame = load_split(data, "test")
         check_columns(data, opened.manifest, list(frame.columns), "test")
-        label = str(opened.spec.get("label", "hip"))  # read_document checked it
-        columns = label_columns(label)
+        label_source = str(opened.spec.get("label", "hip"))  # read_document checked it
+        columns = label_columns(label_source)
         truth_columns = [columns.get(t, t) for t in opened.scaling["targets"]]
         absent = [c for c in truth_columns if c not in frame.columns]
         if absent or frame.empty:
             raise ConfigError(
                 f"{data}/test.parquet has no {'samples' if frame.empty else 'column ' + ', '.join(absent)}"
-                f" (the run's labels are {label}'s)"
+                f" (the run's labels are {label_source}'s)"
             )
         raw_names = [str(f["name"]) for f in opened.manifest["features"]]
         t = frame["t"].to_numpy(np.float64)
         # Blocks [0, B), [B, 2B), ...; the walk's last sample (t = its length) joins the last block.
         n_blocks = max(1, int(np.ceil(t.max() / ELAPSED_BLOCK_S))) if len(t) else 1
-        episode = frame["episode"].to_numpy()
+        walk_ids = frame["episode"].to_numpy()
         return cls(
             raw_names=raw_names,
             raw=frame[raw_names].to_numpy(np.float64),
             truth=frame[truth_columns].to_numpy(np.float64),
-            starts=np.concatenate([[0], np.flatnonzero(np.diff(episode)) + 1, [len(frame)]]),
+            starts=np.concatenate([[0], np.flatnonzero(np.diff(walk_ids)) + 1, [len(frame)]]),
             block=np.minimum(t // ELAPSED_BLOCK_S, n_blocks - 1).astype(np.int64),
             n_blocks=n_blocks,
         )

@@ -160,8 +160,7 @@ class RunResult:
 
     def run_spec(self) -> RunSpec:
         """The spec as a ``RunSpec`` (a field this version does not know is left out)."""
-        names = {f.name for f in dataclasses.fields(RunSpec)}
-        return RunSpec(**{k: v for k, v in self.spec.items() if k in names})
+        return RunSpec.from_dict(self.spec)
 
     def to_document(self) -> dict[str, Any]:
         return {

@@ -133,11 +133,11 @@ class _Plan:
 
 @dataclass
 class _Trained:
-    """A trial's model and its predictions on the test windows (``std`` None: it gives no σ)."""
+    """A trial's model and its predictions on the test windows (``sigma`` None: it gives no σ)."""
 
     estimator: Any
     prediction: np.ndarray
-    std: np.ndarray | None
+    sigma: np.ndarray | None
 
 
 def run(
@@ -177,7 +177,7 @@ def run(
     best = metrics.select_trial([t.best_val_loss for t in trials])
     result = _result(spec, plan, dataset, test, trials, best, models[best], log)
     chosen = models[best]
-    _write_run(out, result.to_document(), chosen.estimator, chosen.prediction, chosen.std, test, figures)
+    _write_run(out, result.to_document(), chosen.estimator, chosen.prediction, chosen.sigma, test, figures)
     return out
 
 
@@ -240,7 +240,7 @@ def _one_trial(
     try:
         fit_estimator(estimator, splits.train, splits.val, progress=fit_progress)
         train_seconds = time.perf_counter() - start
-        prediction, std = predict_with_sigma(estimator, test.X)
+        prediction, sigma = predict_with_sigma(estimator, test.X)
         val_prediction = np.asarray(estimator.predict(val_check.X), dtype=np.float64)
         test_seconds = time.perf_counter() - start - train_seconds
     except WalkbenchError:
@@ -262,9 +262,9 @@ def _one_trial(
         test_seconds=round(test_seconds, 3),
         epoch_train_seconds=history.get("train_seconds"),
         history={key: history[key] for key in ("train_loss", "val_loss") if key in history},
-        test=_test_metrics(prediction, test, spec.label, std),
+        test=_test_metrics(prediction, test, spec.label_source, sigma),
     )
-    return trial, _Trained(estimator, prediction, std)
+    return trial, _Trained(estimator, prediction, sigma)
 
 
 def _result(
@@ -276,9 +276,9 @@ def _result(
     log(f"  online: trial {best + 1}'s model streamed over the {walks} test walk(s), a sample at a time")
     start = time.perf_counter()
     timed = timing.conditions()  # latencies are timed from here on (one thread each)
-    online, online_note = _online(estimator, dataset.splits.test, _label(cls), spec.label)
+    online, online_note = _online(estimator, dataset.splits.test, _label(cls), spec.label_source)
     log(f"  online: {time.perf_counter() - start:.1f} s")
-    observability = unobservable(test, spec.label)
+    observability = unobservable(test, spec.label_source)
     return RunResult(
         spec=spec.to_dict(),
         dataset_hash=dataset.hash,
@@ -299,7 +299,7 @@ def _result(
         scaling=stats_of(dataset.splits.train),
         code_version=code_version(cls),
         notes={
-            **null_notes(trials[best].test, observability=observability, sigma=no_sigma(chosen.std)),
+            **null_notes(trials[best].test, observability=observability, sigma=no_sigma(chosen.sigma)),
             **online_note,
         },
         online=online,
@@ -320,11 +320,11 @@ def _online(estimator, test, label: str, label_source: str) -> tuple[OnlineResul
         return None, {"online": f"{label} could not stream: {type(exc).__name__}: {exc}"}
 
 
-def no_sigma(std: np.ndarray | None) -> str | None:
+def no_sigma(sigma: np.ndarray | None) -> str | None:
     """Why the sigma metrics have no value (``None``: they have one)."""
-    if std is None:
+    if sigma is None:
         return SIGMA_NONE
-    if not (np.isfinite(std).all() and (std > 0).all()):
+    if not (np.isfinite(sigma).all() and (sigma > 0).all()):
         return SIGMA_INVALID
     return None
 
@@ -337,7 +337,7 @@ SIGMA_NONE = (
 SIGMA_INVALID = "the estimator's predictive sigma was not finite and positive on every test window"
 
 
-def _test_metrics(prediction: np.ndarray, test, label_source: str = "hip", std: np.ndarray | None = None) -> dict:
+def _test_metrics(prediction: np.ndarray, test, label_source: str = "hip", sigma: np.ndarray | None = None) -> dict:
     boundary = test.meta["boundary_dist"][test.ends]
     seen = test.meta[LABEL_SEEN][test.ends] if unobservable(test, label_source) is None else None
     return {
@@ -347,7 +347,7 @@ def _test_metrics(prediction: np.ndarray, test, label_source: str = "hip", std: 
             float(test.target_std[k]),
             boundary,
             seen,
-            None if std is None else std[:, k],
+            None if sigma is None else sigma[:, k],
         )
         for k, name in enumerate(test.target_names)
     }
@@ -396,7 +396,7 @@ def null_notes(test: dict, *, observability: str | None = None, sigma: str | Non
     return notes
 
 
-def predictions_frame(prediction: np.ndarray, test, std: np.ndarray | None = None):
+def predictions_frame(prediction: np.ndarray, test, sigma: np.ndarray | None = None):
     """The test windows' predictions, one row a window; with the estimator's predictive σ
     (``<target>_sigma`` and ``<target>_sigma_phys``) where it has one."""
     import pandas as pd
@@ -412,13 +412,13 @@ def predictions_frame(prediction: np.ndarray, test, std: np.ndarray | None = Non
         columns[f"{name}_pred"] = prediction[:, k]
         columns[f"{name}_true_phys"] = test.y[:, k] * scale + offset
         columns[f"{name}_pred_phys"] = prediction[:, k] * scale + offset
-        if std is not None:
-            columns[f"{name}_sigma"] = std[:, k]
-            columns[f"{name}_sigma_phys"] = std[:, k] * scale
+        if sigma is not None:
+            columns[f"{name}_sigma"] = sigma[:, k]
+            columns[f"{name}_sigma_phys"] = sigma[:, k] * scale
     return pd.DataFrame(columns)
 
 
-def _write_run(out: Path, document: dict, estimator, prediction, std, test, figures: Figures | None) -> None:
+def _write_run(out: Path, document: dict, estimator, prediction, sigma, test, figures: Figures | None) -> None:
     """Write into a staging folder and rename: a failed run leaves nothing that looks complete.
 
     An earlier run folder at ``out`` is replaced only if walkbench wrote it (checked again here: the
@@ -430,7 +430,7 @@ def _write_run(out: Path, document: dict, estimator, prediction, std, test, figu
 
     with atomic_folder(out, kind=outputs.RUN) as staging:
         estimator.save(staging / "model")
-        frame = predictions_frame(prediction, test, std)
+        frame = predictions_frame(prediction, test, sigma)
         frame.to_parquet(staging / "predictions.parquet", index=False)
         if figures is not None:
             figures(staging, document, frame, list(test.target_names))
@@ -471,7 +471,7 @@ class OpenedTest:
 
     estimator: Any
     test: Any  # a WindowSet of TEST_WINDOWS evenly spaced test windows
-    label: str
+    label_source: str
     data_hash: str
     run_folder: Path
 
@@ -481,7 +481,7 @@ class TestedModel:
     """What a model did on test windows: its predictions, sigma (None: none), metrics and null notes."""
 
     prediction: np.ndarray
-    std: np.ndarray | None
+    sigma: np.ndarray | None
     metrics: dict
     notes: dict[str, str]
 
@@ -503,25 +503,25 @@ def open_test(
         "window": spec["window"],
         "features": spec["features"],
         "targets": spec["targets"],
-        "label": spec.get("label", "hip"),  # a run made before labels had a source used the hip's
+        "label_source": spec.get("label", "hip"),  # a run made before labels had a source used the hip's
     }
     # The manifest ``verify`` read above is passed on, not read again.
     splits = load_dataset(data, **selection, stats=scaling, manifest=manifest).splits
     test = splits.test.evenly_spaced(TEST_WINDOWS)
     if len(test) == 0:
         raise ConfigError(f"{data} has no test window of {spec['window']} samples (its test walks are shorter)")
-    return OpenedTest(estimator, test, selection["label"], str(manifest["hash"]), run_folder)
+    return OpenedTest(estimator, test, selection["label_source"], str(manifest["hash"]), run_folder)
 
 
 def test_model(opened: OpenedTest, test=None) -> TestedModel:
     """The opened model on its test windows (or on ``test``, the same windows changed: a sensor shift)."""
     test = opened.test if test is None else test
-    prediction, std = predict_with_sigma(opened.estimator, test.X)
+    prediction, sigma = predict_with_sigma(opened.estimator, test.X)
     if prediction.shape != test.y.shape or not np.isfinite(prediction).all():
         raise ConfigError(
             f"{opened.run_folder}/model predicted shape {prediction.shape} (want {test.y.shape}) or "
             f"non-finite values: the model files are damaged"
         )
-    measured = _test_metrics(prediction, test, opened.label, std)
-    notes = null_notes(measured, observability=unobservable(test, opened.label), sigma=no_sigma(std))
-    return TestedModel(prediction, std, measured, notes)
+    measured = _test_metrics(prediction, test, opened.label_source, sigma)
+    notes = null_notes(measured, observability=unobservable(test, opened.label_source), sigma=no_sigma(sigma))
+    return TestedModel(prediction, sigma, measured, notes)

@@ -127,7 +127,7 @@ def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) ->
     opened = open_test(run_folder, data, manifest=manifest)
     test = apply_sensors(opened.test, shift)
     result = test_model(opened, test)
-    frame = predictions_frame(result.prediction, test, result.std)
+    frame = predictions_frame(result.prediction, test, result.sigma)
     place.mkdir(parents=True, exist_ok=True)
     with new_file(table_path) as temporary:
         frame.to_parquet(temporary, index=False)

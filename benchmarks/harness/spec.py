@@ -47,6 +47,7 @@ class Flag:
     option: str | None = None  # the flag's name when it is not the field's (``--param`` for params)
     metavar: str | None = None
     repeatable: bool = False  # KEY=VALUE, repeatable: the values build the field's dict
+    key: str | None = None  # the name in suite files and run documents when it is not the field's
 
 
 def flag(
@@ -61,9 +62,10 @@ def flag(
     option: str | None = None,
     metavar: str | None = None,
     repeatable: bool = False,
+    key: str | None = None,
 ) -> dict[str, Flag]:
     """Field metadata for a ``RunSpec`` field: ``field(default=30, metadata=flag(help=..., low=1))``."""
-    return {_FLAG: Flag(help, low, high, high_text, choices, noun, suite, option, metavar, repeatable)}
+    return {_FLAG: Flag(help, low, high, high_text, choices, noun, suite, option, metavar, repeatable, key)}
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,11 @@ class RunFlag:
     @property
     def option(self) -> str:
         return f"--{self.declared.option or self.name}"
+
+    @property
+    def key(self) -> str:
+        """The name in suite files and in a run document's ``spec`` (``label`` for ``label_source``)."""
+        return self.declared.key or self.name
 
     @property
     def dest(self) -> str:
@@ -114,15 +121,17 @@ class RunSpec:
             help="both (shared model), slope or compliance", choices=tuple(TARGET_SETS), noun="targets", suite=True
         ),
     )
-    label: str = field(
+    label_source: str = field(
         default="hip",
         metadata=flag(
             help="hip (the segment under the hip, the thesis's) or stance (under the stance foot) (default hip)",
             choices=tuple(LABEL_SOURCES),
             noun="label source",
             suite=True,
+            option="label",
+            key="label",
         ),
-    )  # which segment each sample is labelled with
+    )  # which segment each sample is labelled with: the flag, suite key and document key say ``label``
     trials: int = field(
         default=3,
         metadata=flag(
@@ -197,7 +206,15 @@ class RunSpec:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The spec as a run document and a suite file spell it (``label`` for ``label_source``)."""
+        keys = {f.name: f.key for f in run_flags()}
+        return {keys[name]: value for name, value in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> RunSpec:
+        """A spec from ``to_dict``'s spelling; a key this version does not know is left out."""
+        names = {f.key: f.name for f in run_flags()}
+        return cls(**{names[k]: v for k, v in values.items() if k in names})
 
     def replace(self, **changes: Any) -> RunSpec:
         return dataclasses.replace(self, **changes)

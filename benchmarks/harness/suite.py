@@ -27,7 +27,7 @@ from .spec import RunSpec, suite_flags
 
 SUITES_DIR = Path(__file__).parent.parent / "suites"  # walkbench/suites (benchmarks/suites in a checkout)
 #: Suite keys and the types they take: RunSpec's fields marked ``suite`` (not those the suite command sets).
-KEYS: dict[str, type] = {f.name: f.type for f in suite_flags()}
+KEYS: dict[str, type] = {f.key: f.type for f in suite_flags()}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 #: ``bench suite``'s flags a suite file may set at its top level (the command line wins).
 SETTINGS = ("profile", "jobs")
@@ -129,7 +129,7 @@ def _to_spec(path: Path, name: str, values: dict) -> RunSpec:
     params = {k[len("param.") :]: v for k, v in values.items() if k.startswith("param.")}
     fields = {k: v for k, v in values.items() if not k.startswith("param.")}
     try:
-        return RunSpec(params=params, **fields).validate()
+        return RunSpec.from_dict({**fields, "params": params}).validate()
     except ConfigError as exc:
         raise ConfigError(f"{path}: cell {name!r}: {exc}") from None
 

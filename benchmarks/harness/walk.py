@@ -30,7 +30,7 @@ from .run_folder import read_document
 
 #: What a walk folder holds: the estimates, the GIF and, where ffmpeg is installed, an MP4.
 WALK = outputs.WALK
-#: The episode index of a new walk's ground: datasets number their walks from 0 to at most
+#: The index of a new walk's ground: datasets number their walks from 0 to at most
 #: ``MAX_EPISODES - 1``, so the ground is never one of a dataset's walks.
 NEW_WALK = MAX_EPISODES
 #: Longest walk ``bench walk`` simulates (s): its poses and frames are held in memory, ~11 MB a second.
@@ -62,7 +62,7 @@ class InLoopWalk:
     estimates: Any  # pandas DataFrame: one row a sample, physical units (see ``estimates_frame``)
     frames: list[dict]  # a pose a sample: t, points (``simulation.biped.skeleton``), forces (2, V, 2) N, state
     terrain: Any  # walkbench.simulation.terrain.Terrain
-    walk: Any  # walkbench.simulation.episode.Walk
+    walk: Any  # walkbench.simulation.walking.Walk
     estimator: str  # the run's estimator name
     seed: int  # the seed of the ground
     targets: tuple[str, ...]
@@ -199,9 +199,9 @@ class _EstimateRecorder:
 def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
     """Check everything, then walk ``spec.seconds`` with the estimator in the loop and write
     ``estimates.parquet`` into the walk folder (the caller draws ``walk.gif`` from the result)."""
-    from walkbench.simulation.episode import simulate
     from walkbench.simulation.frames import FrameRecorder
     from walkbench.simulation.terrain import walk_terrain
+    from walkbench.simulation.walking import simulate
 
     document, config, source, streamer, out = prepare(run_folder, spec)
     terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, NEW_WALK)

@@ -32,14 +32,19 @@ def cpu_model() -> str:
 def report(run_folder: Path, data: Path) -> None:
     document = read_document(run_folder)
     spec, scaling = document["spec"], document["scaling"]
-    label = spec.get("label", "hip")
+    label_source = spec.get("label", "hip")
     estimator = load_model(resolve_estimator(document["estimator"]["name"]), run_folder / "model")
-    selection = {"window": spec["window"], "features": spec["features"], "targets": spec["targets"], "label": label}
+    selection = {
+        "window": spec["window"],
+        "features": spec["features"],
+        "targets": spec["targets"],
+        "label_source": label_source,
+    }
     test = load_dataset(data, **selection, stats=scaling).splits.test
-    result = online_measure.measure(estimator, test, label)
-    print(f"{run_folder}: {document['estimator']['name']}, window {spec['window']}, label {label}")
+    result = online_measure.measure(estimator, test, label_source)
+    print(f"{run_folder}: {document['estimator']['name']}, window {spec['window']}, label {label_source}")
     windows = test.evenly_spaced(TEST_WINDOWS)
-    measured = _test_metrics(np.asarray(estimator.predict(windows.X), np.float64), windows, label)
+    measured = _test_metrics(np.asarray(estimator.predict(windows.X), np.float64), windows, label_source)
     for target, values in measured.items():
         print(
             f"  test windows {target:<11} sigma {values['std']:.4f}, seen {values['std_seen']:.4f}, "

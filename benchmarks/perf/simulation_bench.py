@@ -67,8 +67,8 @@ def robustness(label: str, n: int, jobs: int, tmp: Path, **terrain) -> dict:
 
 def real_time_factor(repeats: int = 5, seconds: float = 60.0) -> dict:
     from walkbench.simulation.config import SimConfig
-    from walkbench.simulation.episode import simulate
     from walkbench.simulation.terrain import Terrain
+    from walkbench.simulation.walking import simulate
 
     config = SimConfig()
     simulate(config, Terrain.flat(), 1.0)  # compile / load the kernels first
@@ -116,12 +116,12 @@ class _Recorder:
 
 def _start(config, terrain):
     """A biped in the pose ``simulate`` starts a walk from, and the pieces it builds."""
-    from walkbench.simulation import episode
+    from walkbench.simulation import walking
 
     body = config.body
-    biped = episode.Biped(body)
-    q, qd = episode.initial_pose(config)
-    q[1] = float(terrain.height(0.0)) - episode._sole_offset(q, body) + 0.001
+    biped = walking.Biped(body)
+    q, qd = walking.initial_pose(config)
+    q[1] = float(terrain.height(0.0)) - walking._sole_offset(q, body) + 0.001
     biped.reset(q, qd)
     return biped
 
@@ -194,26 +194,26 @@ def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
     a repeat (the pair ran close together) and over the minima. Both the wall clock and the thread's
     CPU time are given: the target is on the wall clock, on a quiet machine.
     """
-    from walkbench.simulation import episode
+    from walkbench.simulation import walking
     from walkbench.simulation.config import SimConfig
     from walkbench.simulation.terrain import Terrain
 
     config = SimConfig()
     terrain = Terrain.generate(config.terrain, 3 * seconds + 20, np.random.default_rng([7, 0]))
-    episode.simulate(config, Terrain.flat(), 1.0)  # compile / load the kernels first
+    walking.simulate(config, Terrain.flat(), 1.0)  # compile / load the kernels first
     recorder: dict = {}
-    original_biped, original_run = episode.Biped, episode._run
+    original_biped, original_run = walking.Biped, walking._run
 
-    class RecordingBiped(episode.Biped):
+    class RecordingBiped(walking.Biped):
         def __init__(self, body):
             super().__init__(body)
             self.p = recorder["p"] = _Recorder(self.p)
 
-    setattr(episode, "Biped", RecordingBiped)  # noqa: B010 - a module's class, swapped for one walk
+    setattr(walking, "Biped", RecordingBiped)  # noqa: B010 - a module's class, swapped for one walk
     try:
-        walk = episode.simulate(config, terrain, seconds)
+        walk = walking.simulate(config, terrain, seconds)
     finally:
-        setattr(episode, "Biped", original_biped)  # noqa: B010
+        setattr(walking, "Biped", original_biped)  # noqa: B010
     steps = _steps(recorder.pop("p").calls)
     n_steps = len(steps)
     # The recorded steps are many small objects: keep the garbage collector from walking them
@@ -233,11 +233,11 @@ def loop_overhead(repeats: int = 5, seconds: float = 20.0) -> dict:
     full: dict[str, list[float]] = {"wall": [], "cpu": []}
     bare: dict[str, list[float]] = {"wall": [], "cpu": []}
     for _ in range(repeats):
-        episode._run = timed_run
+        walking._run = timed_run
         try:
-            again = episode.simulate(config, terrain, seconds)
+            again = walking.simulate(config, terrain, seconds)
         finally:
-            episode._run = original_run
+            walking._run = original_run
         if again.sim_seconds != walk.sim_seconds:
             raise RuntimeError("the timed walk differs from the recorded one")
         replay = _bare_loop(config, terrain, steps)

@@ -60,7 +60,7 @@ class CellRow:
     width: int | None = None
     features: str | None = None
     targets: str | None = None
-    label: str | None = None  # None: results made before runs had a label source (the hip's)
+    label_source: str | None = None  # None: results made before runs had a label source (the hip's)
     params: str = "{}"  # the hyperparameters the cell sets, as sorted JSON
     val_trials: tuple[float, ...] = ()
     val_min: float = NAN
@@ -146,7 +146,7 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
             "width": _int(first["width"]),
             "features": _str(first["features"]),
             "targets": _str(first["targets"]),
-            "label": _str(first["label"]) if "label" in part else None,
+            "label_source": _str(first["label"]) if "label" in part else None,
             "params": (_str(first["params"]) or "{}") if "params" in part else "{}",
         }
     row = CellRow(cell=cell["name"], status=cell["status"], note=cell.get("reason") or cell.get("error") or "", **spec)

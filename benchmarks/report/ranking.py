@@ -38,7 +38,7 @@ def comparable(rows: list[CellRow]) -> Table:
             and row.features == DEFAULT.features
             and row.targets == DEFAULT.targets
             and row.width == DEFAULT.width
-            and (row.label or DEFAULT.label) == DEFAULT.label
+            and (row.label_source or DEFAULT.label_source) == DEFAULT.label_source
             and all(row.errors.get(t) for t in TARGETS)
         ):
             out.setdefault(str(row.entry), {})[int(row.window)] = row
@@ -75,7 +75,7 @@ def paired_sigma_difference(
     n_resamples: int = 2000,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """σ(error of a) − σ(error of b) on the test windows both were scored on (matched by episode
+    """σ(error of a) − σ(error of b) on the test windows both were scored on (matched by walk
     and time), with a percentile bootstrap interval over those windows resampled jointly."""
     a = frame_a.set_index(["episode", "t"])
     b = frame_b.set_index(["episode", "t"])

@@ -51,9 +51,9 @@ def cells_table(rows: list[CellRow]) -> Table:
     """Every cell: its spec, validation losses, each target's test errors, size, cost and status."""
     # The label source is shown only where a cell labels by something other than the hip's segment.
     spec: tuple[str, ...] = ("estimator", "window", "width", "features", "targets")
-    if any((r.label or "hip") != "hip" for r in rows):
-        spec += ("label",)
-    header = ["cell", *spec, "val loss min", "val loss mean [95% CI]"]
+    if any((r.label_source or "hip") != "hip" for r in rows):
+        spec += ("label_source",)
+    header = ["cell", *(SPEC_COLUMNS.get(k, k) for k in spec), "val loss min", "val loss mean [95% CI]"]
     for target in TARGETS:
         header += [f"{target} μ", f"{target} σ", f"{target} σ ({physical_unit(target)})"]
     header += ["params", trial_seconds_column(rows), "status"]
@@ -74,10 +74,14 @@ def cells_table(rows: list[CellRow]) -> Table:
     return header, body
 
 
+#: A spec field's column where the table names it as the suite key does.
+SPEC_COLUMNS = {"label_source": "label"}
+
+
 def _spec_value(row: CellRow, key: str) -> object:
     """A cell's spec value for the table (a cell made before labels had a source used the hip's)."""
     value = getattr(row, key)
-    return (value or "hip") if key == "label" else value
+    return (value or "hip") if key == "label_source" else value
 
 
 def ranking_table(rows: list[CellRow], docs: dict[str, CellDocument]) -> tuple[str, Table] | None:

@@ -78,7 +78,8 @@ def ablation(rows: list[CellRow], varied: str) -> list[CellRow]:
         if r.ok
         and r.estimator == NETWORK
         and r.params in ("", "{}")  # a cell with a training protocol of its own is another experiment
-        and (r.label or SPEC.label) == SPEC.label  # a cell on the stance foot's labels is another experiment
+        and (r.label_source or SPEC.label_source)
+        == SPEC.label_source  # a cell on the stance foot's labels is another experiment
         and all(getattr(r, k) == getattr(SPEC, k) for k in _VARIED if k != varied)
     ]
 

@@ -4,6 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import walkbench
 from walkbench.harness import metrics, runner
 from walkbench.harness.data import load_dataset
 from walkbench.harness.spec import RunSpec, suite_flags
@@ -43,7 +44,7 @@ def _frames(newer: bool) -> dict[str, pd.DataFrame]:
 def test_stance_labels_come_from_the_stance_columns_under_the_targets_own_names(tmp_path):
     frames = _frames(newer=True)
     hip = load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST).splits
-    stance = load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST, label="stance").splits
+    stance = load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST, label_source="stance").splits
     assert stance.test.target_names == hip.test.target_names == ["slope", "compliance"]
     np.testing.assert_allclose(stance.test.targets, -hip.test.targets, atol=1e-5)  # the negated columns
     assert stance.test.target_mean[1] == pytest.approx(10000 - hip.test.target_mean[1])
@@ -55,17 +56,34 @@ def test_a_dataset_without_the_stance_columns_runs_on_hip_labels_and_refuses_sta
     hip = load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST).splits
     assert "label_seen" not in hip.test.meta
     with pytest.raises(ConfigError, match="no slope_stance, compliance_stance columns .*older walkbench"):
-        load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST, label="stance")
+        load_dataset(tmp_path, window=3, frames=frames, manifest=MANIFEST, label_source="stance")
 
 
 def test_label_is_a_suite_key_with_choices_and_part_of_the_run_cache_key():
-    assert "label" in {f.name for f in suite_flags()}
-    assert RunSpec(estimator="mean").label == "hip"
+    assert "label" in {f.key for f in suite_flags()}
+    assert RunSpec(estimator="mean").label_source == "hip"
     with pytest.raises(ConfigError, match="unknown label source 'foot'; known: hip, stance"):
-        RunSpec(estimator="mean", label="foot").validate()
+        RunSpec(estimator="mean", label_source="foot").validate()
     assert runner._spec_key(RunSpec(estimator="mean"), "h") != runner._spec_key(
-        RunSpec(estimator="mean", label="stance"), "h"
+        RunSpec(estimator="mean", label_source="stance"), "h"
     )
+
+
+def test_the_label_source_is_spelled_label_in_flags_documents_and_suites():
+    spec = RunSpec(estimator="mean", label_source="stance")
+    document = spec.to_dict()
+    assert document["label"] == "stance" and "label_source" not in document  # run and cell keys do not move
+    assert RunSpec.from_dict(document) == spec
+    assert RunSpec.from_dict({**document, "a_key_from_a_newer_walkbench": 1}) == spec
+    (label_flag,) = [f for f in suite_flags() if f.name == "label_source"]
+    assert (label_flag.option, label_flag.dest, label_flag.key) == ("--label", "label", "label")
+
+
+def test_load_splits_label_is_the_deprecated_spelling_of_label_source(tiny_dataset):
+    new = walkbench.load_splits(tiny_dataset, window=5, label_source="hip")
+    with pytest.warns(DeprecationWarning, match="label_source"):
+        old = walkbench.load_splits(tiny_dataset, window=5, label="hip")
+    np.testing.assert_array_equal(old.test.y, new.test.y)
 
 
 def test_observability_splits_the_error_by_whether_the_label_was_seen():

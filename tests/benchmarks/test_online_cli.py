@@ -220,8 +220,8 @@ def test_the_estimator_in_the_loop_only_reads_the_walk(trained, tmp_path):
     from walkbench.harness.walk import NEW_WALK, WalkSpec, walk
     from walkbench.simulation.config import DatasetConfig, from_dict
     from walkbench.simulation.dataset import load_manifest
-    from walkbench.simulation.episode import simulate
     from walkbench.simulation.terrain import walk_terrain
+    from walkbench.simulation.walking import simulate
 
     result = walk(trained, WalkSpec(seconds=2.0, seed=3, out=str(tmp_path / "walk")))
     dataset = json.loads((trained / "metrics.json").read_text())["spec"]["dataset"]

@@ -33,7 +33,7 @@ def test_the_suite_keys_are_the_spec_fields_marked_suite_less_those_the_suite_co
         "epochs",
         "patience",
     ]
-    assert {f.name: f.type for f in suite_flags()} == suite_module.KEYS
+    assert {f.key: f.type for f in suite_flags()} == suite_module.KEYS
     assert not {"profile", "data", "threads", "out", "params"} & set(suite_module.KEYS)
 
 
@@ -113,22 +113,22 @@ def test_choices_come_from_the_vocabulary(name, noun, known):
 @pytest.mark.parametrize("flag", suite_flags(), ids=lambda f: f.name)
 def test_a_suite_value_of_the_wrong_type_is_refused_naming_the_key(tmp_path, flag):
     bad, toml = ("x", '"x"') if flag.type is int else (3, "3")
-    base = "" if flag.name == "estimator" else 'estimator = "mean"\n'
+    base = "" if flag.key == "estimator" else 'estimator = "mean"\n'
     path = tmp_path / "s.toml"
-    path.write_text(f"{base}{flag.name} = {toml}\n")
+    path.write_text(f"{base}{flag.key} = {toml}\n")
     with pytest.raises(ConfigError) as info:
         suite_module.load(str(path))
     expected = "expected a whole number" if flag.type is int else "expected a string"
-    assert f"{path}: {flag.name} = {bad!r}: {expected}" == str(info.value)
+    assert f"{path}: {flag.key} = {bad!r}: {expected}" == str(info.value)
 
 
 @pytest.mark.parametrize("flag", [f for f in suite_flags() if f.declared.low is not None], ids=lambda f: f.name)
 def test_a_suite_value_out_of_range_is_refused_naming_the_cell_and_key(tmp_path, flag):
     path = tmp_path / "s.toml"
-    path.write_text(f'estimator = "mean"\n[cells.c]\n{flag.name} = {flag.declared.low - 1}\n')
+    path.write_text(f'estimator = "mean"\n[cells.c]\n{flag.key} = {flag.declared.low - 1}\n')
     with pytest.raises(ConfigError) as info:
         suite_module.load(str(path))
-    assert f"cell 'c': {flag.name} must be a whole number in [{flag.declared.low}, " in str(info.value)
+    assert f"cell 'c': {flag.key} must be a whole number in [{flag.declared.low}, " in str(info.value)
 
 
 def _metrics():

@@ -38,7 +38,7 @@ def test_shipped_suites_expand_to_the_thesis_experiments():
         "stance_label",
     ]
     assert all(c.spec.trials == 3 and c.spec.estimator == "lstm" for c in thesis.cells)
-    assert [c.name for c in thesis.cells if c.spec.label != "hip"] == ["stance_label"]
+    assert [c.name for c in thesis.cells if c.spec.label_source != "hip"] == ["stance_label"]
     assert {c.spec.window: c.spec.epochs for c in thesis.cells if c.name.startswith("window")} == {15: 20, 7: 20, 3: 20}
     compare = load("compare")
     assert len(compare.cells) == 8 + 8 * 3 + 1

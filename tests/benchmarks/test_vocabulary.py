@@ -1,6 +1,7 @@
 """One vocabulary: ``std`` is the error's spread, the predictive σ is ``sigma`` everywhere (old names
 still read), and the retired spellings are gone from the package's source."""
 
+import os
 import re
 import warnings
 from pathlib import Path
@@ -13,21 +14,31 @@ import walkbench
 from walkbench.estimators.stream import Estimate
 from walkbench.harness import suite_files
 
-#: Spellings the predictive σ and the networks' input shape had before walkbench 0.2.
+#: Spellings the predictive σ, the label source and the networks' input shape had before walkbench 0.2.
 RETIRED = {
     "a predictive-σ column named _std": re.compile(r"\{(target|name|t)\}_std\b"),
     "Estimate.std read in walkbench's own code": re.compile(r"\bestimate\.std\b"),
     "the networks' shape_": re.compile(r"\bself\.shape_\b"),
+    "the label source read as .label (it is label_source)": re.compile(r"\b(spec|row|r|opened)\.label\b(?![( `])"),
+    "the label source passed as label=": re.compile(r"\bload_(splits|dataset)\([^)]*\blabel=(?!\.\.\.)"),
+    "a walk called an episode in code": re.compile(r"(?<![`\"'])\bepisode\b(?![`\"'])|\brun_episode\b|\.episode\b"),
+    "the predictive σ held as .std": re.compile(r"\b(chosen|result|tested|trained)\.std\b"),
 }
 
 
 def test_the_package_source_has_none_of_the_retired_spellings():
     root = Path(walkbench.__file__).parent
+    # os.walk follows the package's links into simulation/, estimators/ and benchmarks/ (rglob does not).
+    paths = sorted(Path(folder, name) for folder, _, names in os.walk(root, followlinks=True) for name in names)
     found = []
-    for path in sorted(root.rglob("*.py")):
-        if "_aliases" in path.parts:
+    scanned = {p.relative_to(root).parts[0] for p in paths}
+    assert {"simulation", "estimators", "harness", "report", "cli.py"} <= scanned
+    for path in paths:
+        if path.suffix != ".py" or "_aliases" in path.parts:
             continue
         text = path.read_text()
+        if path.name == "vocabulary.py":  # it names each retired spelling once, to say where it still stands
+            continue
         found += [f"{path.relative_to(root)}: {what}" for what, pattern in RETIRED.items() if pattern.search(text)]
     assert not found
 

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from walkbench.simulation import episode
+from walkbench.simulation import walking
 from walkbench.simulation.biped import BODIES
 from walkbench.simulation.config import SimConfig
 from walkbench.simulation.contact import ContactModel
@@ -34,45 +34,45 @@ def test_contact_notes_the_step_at_every_segment_a_vertex_is_below():
 
 
 def _bookkeeping(hip_segment: int, hip_entry: int, touched: list[float]) -> np.ndarray:
-    work = np.zeros(episode.TOUCHED + len(touched))
-    work[episode.HIP_SEGMENT], work[episode.HIP_ENTRY] = hip_segment, hip_entry
-    work[episode.TOUCHED :] = touched
+    work = np.zeros(walking.TOUCHED + len(touched))
+    work[walking.HIP_SEGMENT], work[walking.HIP_ENTRY] = hip_segment, hip_entry
+    work[walking.TOUCHED :] = touched
     return work
 
 
 def test_only_touches_since_the_hip_entered_count():
     # The hip entered segment 1 at step 50; segment 1 was last touched at step 40, segment 2 at 60.
     work = _bookkeeping(1, 50, [-1.0, 40.0, 60.0])
-    assert not episode.seen_since_entry(work, 1, 67)  # touched before the hip came: not seen
-    work[episode.TOUCHED + 1] = 50.0
-    assert episode.seen_since_entry(work, 1, 67)  # touched at the step it came
+    assert not walking.seen_since_entry(work, 1, 67)  # touched before the hip came: not seen
+    work[walking.TOUCHED + 1] = 50.0
+    assert walking.seen_since_entry(work, 1, 67)  # touched at the step it came
     # The last step (67) took the hip on into segment 2: only a touch at step 67 counts there.
-    assert not episode.seen_since_entry(work, 2, 67)
-    work[episode.TOUCHED + 2] = 67.0
-    assert episode.seen_since_entry(work, 2, 67)
+    assert not walking.seen_since_entry(work, 2, 67)
+    work[walking.TOUCHED + 2] = 67.0
+    assert walking.seen_since_entry(work, 2, 67)
 
 
 def _walk_with_contact_log(monkeypatch, terrain: Terrain, seconds: float):
     """Simulate with ``physics_step`` wrapped: after each step, the hip's segment and the segments
     under touching sole vertices, found here in Python from the step's foot states."""
     log: list[tuple[int, set[int]]] = [(-1, set())]  # index = the physics step; step 0 took none
-    original = episode.physics_step
+    original = walking.physics_step
 
     def logged(positions, velocities, constants, ground, vertex_state, touching, work):
         out = original(positions, velocities, constants, ground, vertex_state, touching, work)
-        scratch = work[episode.SCRATCH : episode.FSM].reshape(8, 2)
-        sole = constants[episode.SOLE :].reshape(-1, 2)
+        scratch = work[walking.SCRATCH : walking.FSM].reshape(8, 2)
+        sole = constants[walking.SOLE :].reshape(-1, 2)
         touched = set()
         for f, v in zip(*np.nonzero(touching)):
-            c, s = math.cos(scratch[episode.PITCH, f]), math.sin(scratch[episode.PITCH, f])
-            px = scratch[episode.COM + f, 0] + (sole[v, 0] * c + sole[v, 1] * s)
+            c, s = math.cos(scratch[walking.PITCH, f]), math.sin(scratch[walking.PITCH, f])
+            px = scratch[walking.COM + f, 0] + (sole[v, 0] * c + sole[v, 1] * s)
             touched.add(int(terrain.segment(px)))
         log.append((int(terrain.segment(positions[0])), touched))
         return out
 
-    monkeypatch.setattr(episode, "physics_step", logged)
+    monkeypatch.setattr(walking, "physics_step", logged)
     samples = []
-    walk = episode.simulate(SimConfig(), terrain, seconds, on_sample=samples.append)
+    walk = walking.simulate(SimConfig(), terrain, seconds, on_sample=samples.append)
     return walk, samples, log
 
 
@@ -107,7 +107,7 @@ def test_label_seen_follows_the_contacts_step_by_step(monkeypatch):
 
 def test_label_seen_on_one_segment_once_a_foot_is_down():
     terrain = Terrain.from_segments([0.0], [2000.0], 100.0, -50.0)
-    walk = episode.simulate(SimConfig(), terrain, 3.0)
+    walk = walking.simulate(SimConfig(), terrain, 3.0)
     assert walk.label_seen.all()  # the first sample comes after the feet, dropped from 1 mm, touch
 
 
@@ -120,7 +120,7 @@ def test_stance_labels_are_those_under_the_stance_foot_and_samples_match_the_wal
         stance_x.append(com[FEET[0] if controller.fsm_state() <= 2 else FEET[1], 0])
 
     samples = []
-    walk = episode.simulate(SimConfig(), terrain, 6.0, record=record, on_sample=samples.append)
+    walk = walking.simulate(SimConfig(), terrain, 6.0, record=record, on_sample=samples.append)
     stance_segment = terrain.segment(np.array(stance_x))
     expected = np.stack([np.degrees(terrain.slope[stance_segment]), terrain.kp[stance_segment]], axis=1)
     assert walk.stance_labels.shape == (len(walk.t), 2)
@@ -131,7 +131,7 @@ def test_stance_labels_are_those_under_the_stance_foot_and_samples_match_the_wal
     assert (walk.stance_labels[~same] != walk.labels[~same]).any(axis=1).all()  # every segment differs
 
     assert len(samples) == len(walk.t)
-    assert episode.Sample._fields[-3:] == ("label_seen", "slope_stance", "kp_stance")
+    assert walking.Sample._fields[-3:] == ("label_seen", "slope_stance", "kp_stance")
     assert [s.label_seen for s in samples] == walk.label_seen.tolist()
     assert [(s.slope_stance, s.kp_stance) for s in samples] == [tuple(r) for r in walk.stance_labels.tolist()]
     assert [(s.slope, s.kp) for s in samples] == [tuple(r) for r in walk.labels.tolist()]
@@ -141,15 +141,15 @@ def test_stance_labels_are_those_under_the_stance_foot_and_samples_match_the_wal
 def test_the_bookkeeping_feeds_nothing_back_into_the_physics(monkeypatch):
     """A walk whose bookkeeping slots are poisoned (NaN) before every step is the same walk, bit for bit."""
     terrain = _short_segments()
-    original = episode.physics_step
+    original = walking.physics_step
 
     def poisoned(positions, velocities, constants, ground, vertex_state, touching, work):
-        work[episode.STEPS :] = np.nan
+        work[walking.STEPS :] = np.nan
         return original(positions, velocities, constants, ground, vertex_state, touching, work)
 
-    plain = episode.simulate(SimConfig(), terrain, 3.0)
-    monkeypatch.setattr(episode, "physics_step", poisoned)
-    other = episode.simulate(SimConfig(), terrain, 3.0)
+    plain = walking.simulate(SimConfig(), terrain, 3.0)
+    monkeypatch.setattr(walking, "physics_step", poisoned)
+    other = walking.simulate(SimConfig(), terrain, 3.0)
     for name in ("features", "labels", "stance_labels", "hip_x", "fsm_state"):
         assert getattr(other, name).tobytes() == getattr(plain, name).tobytes(), name
     assert plain.label_seen.any() and not other.label_seen.any()  # the poison did reach the record

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from walkbench.simulation.config import SimConfig
-from walkbench.simulation.episode import simulate
 from walkbench.simulation.terrain import Terrain
+from walkbench.simulation.walking import simulate
 
 
 def _chunked(slope_deg: float, kp: float) -> Terrain:

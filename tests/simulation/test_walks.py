@@ -42,8 +42,8 @@ def test_an_interrupted_generation_resumes_to_the_same_hash(monkeypatch, tmp_pat
     store = walk_store(config)
     assert store.count() == 2 and info.value.folder == store.folder
 
-    simulated, real = [], dataset.run_episode
-    monkeypatch.setattr(dataset, "run_episode", lambda *a: simulated.append(a[-1]) or real(*a))
+    simulated, real = [], dataset.simulate_walk
+    monkeypatch.setattr(dataset, "simulate_walk", lambda *a: simulated.append(a[-1]) or real(*a))
     messages = []
     resumed = load_manifest(generate(config, tmp_path / "resumed", log=messages.append))
     assert sorted(simulated) == [2, 3]  # walks 0 and 1 were kept (jobs=1 runs them in order)
@@ -57,7 +57,7 @@ def test_an_interrupted_generation_resumes_to_the_same_hash(monkeypatch, tmp_pat
 def test_a_broken_kept_walk_is_simulated_again(monkeypatch, tmp_path, damage):
     config = _config()
     store = WalkStore(tmp_path / "walks", n_features=45, n_labels=2)
-    walk = dataset.run_episode(config.sim, 0.5, config.seed, 1)
+    walk = dataset.simulate_walk(config.sim, 0.5, config.seed, 1)
     store.save(walk)
     loaded = store.load(1)
     assert loaded is not None
@@ -94,7 +94,7 @@ def test_a_walk_cache_folder_walkbench_did_not_write_is_refused_before_any_walk(
     folder = dataset.walk_store(config).folder
     folder.mkdir(parents=True)
     (folder / "walk-00000.npz").write_text("the user's")  # named like a kept walk, written by nobody here
-    monkeypatch.setattr(dataset, "run_episode", lambda *a: pytest.fail("a walk was simulated"))
+    monkeypatch.setattr(dataset, "simulate_walk", lambda *a: pytest.fail("a walk was simulated"))
     with pytest.raises(ConfigError, match="the walk cache"):
         dataset.generate(config, tmp_path / "out", jobs=1)
     assert (folder / "walk-00000.npz").read_text() == "the user's"
