@@ -2,8 +2,8 @@
 
 - The walk: ``config`` (every setting, as frozen dataclasses), ``biped`` and ``kinematics`` (the
   body in pybullet), ``controller`` (SIMBICON), ``contact`` (the compiled spring-damper sole),
-  ``terrain`` (segments and the per-walk recipe), ``sensors`` (the 30 Hz features), ``episode``
-  (one walk's loop).
+  ``terrain`` (segments and the per-walk recipe), ``sensors`` (the 30 Hz features), ``walking``
+  (one walk's loop), ``belief`` (the terrain-aware controller's belief sources and its law).
 - The dataset: ``dataset`` (generate, verify, load), ``walks`` (finished walks kept for a resume),
   ``parallel`` (the one fan-out over processes), ``integrity`` (checksums and schema hash),
   ``show`` (figures of a dataset).

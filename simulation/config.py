@@ -113,6 +113,31 @@ class FallConfig:
 
 
 @dataclass(frozen=True)
+class AdaptationConfig:
+    """The terrain-aware SIMBICON: offsets added to the gait's targets from a terrain belief.
+
+    SIMBICON (Yin et al. 2007) changes a gait by changing its state targets; here the targets
+    follow a law of the believed terrain (the thesis's motivation: estimates that enhance control,
+    chapter 1): per radian of believed slope the torso leans forward and the swing hip reaches further forward (uphill:
+    positive), both ankles turn toe up (negative, the gait's sign); on ground believed softer than
+    ``soft_kp`` the stance knee bends by ``stance_knee_soft`` (rad) times the softness
+    ``(soft_kp - kp) / soft_kp`` (0 on ground at least as stiff). Every offset applies to both
+    states of a pair. A belief outside ``slope_limit`` or ``kp_range`` is clipped to it (and the
+    clip counted). The gains were chosen by measurement on seeds no test or suite uses; zero gains,
+    or no belief at all (the ``blind`` source), give the blind controller bit for bit.
+    """
+
+    torso: float = 0.75  # rad of forward lean per rad of slope
+    swing_hip: float = 0.5  # rad of swing-hip target (forward) per rad of slope
+    swing_ankle: float = -1.0  # rad per rad of slope (negative: toe up uphill)
+    stance_ankle: float = -1.0  # rad per rad of slope
+    stance_knee_soft: float = 0.3  # rad of stance-knee flexion at softness 1 (kp -> 0)
+    soft_kp: float = 1000.0  # N/m: ground below this stiffness counts as soft
+    slope_limit: float = 25.0  # deg: the law's range of slope beliefs, either way
+    kp_range: tuple[float, float] = (100.0, 10000.0)  # N/m: the law's range of stiffness beliefs
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """Everything that shapes one walk."""
 
@@ -123,6 +148,7 @@ class SimConfig:
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     falls: FallConfig = field(default_factory=FallConfig)
+    adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)  # used only under a belief
 
 
 @dataclass(frozen=True)
@@ -134,6 +160,7 @@ class DatasetConfig:
     seed: int = 0
     split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)  # train, val, test
     sim: SimConfig = field(default_factory=SimConfig)
+    controller: str = "blind"  # the gait that walks it: blind, or adapted to the truth (oracle)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -11,7 +11,10 @@ torso is held at its world-frame target by a virtual torque that the stance hip 
 tau_stance_hip = -(tau_torso + tau_swing_hip). Every torque is clipped to the 300 N*m limit.
 
 The per-step maths is compiled (numba) and reads its numbers from one flat array; ``Simbicon`` packs
-that array from the typed configs and holds the FSM state.
+that array from the typed configs and holds the FSM state. The terrain-aware controller adds
+``offsets`` to five of the targets (``OFFSET_*``: torso, swing hip, swing ankle, stance knee, stance
+ankle; rad, both states of a pair); a walk without a belief keeps them 0.0, and ``x + 0.0`` is ``x``,
+so its torques are the blind controller's bit for bit.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ from .config import BodyConfig, GainsConfig, GaitConfig
 N_PARAMS = 29
 # FSM array: current state (0-3) and the time spent in it (s).
 STATE, TIME = 0, 1
+# Offsets array (rad), added to the targets of both states: written between samples from a belief.
+OFFSET_TORSO, OFFSET_SWING_HIP, OFFSET_SWING_ANKLE, OFFSET_STANCE_KNEE, OFFSET_STANCE_ANKLE = range(5)
+N_OFFSETS = 5
 
 
 def controller_params(gait: GaitConfig, gains: GainsConfig, body: BodyConfig) -> np.ndarray:
@@ -98,8 +104,9 @@ def _clip(value, limit):
 
 
 @njit(cache=True)
-def simbicon_torques(js, fsm, params, torques):
-    """Fill ``torques`` (6,): right hip, knee, ankle, then left, from the joint state ``js`` (18,)."""
+def simbicon_torques(js, fsm, params, offsets, torques):
+    """Fill ``torques`` (6,): right hip, knee, ankle, then left, from the joint state ``js`` (18,)
+    and the targets of ``params`` plus ``offsets`` (``N_OFFSETS``,)."""
     state = int(fsm[STATE])
     phase = state % 2
     stance = 0 if state < 2 else 1
@@ -114,19 +121,21 @@ def simbicon_torques(js, fsm, params, torques):
     shin = thigh + js[st_knee]
     d = params[UPPER_LEG] * math.sin(thigh) + params[LOWER_LEG] * math.sin(shin)  # m
     v = js[9]  # m/s
-    theta_d = params[SWING_HIP + phase] + params[CD] * d + params[CV] * v  # rad, forward, world frame
+    # rad, forward, world frame; the offset is added first, so that 0.0 leaves the sum's bits as they were
+    theta_d = params[SWING_HIP + phase] + offsets[OFFSET_SWING_HIP] + params[CD] * d + params[CV] * v
     hip_target = -theta_d - pitch  # the world-frame forward angle -(pitch + hip) as a hip angle
     tau_swing = _clip(
         params[HIP_KP] * (hip_target - js[sw_hip]) - params[HIP_KD] * (js[9 + sw_hip] + pitch_rate), limit
     )
-    tau_torso = params[TORSO_KP] * (params[TORSO + phase] - pitch) - params[TORSO_KD] * pitch_rate
+    torso_target = params[TORSO + phase] + offsets[OFFSET_TORSO]
+    tau_torso = params[TORSO_KP] * (torso_target - pitch) - params[TORSO_KD] * pitch_rate
     torques[sw_hip - 3] = tau_swing
     torques[st_hip - 3] = _clip(-(tau_torso + tau_swing), limit)
     for joint, target, kp, kd in (
         (sw_knee, params[SWING_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
-        (st_knee, params[STANCE_KNEE + phase], params[KNEE_KP], params[KNEE_KD]),
-        (sw_ankle, params[SWING_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD]),
-        (st_ankle, params[STANCE_ANKLE + phase], params[ANKLE_KP], params[ANKLE_KD]),
+        (st_knee, params[STANCE_KNEE + phase] + offsets[OFFSET_STANCE_KNEE], params[KNEE_KP], params[KNEE_KD]),
+        (sw_ankle, params[SWING_ANKLE + phase] + offsets[OFFSET_SWING_ANKLE], params[ANKLE_KP], params[ANKLE_KD]),
+        (st_ankle, params[STANCE_ANKLE + phase] + offsets[OFFSET_STANCE_ANKLE], params[ANKLE_KP], params[ANKLE_KD]),
     ):
         torques[joint - 3] = _clip(kp * (target - js[joint]) - kd * js[9 + joint], limit)
 

@@ -34,7 +34,7 @@ from .parallel import fan_out
 from .sensors import LABELS, META, feature_schema
 from .terrain import walk_terrain
 from .version import code_version
-from .vocabulary import BACKENDS, LABEL_SOURCES, label_columns
+from .vocabulary import BACKENDS, DATASET_CONTROLLERS, LABEL_SOURCES, label_columns
 from .walks import WalkStore
 
 SPLITS = ("train", "val", "test")
@@ -51,6 +51,7 @@ def make_config(
     seed: int = 0,
     slope_max: float | None = None,
     stiffness: tuple[float, float] | None = None,
+    controller: str = "blind",
 ) -> DatasetConfig:
     """A dataset config from a named profile with optional overrides, validated."""
     if not isinstance(profile, str) or profile not in PROFILES:
@@ -67,7 +68,7 @@ def make_config(
     if stiffness is not None:
         terrain = dataclasses.replace(terrain, stiffness=(float(stiffness[0]), float(stiffness[1])))
     # The seed as given, never rounded: validate_config refuses 1.5, "7" or True.
-    config = DatasetConfig(seed=seed, sim=dataclasses.replace(sim, terrain=terrain), **values)
+    config = DatasetConfig(seed=seed, sim=dataclasses.replace(sim, terrain=terrain), controller=controller, **values)
     validate_config(config)
     return config
 
@@ -111,6 +112,11 @@ def validate_config(config: DatasetConfig) -> None:
     lo, hi = terrain.stiffness
     if not (is_number(lo) and is_number(hi) and 0 < lo <= hi <= MAX_STIFFNESS):
         raise ConfigError(f"stiffness must be LO HI with 0 < LO <= HI <= {MAX_STIFFNESS:.0e} (N/m), got {lo} {hi}")
+    if config.controller not in DATASET_CONTROLLERS:
+        raise ConfigError(
+            f"unknown dataset controller {config.controller!r}; known: {', '.join(DATASET_CONTROLLERS)} "
+            "(an estimated gait needs a run: bench walk RUN --controller estimated)"
+        )
     if len(config.split_fractions) != 3 or abs(sum(config.split_fractions) - 1) > 1e-9:
         raise ConfigError(f"split fractions must be three numbers summing to 1, got {config.split_fractions}")
     dt, rate = config.sim.body.dt, config.sim.sensors.rate_hz
@@ -155,15 +161,17 @@ def config_key(config: DatasetConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def simulate_walk(sim: SimConfig, seconds: float, seed: int, index: int) -> dict:
-    """Simulate walk ``index`` of a dataset; a plain function so that any worker can run it.
+def simulate_walk(sim: SimConfig, seconds: float, seed: int, index: int, controller: str = "blind") -> dict:
+    """Simulate walk ``index`` of a dataset, by the gait ``controller`` names (``gait_belief``); a
+    plain function so that any worker can run it.
 
     ``sim`` travels to the worker as the frozen dataclass itself (it pickles), not rebuilt from a
     dict a walk.
     """
+    from .belief import gait_belief
     from .walking import simulate
 
-    walk = simulate(sim, walk_terrain(sim.terrain, seconds, seed, index), seconds)
+    walk = simulate(sim, walk_terrain(sim.terrain, seconds, seed, index), seconds, belief=gait_belief(controller))
     return {
         "episode": index,
         "features": walk.features.astype(np.float32),
@@ -199,7 +207,7 @@ def _simulate_all(
 ) -> list[dict]:
     """Simulate the walks ``indices``; ``on_result(walk)`` is called here, in this process, as each
     one arrives (so a killed worker loses only the walk it was simulating)."""
-    args = [(config.sim, config.seconds, config.seed, k) for k in indices]
+    args = [(config.sim, config.seconds, config.seed, k, config.controller) for k in indices]
     results = []
     jobs = min(jobs, max(len(args), 1))  # one walk (a resumed run's last) runs here
     with (

@@ -52,8 +52,8 @@ class FolderKind:
     entries: tuple[str, ...]  # what it writes; ownership is by the marker's record, never these names
 
 
-#: ``bench walk``'s folder: the estimates, the GIF and, where ffmpeg is installed, an MP4.
-WALK = FolderKind("walk", ("estimates.parquet", "walk.gif", "walk.mp4"))
+#: ``bench walk``'s folder: the estimates, how the walk went, the GIF and, where ffmpeg is installed, an MP4.
+WALK = FolderKind("walk", ("estimates.parquet", "walk.json", "walk.gif", "walk.mp4"))
 #: A run folder; ``bench walk``'s default folders (``walk-*``) sit inside it with markers of their own.
 RUN = FolderKind("run", ("metrics.json", "predictions.parquet", "model/", "*.png", "eval-*.json"))
 #: A suite's cell, ``cells/KEY``: its record and its run folder (``run/``, a marker of its own).

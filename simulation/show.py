@@ -22,6 +22,7 @@ FEATURES_SHOWN = ("torso_vx", "torso_angle", "r_upper_leg_angvel", "r_foot_force
 
 def _replay(manifest: dict, index: int, seconds: float):
     """Simulate one walk of a dataset again, recording poses and foot forces at every sample."""
+    from .belief import gait_belief
     from .frames import FrameRecorder
     from .terrain import walk_terrain
     from .walking import simulate
@@ -29,7 +30,8 @@ def _replay(manifest: dict, index: int, seconds: float):
     config = from_dict(DatasetConfig, manifest["config"])
     terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, index)
     record = FrameRecorder(config.sim.body)
-    walk = simulate(config.sim, terrain, min(seconds, config.seconds), record=record)
+    belief = gait_belief(config.controller)
+    walk = simulate(config.sim, terrain, min(seconds, config.seconds), record=record, belief=belief)
     return terrain, record.frames, walk
 
 

@@ -27,6 +27,9 @@
   ``stance``), spelled ``label`` only where files and flags have it: ``--label``, the suite key,
   ``metrics.json``'s ``spec.label`` and the tables' column.
 - ``PROFILES``: the named dataset sizes (their values live with the dataset config).
+- ``CONTROLLERS``: what drives the walker's terrain belief. ``blind`` (no belief: the thesis's
+  walker), ``oracle`` (the simulator's truth) or ``estimated`` (a run's streamer); a dataset is
+  walked by one of ``DATASET_CONTROLLERS`` (an estimated gait needs a run, which a dataset has not).
 - ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
 - ``cpu_count()``: the cores this process may use (its affinity where the platform has one).
 """
@@ -42,6 +45,8 @@ TARGETS: dict[str, str] = {"slope": "deg", "compliance": "N/m"}
 TARGET_SETS: dict[str, tuple[str, ...]] = {"both": tuple(TARGETS), "slope": ("slope",), "compliance": ("compliance",)}
 FEATURE_GROUPS: tuple[str, ...] = ("all", "state", "forces")
 LABEL_SOURCES: tuple[str, ...] = ("hip", "stance")
+CONTROLLERS: tuple[str, ...] = ("blind", "oracle", "estimated")
+DATASET_CONTROLLERS: tuple[str, ...] = ("blind", "oracle")
 META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen")
 
 

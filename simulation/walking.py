@@ -10,10 +10,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .belief import Adaptation, BeliefSource
 from .biped import ACTUATED, BODIES, Biped, skeleton
 from .config import BodyConfig, SimConfig
 from .contact import ANCHOR, FORCE_SUM, VERTEX_FORCE, ContactModel, contact_forces, sole_vertices
-from .controller import N_PARAMS, Simbicon, advance_fsm, simbicon_torques
+from .controller import N_OFFSETS, N_PARAMS, Simbicon, advance_fsm, simbicon_torques
 from .kinematics import foot_geometry, foot_states
 from .sensors import force_features, state_features
 from .terrain import Terrain
@@ -31,6 +32,10 @@ class Walk:
     centre of mass (the right foot in FSM states 1-2, the left in 3-4).
     ``fell`` and ``fall_time`` say whether and when it fell; samples in the last
     ``falls.drop_seconds`` before a fall are already removed.
+    ``belief`` (m, 2): under a belief source, the slope (deg) and stiffness (N/m) the controller
+    believed after each sample it took (what the steps to the next sample walked by; NaN: no belief
+    yet), for all m samples taken, those dropped before a fall included (the controller walked by
+    them); ``clips`` the samples whose belief was clipped to the law's range. None and 0 when blind.
     """
 
     features: np.ndarray
@@ -46,6 +51,8 @@ class Walk:
     sim_seconds: float  # simulated time actually run
     label_seen: np.ndarray
     stance_labels: np.ndarray
+    belief: np.ndarray | None = None
+    clips: int = 0
 
 
 class Sample(NamedTuple):
@@ -90,14 +97,22 @@ def _sole_offset(q, body) -> float:
 
 
 def simulate(
-    config: SimConfig, terrain: Terrain, seconds: float, record=None, on_sample: OnSample | None = None
+    config: SimConfig,
+    terrain: Terrain,
+    seconds: float,
+    record=None,
+    on_sample: OnSample | None = None,
+    belief: BeliefSource | None = None,
 ) -> Walk:
     """Walk for ``seconds`` of simulated time over ``terrain`` and return its 30 Hz samples.
 
     ``record``, when given, is called at every sample with the biped and the contact model (used
     to draw the walker); it must not change either. ``on_sample``, when given, is called with each
     ``Sample`` as it is produced, while the walk goes on (an estimator in the loop reads the stream
-    through it); it must not change the sample's arrays.
+    through it); it must not change the sample's arrays. ``belief``, when given, is the terrain-aware
+    controller's source (``belief.BeliefSource``): asked after ``on_sample`` at every sample, its
+    answer moves the gait's targets (``config.adaptation``'s law) for the physics steps that follow.
+    None is the blind walker.
     """
     body = config.body
     biped = Biped(body)
@@ -108,7 +123,8 @@ def simulate(
         q, qd = initial_pose(config)
         q[1] = float(terrain.height(0.0)) - _sole_offset(q, body) + 0.001
         biped.reset(q, qd)
-        return _run(config, terrain, seconds, biped, controller, contact, record, on_sample)
+        listeners = _Listeners(record, on_sample, belief, config.adaptation)
+        return _run(config, terrain, seconds, biped, controller, contact, listeners)
     finally:
         biped.close()
 
@@ -118,9 +134,11 @@ def simulate(
 #: foot's centre of mass (x, z), velocity (x, z) and the point its summed force acts at (x, z),
 #: then both feet's pitch and both feet's pitch rate; then the controller's FSM state (2); then
 #: the label observability's bookkeeping: the physics steps taken, the hip's segment at the last
-#: step and the step it entered it; last, one entry a terrain segment, the last step a sole
-#: vertex touched it (-1: never; ``contact_forces``'s ``touched``).
-JS, TORQUES, TOTALS, SCRATCH, FSM, STEPS, HIP_SEGMENT, HIP_ENTRY, TOUCHED = 0, 18, 24, 32, 48, 50, 51, 52, 53
+#: step and the step it entered it; then the controller's target offsets (``N_OFFSETS``, written
+#: from a belief between samples, 0.0 without one); last, one entry a terrain segment, the last
+#: step a sole vertex touched it (-1: never; ``contact_forces``'s ``touched``).
+JS, TORQUES, TOTALS, SCRATCH, FSM, STEPS, HIP_SEGMENT, HIP_ENTRY, OFFSETS = 0, 18, 24, 32, 48, 50, 51, 52, 53
+TOUCHED = OFFSETS + N_OFFSETS
 COM, VEL, POINT, PITCH, OMEGA = 0, 2, 4, 6, 7
 #: Layout of its constants array: the controller's parameters, the foot geometry (4), the
 #: terrain's segment length, the contact's kd ratio and friction coefficient, then the sole
@@ -214,7 +232,7 @@ def physics_step(positions, velocities, constants, ground, vertex_state, touchin
         point[f, 1] = com[f, 1] + scale * fx
     swing = 1 if fsm[0] < 2 else 0
     advance_fsm(fsm, control, totals[swing, 3])
-    simbicon_torques(js, fsm, control, torques)
+    simbicon_torques(js, fsm, control, work[OFFSETS:TOUCHED], torques)
     return (
         (totals[0, 0], 0.0, totals[0, 1]),
         (point[0, 0], 0.0, point[0, 1]),
@@ -250,7 +268,26 @@ def _work_array(terrain, controller, contact) -> np.ndarray:
     return work
 
 
-def _run(config, terrain, seconds, biped, controller, contact, record, on_sample) -> Walk:
+class _Listeners:
+    """What hears each sample, in order: ``record`` (the drawing), ``on_sample`` (a reader of the
+    stream), then the belief source, whose answer becomes the target offsets the next steps read."""
+
+    def __init__(self, record, on_sample: OnSample | None, belief: BeliefSource | None, law) -> None:
+        self.record, self.on_sample, self.belief = record, on_sample, belief
+        self.adaptation = Adaptation(law) if belief is not None else None
+        if belief is not None:
+            belief.reset()
+
+    def hear(self, t: float, sample: Sample, biped, contact, controller, offsets: np.ndarray) -> None:
+        if self.record is not None:
+            self.record(t, biped, contact, controller)
+        if self.on_sample is not None:
+            self.on_sample(sample)
+        if self.belief is not None and self.adaptation is not None:
+            self.adaptation.take(self.belief.update(sample), offsets)
+
+
+def _run(config, terrain, seconds, biped, controller, contact, listeners: _Listeners) -> Walk:
     body, falls = config.body, config.falls
     dt = body.dt
     n_steps = int(round(seconds / dt))
@@ -299,10 +336,8 @@ def _run(config, terrain, seconds, biped, controller, contact, record, on_sample
             break  # the walk ended between two samples
         t = step * dt
         sample, ground = samples.take(t, step, step - first + 1, states, biped)
-        if record is not None:
-            record(t, biped, contact, controller)
-        if on_sample is not None:
-            on_sample(sample)
+        listeners.hear(t, sample, biped, contact, controller, work[OFFSETS:TOUCHED])  # read from the next step on
+        samples.believed(listeners.adaptation)
         force_sum[:] = 0.0
         next_sample += 1
         hip_z, torso_pitch = states[1][0], states[2][0]
@@ -328,6 +363,14 @@ class _SampleLog:
         self.meta: list[tuple] = []
         self.seen: list[bool] = []
         self.stance: list[tuple] = []
+        self.beliefs: list[tuple[float, float]] = []
+        self.clips = 0
+
+    def believed(self, adaptation: Adaptation | None) -> None:
+        """Keep the belief in force after the last sample taken (None: a blind walk keeps none)."""
+        if adaptation is not None:
+            self.beliefs.append(adaptation.belief)
+            self.clips = adaptation.clips
 
     def take(self, t: float, step: int, steps: int, states, biped) -> tuple[Sample, float]:
         """The sample at physics step ``step`` (``steps`` of them since the last), kept; and the
@@ -378,4 +421,6 @@ class _SampleLog:
             sim_seconds=sim_seconds,
             label_seen=np.array(self.seen[:keep], dtype=np.bool_),
             stance_labels=np.array(self.stance[:keep], dtype=np.float64).reshape(-1, 2),
+            belief=np.array(self.beliefs, dtype=np.float64).reshape(-1, 2) if self.beliefs else None,
+            clips=self.clips,
         )

@@ -35,6 +35,9 @@ def _add_data(sub) -> None:
     gen.add_argument(
         "--stiffness", type=float, nargs=2, metavar=("LO", "HI"), help="stiffness range kp in N/m (default 1000 3000)"
     )
+    gen.add_argument(
+        "--controller", default="blind", help="the gait: blind (default) or oracle (adapted to the true terrain)"
+    )
     gen.add_argument("--jobs", type=int, default=None, help="parallel walks (default: all cores)")
     gen.add_argument("--backend", default="loky", help="loky (default) or dask")
     gen.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
@@ -70,6 +73,7 @@ def _data_generate(args) -> int:
         seed=args.seed,
         slope_max=args.slope_max,
         stiffness=args.stiffness,
+        controller=args.controller,
     )
     jobs = args.jobs if args.jobs is not None else cpu_count()
     start = time.perf_counter()
@@ -235,20 +239,34 @@ def _add_online(sub) -> None:
     stream.add_argument("--data", help="a dataset folder (default: the dataset the run was tested on)")
     stream.add_argument("--mode", help="exact or stateful (default: exact and every mode of the estimator)")
     stream.set_defaults(func=_stream)
-    walk = sub.add_parser("walk", help="simulate a new walk with a run's model estimating in the loop (GIF)")
-    walk.add_argument("run", help="a run folder written by `bench run`")
+    walk = sub.add_parser(
+        "walk", help="simulate a new walk (GIF): blind, adapted to the truth, or with a run's model in the loop"
+    )
+    walk.add_argument("run", nargs="?", help="a run folder written by `bench run` (none: --controller blind or oracle)")
     walk.add_argument("--mode", default=default.mode, help="exact (default) or one of the estimator's modes")
+    walk.add_argument(
+        "--controller",
+        default=default.controller,
+        help="blind (default: the estimator only reads), oracle (adapted to the true terrain) or estimated "
+        "(adapted to the run's estimate)",
+    )
+    walk.add_argument("--delay", type=float, default=default.delay, help="s of lag added to the belief (default 0)")
     walk.add_argument("--seconds", type=float, default=default.seconds, help="simulated seconds (default 20)")
     walk.add_argument("--seed", type=int, default=default.seed, help="the seed of the new ground (default 0)")
-    walk.add_argument("--slope-max", type=float, help="largest slope magnitude in degrees (default: the dataset's)")
+    walk.add_argument(
+        "--slope-max", type=float, help="largest slope magnitude in degrees (default: the dataset's, or the paper's)"
+    )
     walk.add_argument(
         "--stiffness",
         type=float,
         nargs=2,
         metavar=("LO", "HI"),
-        help="stiffness range kp in N/m (default: the dataset's)",
+        help="stiffness range kp in N/m (default: the dataset's, or the paper's)",
     )
-    walk.add_argument("--out", help="the walk folder (default: a new walk-seedK-MODE-N folder in the run folder)")
+    walk.add_argument(
+        "--out",
+        help="the walk folder (default: a new walk-seedK-... folder in the run folder, or ./walk-seedK-CONTROLLER-N)",
+    )
     walk.set_defaults(func=_walk)
 
 
@@ -293,6 +311,8 @@ def _walk(args) -> int:
 
     spec = WalkSpec(
         mode=args.mode,
+        controller=args.controller,
+        delay=args.delay,
         seconds=args.seconds,
         seed=args.seed,
         slope_max=args.slope_max,
@@ -300,19 +320,24 @@ def _walk(args) -> int:
         out=args.out,
     )
     result = walk(args.run, spec)
+    summary = result.summary
     fell = f", fell at {result.walk.fall_time:.2f} s" if result.walk.fell else ""
+    reader = f"{result.estimator} ({result.mode}) estimating, " if result.estimator else ""
+    lag = f" {spec.delay:g} s late" if spec.delay else ""
     print(
-        f"bench walk: {result.estimator} ({result.mode}) in the loop, {result.walk.sim_seconds:.1f} s on new "
+        f"bench walk: {reader}controller {result.controller}{lag}, {result.walk.sim_seconds:.1f} s on new "
         f"ground (seed {result.seed}, {result.config_source}){fell}"
     )
     print(
-        f"real-time factor {result.real_time_factor:.1f}x (estimator {100 * result.estimator_share:.1f} % of "
-        f"the loop; {result.samples} samples)"
+        f"{summary['distance_m']:.1f} m at {summary['speed_mps']:.2f} m/s; real-time factor "
+        f"{result.real_time_factor:.1f}x (estimator {100 * result.estimator_share:.1f} % of the loop; "
+        f"{result.samples} samples; {summary['clips']} beliefs clipped)"
     )
     from .report.walk_figure import write_walk_figure  # after the walk: it pulls in the plotting libraries
 
     start = time.perf_counter()
-    written = [result.folder / "estimates.parquet", *write_walk_figure(result.folder, result)]
+    drawn = write_walk_figure(result.folder, result)
+    written = [result.folder / "estimates.parquet", result.folder / "walk.json", *drawn]
     print(f"drawn in {time.perf_counter() - start:.1f} s")
     for path in written:
         print(path)

@@ -12,7 +12,10 @@ Data flows one way through it:
   is timed (one thread, warm-up, median) and the machine's load kept beside it.
 - ``online_measure``: the selected model streamed over the test walks in each of its modes (the
   run's ``online`` record); ``online_model``: a saved run used online (``load_streamer``, ``bench
-  stream``); ``walk``: ``bench walk``, a new walk with the estimator in the loop.
+  stream``); ``walk``: ``bench walk``, a new walk with the estimator in the loop, its controller
+  blind or driven by a belief ``beliefs`` names (the truth, or the estimate); ``closed_loop``:
+  many such walks on a ground, one row a walk (falls, speed, the belief's error), and
+  ``loop_metrics`` their metrics (the fall rate's Wilson interval, stalls, falls per km).
 - ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells; ``shift``
   / ``shift_runner``: the robustness suite's shifted test walks and sensors, and every finished
   cell's model tested on them.

@@ -115,13 +115,15 @@ def _parse_one(path: Path, name: str, values: Any) -> Shift:
     unknown = sorted(set(values) - set(KEYS))
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r}; expected one of {', '.join(KEYS)}")
-    shift = Shift(name=name, **{k: _value(where, k, v) for k, v in values.items()})
+    shift = Shift(name=name, **{k: table_value(where, k, v) for k, v in values.items()})
     if not (shift.terrain or shift.sensors):
         raise ConfigError(f"{where} changes nothing: give slope_max, stiffness, noise or dead")
     return shift
 
 
-def _value(where: str, key: str, value: Any) -> Any:
+def table_value(where: str, key: str, value: Any) -> Any:
+    """One key of a ``[shifts.NAME]`` table (``slope_max`` and ``stiffness`` of any terrain table), checked."""
+
     def number(v: Any) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ConfigError(f"{where}.{key} = {v!r}: expected a number")

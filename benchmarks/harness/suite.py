@@ -22,6 +22,8 @@ from pathlib import Path
 
 from walkbench.simulation.errors import ConfigError
 
+from .closed_loop import Ground, LoopPlan
+from .loop_spec import TrainingData, parse_datasets, parse_grounds, parse_loop
 from .shift import Shift, parse_shifts
 from .spec import RunSpec, suite_flags
 
@@ -31,6 +33,9 @@ KEYS: dict[str, type] = {f.key: f.type for f in suite_flags()}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 #: ``bench suite``'s flags a suite file may set at its top level (the command line wins).
 SETTINGS = ("profile", "jobs")
+#: The top level's tables besides ``cells``: each finished cell is also tested on each shift and
+#: walked on each ground (``loop_spec``).
+TABLES = ("shifts", "grounds", "loop", "datasets")
 MAX_CELLS = 1000  # the compare suite has 24; a grid of thousands is a typo more often than a plan
 
 
@@ -40,6 +45,7 @@ class Cell:
 
     name: str
     spec: RunSpec
+    dataset: str = ""  # a ``[datasets.NAME]`` it trains on ("": the suite's own dataset)
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,10 @@ class Suite:
     shifts: tuple[Shift, ...] = ()
     #: ``profile`` and ``jobs`` where the file sets them (``SETTINGS``).
     settings: dict = dataclasses.field(default_factory=dict)
+    #: The closed loop's ``[grounds.NAME]``, ``[loop]`` and ``[datasets.NAME]`` (``loop_spec``).
+    grounds: tuple[Ground, ...] = ()
+    loop: LoopPlan = dataclasses.field(default_factory=LoopPlan)
+    datasets: dict[str, TrainingData] = dataclasses.field(default_factory=dict)
 
 
 def known_suites() -> list[str]:
@@ -97,7 +107,7 @@ def _check_table(path: Path, table: dict, where: str) -> dict:
                     raise ConfigError(f"{path}: {where}param.{pkey}: an empty list expands to no cell")
                 out[f"param.{pkey}"] = pvalue if isinstance(pvalue, list) else [pvalue]
             continue
-        if key in ("name", "description", "cells", "shifts", *SETTINGS) and not where:
+        if key in ("name", "description", "cells", *TABLES, *SETTINGS) and not where:
             continue
         if key not in KEYS:
             raise ConfigError(f"{path}: {where}unknown key {key!r}; expected one of {', '.join([*KEYS, 'param.KEY'])}")
@@ -147,21 +157,24 @@ def load(name_or_file: str) -> Suite:
     cells_table = document.get("cells", {})
     if not isinstance(cells_table, dict):
         raise ConfigError(f"{path}: cells must be tables: [cells.NAME]")
-    expanded = []
+    datasets = parse_datasets(path, document.get("datasets", {}))
+    expanded = []  # (name, values, dataset)
     if cells_table:
         for cell_name, overrides in cells_table.items():
             if not isinstance(overrides, dict):
                 raise ConfigError(f"{path}: cells.{cell_name} must be a table")
+            overrides = dict(overrides)
+            dataset = _dataset_key(path, cell_name, overrides.pop("dataset", ""), datasets)
             merged = {**base, **_check_table(path, overrides, f"cells.{cell_name}.")}
-            expanded += _expand(merged, cell_name, path)
+            expanded += [(*cell, dataset) for cell in _expand(merged, cell_name, path)]
     else:
-        expanded = _expand(base, document.get("name", path.stem), path)
+        expanded = [(*cell, "") for cell in _expand(base, document.get("name", path.stem), path)]
     if len(expanded) > MAX_CELLS:
         raise ConfigError(
             f"{path}: the grid expands to {len(expanded)} cells, more than {MAX_CELLS} (a typo in "
             f"a list? split the suite if you mean it)"
         )
-    cells = tuple(Cell(name, _to_spec(path, name, values)) for name, values in expanded)
+    cells = tuple(Cell(name, _to_spec(path, name, values), dataset) for name, values, dataset in expanded)
     names = [c.name for c in cells]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: two cells share a name")
@@ -172,6 +185,19 @@ def load(name_or_file: str) -> Suite:
         cells=cells,
         shifts=parse_shifts(path, document.get("shifts", {})),
         settings=_settings(path, document),
+        grounds=parse_grounds(path, document.get("grounds", {})),
+        loop=parse_loop(path, document.get("loop", {})),
+        datasets=datasets,
+    )
+
+
+def _dataset_key(path: Path, cell: str, name: object, datasets: dict[str, TrainingData]) -> str:
+    """A cell's ``dataset`` key: "" (the suite's dataset) or the name of one of its ``[datasets.NAME]``."""
+    if name == "" or name in datasets:
+        return str(name)
+    known = ", ".join(datasets) or "none: add a [datasets.NAME] table"
+    raise ConfigError(
+        f"{path}: cells.{cell}.dataset = {str(name)[:40]!r}: expected one of the suite's datasets ({known})"
     )
 
 

@@ -25,6 +25,8 @@ from walkbench.simulation.vocabulary import PROFILES, cpu_count
 from . import cell_check
 from . import suite as suite_module
 from .data import profile_dataset
+from .loop_runner import LOOP_TABLE, run_loops
+from .loop_spec import BLIND_GAIT
 from .records import CellRecord, ResultRow, RunResult, result_rows
 from .runner import Figures, Skipped, check_window_fits_profile, estimator_params, resolve_estimator, run
 from .shift import terrain_config
@@ -132,9 +134,10 @@ def run_suite(
     )
     dataset = Path(data) if data else profile_dataset(profile, progress=progress)
     dataset_hash = load_manifest(dataset)["hash"]
+    datasets = _training_datasets(suite, profile, dataset, jobs, progress)
     threads = threads or max(1, cpu_count() // jobs)
     settings = {"profile": profile, "data": str(dataset), "threads": threads, "device": device}
-    records, todo = _plan_cells(suite, folder, settings, dataset_hash, numerics, force, figures)
+    records, todo = _plan_cells(suite, folder, settings, datasets, numerics, force, figures)
     log(
         f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
         f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)"
@@ -154,6 +157,9 @@ def run_suite(
         run_shifts(
             folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
         )
+    if suite.grounds:
+        trainings = {cell.name: cell.dataset or BLIND_GAIT for cell in suite.cells}
+        run_loops(folder, suite.grounds, suite.loop, ordered, profile=profile, trainings=trainings, jobs=jobs, log=log)
     if stale:
         log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
     return folder
@@ -174,8 +180,11 @@ def _check(
     # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
     # interrupted suite's folder (cells only) is still recognised as walkbench's when it resumes.
     outputs.claim(folder, outputs.SUITE, what)  # every file in it walkbench's
-    if data is None or any(shift.terrain for shift in suite.shifts):  # terrain shifts make walks of their own
+    # Terrain shifts and training datasets make walks of their own.
+    if data is None or suite.datasets or any(shift.terrain for shift in suite.shifts):
         outputs.check_location(cache.dataset_cache(), "the dataset cache")
+    for training in suite.datasets.values():
+        training.config(profile)  # a dataset no walk can be made of is refused now
     validate_suite(suite, profile, data)
     for shift in suite.shifts:
         if shift.terrain:
@@ -185,8 +194,19 @@ def _check(
     outputs.start(folder, outputs.SUITE, what)
 
 
+def _training_datasets(suite, profile: str, dataset: Path, jobs: int, progress: bool) -> dict[str, tuple[Path, str]]:
+    """Each cell's training data by its ``dataset`` key: "" the suite's ``dataset``, then each
+    ``[datasets.NAME]`` made (or reused from the cache) on the profile's size; (folder, hash) each."""
+    from walkbench.simulation.dataset import generate
+
+    folders = {"": dataset}
+    for name, training in suite.datasets.items():
+        folders[name] = generate(training.config(profile), jobs=jobs, progress=progress)
+    return {name: (Path(f), str(load_manifest(f)["hash"])) for name, f in folders.items()}
+
+
 def _plan_cells(
-    suite, folder: Path, settings: dict, dataset_hash: str, numerics, force: bool, figures
+    suite, folder: Path, settings: dict, datasets: dict[str, tuple[Path, str]], numerics, force: bool, figures
 ) -> tuple[dict[str, CellRecord], list[tuple[str, RunSpec, str, Figures | None]]]:
     """The cells already finished (by name) and those to run, each as ``run_cell``'s arguments; a
     cell folder to be rerun is emptied of what walkbench wrote there (a file of the user's stops it)."""
@@ -194,7 +214,8 @@ def _plan_cells(
     todo: list[tuple[str, RunSpec, str, Figures | None]] = []
     records: dict[str, CellRecord] = {}
     for cell in suite.cells:
-        spec = cell.spec.replace(**settings)
+        data, dataset_hash = datasets[cell.dataset]
+        spec = cell.spec.replace(**{**settings, "data": str(data)})
         try:
             cell_version = code_version(resolve_estimator(spec.estimator))
         except ConfigError:
@@ -233,10 +254,11 @@ def _write_results(
         "cells": [r.summary() for r in ordered],
     }
     jsonio.write(folder / "suite.json", suite_doc)
-    (folder / SHIFTS_TABLE).unlink(missing_ok=True)  # an earlier run's shifts never outlive its cells
+    for derived in (SHIFTS_TABLE, LOOP_TABLE):  # an earlier run's shifts and walks never outlive its cells
+        (folder / derived).unlink(missing_ok=True)
     with new_file(folder / RESULTS) as temporary:
         results_table(folder, ordered).to_parquet(temporary, index=False)
-    outputs.record(folder, outputs.SUITE, "suite.json", SHIFTS_TABLE, RESULTS)
+    outputs.record(folder, outputs.SUITE, "suite.json", SHIFTS_TABLE, LOOP_TABLE, RESULTS)
     return stale
 
 

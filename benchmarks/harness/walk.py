@@ -1,11 +1,14 @@
-"""``bench walk``: a new walk in the simulator with a run's saved estimator in the loop.
+"""``bench walk``: a new walk in the simulator, its controller blind, adapted to the truth, or fed by
+a run's estimator.
 
-The walker walks new ground (``walkbench.simulation.terrain.walk_terrain``) under the config of the run's
-dataset, with optional overrides; at each 30 Hz sample ``simulate`` hands the sample to
-``on_sample``, which steps the run's streamer (``online_model.load_streamer``), so the estimate of
-a sample exists before the walk goes on, as it would for a controller. The estimator only reads the
-samples: the walk is the same with it and without it. ``record`` keeps the poses and foot forces for
-the drawing (``walkbench.report.walk_figure``); the harness itself draws nothing.
+The walker walks new ground (``walkbench.simulation.terrain.walk_terrain``) under the config of the
+run's dataset (or, with no run, the paper profile's), with optional overrides. At each 30 Hz sample
+``simulate`` hands the sample to ``on_sample``, which steps the run's streamer
+(``online_model.load_streamer``) and keeps its estimate; then asks the controller's belief source
+(``beliefs.controller_belief``), whose answer moves the gait's targets for the steps after that
+sample. With ``--controller blind`` (the default) the estimator only reads: the walk is the same
+with it and without it. ``record`` keeps the poses and foot forces for the drawing
+(``walkbench.report.walk_figure``); the harness itself draws nothing.
 """
 
 from __future__ import annotations
@@ -19,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from walkbench.simulation import outputs
+from walkbench.simulation import jsonio, outputs
 from walkbench.simulation.config import DatasetConfig, from_dict
-from walkbench.simulation.dataset import MAX_EPISODES, validate_config, verify
+from walkbench.simulation.dataset import MAX_EPISODES, make_config, validate_config, verify
 from walkbench.simulation.errors import ConfigError, WalkbenchError
 from walkbench.simulation.replace import new_file
 
+from .beliefs import check_controller, controller_belief
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
 
@@ -40,6 +44,8 @@ LABEL_FIELDS = {
     "hip": {"slope": "slope", "compliance": "kp"},
     "stance": {"slope": "slope_stance", "compliance": "kp_stance"},
 }
+#: The targets a walk with no run shows (the truth and the controller's belief), with their units.
+ALL_TARGETS = (("slope", "deg"), ("compliance", "N/m"))
 
 
 @dataclass(frozen=True)
@@ -47,11 +53,13 @@ class WalkSpec:
     """One ``bench walk``: the flags, one a field."""
 
     mode: str = "exact"  # the streamer's mode: exact, or one of the estimator's stream_modes
+    controller: str = "blind"  # blind, oracle or estimated (the run's streamer is the belief)
+    delay: float = 0.0  # s of simulated lag added to the controller's belief
     seconds: float = 20.0  # simulated seconds
     seed: int = 0  # the seed of the new walk's ground
     slope_max: float | None = None  # largest slope magnitude in degrees (default: the dataset's)
     stiffness: tuple[float, float] | None = None  # stiffness range kp in N/m (default: the dataset's)
-    out: str | None = None  # the walk folder (default: a new walk-seedK-MODE-N folder in the run folder)
+    out: str | None = None  # the walk folder (default: a new walk-seedK-... folder, see ``default_out``)
 
 
 @dataclass
@@ -63,12 +71,14 @@ class InLoopWalk:
     frames: list[dict]  # a pose a sample: t, points (``simulation.biped.skeleton``), forces (2, V, 2) N, state
     terrain: Any  # walkbench.simulation.terrain.Terrain
     walk: Any  # walkbench.simulation.walking.Walk
-    estimator: str  # the run's estimator name
+    estimator: str | None  # the run's estimator name (None: a walk with no run)
     seed: int  # the seed of the ground
     targets: tuple[str, ...]
     units: tuple[str, ...]
-    mode: str
+    mode: str | None  # the streamer's mode (None: no run)
+    controller: str
     config_source: str  # where the SimConfig came from
+    summary: dict[str, Any]  # ``walk.json``
     loop_seconds: float  # wall seconds of the simulate call, less the pose recording for the drawing
     estimator_seconds: float  # wall seconds inside the streamer's update
     samples: int  # samples the walk produced (estimated)
@@ -84,24 +94,10 @@ class InLoopWalk:
         return self.estimator_seconds / self.loop_seconds if self.loop_seconds > 0 else 0.0
 
 
-def walk_config(document: dict, spec: WalkSpec) -> tuple[DatasetConfig, str]:
-    """The walk's config (validated) and where it came from: the run's dataset manifest, else the default."""
-    folder = document.get("spec", {}).get("dataset")
-    base, source = DatasetConfig(), "the default config"
-    if isinstance(folder, str) and folder and Path(folder).is_dir():
-        # Checked, not trusted: an edited manifest (a slope range, dt) is refused, never walked on.
-        try:
-            manifest = verify(folder)
-            base = from_dict(DatasetConfig, manifest["config"])
-            validate_config(base)
-        except (WalkbenchError, KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(
-                f"the run's dataset {folder} fails its check ({str(exc).splitlines()[0][:160]}); "
-                "repair or remove it (the walk would then take the default config)"
-            ) from None
-        source = f"the config of {folder}"
-    elif isinstance(folder, str) and folder:
-        source = f"the default config ({folder} is gone)"
+def walk_config(document: dict | None, spec: WalkSpec) -> tuple[DatasetConfig, str]:
+    """The walk's config (validated) and where it came from: the run's dataset manifest, else the
+    default; with no run (``document`` None), the paper profile's."""
+    base, source = _base_config(document)
     terrain = base.sim.terrain
     if spec.slope_max is not None:
         terrain = dataclasses.replace(terrain, slope_max=spec.slope_max)
@@ -120,18 +116,45 @@ def walk_config(document: dict, spec: WalkSpec) -> tuple[DatasetConfig, str]:
     return config, source
 
 
-def default_out(run_folder: Path, spec: WalkSpec) -> Path:
-    """The first ``walk-seedK-MODE-N`` folder of the run folder that does not exist yet."""
+def _base_config(document: dict | None) -> tuple[DatasetConfig, str]:
+    if document is None:
+        return make_config("paper"), "the paper profile's config"
+    folder = document.get("spec", {}).get("dataset")
+    if isinstance(folder, str) and folder and Path(folder).is_dir():
+        # Checked, not trusted: an edited manifest (a slope range, dt) is refused, never walked on.
+        try:
+            manifest = verify(folder)
+            base = from_dict(DatasetConfig, manifest["config"])
+            validate_config(base)
+        except (WalkbenchError, KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"the run's dataset {folder} fails its check ({str(exc).splitlines()[0][:160]}); "
+                "repair or remove it (the walk would then take the default config)"
+            ) from None
+        return base, f"the config of {folder}"
+    if isinstance(folder, str) and folder:
+        return DatasetConfig(), f"the default config ({folder} is gone)"
+    return DatasetConfig(), "the default config"
+
+
+def default_out(parent: Path, spec: WalkSpec, *, with_run: bool = True) -> Path:
+    """The first walk folder of ``parent`` that does not exist yet: ``walk-seedK-MODE-N`` in a run
+    folder (``walk-seedK-MODE-CONTROLLER-N`` when the estimate drives the walker or the oracle
+    does), ``walk-seedK-CONTROLLER-N`` for a walk with no run."""
+    if with_run:
+        stem = f"walk-seed{spec.seed}-{spec.mode}" + ("" if spec.controller == "blind" else f"-{spec.controller}")
+    else:
+        stem = f"walk-seed{spec.seed}-{spec.controller}"
     n = 1
-    while os.path.lexists(run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}"):
+    while os.path.lexists(parent / f"{stem}-{n}"):
         n += 1
-    return run_folder / f"walk-seed{spec.seed}-{spec.mode}-{n}"
+    return parent / f"{stem}-{n}"
 
 
-def reserve_default_out(run_folder: Path, spec: WalkSpec) -> Path:
+def reserve_default_out(parent: Path, spec: WalkSpec, *, with_run: bool = True) -> Path:
     """``default_out``, made now (an empty folder): two walks started at once never share one."""
     while True:
-        out = default_out(run_folder, spec)
+        out = default_out(parent, spec, with_run=with_run)
         try:
             out.mkdir()
         except FileExistsError:
@@ -139,96 +162,182 @@ def reserve_default_out(run_folder: Path, spec: WalkSpec) -> Path:
         return out
 
 
-def prepare(run_folder: str | os.PathLike, spec: WalkSpec) -> tuple[dict, DatasetConfig, str, OnlineStreamer, Path]:
-    """Every check before the walk: the run, the config with its overrides, the mode, the output folder."""
-    run_folder = Path(run_folder)
-    document = read_document(run_folder)
+@dataclass(frozen=True)
+class Prepared:
+    """Everything a walk needs, checked: the run's document and streamer (None: no run), the config."""
+
+    document: dict | None
+    config: DatasetConfig
+    source: str
+    streamer: OnlineStreamer | None
+    out: Path
+
+
+def prepare(run_folder: str | os.PathLike | None, spec: WalkSpec) -> Prepared:
+    """Every check before the walk: the controller, the run, the config with its overrides, the
+    mode, the output folder."""
+    check_controller(spec.controller, spec.delay, has_run=run_folder is not None)
+    document = streamer = None
+    if run_folder is not None:
+        run_folder = Path(run_folder)
+        document = read_document(run_folder)
     config, source = walk_config(document, spec)
-    streamer = load_streamer(run_folder, spec.mode, raw_features=simulator_features(config.sim))
+    if run_folder is not None:
+        streamer = load_streamer(run_folder, spec.mode, raw_features=simulator_features(config.sim))
     if spec.out is not None:
         out = outputs.claim(Path(spec.out), WALK, "--out")
     else:
-        outputs.check_location(run_folder, "the run folder")
-        out = reserve_default_out(run_folder, spec)  # the last check: nothing else can refuse the walk now
-    return document, config, source, streamer, out
+        parent = Path(run_folder) if run_folder is not None else Path.cwd()
+        outputs.check_location(parent, "the run folder" if run_folder is not None else "the current folder")
+        out = reserve_default_out(parent, spec, with_run=run_folder is not None)  # the last check
+    return Prepared(document, config, source, streamer, out)
 
 
-def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], with_sigma: bool):
-    """The ``estimates.parquet`` table: t, hip_x, each target's truth, then each ``_est``, then each
-    ``_sigma`` (the predictive σ, where the estimator has one)."""
+def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], suffixes: tuple[str, ...]):
+    """The ``estimates.parquet`` table: t, hip_x, then for each suffix (``""`` the truth, ``_est``,
+    ``_sigma`` the predictive σ, ``_belief`` the controller's) each target's column, then
+    ``controller``."""
     import pandas as pd
 
-    columns: dict[str, np.ndarray] = {"t": np.asarray(rows["t"]), "hip_x": np.asarray(rows["hip_x"])}
-    suffixes = ("", "_est", "_sigma") if with_sigma else ("", "_est")
+    columns: dict[str, Any] = {"t": np.asarray(rows["t"]), "hip_x": np.asarray(rows["hip_x"])}
     for suffix in suffixes:
         for target in targets:
             columns[f"{target}{suffix}"] = np.asarray(rows[f"{target}{suffix}"], np.float64)
+    columns["controller"] = rows["controller"]
     return pd.DataFrame(columns)
 
 
-class _EstimateRecorder:
-    """The ``on_sample`` callback of a walk with the estimator in the loop: each sample goes to the
-    streamer, and its time, hip position, truths (by ``fields``, the run's label source) and
-    estimates are kept in ``rows``; ``seconds`` counts the time spent in the streamer."""
+class EstimateRecorder:
+    """The ``on_sample`` callback of a walk: each sample goes to the streamer (where there is a
+    run), and its time, hip position, truths (by ``fields``, the run's label source) and estimates
+    are kept in ``rows``; ``seconds`` counts the time spent in the streamer (and ``update_us`` each
+    update's, with ``time_updates``). ``answer()`` is the last estimate as a controller's belief."""
 
-    def __init__(self, streamer: Any, fields: dict[str, str]):
+    def __init__(self, streamer: Any, fields: dict[str, str], targets: tuple[str, ...], *, time_updates: bool = False):
         self.streamer = streamer
         self.fields = fields
+        self.targets = targets
         self.rows: dict[str, list] = {"t": [], "hip_x": []}
-        for target in streamer.targets:
+        for target in targets:
             self.rows.update({target: [], f"{target}_est": [], f"{target}_sigma": []})
         self.seconds = 0.0
+        self.update_us: list[float] = []  # each update's wall time (µs), when ``time_updates``
+        self.time_updates = time_updates
         # Whether the estimator has a sigma: known from its last estimate (an exact streamer answers
         # NaN sigmas until its window fills, before it has asked the estimator).
         self.with_sigma = False
+        self.last = np.full(len(targets), np.nan)
 
     def __call__(self, sample: Any) -> None:
-        start = time.perf_counter()
-        estimate = self.streamer.update(sample.features)
-        self.seconds += time.perf_counter() - start
         rows = self.rows
         rows["t"].append(sample.t)
         rows["hip_x"].append(sample.hip_x)
-        for k, target in enumerate(self.streamer.targets):
+        for target in self.targets:
             rows[target].append(getattr(sample, self.fields.get(target, target), np.nan))
+        if self.streamer is None:
+            return
+        start = time.perf_counter()
+        estimate = self.streamer.update(sample.features)
+        took = time.perf_counter() - start
+        self.seconds += took
+        if self.time_updates:
+            self.update_us.append(took * 1e6)
+        self.last = estimate.mean
+        for k, target in enumerate(self.targets):
             rows[f"{target}_est"].append(estimate.mean[k])
             rows[f"{target}_sigma"].append(np.nan if estimate.sigma is None else estimate.sigma[k])
         self.with_sigma = estimate.sigma is not None
 
+    def answer(self) -> tuple[float, float]:
+        """The last estimate as a belief: (slope deg, kp N/m), NaN for a target the run lacks."""
+        by_target = dict(zip(self.targets, (float(v) for v in self.last)))
+        return (by_target.get("slope", np.nan), by_target.get("compliance", np.nan))
 
-def walk(run_folder: str | os.PathLike, spec: WalkSpec) -> InLoopWalk:
-    """Check everything, then walk ``spec.seconds`` with the estimator in the loop and write
-    ``estimates.parquet`` into the walk folder (the caller draws ``walk.gif`` from the result)."""
+
+def walk(run_folder: str | os.PathLike | None, spec: WalkSpec) -> InLoopWalk:
+    """Check everything, then walk ``spec.seconds`` under ``spec.controller`` and write
+    ``estimates.parquet`` and ``walk.json`` into the walk folder (the caller draws ``walk.gif``)."""
     from walkbench.simulation.frames import FrameRecorder
     from walkbench.simulation.terrain import walk_terrain
     from walkbench.simulation.walking import simulate
 
-    document, config, source, streamer, out = prepare(run_folder, spec)
+    ready = prepare(run_folder, spec)
+    config, streamer = ready.config, ready.streamer
     terrain = walk_terrain(config.sim.terrain, config.seconds, config.seed, NEW_WALK)
     record = FrameRecorder(config.sim.body)
-    estimates = _EstimateRecorder(streamer, LABEL_FIELDS[str(document["spec"].get("label", "hip"))])
-    streamer.reset()
+    targets, units = (streamer.targets, streamer.units) if streamer else tuple(zip(*ALL_TARGETS))
+    label_source = str(ready.document["spec"].get("label", "hip")) if ready.document else "hip"
+    estimates = EstimateRecorder(streamer, LABEL_FIELDS[label_source], targets)
+    belief = controller_belief(
+        spec.controller, estimates=estimates, delay_s=spec.delay, rate_hz=config.sim.sensors.rate_hz
+    )
+    if streamer is not None:
+        streamer.reset()
     start = time.perf_counter()
-    result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=estimates)
+    result = simulate(config.sim, terrain, config.seconds, record=record, on_sample=estimates, belief=belief)
     loop_seconds = time.perf_counter() - start - record.seconds
-    frame = estimates_frame(estimates.rows, streamer.targets, estimates.with_sigma)
-    out = outputs.start(out, WALK, "--out" if spec.out is not None else "the walk folder")
+    frame = _frame(estimates, result, spec.controller)
+    summary = walk_summary(result, config, spec, ready.document)
+    out = outputs.start(ready.out, WALK, "--out" if spec.out is not None else "the walk folder")
     with new_file(out / "estimates.parquet") as temporary:
         frame.to_parquet(temporary, index=False)
-    outputs.record(out, WALK, "estimates.parquet")
+    jsonio.write(out / "walk.json", summary)
+    outputs.record(out, WALK, "estimates.parquet", "walk.json")
     return InLoopWalk(
         folder=out,
         estimates=frame,
         frames=record.frames,
         terrain=terrain,
         walk=result,
-        estimator=str(document["estimator"]["name"]),
+        estimator=str(ready.document["estimator"]["name"]) if ready.document else None,
         seed=config.seed,
-        targets=streamer.targets,
-        units=streamer.units,
-        mode=streamer.mode,
-        config_source=source,
+        targets=tuple(targets),
+        units=tuple(units),
+        mode=streamer.mode if streamer else None,
+        controller=spec.controller,
+        config_source=ready.source,
+        summary=summary,
         loop_seconds=loop_seconds,
         estimator_seconds=estimates.seconds,
         samples=len(frame),
     )
+
+
+def _frame(estimates: EstimateRecorder, result: Any, controller: str):
+    """The estimates table of a finished walk, with the belief the controller walked by after each sample."""
+    rows, n = estimates.rows, len(estimates.rows["t"])
+    suffixes: tuple[str, ...] = ("",)
+    if estimates.streamer is not None:
+        suffixes += ("_est", "_sigma") if estimates.with_sigma else ("_est",)
+    if result.belief is not None:
+        believed = dict(zip(("slope", "compliance"), np.asarray(result.belief, np.float64)[:n].T))
+        for target in estimates.targets:
+            rows[f"{target}_belief"] = believed[target]
+        suffixes += ("_belief",)
+    rows["controller"] = [controller] * n
+    return estimates_frame(rows, estimates.targets, suffixes)
+
+
+def walk_summary(result: Any, config: DatasetConfig, spec: WalkSpec, document: dict | None) -> dict[str, Any]:
+    """``walk.json``: how the walk went (fell, when, how far, how fast) under which controller, on
+    which ground."""
+    terrain = config.sim.terrain
+    seconds = float(result.fall_time if result.fell else result.sim_seconds)
+    return {
+        "controller": spec.controller,
+        "delay_s": float(spec.delay),
+        "estimator": str(document["estimator"]["name"]) if document else None,
+        "mode": spec.mode if document else None,
+        "fell": bool(result.fell),
+        "fall_time": None if result.fall_time is None else float(result.fall_time),
+        "distance_m": float(result.distance),
+        "speed_mps": float(result.distance / seconds) if seconds > 0 else 0.0,
+        "sim_seconds": float(result.sim_seconds),
+        "clips": int(result.clips),
+        "ground": {
+            "seed": int(config.seed),
+            "walk": NEW_WALK,
+            "slope_max": float(terrain.slope_max),
+            "stiffness": [float(terrain.stiffness[0]), float(terrain.stiffness[1])],
+        },
+    }

@@ -3,10 +3,11 @@
 Top: the walker on the ground (``walkbench.simulation.show``'s drawing: right leg red, left leg blue, each
 sole vertex's contact force a light blue line), with each foot's summed contact force as a green
 arrow from its centre of pressure, to the scale of the arrow in the corner. Below: each target's estimate (blue,
-with its sigma band where the estimator has one) against the truth (red) over the walk, a cursor
-at the frame's time, the values at the cursor as circles (red the truth, blue the estimate, as
-in Fig. 1.2). Everything drawn comes from the walk's record; nothing is computed here but the
-arrows' geometry.
+with its sigma band where the estimator has one; none on a walk with no run) and the terrain-aware
+controller's belief (green, dashed; none when blind) against the truth (red) over the walk, a
+cursor at the frame's time, the values at the cursor as circles (red the truth, blue the
+estimate, as in Fig. 1.2). Everything drawn comes from the walk's record; nothing is computed
+here but the arrows' geometry.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ DPI = 72
 #: Metres of ground shown either side of the hip.
 HALF_WIDTH_M = 1.3
 ARROW_COLOUR = "tab:green"
+BELIEF_COLOUR = "tab:green"
 #: How a target's values are written in the titles (``compliance`` is kp in N/m: whole newtons).
 VALUE_FORMATS = {"slope": "{:.1f}", "compliance": "{:.0f}"}
 
@@ -100,31 +102,35 @@ class WalkAnimation:
         self.walker = self.figure.add_subplot(grid[0])
         self.series = [self.figure.add_subplot(grid[1 + k]) for k in range(n)]
         t = self.table["t"].to_numpy()
+        self.estimated = all(f"{target}_est" in self.table for target in walk.targets)
         self.cursors, self.truth_dots, self.estimate_dots = [], [], []
         for ax, target, unit in zip(self.series, walk.targets, walk.units):
             truth = self.table[target].to_numpy()
-            mean = self.table[f"{target}_est"].to_numpy()
             ax.plot(t, truth, color="tab:red", lw=1.2, label="truth")
-            ax.plot(t, mean, color="tab:blue", lw=1.0, label="estimate")
-            if f"{target}_sigma" in self.table:
-                std = self.table[f"{target}_sigma"].to_numpy()
-                ax.fill_between(t, mean - std, mean + std, color="tab:blue", alpha=0.25, lw=0, label="± σ")
+            if f"{target}_belief" in self.table:
+                belief = self.table[f"{target}_belief"].to_numpy()
+                ax.plot(t, belief, color=BELIEF_COLOUR, lw=1.0, ls="--", label=f"belief ({walk.controller})")
+            if self.estimated:
+                mean = self.table[f"{target}_est"].to_numpy()
+                ax.plot(t, mean, color="tab:blue", lw=1.0, label="estimate")
+                if f"{target}_sigma" in self.table:
+                    std = self.table[f"{target}_sigma"].to_numpy()
+                    ax.fill_between(t, mean - std, mean + std, color="tab:blue", alpha=0.25, lw=0, label="± σ")
+                self.estimate_dots.append(ax.plot([t[0]], [mean[0]], "o", color="tab:blue", ms=6, mfc="none", mew=2)[0])
             self.cursors.append(ax.axvline(t[0], color="gray", lw=1))
             self.truth_dots.append(ax.plot([t[0]], [truth[0]], "o", color="tab:red", ms=6)[0])
-            self.estimate_dots.append(ax.plot([t[0]], [mean[0]], "o", color="tab:blue", ms=6, mfc="none", mew=2)[0])
             ax.set_ylabel(f"{QUANTITIES.get(target, target)}\n[{unit}]", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.set_xlim(t[0], t[-1])
-            ax.legend(loc="best", fontsize=6, ncol=3, framealpha=0.8)
+            ax.legend(loc="best", fontsize=6, ncol=4, framealpha=0.8)
         #: The artists that move from frame to frame in the lower panels.
         self.moving = [
-            (ax, artist)
-            for ax, *artists in zip(self.series, self.cursors, self.truth_dots, self.estimate_dots)
-            for artist in artists
+            (ax, artist) for ax, *artists in zip(self.series, self.cursors, self.truth_dots) for artist in artists
         ]
+        self.moving += [(ax, dot) for ax, dot in zip(self.series, self.estimate_dots)]
         if self.series:
             self.series[-1].set_xlabel("t [s]", fontsize=8)
-        self.figure.suptitle(f"{walk.estimator} ({walk.mode}) in the loop: a new walk, seed {walk.seed}", fontsize=9)
+        self.figure.suptitle(_title(walk), fontsize=9)
         literal(self.figure)  # a plugin's name with a "$" is drawn as written
 
     def frame_indices(self, fps: int = FPS) -> range:
@@ -145,18 +151,36 @@ class WalkAnimation:
         ax.set_ylim(hip_z - 1.05, hip_z + 0.8)
         _scale_bar(ax)
         row = self.table.iloc[min(k, len(self.table) - 1)]
-        parts = []
-        for target, unit in zip(self.walk.targets, self.walk.units):
-            estimate, sigma = row[f"{target}_est"], row.get(f"{target}_sigma", np.nan)
-            told = _value(target, estimate) + (f" ± {_value(target, sigma)}" if np.isfinite(sigma) else "")
-            parts.append(f"{QUANTITIES.get(target, target)} {_value(target, row[target])} {unit} (estimate {told})")
-        ax.set_title(f"t = {frame['t']:.2f} s\n" + ";  ".join(parts), fontsize=8)
-        for cursor, truth_dot, estimate_dot, target in zip(
-            self.cursors, self.truth_dots, self.estimate_dots, self.walk.targets
-        ):
+        ax.set_title(f"t = {frame['t']:.2f} s\n" + ";  ".join(self._values(row)), fontsize=8)
+        for cursor, truth_dot, target in zip(self.cursors, self.truth_dots, self.walk.targets):
             cursor.set_xdata([row["t"], row["t"]])
             truth_dot.set_data([row["t"]], [row[target]])
+        for estimate_dot, target in zip(self.estimate_dots, self.walk.targets):
             estimate_dot.set_data([row["t"]], [row[f"{target}_est"]])
+
+    def _values(self, row) -> list[str]:
+        """Each target's truth at a sample, with the estimate (± σ) and the belief where there are."""
+        parts = []
+        for target, unit in zip(self.walk.targets, self.walk.units):
+            told = []
+            if self.estimated:
+                estimate, sigma = row[f"{target}_est"], row.get(f"{target}_sigma", np.nan)
+                told.append(
+                    "estimate "
+                    + _value(target, estimate)
+                    + (f" ± {_value(target, sigma)}" if np.isfinite(sigma) else "")
+                )
+            if f"{target}_belief" in row:
+                told.append("belief " + _value(target, row[f"{target}_belief"]))
+            shown = f" ({', '.join(told)})" if told else ""
+            parts.append(f"{QUANTITIES.get(target, target)} {_value(target, row[target])} {unit}{shown}")
+        return parts
+
+
+def _title(walk: Any) -> str:
+    lag = f", {walk.summary.get('delay_s', 0):g} s late" if walk.summary.get("delay_s") else ""
+    controller = f"controller {walk.controller}{lag}: a new walk, seed {walk.seed}"
+    return f"{walk.estimator} ({walk.mode}) in the loop, {controller}" if walk.estimator else controller
 
 
 def write_still(path: str | Path, walk: Any, k: int, *, dpi: int = DPI) -> Path:

@@ -59,6 +59,8 @@ def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
         (["--address", "tcp://127.0.0.1:1"], "only used with --backend dask"),
         (["--backend", "dask", "--address", ""], "--address is empty"),
         (["--backend", "dask", "--address", "no-port"], "cannot reach the dask scheduler"),
+        (["--controller", "estimated"], "an estimated gait needs a run"),
+        (["--controller", "smart"], "unknown dataset controller 'smart'; known: blind, oracle"),
     ],
 )
 def test_bad_generate_input_is_one_line_and_exit_2(capsys, argv, needle):
@@ -66,6 +68,29 @@ def test_bad_generate_input_is_one_line_and_exit_2(capsys, argv, needle):
     assert code == 2
     assert needle in err
     assert one_line(err)
+
+
+def test_a_dataset_walked_by_the_oracle_records_its_controller_and_differs_from_the_blind_one(capsys, tmp_path):
+    from walkbench.simulation.dataset import load_manifest, load_split
+
+    common = ("--profile", "quick", "--episodes", "3", "--seconds", "4", "--slope-max", "12", "--jobs", "1")
+    folders = {}
+    for controller in ("blind", "oracle"):
+        out = tmp_path / controller
+        code, _, err = _run(capsys, "data", "generate", *common, "--controller", controller, "--out", str(out))
+        assert code == 0, err
+        folders[controller] = out
+    manifests = {c: load_manifest(f) for c, f in folders.items()}
+    assert [manifests[c]["config"]["controller"] for c in ("blind", "oracle")] == ["blind", "oracle"]
+    assert manifests["blind"]["hash"] != manifests["oracle"]["hash"]
+    blind, oracle = (load_split(folders[c], "train") for c in ("blind", "oracle"))
+    assert blind["slope"].tolist()[:30] == oracle["slope"].tolist()[:30]  # the same ground ...
+    assert not blind["torso_angle"].equals(oracle["torso_angle"])  # ... walked by another gait
+    # Its walks replay to the stored samples only when walked by the same gait again.
+    figures = tmp_path / "figures"
+    code, _, err = _run(capsys, "data", "show", str(folders["oracle"]), "--out", str(figures), "--gif-seconds", "1")
+    assert code == 0, err
+    assert (figures / "walk.gif").is_file()
 
 
 def test_a_dead_dask_address_is_one_line_within_seconds(capsys, tmp_path):

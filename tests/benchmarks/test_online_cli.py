@@ -193,8 +193,13 @@ def test_walk_writes_estimates_and_a_gif(capsys, trained, tmp_path):
     assert "real-time factor" in printed and "% of the loop" in printed
     table = pd.read_parquet(out / "estimates.parquet")
     assert list(table.columns) == [
-        "t", "hip_x", "slope", "compliance", "slope_est", "compliance_est", "slope_sigma", "compliance_sigma"
+        "t", "hip_x", "slope", "compliance", "slope_est", "compliance_est", "slope_sigma", "compliance_sigma",
+        "controller",
     ]  # fmt: skip
+    assert set(table["controller"]) == {"blind"}
+    summary = json.loads((out / "walk.json").read_text())
+    assert summary["controller"] == "blind" and summary["ground"]["seed"] == 4 and summary["fell"] is False
+    assert summary["distance_m"] == pytest.approx(summary["speed_mps"] * 3.0)
     assert len(table) == 90 and np.allclose(np.diff(table["t"]), 1 / 30, atol=1e-3)
     window = json.loads((trained / "metrics.json").read_text())["spec"]["window"]
     assert table["slope_est"].isna().sum() == window - 1 and table["compliance"].between(1000, 3000).all()
@@ -212,7 +217,7 @@ def test_walk_of_a_single_target_with_a_sigma_writes_only_its_columns(capsys, sl
     code, _, err = _run(capsys, "walk", slope_only, "--seconds", "1", "--out", out)
     assert code == 0, err
     table = pd.read_parquet(out / "estimates.parquet")
-    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_sigma"]
+    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_sigma", "controller"]
     assert (table["slope_sigma"].dropna() > 0).all() and table["slope_sigma"].notna().sum() == len(table) - 4
 
 
@@ -256,6 +261,10 @@ def test_the_default_walk_folder_is_a_new_one_in_the_run_folder(capsys, run_copy
         (["--mode", "stateful"], "unknown mode 'stateful'"),
         (["--out", "FOREIGN"], "holds something other than a walk folder"),
         (["--no-model"], "no saved model"),
+        (["--controller", "smart"], "unknown controller 'smart'; known: blind, oracle, estimated"),
+        (["--controller", "oracle", "--delay", "-1"], "delay must be in [0, 10] s"),
+        (["--controller", "estimated", "--delay", "nan"], "delay must be in [0, 10] s"),
+        (["--controller", "estimated", "--foreign-feature"], "the raw samples lack 1 feature(s)"),
     ],
 )
 def test_walk_refuses_bad_input_in_one_line_before_walking(capsys, run_copy, tmp_path, flags, needle):
@@ -265,12 +274,91 @@ def test_walk_refuses_bad_input_in_one_line_before_walking(capsys, run_copy, tmp
     if flags == ["--no-model"]:
         shutil.rmtree(run_copy / "model")
         flags = []
+    if "--foreign-feature" in flags:  # a run trained on a feature this simulator does not measure
+        document = json.loads((run_copy / "metrics.json").read_text())
+        document["scaling"]["features"][0] = "ankle_torque"
+        (run_copy / "metrics.json").write_text(json.dumps(document))
+        flags = flags[:-1]
     flags = [str(foreign) if f == "FOREIGN" else f for f in flags]
     code, out, err = _run(capsys, "walk", run_copy, *flags)
     _one_line_exit_2(code, err, needle)
     assert out == ""
     assert (foreign / "notes.txt").read_text() == "the user's" and len(list(foreign.iterdir())) == 1
     assert not list(run_copy.glob("walk-*"))
+
+
+def test_an_estimated_controller_walks_by_the_estimate_of_each_sample(capsys, trained, tmp_path):
+    from walkbench.simulation.config import AdaptationConfig
+
+    out = tmp_path / "walk"
+    code, printed, err = _run(capsys, "walk", trained, "--controller", "estimated", "--seconds", "3", "--out", out)
+    assert code == 0, err
+    assert "controller estimated" in printed
+    table = pd.read_parquet(out / "estimates.parquet")
+    assert set(table["controller"]) == {"estimated"}
+    limits = AdaptationConfig()
+    for target, (lo, hi) in (("slope", (-limits.slope_limit, limits.slope_limit)), ("compliance", limits.kp_range)):
+        estimate, belief = table[f"{target}_est"], table[f"{target}_belief"]
+        assert belief[estimate.isna()].isna().all()  # no estimate yet (the window fills): still blind
+        np.testing.assert_array_equal(belief[estimate.notna()], estimate[estimate.notna()].clip(lo, hi))
+    assert json.loads((out / "walk.json").read_text())["controller"] == "estimated"
+    blind = pd.read_parquet(_walk_blind(capsys, trained, tmp_path) / "estimates.parquet")
+    assert not np.array_equal(blind["hip_x"], table["hip_x"])  # the belief moved the walker
+
+
+def test_the_closed_loop_walks_a_run_s_estimate_and_times_its_updates(trained):
+    from walkbench.harness.closed_loop import Ground, LoopPlan, Walker, walk_ground
+
+    walker = Walker("estimated", run_folder=str(trained), estimator="mlp", training="blind_gait")
+    rows = walk_ground(Ground("flat", 5.0), walker, LoopPlan(walks=2, seconds=3.0, seed=9), jobs=2)
+    assert [r["walk"] for r in rows] == [0, 1]
+    for row in rows:
+        assert (row["controller"], row["estimator"], row["training"]) == ("estimated", "mlp", "blind_gait")
+        assert 0 < row["update_p50_us"] <= row["update_p99_us"] < 33_000  # inside a sample's 33 ms
+        assert row["belief_sigma_slope"] >= 0 and row["belief_sigma_kp"] >= 0
+
+
+def _walk_blind(capsys, trained, tmp_path):
+    out = tmp_path / "blind"
+    code, _, err = _run(capsys, "walk", trained, "--seconds", "3", "--out", out)
+    assert code == 0, err
+    return out
+
+
+def test_a_walk_with_no_run_walks_blind_or_by_the_truth_into_the_current_folder(capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    code, printed, err = _run(capsys, "walk", "--controller", "oracle", "--seconds", "2", "--delay", "0.1")
+    assert code == 0, err
+    out = tmp_path / "walk-seed0-oracle-1"
+    table = pd.read_parquet(out / "estimates.parquet")
+    assert list(table.columns) == [
+        "t",
+        "hip_x",
+        "slope",
+        "compliance",
+        "slope_belief",
+        "compliance_belief",
+        "controller",
+    ]
+    lag = 3  # 0.1 s at 30 Hz: the truth of sample k is the belief from sample k + 3 on
+    np.testing.assert_array_equal(table["slope_belief"][lag:], table["slope"][:-lag])
+    assert table["slope_belief"][:lag].isna().all()
+    summary = json.loads((out / "walk.json").read_text())
+    assert (summary["controller"], summary["delay_s"], summary["estimator"]) == ("oracle", 0.1, None)
+    assert summary["ground"]["slope_max"] == 5.0  # the paper profile's ground
+    code, printed, err = _run(capsys, "walk", "--seconds", "1")
+    assert code == 0, err
+    assert (tmp_path / "walk-seed0-blind-1" / "walk.gif").is_file()
+    assert list(pd.read_parquet(tmp_path / "walk-seed0-blind-1" / "estimates.parquet").columns) == [
+        "t", "hip_x", "slope", "compliance", "controller"
+    ]  # fmt: skip
+
+
+def test_an_estimated_controller_without_a_run_is_refused_in_one_line(capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(capsys, "walk", "--controller", "estimated")
+    _one_line_exit_2(code, err, "--controller estimated needs a run folder")
+    assert out == "" and not list(tmp_path.iterdir())
 
 
 def test_stream_splits_the_error_sigma_by_time_into_the_walk(monkeypatch, trained, tiny_dataset):

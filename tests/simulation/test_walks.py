@@ -43,7 +43,7 @@ def test_an_interrupted_generation_resumes_to_the_same_hash(monkeypatch, tmp_pat
     assert store.count() == 2 and info.value.folder == store.folder
 
     simulated, real = [], dataset.simulate_walk
-    monkeypatch.setattr(dataset, "simulate_walk", lambda *a: simulated.append(a[-1]) or real(*a))
+    monkeypatch.setattr(dataset, "simulate_walk", lambda *a: simulated.append(a[3]) or real(*a))
     messages = []
     resumed = load_manifest(generate(config, tmp_path / "resumed", log=messages.append))
     assert sorted(simulated) == [2, 3]  # walks 0 and 1 were kept (jobs=1 runs them in order)

@@ -1,0 +1,112 @@
+"""A suite file's closed-loop tables, validated (``ConfigError`` naming the file and key).
+
+- ``[grounds.NAME]``: a terrain cell the walker walks in the loop (``slope_max`` degrees,
+  ``stiffness`` [lo, hi] N/m; the default ground's where not given): ``closed_loop.Ground``.
+- ``[loop]``: how each ground is walked, ``walks``, ``seconds``, ``seed``, ``delay``
+  (``closed_loop.LoopPlan``); the ``quick`` profile walks at most ``QUICK_WALKS`` walks of at most
+  ``QUICK_SECONDS`` s, as its datasets are smaller.
+- ``[datasets.NAME]``: a training dataset of the profile's size walked by another gait or ground
+  (``controller``, ``slope_max``, ``stiffness``); a cell trains on it with ``dataset = "NAME"``, and
+  NAME is that cell's ``training`` in the closed-loop table (the suite's own dataset is
+  ``BLIND_GAIT``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from walkbench.simulation.config import TerrainConfig
+from walkbench.simulation.dataset import MAX_SECONDS, MAX_SEED, MIN_SECONDS, make_config
+from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.vocabulary import DATASET_CONTROLLERS
+
+from .beliefs import MAX_DELAY_S
+from .closed_loop import Ground, LoopPlan
+from .shift import table_value
+
+#: The training name of the cells that train on the suite's own dataset (the blind gait's walks).
+BLIND_GAIT = "blind_gait"
+QUICK_WALKS = 4
+QUICK_SECONDS = 15.0
+MAX_WALKS = 10_000
+DEFAULT_SLOPE, DEFAULT_STIFFNESS = TerrainConfig().slope_max, TerrainConfig().stiffness
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """A ``[datasets.NAME]`` table: the profile's dataset, walked by ``controller`` on this ground."""
+
+    name: str
+    controller: str = "blind"
+    slope_max: float | None = None
+    stiffness: tuple[float, float] | None = None
+
+    def config(self, profile: str):
+        """The dataset config on ``profile``'s size (validated)."""
+        return make_config(profile, slope_max=self.slope_max, stiffness=self.stiffness, controller=self.controller)
+
+
+def _tables(path: Path, table: Any, kind: str) -> dict[str, dict]:
+    if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
+        raise ConfigError(f"{path}: {kind} must be tables: [{kind}.NAME]")
+    return table
+
+
+def _known(where: str, values: dict, keys: tuple[str, ...]) -> None:
+    unknown = sorted(set(values) - set(keys))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r}; expected one of {', '.join(keys)}")
+
+
+def parse_grounds(path: Path, table: Any) -> tuple[Ground, ...]:
+    grounds = []
+    for name, values in _tables(path, table, "grounds").items():
+        where = f"{path}: grounds.{name}"
+        _known(where, values, ("slope_max", "stiffness"))
+        slope = table_value(where, "slope_max", values["slope_max"]) if "slope_max" in values else DEFAULT_SLOPE
+        stiffness = table_value(where, "stiffness", values["stiffness"]) if "stiffness" in values else DEFAULT_STIFFNESS
+        grounds.append(Ground(name, slope, stiffness))
+    return tuple(grounds)
+
+
+def parse_datasets(path: Path, table: Any) -> dict[str, TrainingData]:
+    datasets = {}
+    for name, values in _tables(path, table, "datasets").items():
+        where = f"{path}: datasets.{name}"
+        _known(where, values, ("controller", "slope_max", "stiffness"))
+        if name == BLIND_GAIT:
+            raise ConfigError(f"{where}: {BLIND_GAIT} names the suite's own dataset; call this one otherwise")
+        controller = values.get("controller", "blind")
+        if controller not in DATASET_CONTROLLERS:
+            raise ConfigError(f"{where}.controller = {controller!r}: expected one of {', '.join(DATASET_CONTROLLERS)}")
+        terrain = {k: table_value(where, k, values[k]) for k in ("slope_max", "stiffness") if k in values}
+        datasets[name] = TrainingData(name, controller, **terrain)
+    return datasets
+
+
+def parse_loop(path: Path, table: Any) -> LoopPlan:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: loop must be a table: [loop]")
+    where = f"{path}: loop"
+    _known(where, table, ("walks", "seconds", "seed", "delay"))
+    values = {**dataclasses.asdict(LoopPlan()), **table}
+    walks, seconds, seed, delay = values["walks"], values["seconds"], values["seed"], values["delay"]
+    if isinstance(walks, bool) or not isinstance(walks, int) or not 1 <= walks <= MAX_WALKS:
+        raise ConfigError(f"{where}.walks = {walks!r}: expected a whole number in [1, {MAX_WALKS}]")
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not MIN_SECONDS <= seconds <= MAX_SECONDS:
+        raise ConfigError(f"{where}.seconds = {seconds!r}: expected seconds in [{MIN_SECONDS}, {MAX_SECONDS:g}]")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"{where}.seed = {seed!r}: expected a whole number in [0, 2**32)")
+    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or not 0 <= delay <= MAX_DELAY_S:
+        raise ConfigError(f"{where}.delay = {delay!r}: expected seconds in [0, {MAX_DELAY_S:g}]")
+    return LoopPlan(walks=walks, seconds=float(seconds), seed=seed, delay=float(delay))
+
+
+def plan_for(plan: LoopPlan, profile: str) -> LoopPlan:
+    """The plan a profile walks: ``quick`` at most ``QUICK_WALKS`` walks of ``QUICK_SECONDS`` s."""
+    if profile != "quick":
+        return plan
+    return dataclasses.replace(plan, walks=min(plan.walks, QUICK_WALKS), seconds=min(plan.seconds, QUICK_SECONDS))

@@ -1,0 +1,123 @@
+"""A suite's closed loop: grounds walked blind, by the oracle and by each finished cell's model,
+trained on the suite's dataset or on one walked by the adapted gait; cached and resumable."""
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from walkbench.harness import suite_runner
+from walkbench.harness.closed_loop import COLUMNS
+from walkbench.harness.loop_runner import LOOP_TABLE, LOOPS_DIR
+from walkbench.harness.suite import load
+from walkbench.simulation.errors import ConfigError
+
+LOOP_SUITE = """
+window = 5
+trials = 1
+epochs = 1
+[cells.mlp]
+estimator = "mlp"
+[cells.mlp_adapted]
+estimator = "mlp"
+dataset = "adapted"
+[datasets.adapted]
+controller = "oracle"
+slope_max = 12.0
+[grounds.steep]
+slope_max = 15.0
+[loop]
+walks = 2
+seconds = 4.0
+seed = 41
+"""
+
+
+@pytest.fixture(scope="module")
+def loop_suite(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("loop")
+    path = tmp / "loop.toml"
+    path.write_text(LOOP_SUITE)
+    logged = []
+    folder = suite_runner.run_suite(str(path), profile="quick", out=tmp / "out", jobs=2, log=logged.append)
+    return path, folder, logged
+
+
+def test_every_walker_walks_the_same_walks_of_every_ground(loop_suite):
+    _, folder, logged = loop_suite
+    table = pd.read_parquet(folder / LOOP_TABLE)
+    assert list(table.columns) == COLUMNS
+    walkers = table.groupby(["controller", "estimator", "training"], sort=False).size().to_dict()
+    assert walkers == {
+        ("blind", "", ""): 2,
+        ("oracle", "", ""): 2,
+        ("estimated", "mlp", "blind_gait"): 2,
+        ("estimated", "mlp", "adapted"): 2,
+    }
+    assert set(table["terrain"]) == {"steep"} and set(table["slope_max"]) == {15.0}
+    assert all(sorted(g["walk"]) == [0, 1] for _, g in table.groupby(["controller", "estimator", "training"]))
+    assert set(table["seed"]) == {41}
+    blind, oracle = (table[table["controller"] == c].set_index("walk") for c in ("blind", "oracle"))
+    assert blind.loc[0, "fell"] and not oracle.loc[0, "fell"]  # walk 0 of seed 41: see test_closed_loop
+    estimated = table[table["controller"] == "estimated"]
+    assert (estimated["update_p50_us"] > 0).all()
+    assert any("closed loop: 1 ground(s) x 4 walker(s): 4 walked, 0 reused" in line for line in logged)
+
+
+def test_a_cell_on_a_suite_dataset_trains_on_the_adapted_gait_s_walks(loop_suite):
+    import json
+
+    _, folder, _ = loop_suite
+    cells = json.loads((folder / "suite.json").read_text())["cells"]
+    keys = {c["name"]: c["key"] for c in cells}
+    assert keys["mlp"] != keys["mlp_adapted"]
+    spec = json.loads((folder / "cells" / keys["mlp_adapted"] / "run" / "metrics.json").read_text())["spec"]
+    manifest = json.loads((Path(spec["dataset"]) / "manifest.json").read_text())
+    assert manifest["config"]["controller"] == "oracle" and manifest["config"]["sim"]["terrain"]["slope_max"] == 12.0
+
+
+def test_a_rerun_reuses_the_walks_and_walks_again_a_unit_whose_table_is_gone(loop_suite):
+    path, folder, _ = loop_suite
+    before = pd.read_parquet(folder / LOOP_TABLE)
+    logged = []
+    suite_runner.run_suite(str(path), profile="quick", out=folder, jobs=2, log=logged.append)
+    assert any("0 walked, 4 reused" in line for line in logged)
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / LOOP_TABLE), before)
+    unit = sorted((folder / LOOPS_DIR).glob("*.parquet"))[0]
+    unit.unlink()  # (a table changed by hand would be the user's: the suite would refuse to start)
+    logged.clear()
+    suite_runner.run_suite(str(path), profile="quick", out=folder, jobs=2, log=logged.append)
+    assert any("1 walked, 3 reused" in line for line in logged)
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / LOOP_TABLE), before)
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("[grounds.g]\nslope_max = 50.0\n", "grounds.g.slope_max = 50.0: expected degrees in [0, 45)"),
+        ("[grounds.g]\nslope = 5.0\n", "grounds.g: unknown key 'slope'"),
+        ("[loop]\nwalks = 0\n", "loop.walks = 0: expected a whole number"),
+        ("[loop]\ndelay = -1\n", "loop.delay = -1: expected seconds in [0, 10]"),
+        (
+            '[datasets.d]\ncontroller = "estimated"\n',
+            "datasets.d.controller = 'estimated': expected one of blind, oracle",
+        ),
+        ("[datasets.blind_gait]\n", "blind_gait names the suite's own dataset"),
+        ('[cells.c]\ndataset = "nope"\n', "cells.c.dataset = 'nope': expected one of the suite's datasets"),
+    ],
+)
+def test_bad_closed_loop_tables_name_the_file_and_key(tmp_path, text, needle):
+    path = tmp_path / "bad.toml"
+    path.write_text(f'estimator = "mean"\n{text}')
+    with pytest.raises(ConfigError) as info:
+        load(str(path))
+    assert needle in str(info.value) and str(path) in str(info.value)
+
+
+def test_the_shipped_closed_loop_suite_walks_every_streaming_estimator_on_four_grounds():
+    suite = load("closed-loop")
+    assert [g.name for g in suite.grounds] == ["slope_12", "slope_15", "slope_20", "soft_12"]
+    assert suite.loop.walks >= 50 and suite.loop.seconds == 60.0 and suite.loop.seed not in (0, 31, 32, 41)
+    trained = {(c.spec.estimator, c.dataset) for c in suite.cells}
+    assert {e for e, d in trained if d == ""} == {e for e, d in trained if d == "adapted_gait"}
+    assert suite.datasets["adapted_gait"].controller == "oracle"
