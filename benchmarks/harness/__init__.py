@@ -15,7 +15,9 @@ Data flows one way through it:
   stream``); ``walk``: ``bench walk``, a new walk with the estimator in the loop, its controller
   blind or driven by a belief ``beliefs`` names (the truth, or the estimate); ``closed_loop``:
   many such walks on a ground, one row a walk (falls, speed, the belief's error), and
-  ``loop_metrics`` their metrics (the fall rate's Wilson interval, stalls, falls per km).
+  ``loop_metrics`` their metrics (the fall rate's Wilson interval, stalls, falls per km);
+  ``loop_spec`` a suite file's ``[grounds]``, ``[loop]`` and ``[datasets]`` tables, and
+  ``loop_runner`` the suite's grounds walked by every walker into ``closed_loop.parquet``.
 - ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells; ``shift``
   / ``shift_runner``: the robustness suite's shifted test walks and sensors, and every finished
   cell's model tested on them.

@@ -7,8 +7,8 @@ with that terrain, whatever the controller: the same walk blind, by the oracle a
 estimator, so that their falls pair up walk by walk. Walks fan out over processes
 (``walkbench.simulation.parallel.fan_out``); an estimator's streamer is loaded in the worker.
 
-A row (``walk_row``): the ground, the controller, the estimator and its training (empty for
-``blind`` and ``oracle``), the seed and walk, whether and when it fell, distance, speed, whether it
+A row (``walk_row``): the ground, the controller, the estimator, its training and its suite cell
+(empty for ``blind`` and ``oracle``), the seed and walk, whether and when it fell, distance, speed, whether it
 stalled (``loop_metrics.stalled``), the clips of the belief, the belief's error σ against the truth
 under the hip while it held one (slope deg, kp N/m), and the estimator's update latency p50/p99
 (µs, on one thread in a worker; the walk's physics shares the core).
@@ -30,8 +30,8 @@ from .loop_metrics import stalled
 
 #: ``closed_loop.parquet``'s columns, one row a walk.
 COLUMNS = [
-    "terrain", "slope_max", "stiffness_lo", "stiffness_hi", "controller", "estimator", "training", "seed", "walk",
-    "fell", "fall_time", "distance_m", "speed_mps", "stalled", "clips", "belief_sigma_slope", "belief_sigma_kp",
+    "terrain", "slope_max", "stiffness_lo", "stiffness_hi", "controller", "estimator", "training", "cell", "seed",
+    "walk", "fell", "fall_time", "distance_m", "speed_mps", "stalled", "clips", "belief_sigma_slope", "belief_sigma_kp",
     "update_p50_us", "update_p99_us",
 ]  # fmt: skip
 
@@ -63,13 +63,14 @@ class LoopPlan:
 @dataclass(frozen=True)
 class Walker:
     """Who walks: a controller and, for ``estimated``, the run folder whose streamer is the belief,
-    its mode and what the row calls its estimator and its training."""
+    its mode and what the row calls its estimator, its training and (in a suite) its cell."""
 
     controller: str
     run_folder: str | None = None
     mode: str = "exact"
     estimator: str = ""
     training: str = ""
+    cell: str = ""
 
     def check(self, plan: LoopPlan) -> None:
         check_controller(self.controller, plan.delay, has_run=self.run_folder is not None)
@@ -110,6 +111,7 @@ def walk_row(ground: Ground, walker: Walker, plan: LoopPlan, index: int) -> dict
         "controller": walker.controller,
         "estimator": walker.estimator,
         "training": walker.training,
+        "cell": walker.cell,
         "seed": int(plan.seed),
         "walk": int(index),
         "fell": bool(walk.fell),

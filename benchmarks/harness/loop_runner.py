@@ -102,7 +102,7 @@ def _walker(record: CellRecord, cell_folder: Path, trainings: dict[str, str]) ->
     name = str(spec["estimator"])
     if spec.get("params"):
         name = record.name.split("[")[0].removesuffix(f"_{training}")
-    return Walker("estimated", str(cell_folder / "run"), mode, estimator=name, training=training)
+    return Walker("estimated", str(cell_folder / "run"), mode, estimator=name, training=training, cell=record.name)
 
 
 def _unit(

@@ -13,7 +13,7 @@ from walkbench.harness import metrics
 from walkbench.harness import online as online_metrics
 from walkbench.harness.timing import Conditions
 
-from . import calibration, ranking, render, robustness, tables, thesis
+from . import calibration, closed_loop, ranking, render, robustness, tables, thesis
 from .aggregate import CellDocument, CellRow
 
 #: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
@@ -30,18 +30,24 @@ def document(
     docs: dict[str, CellDocument],
     drawn: list[tuple[Path, str]],
     shifted: robustness.Matrix | None = None,
+    loop: closed_loop.Loop | None = None,
 ) -> render.Document:
     """The report of a suite: ``suite.json``'s document, the long-form results, the cell rows and
     documents made from them, and the figures drawn from them (files and captions)."""
     # A quick profile is a smoke test of the pipeline: its numbers mean nothing beside the thesis's.
     smoke_test = suite_doc.get("profile") == "quick"
     compared = ranking.findings(ranking.comparable(rows), {n: d.predictions for n, d in docs.items()})
+    ranked = closed_loop.ranking(loop, rows, docs) if loop is not None else []
     return render.Document(
         title=f"Report: {suite_doc['suite']}",
         banner=QUICK_BANNER if smoke_test else "",
         notes=[_stamp(suite_doc), _cost(results, suite_doc), _version_note(suite_doc)],
-        sections=_robustness_sections(shifted) + _sections(rows, docs, smoke_test),
+        sections=_loop_sections(loop, ranked) + _robustness_sections(shifted) + _sections(rows, docs, smoke_test),
         lists=[
+            (
+                "The closed loop (computed from the tables above)",
+                closed_loop.findings(loop, ranked) if loop is not None else [],
+            ),
             ("Estimators compared (computed from the numbers above)", compared),
             ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
             (
@@ -69,6 +75,38 @@ def document(
         ),
         figures=drawn,
     )
+
+
+def _loop_sections(loop: closed_loop.Loop | None, ranked: list[closed_loop.Ranked]) -> list[render.Section]:
+    """The closed loop's tables, first in a suite with grounds (none without)."""
+    if loop is None:
+        return []
+    n = {s.walks for s in loop.stats.values()}
+    walks = f"{min(n)}" if len(n) == 1 else f"{min(n)}–{max(n)}"
+    return [
+        render.Section(
+            "Closed loop: the estimators ranked by the falls they prevent",
+            closed_loop.ranking_table(ranked, loop),
+            f"Each estimator's model drives the terrain-aware SIMBICON on every ground ({walks} walks a ground, the "
+            "same walks for every walker). Falls prevented: blind's falls on the ground less the estimator's, on "
+            "the same walks; the share of the oracle's: its falls prevented over the oracle's, every ground "
+            "together. Offline σ: the same model's mean normalised test σ over both targets, and its median "
+            "detection delay of a slope change, on the test walks of its own training data.",
+        ),
+        render.Section(
+            "Closed loop: falls on each ground",
+            closed_loop.falls_table(loop),
+            "Walks that fell, with the 95 % Wilson interval of the rate, and falls per kilometre walked.",
+        ),
+        render.Section(
+            "Closed loop: speed, stalls, the belief's error and the estimator's cost",
+            closed_loop.gait_table(loop),
+            "Mean forward speed (a walk that fell, up to its fall) and the walks that stalled (the hip under "
+            "0.3 m/s over some 10 s), the belief's mean error σ against the truth under the hip while it held "
+            "one, the samples whose belief was clipped to the law's range, and the estimator's update latency "
+            "(median of the walks' p50, largest p99; one thread in a worker beside the walk's physics).",
+        ),
+    ]
 
 
 def _robustness_sections(shifted: robustness.Matrix | None) -> list[render.Section]:

@@ -220,6 +220,23 @@ def _histograms(
     return out
 
 
+def closed_loop_figures(folder: Path, loop, ranked) -> list[tuple[Path, str]]:
+    """The closed loop's fall-rate and speed figures, with their captions."""
+    from . import fig_closed_loop
+
+    return [
+        (
+            fig_closed_loop.falls_figure(folder / "closed_loop_falls.png", loop, ranked),
+            "The share of walks that fell on each ground, blind, with the oracle's belief and with the belief of "
+            "each training's best estimator (fewest falls over every ground); error bars: the 95 % Wilson interval.",
+        ),
+        (
+            fig_closed_loop.speed_figure(folder / "closed_loop_speed.png", loop, ranked),
+            "The mean forward speed on each ground of the same walkers (a walk that fell counts up to its fall).",
+        ),
+    ]
+
+
 def robustness_figure(folder: Path, m: robustness.Matrix) -> tuple[Path, str]:
     """The robustness heat map, with its caption."""
     path = fig_robustness.heatmap_figure(folder / "robustness.png", m)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from walkbench.harness import suite_files
+from walkbench.harness.loop_runner import LOOP_TABLE
 from walkbench.harness.shift_runner import SHIFTS_TABLE
 from walkbench.harness.suite_files import RESULTS
 from walkbench.simulation import outputs
@@ -23,7 +24,7 @@ from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.replace import new_file
 from walkbench.simulation.vocabulary import PROFILES
 
-from . import aggregate, contents, fig_labels, figures, online, render, robustness
+from . import aggregate, closed_loop, contents, fig_labels, figures, online, render, robustness
 
 QUICK_BANNER = contents.QUICK_BANNER
 
@@ -79,7 +80,10 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since, with_thesis=with_thesis)
     if shifted is not None and shifted.ratios:
         drawn.insert(0, figures.robustness_figure(folder / "figures", shifted))
-    content = contents.document(suite_doc, results, rows, docs, drawn, shifted)
+    loop = closed_loop.read(folder)
+    if loop is not None:
+        drawn[:0] = figures.closed_loop_figures(folder / "figures", loop, closed_loop.ranking(loop, rows, docs))
+    content = contents.document(suite_doc, results, rows, docs, drawn, shifted, loop)
     for path, text in (
         (md_path, render.markdown(content)),
         (html_path, render.html_page(content, suite_doc["suite"])),
@@ -94,8 +98,9 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
 def _inputs_digest(folder: Path, suite_doc: dict[str, Any]) -> str:
     """What a report is made from: the results table, the suite document and the report package's code."""
     digest = hashlib.sha256((folder / RESULTS).read_bytes())
-    if (folder / SHIFTS_TABLE).is_file():
-        digest.update((folder / SHIFTS_TABLE).read_bytes())
+    for derived in (SHIFTS_TABLE, LOOP_TABLE):
+        if (folder / derived).is_file():
+            digest.update((folder / derived).read_bytes())
     cells = [{k: c.get(k) for k in ("name", "key", "status", "reason", "error")} for c in suite_doc["cells"]]
     digest.update(
         json.dumps(

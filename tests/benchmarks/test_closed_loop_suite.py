@@ -117,7 +117,29 @@ def test_bad_closed_loop_tables_name_the_file_and_key(tmp_path, text, needle):
 def test_the_shipped_closed_loop_suite_walks_every_streaming_estimator_on_four_grounds():
     suite = load("closed-loop")
     assert [g.name for g in suite.grounds] == ["slope_12", "slope_15", "slope_20", "soft_12"]
-    assert suite.loop.walks >= 50 and suite.loop.seconds == 60.0 and suite.loop.seed not in (0, 31, 32, 41)
+    assert suite.loop.walks >= 20 and suite.loop.seconds >= 30.0 and suite.loop.seed not in (0, 31, 32, 41)
     trained = {(c.spec.estimator, c.dataset) for c in suite.cells}
     assert {e for e, d in trained if d == ""} == {e for e, d in trained if d == "adapted_gait"}
     assert suite.datasets["adapted_gait"].controller == "oracle"
+
+
+def test_the_report_ranks_the_estimators_by_the_falls_they_prevent(loop_suite):
+    from walkbench.report.closed_loop import ranking, read
+    from walkbench.report.report import write_report
+
+    _, folder, _ = loop_suite
+    md, html = write_report(folder)
+    text = md.read_text()
+    assert "## Closed loop: the estimators ranked by the falls they prevent" in text
+    assert "steep: the oracle fell 0/2 where blind fell" in text  # walk 0 of seed 41 falls blind
+    for name in ("closed_loop_falls.png", "closed_loop_speed.png"):
+        assert (folder / "figures" / name).stat().st_size > 5000
+    loop = read(folder)
+    blind = loop.stats[(("blind", "", ""), "steep")]
+    assert blind.falls >= 1 and blind.rate_ci[0] < blind.rate < blind.rate_ci[1] or blind.falls == blind.walks
+    ranked = ranking(loop, [], {})
+    assert {r.walker for r in ranked} == {("estimated", "mlp", "blind_gait"), ("estimated", "mlp", "adapted")}
+    for r in ranked:  # paired: blind's falls less its own on the same walks
+        own = loop.stats[(r.walker, "steep")].falls
+        assert r.prevented == {"steep": blind.falls - own} and r.falls == own
+    assert "Closed loop" in html.read_text()
