@@ -81,3 +81,17 @@ def finished(folder: Path) -> CellRecord | None:
     if record["status"] == "ok" and not run_is_intact(folder / "run", record.get("files")):
         return None
     return CellRecord.from_document(record)
+
+
+def kept_document(doc_path: Path, table_path: Path, checksum_key: str) -> dict | None:
+    """The JSON document kept beside a table (a shifted test's, a closed-loop unit's), if it reads
+    as a JSON object and the table still has the sha256 it records under ``checksum_key``; else None."""
+    if not (doc_path.is_file() and table_path.is_file()):
+        return None
+    try:
+        document = json.loads(doc_path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    if not isinstance(document, dict) or document.get(checksum_key) != file_sha256(table_path):
+        return None
+    return document

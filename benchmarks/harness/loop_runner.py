@@ -25,6 +25,7 @@ from walkbench.simulation.integrity import file_sha256
 from walkbench.simulation.replace import new_file
 from walkbench.simulation.version import code_version as simulation_version
 
+from .cell_check import kept_document
 from .closed_loop import COLUMNS, Ground, LoopPlan, Walker, walk_ground
 from .estimator_params import resolve_estimator
 from .loop_spec import BLIND_GAIT, plan_for
@@ -133,13 +134,8 @@ def _unit(
 
 def _cached(doc_path: Path, table_path: Path) -> pd.DataFrame | None:
     """A unit walked before, if its JSON reads and its parquet has the checksum it records."""
-    if not (doc_path.is_file() and table_path.is_file()):
-        return None
-    try:
-        document = json.loads(doc_path.read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
-        return None
-    if not isinstance(document, dict) or document.get("table_sha256") != file_sha256(table_path):
+    document = kept_document(doc_path, table_path, "table_sha256")
+    if document is None:
         return None
     frame = pd.read_parquet(table_path)
     return frame if list(frame.columns) == COLUMNS and len(frame) == document.get("walks") else None

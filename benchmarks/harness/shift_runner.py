@@ -25,6 +25,7 @@ from walkbench.simulation import jsonio, outputs
 from walkbench.simulation.dataset import verify
 from walkbench.simulation.replace import new_file
 
+from .cell_check import kept_document
 from .records import CellRecord
 from .runner import open_test, predictions_frame, test_model
 from .shift import Shift, apply_sensors, terrain_dataset
@@ -147,15 +148,8 @@ def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) ->
 
 def _cached(doc_path: Path, table_path: Path) -> dict | None:
     """A shifted test written before, if its JSON reads and its parquet has the checksum it records."""
-    if not (doc_path.is_file() and table_path.is_file()):
-        return None
-    try:
-        document = json.loads(doc_path.read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
-        return None
-    if not isinstance(document, dict) or document.get("predictions_sha256") != _sha256(table_path):
-        return None
-    return document if isinstance(document.get("test"), dict) else None
+    document = kept_document(doc_path, table_path, "predictions_sha256")
+    return document if document is not None and isinstance(document.get("test"), dict) else None
 
 
 def _sha256(path: Path) -> str:
