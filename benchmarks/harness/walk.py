@@ -177,6 +177,8 @@ def prepare(run_folder: str | os.PathLike | None, spec: WalkSpec) -> Prepared:
     """Every check before the walk: the controller, the run, the config with its overrides, the
     mode, the output folder."""
     check_controller(spec.controller, spec.delay, has_run=run_folder is not None)
+    if run_folder is None and spec.mode != WalkSpec.mode:
+        raise ConfigError(f"--mode {spec.mode!s:.40} streams a run's estimator: give the run folder (bench walk RUN)")
     document = streamer = None
     if run_folder is not None:
         run_folder = Path(run_folder)

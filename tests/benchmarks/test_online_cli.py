@@ -354,10 +354,18 @@ def test_a_walk_with_no_run_walks_blind_or_by_the_truth_into_the_current_folder(
     ]  # fmt: skip
 
 
-def test_an_estimated_controller_without_a_run_is_refused_in_one_line(capsys, monkeypatch, tmp_path):
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--controller", "estimated"], "--controller estimated needs a run folder"),
+        (["--mode", "stateful"], "--mode stateful streams a run's estimator: give the run folder"),
+        (["--controller", "oracle", "--seconds", "0"], "seconds must be positive"),
+    ],
+)
+def test_a_walk_with_no_run_refuses_what_needs_one_in_one_line(capsys, monkeypatch, tmp_path, flags, needle):
     monkeypatch.chdir(tmp_path)
-    code, out, err = _run(capsys, "walk", "--controller", "estimated")
-    _one_line_exit_2(code, err, "--controller estimated needs a run folder")
+    code, out, err = _run(capsys, "walk", *flags)
+    _one_line_exit_2(code, err, needle)
     assert out == "" and not list(tmp_path.iterdir())
 
 
