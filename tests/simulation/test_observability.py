@@ -139,12 +139,14 @@ def test_stance_labels_are_those_under_the_stance_foot_and_samples_match_the_wal
 
 
 def test_the_bookkeeping_feeds_nothing_back_into_the_physics(monkeypatch):
-    """A walk whose bookkeeping slots are poisoned (NaN) before every step is the same walk, bit for bit."""
+    """A walk whose bookkeeping slots are poisoned (NaN) before every step is the same walk, bit for bit
+    (the controller's target offsets between them are no bookkeeping: a belief moves them on purpose)."""
     terrain = _short_segments()
     original = walking.physics_step
 
     def poisoned(positions, velocities, constants, ground, vertex_state, touching, work):
-        work[walking.STEPS :] = np.nan
+        work[walking.STEPS : walking.OFFSETS] = np.nan
+        work[walking.TOUCHED :] = np.nan
         return original(positions, velocities, constants, ground, vertex_state, touching, work)
 
     plain = walking.simulate(SimConfig(), terrain, 3.0)
