@@ -92,7 +92,8 @@ def test_bad_suite_files_name_file_key_and_expectation(tmp_path, text, needle):
 def test_bad_suite_on_the_command_line_is_one_line_and_exit_2(capsys, tmp_path):
     assert main(["suite", "no-such-suite", "--profile", "quick"]) == 2
     err = capsys.readouterr().err
-    assert "known: closed-loop, closed-loop-subset, compare, regress, robustness, thesis" in err and len(err.strip().splitlines()) == 1
+    assert "known: closed-loop, closed-loop-subset, compare, regress, robustness, thesis" in err
+    assert len(err.strip().splitlines()) == 1
     path = _write(tmp_path, 'estimator = "mean"\nwidht = 3\n')
     assert main(["suite", str(path), "--profile", "quick", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
