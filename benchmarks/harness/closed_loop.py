@@ -26,7 +26,7 @@ from walkbench.simulation.config import SimConfig, TerrainConfig
 from walkbench.simulation.errors import ConfigError
 
 from .beliefs import check_controller, controller_belief
-from .loop_metrics import stalled
+from .loop_metrics import stalled, walk_speed
 
 #: ``closed_loop.parquet``'s columns, one row a walk.
 COLUMNS = [
@@ -102,7 +102,6 @@ def walk_row(ground: Ground, walker: Walker, plan: LoopPlan, index: int) -> dict
     belief = controller_belief(walker.controller, estimates=recorder, delay_s=plan.delay, rate_hz=sim.sensors.rate_hz)
     terrain = walk_terrain(sim.terrain, plan.seconds, plan.seed, index)
     walk = simulate(sim, terrain, plan.seconds, on_sample=recorder, belief=belief)
-    end = float(walk.fall_time if walk.fall_time is not None else walk.sim_seconds)
     return {
         "terrain": ground.name,
         "slope_max": float(ground.slope_max),
@@ -117,7 +116,7 @@ def walk_row(ground: Ground, walker: Walker, plan: LoopPlan, index: int) -> dict
         "fell": bool(walk.fell),
         "fall_time": float(walk.fall_time) if walk.fall_time is not None else math.nan,
         "distance_m": float(walk.distance),
-        "speed_mps": float(walk.distance / end) if end > 0 else 0.0,
+        "speed_mps": walk_speed(walk),
         "stalled": stalled(walk.t, walk.hip_x, walk.fell),
         "clips": int(walk.clips),
         **_belief_sigmas(walk, recorder),

@@ -5,6 +5,7 @@
 - ``stalled``: whether a walk that did not fall came to (nearly) a standstill: its hip advanced
   less than ``STALL_SPEED`` m/s over some ``STALL_WINDOW`` s.
 - ``falls_per_km``: falls per kilometre walked by all the walks together.
+- ``walk_speed``: a walk's mean forward speed, up to its fall where it fell.
 """
 
 from __future__ import annotations
@@ -49,3 +50,10 @@ def stalled(
 def falls_per_km(falls: int, distance_m: float) -> float:
     """Falls per kilometre walked (NaN when nothing was walked)."""
     return falls / (distance_m / 1000.0) if distance_m > 0 else math.nan
+
+
+def walk_speed(walk) -> float:
+    """A ``walking.Walk``'s mean forward speed (m/s): its distance over the time it walked (up to
+    its fall where it fell; 0 for a walk of no time)."""
+    seconds = float(walk.fall_time if walk.fall_time is not None else walk.sim_seconds)
+    return float(walk.distance / seconds) if seconds > 0 else 0.0

@@ -13,7 +13,6 @@ metric.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -23,6 +22,7 @@ import pandas as pd
 
 from walkbench.simulation import jsonio, outputs
 from walkbench.simulation.dataset import verify
+from walkbench.simulation.integrity import file_sha256
 from walkbench.simulation.replace import new_file
 
 from .cell_check import kept_document
@@ -139,7 +139,7 @@ def _shifted_test(run_folder: Path, shift: Shift, data: Path, manifest: dict) ->
         "n_test": len(test),
         "test": result.metrics,
         "notes": result.notes,
-        "predictions_sha256": _sha256(table_path),
+        "predictions_sha256": file_sha256(table_path),
     }
     jsonio.write(doc_path, document)
     outputs.record(run_folder.parent, outputs.CELL, table_path, doc_path)
@@ -150,10 +150,6 @@ def _cached(doc_path: Path, table_path: Path) -> dict | None:
     """A shifted test written before, if its JSON reads and its parquet has the checksum it records."""
     document = kept_document(doc_path, table_path, "predictions_sha256")
     return document if document is not None and isinstance(document.get("test"), dict) else None
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def shifted_predictions(folder: Path, cell_key: str, key: str) -> pd.DataFrame | None:

@@ -29,6 +29,7 @@ from walkbench.simulation.errors import ConfigError, WalkbenchError
 from walkbench.simulation.replace import new_file
 
 from .beliefs import check_controller, controller_belief
+from .loop_metrics import walk_speed
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
 
@@ -324,7 +325,6 @@ def walk_summary(result: Any, config: DatasetConfig, spec: WalkSpec, document: d
     """``walk.json``: how the walk went (fell, when, how far, how fast) under which controller, on
     which ground."""
     terrain = config.sim.terrain
-    seconds = float(result.fall_time if result.fell else result.sim_seconds)
     return {
         "controller": spec.controller,
         "delay_s": float(spec.delay),
@@ -333,7 +333,7 @@ def walk_summary(result: Any, config: DatasetConfig, spec: WalkSpec, document: d
         "fell": bool(result.fell),
         "fall_time": None if result.fall_time is None else float(result.fall_time),
         "distance_m": float(result.distance),
-        "speed_mps": float(result.distance / seconds) if seconds > 0 else 0.0,
+        "speed_mps": walk_speed(result),
         "sim_seconds": float(result.sim_seconds),
         "clips": int(result.clips),
         "ground": {
