@@ -52,6 +52,7 @@ def make_config(
     slope_max: float | None = None,
     stiffness: tuple[float, float] | None = None,
     controller: str = "blind",
+    segment_length: float | None = None,
 ) -> DatasetConfig:
     """A dataset config from a named profile with optional overrides, validated."""
     if not isinstance(profile, str) or profile not in PROFILES:
@@ -67,6 +68,8 @@ def make_config(
         terrain = dataclasses.replace(terrain, slope_max=float(slope_max))
     if stiffness is not None:
         terrain = dataclasses.replace(terrain, stiffness=(float(stiffness[0]), float(stiffness[1])))
+    if segment_length is not None:
+        terrain = dataclasses.replace(terrain, segment_length=segment_length)
     # The seed as given, never rounded: validate_config refuses 1.5, "7" or True.
     config = DatasetConfig(seed=seed, sim=dataclasses.replace(sim, terrain=terrain), controller=controller, **values)
     validate_config(config)
@@ -78,6 +81,7 @@ MAX_EPISODES = 100_000
 MAX_SECONDS = 3600.0  # s a walk
 MIN_SECONDS = 0.5  # s a walk: shorter gives no sample to learn from
 MAX_STIFFNESS = 1e6  # N/m
+MIN_SEGMENT, MAX_SEGMENT = 0.5, 100.0  # m a terrain segment: about a step, and a walk's length
 MAX_SEED = 2**32 - 1  # numpy and torch both take seeds in [0, 2**32)
 MAX_JOBS = 1024
 
@@ -109,6 +113,9 @@ def validate_config(config: DatasetConfig) -> None:
     terrain = config.sim.terrain
     if not is_number(terrain.slope_max) or not 0 <= terrain.slope_max < 45:
         raise ConfigError(f"slope-max must be in [0, 45) degrees, got {terrain.slope_max}")
+    length = terrain.segment_length
+    if not (is_number(length) and MIN_SEGMENT <= length <= MAX_SEGMENT):
+        raise ConfigError(f"segment length must be in [{MIN_SEGMENT:g}, {MAX_SEGMENT:g}] m, got {length}")
     lo, hi = terrain.stiffness
     if not (is_number(lo) and is_number(hi) and 0 < lo <= hi <= MAX_STIFFNESS):
         raise ConfigError(f"stiffness must be LO HI with 0 < LO <= HI <= {MAX_STIFFNESS:.0e} (N/m), got {lo} {hi}")

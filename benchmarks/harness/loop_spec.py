@@ -6,9 +6,9 @@
   (``closed_loop.LoopPlan``); the ``quick`` profile walks at most ``QUICK_WALKS`` walks of at most
   ``QUICK_SECONDS`` s, as its datasets are smaller.
 - ``[datasets.NAME]``: a training dataset of the profile's size walked by another gait or ground
-  (``controller``, ``slope_max``, ``stiffness``); a cell trains on it with ``dataset = "NAME"``, and
-  NAME is that cell's ``training`` in the closed-loop table (the suite's own dataset is
-  ``BLIND_GAIT``).
+  (``controller``, ``slope_max``, ``stiffness``, ``segment_length`` m); a cell trains on it with
+  ``dataset = "NAME"``, and NAME is that cell's ``training`` in the closed-loop table (the suite's own
+  dataset is ``BLIND_GAIT``).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ from .beliefs import MAX_DELAY_S
 from .closed_loop import Ground, LoopPlan
 from .shift import table_value
 
+#: The keys of a ``[datasets.NAME]`` table that shape its ground.
+TERRAIN_KEYS = ("slope_max", "stiffness", "segment_length")
 #: The training name of the cells that train on the suite's own dataset (the blind gait's walks).
 BLIND_GAIT = "blind_gait"
 QUICK_WALKS = 4
@@ -43,10 +45,17 @@ class TrainingData:
     controller: str = "blind"
     slope_max: float | None = None
     stiffness: tuple[float, float] | None = None
+    segment_length: float | None = None
 
     def config(self, profile: str):
         """The dataset config on ``profile``'s size (validated)."""
-        return make_config(profile, slope_max=self.slope_max, stiffness=self.stiffness, controller=self.controller)
+        return make_config(
+            profile,
+            slope_max=self.slope_max,
+            stiffness=self.stiffness,
+            controller=self.controller,
+            segment_length=self.segment_length,
+        )
 
 
 def _tables(path: Path, table: Any, kind: str) -> dict[str, dict]:
@@ -76,13 +85,13 @@ def parse_datasets(path: Path, table: Any) -> dict[str, TrainingData]:
     datasets = {}
     for name, values in _tables(path, table, "datasets").items():
         where = f"{path}: datasets.{name}"
-        _known(where, values, ("controller", "slope_max", "stiffness"))
+        _known(where, values, ("controller", *TERRAIN_KEYS))
         if name == BLIND_GAIT:
             raise ConfigError(f"{where}: {BLIND_GAIT} names the suite's own dataset; call this one otherwise")
         controller = values.get("controller", "blind")
         if controller not in DATASET_CONTROLLERS:
             raise ConfigError(f"{where}.controller = {controller!r}: expected one of {', '.join(DATASET_CONTROLLERS)}")
-        terrain = {k: table_value(where, k, values[k]) for k in ("slope_max", "stiffness") if k in values}
+        terrain = {k: table_value(where, k, values[k]) for k in TERRAIN_KEYS if k in values}
         datasets[name] = TrainingData(name, controller, **terrain)
     return datasets
 

@@ -35,7 +35,15 @@ from typing import Any
 import numpy as np
 
 from walkbench.estimators.windows import WindowSet
-from walkbench.simulation.dataset import MAX_STIFFNESS, generate, make_config, split_sizes, validate_config
+from walkbench.simulation.dataset import (
+    MAX_SEGMENT,
+    MAX_STIFFNESS,
+    MIN_SEGMENT,
+    generate,
+    make_config,
+    split_sizes,
+    validate_config,
+)
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.vocabulary import FEATURE_GROUPS
 
@@ -121,28 +129,41 @@ def _parse_one(path: Path, name: str, values: Any) -> Shift:
     return shift
 
 
-def table_value(where: str, key: str, value: Any) -> Any:
-    """One key of a ``[shifts.NAME]`` table (``slope_max`` and ``stiffness`` of any terrain table), checked."""
+def _number(where: str, key: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(f"{where}.{key} = {v!r}: expected a number")
+    return float(v)
 
-    def number(v: Any) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f"{where}.{key} = {v!r}: expected a number")
-        return float(v)
 
+def _terrain_value(where: str, key: str, value: Any) -> Any:
+    """``slope_max`` (deg), ``stiffness`` ([lo, hi] N/m) or ``segment_length`` (m), checked."""
     if key == "slope_max":
-        m = number(value)
+        m = _number(where, key, value)
         if not 0 <= m < 45:
             raise ConfigError(f"{where}.slope_max = {value!r}: expected degrees in [0, 45)")
         return m
-    if key == "stiffness":
-        if not (isinstance(value, list) and len(value) == 2):
-            raise ConfigError(f"{where}.stiffness = {value!r}: expected [lo, hi] in N/m")
-        lo, hi = number(value[0]), number(value[1])
-        if not 0 < lo <= hi <= MAX_STIFFNESS:
-            raise ConfigError(f"{where}.stiffness = {value!r}: expected 0 < lo <= hi <= {MAX_STIFFNESS:g} (N/m)")
-        return (lo, hi)
+    if key == "segment_length":
+        length = _number(where, key, value)
+        if not MIN_SEGMENT <= length <= MAX_SEGMENT:
+            raise ConfigError(
+                f"{where}.segment_length = {value!r}: expected metres in [{MIN_SEGMENT:g}, {MAX_SEGMENT:g}]"
+            )
+        return length
+    if not (isinstance(value, list) and len(value) == 2):
+        raise ConfigError(f"{where}.stiffness = {value!r}: expected [lo, hi] in N/m")
+    lo, hi = _number(where, key, value[0]), _number(where, key, value[1])
+    if not 0 < lo <= hi <= MAX_STIFFNESS:
+        raise ConfigError(f"{where}.stiffness = {value!r}: expected 0 < lo <= hi <= {MAX_STIFFNESS:g} (N/m)")
+    return (lo, hi)
+
+
+def table_value(where: str, key: str, value: Any) -> Any:
+    """One key of a ``[shifts.NAME]`` table (and ``slope_max``, ``stiffness``, ``segment_length`` of any
+    terrain table), checked."""
+    if key in ("slope_max", "stiffness", "segment_length"):
+        return _terrain_value(where, key, value)
     if key == "noise":
-        noise = number(value)
+        noise = _number(where, key, value)
         if not 0 <= noise <= MAX_NOISE:
             raise ConfigError(
                 f"{where}.noise = {value!r}: expected a fraction of each feature's sigma in [0, {MAX_NOISE:g}]"
