@@ -9,6 +9,8 @@
     epochs = 20
     [shifts.steep]              # every finished cell also tested on other walks or sensors
     slope_max = 8.0             # (walkbench.harness.shift)
+    [stretches]                 # every finished cell's σ over contiguous stretches of its test
+    length = 2000               # walks (walkbench.harness.stretches)
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from .closed_loop import Ground, LoopPlan
 from .loop_spec import TrainingData, parse_datasets, parse_grounds, parse_loop
 from .shift import Shift, parse_shifts
 from .spec import RunSpec, suite_flags
+from .stretches import StretchPlan, parse_stretches
 
 SUITES_DIR = Path(__file__).parent.parent / "suites"  # walkbench/suites (benchmarks/suites in a checkout)
 #: Suite keys and the types they take: RunSpec's fields marked ``suite`` (not those the suite command sets).
@@ -34,8 +37,8 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 #: ``bench suite``'s flags a suite file may set at its top level (the command line wins).
 SETTINGS = ("profile", "jobs")
 #: The top level's tables besides ``cells``: each finished cell is also tested on each shift and
-#: walked on each ground (``loop_spec``).
-TABLES = ("shifts", "grounds", "loop", "datasets")
+#: walked on each ground (``loop_spec``), and its σ taken over contiguous stretches (``stretches``).
+TABLES = ("shifts", "grounds", "loop", "datasets", "stretches")
 MAX_CELLS = 1000  # the compare suite has 24; a grid of thousands is a typo more often than a plan
 
 
@@ -62,6 +65,8 @@ class Suite:
     grounds: tuple[Ground, ...] = ()
     loop: LoopPlan = dataclasses.field(default_factory=LoopPlan)
     datasets: dict[str, TrainingData] = dataclasses.field(default_factory=dict)
+    #: ``[stretches]``: σ over contiguous stretches of the joined test walks (None: not asked for).
+    stretches: StretchPlan | None = None
 
 
 def known_suites() -> list[str]:
@@ -188,6 +193,7 @@ def load(name_or_file: str) -> Suite:
         grounds=parse_grounds(path, document.get("grounds", {})),
         loop=parse_loop(path, document.get("loop", {})),
         datasets=datasets,
+        stretches=parse_stretches(path, document.get("stretches")),
     )
 
 

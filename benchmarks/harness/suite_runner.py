@@ -28,10 +28,12 @@ from .data import profile_dataset
 from .loop_runner import LOOP_TABLE, run_loops
 from .loop_spec import BLIND_GAIT
 from .records import CellRecord, ResultRow, RunResult, result_rows
+from .references import REFERENCES, write_references
 from .runner import Figures, Skipped, check_window_fits_profile, estimator_params, resolve_estimator, run
 from .shift import terrain_config
 from .shift_runner import SHIFTS_TABLE, run_shifts
 from .spec import RunSpec
+from .stretches import STRETCHES_TABLE, run_stretches
 from .suite import Suite
 from .suite_files import RESULTS
 from .versions import code_version, git_commit
@@ -157,6 +159,9 @@ def run_suite(
         run_shifts(
             folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
         )
+    if suite.stretches is not None:
+        run_stretches(folder, suite.stretches, ordered, log=log)
+    write_references(folder, dataset)
     if suite.grounds:
         trainings = {cell.name: cell.dataset or BLIND_GAIT for cell in suite.cells}
         run_loops(folder, suite.grounds, suite.loop, ordered, profile=profile, trainings=trainings, jobs=jobs, log=log)
@@ -251,14 +256,16 @@ def _write_results(
         **last_run,
         "cell_seconds": round(sum(r.seconds or 0 for r in ordered), 1),
         "stale_cells": stale,
-        "cells": [r.summary() for r in ordered],
+        # Each cell's training data: "" the suite's own dataset, else the [datasets.NAME] it names.
+        "cells": [{**r.summary(), "dataset": c.dataset} for r, c in zip(ordered, suite.cells)],
     }
     jsonio.write(folder / "suite.json", suite_doc)
-    for derived in (SHIFTS_TABLE, LOOP_TABLE):  # an earlier run's shifts and walks never outlive its cells
+    # An earlier run's shifts, walks, stretches and references never outlive its cells.
+    for derived in (SHIFTS_TABLE, LOOP_TABLE, STRETCHES_TABLE, REFERENCES):
         (folder / derived).unlink(missing_ok=True)
     with new_file(folder / RESULTS) as temporary:
         results_table(folder, ordered).to_parquet(temporary, index=False)
-    outputs.record(folder, outputs.SUITE, "suite.json", SHIFTS_TABLE, LOOP_TABLE, RESULTS)
+    outputs.record(folder, outputs.SUITE, "suite.json", SHIFTS_TABLE, LOOP_TABLE, STRETCHES_TABLE, REFERENCES, RESULTS)
     return stale
 
 

@@ -62,6 +62,7 @@ class CellRow:
     targets: str | None = None
     label_source: str | None = None  # None: results made before runs had a label source (the hip's)
     params: str = "{}"  # the hyperparameters the cell sets, as sorted JSON
+    dataset: str = ""  # the ``[datasets.NAME]`` the cell trained and was tested on ("": the suite's own)
     val_trials: tuple[float, ...] = ()
     val_min: float = NAN
     val_mean: float = NAN
@@ -149,7 +150,13 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
             "label_source": _str(first["label"]) if "label" in part else None,
             "params": (_str(first["params"]) or "{}") if "params" in part else "{}",
         }
-    row = CellRow(cell=cell["name"], status=cell["status"], note=cell.get("reason") or cell.get("error") or "", **spec)
+    row = CellRow(
+        cell=cell["name"],
+        status=cell["status"],
+        note=cell.get("reason") or cell.get("error") or "",
+        dataset=str(cell.get("dataset") or ""),
+        **spec,
+    )
     if not row.ok:
         return row
     val = part[part["metric"] == "best_val_loss"].sort_values("trial")["value"].to_numpy()

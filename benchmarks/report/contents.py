@@ -13,7 +13,7 @@ from walkbench.harness import metrics
 from walkbench.harness import online as online_metrics
 from walkbench.harness.timing import Conditions
 
-from . import calibration, closed_loop, ranking, render, robustness, tables, thesis
+from . import calibration, closed_loop, ranking, render, robustness, tables, thesis, thesis_gap
 from .aggregate import CellDocument, CellRow
 
 #: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
@@ -31,9 +31,12 @@ def document(
     drawn: list[tuple[Path, str]],
     shifted: robustness.Matrix | None = None,
     loop: closed_loop.Loop | None = None,
+    conditions: thesis_gap.Conditions | None = None,
 ) -> render.Document:
     """The report of a suite: ``suite.json``'s document, the long-form results, the cell rows and
-    documents made from them, and the figures drawn from them (files and captions)."""
+    documents made from them, the figures drawn from them (files and captions), and what the suite
+    measured beside its cells (robustness shifts, closed loop, the thesis's test conditions)."""
+    conditions = conditions or thesis_gap.Conditions(None, None, None)
     # A quick profile is a smoke test of the pipeline: its numbers mean nothing beside the thesis's.
     smoke_test = suite_doc.get("profile") == "quick"
     compared = ranking.findings(ranking.comparable(rows), {n: d.predictions for n, d in docs.items()})
@@ -42,7 +45,10 @@ def document(
         title=f"Report: {suite_doc['suite']}",
         banner=QUICK_BANNER if smoke_test else "",
         notes=[_stamp(suite_doc), _cost(results, suite_doc), _version_note(suite_doc)],
-        sections=_loop_sections(loop, ranked) + _robustness_sections(shifted) + _sections(rows, docs, smoke_test),
+        sections=_loop_sections(loop, ranked)
+        + _robustness_sections(shifted)
+        + _sections(rows, docs, smoke_test)
+        + _gap_sections(rows, conditions, smoke_test),
         lists=[
             (
                 "The closed loop (computed from the tables above)",
@@ -64,8 +70,13 @@ def document(
                         *thesis.below_thesis_findings(rows),
                         *thesis.unseen_findings(rows),
                         *thesis.stance_findings(rows),
+                        *thesis_gap.long_segment_findings(rows, docs),
                     ]
                 ),
+            ),
+            (
+                "The gap to the thesis's σ taken apart (computed from the tables above)",
+                [] if smoke_test else thesis_gap.decomposition(rows, docs, conditions),
             ),
         ],
         closing=(
@@ -270,6 +281,55 @@ def _published_section(rows: list[CellRow]) -> render.Section | None:
         "Thesis columns: the lowest validation loss and the test σ from the captions of Figs. 5.3–5.11 "
         f"(normalised units). The thesis's mean-label validation loss was {thesis.MEAN_BASELINE_VAL_LOSS}.",
     )
+
+
+def _gap_sections(rows: list[CellRow], conditions: thesis_gap.Conditions, smoke_test: bool) -> list[render.Section]:
+    """The thesis comparison made fair: both units, the contiguous stretches, the label spread, and the
+    oracle references (the last in every report whose suite wrote them; the others not for a smoke test)."""
+    length, stride = thesis_gap.stretch_plan(conditions)
+    candidates = [
+        (
+            "The thesis's σ in both units",
+            thesis_gap.units_table(rows),
+            "Normalised: each σ by its own training labels' σ (ours by ours, the thesis's by the thesis's "
+            f"{thesis_gap.THESIS_LABEL_SIGMA['slope']}° and {thesis_gap.THESIS_LABEL_SIGMA['compliance']} N/m, from "
+            "its 0.1 σ of section 5.2). Physical: the same errors in degrees and N/m, the thesis's its normalised σ "
+            "times its training σ. The physical ratio is the like-for-like one: it does not depend on how widely "
+            "each training set's labels spread.",
+        ),
+        (
+            "The thesis's test condition: σ over contiguous stretches",
+            thesis_gap.stretch_table(rows, conditions),
+            f"The thesis tested on one stretch of 2000 samples. Here each selected model estimates at every test "
+            f"sample whose window has filled, the test walks joined in order (each join a reset), and σ "
+            f"(normalised) is taken over every stretch of {length} consecutive estimates, one starting every "
+            f"{stride}: its distribution, and the share of stretches at or below the thesis's σ.",
+        ),
+        (
+            "The label spread of the evaluation walks",
+            thesis_gap.spread_table(conditions),
+            "The loss of predicting the training labels' mean on the validation walks (labels z-scored by the "
+            "training statistics) and the root-mean-square deviation of their labels from the training mean it "
+            "implies (the loss's square root times the training σ); the thesis's from its quoted mean-label "
+            "losses (sections 5.3.1, 5.3.2) and its training σ.",
+        ),
+    ]
+    sections = [] if smoke_test else [render.Section(t, table, text) for t, table, text in candidates if table]
+    oracle = thesis_gap.oracle_table(rows, conditions)
+    if oracle:
+        sections.append(
+            render.Section(
+                "The floor that label timing sets: oracle references (not estimators, not ranked)",
+                oracle,
+                "The hip's label predicted from the simulator's truth that the sensors could reveal, never "
+                "looking ahead: the label of the stance foot's segment; of the segment a sole touched last (the "
+                "hip's once a sole has touched it since the hip entered it, before that the one behind); and "
+                "the same, with the terrain's pattern (m1, 0, −m1; stiffness drawn anew) guessing the unseen "
+                "segment. Scored on the same 2,000 test windows as the cells, normalised by the training σ; "
+                f"far / near: more / less than {metrics.NEAR_BOUNDARY_M} m from a boundary.",
+            )
+        )
+    return sections
 
 
 def _stamp(suite_doc: dict[str, Any]) -> str:

@@ -30,10 +30,12 @@ from . import (
     fig_reliability,
     fig_robustness,
     fig_scales,
+    fig_stretches,
     fig_sweep,
     fig_validation,
     robustness,
     thesis,
+    thesis_gap,
 )
 from .aggregate import BoundarySeries, CellDocument, CellRow
 
@@ -234,6 +236,27 @@ def closed_loop_figures(folder: Path, loop, ranked) -> list[tuple[Path, str]]:
             fig_closed_loop.speed_figure(folder / "closed_loop_speed.png", loop, ranked),
             "The mean forward speed on each ground of the same walkers (a walk that fell counts up to its fall).",
         ),
+    ]
+
+
+def stretch_figure(folder: Path, rows: list[CellRow], conditions: thesis_gap.Conditions) -> list[tuple[Path, str]]:
+    """The σ of the thesis's network over contiguous stretches, with its caption (none without stretches)."""
+    series = thesis_gap.stretch_series(conditions)
+    row = thesis_gap.finished(rows).get(thesis.GAP_CELL)
+    if not series or row is None or conditions.stretches is None:
+        return []
+    length, stride = thesis_gap.stretch_plan(conditions)
+    ours = {t: e.std for t, e in row.errors.items()}
+    path = fig_stretches.stretch_figure(
+        folder / "sigma_over_stretches.png", series, thesis.PUBLISHED[thesis.GAP_CELL].sigma, ours, length
+    )
+    return [
+        (
+            path,
+            f"σ of the thesis's network ({thesis.GAP_CELL}) over every contiguous stretch of {length} estimates of "
+            f"the joined test walks, one starting every {stride}; dashed: the thesis's σ (Fig. 5.3, one such stretch); "
+            "solid: ours over the 2,000 evenly spaced test windows.",
+        )
     ]
 
 

@@ -27,8 +27,9 @@ Table = dict[str, dict[int, CellRow]]
 
 def comparable(rows: list[CellRow]) -> Table:
     """entry -> window -> row, for the finished cells that differ only in estimator, window and the
-    hyperparameters a cell sets (all features, both targets, the default width, the hip's labels).
-    An entry is the estimator's name, or the cell's where it sets hyperparameters (``CellRow.entry``)."""
+    hyperparameters a cell sets (all features, both targets, the default width, the hip's labels, the
+    suite's own dataset: a cell trained and tested on other walks is not compared with the rest). An
+    entry is the estimator's name, or the cell's where it sets hyperparameters (``CellRow.entry``)."""
     out: Table = {}
     for row in rows:
         if (
@@ -39,6 +40,7 @@ def comparable(rows: list[CellRow]) -> Table:
             and row.targets == DEFAULT.targets
             and row.width == DEFAULT.width
             and (row.label_source or DEFAULT.label_source) == DEFAULT.label_source
+            and not row.dataset
             and all(row.errors.get(t) for t in TARGETS)
         ):
             out.setdefault(str(row.entry), {})[int(row.window)] = row

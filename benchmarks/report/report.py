@@ -17,14 +17,16 @@ from typing import Any
 
 from walkbench.harness import suite_files
 from walkbench.harness.loop_runner import LOOP_TABLE
+from walkbench.harness.references import REFERENCES
 from walkbench.harness.shift_runner import SHIFTS_TABLE
+from walkbench.harness.stretches import STRETCHES_TABLE
 from walkbench.harness.suite_files import RESULTS
 from walkbench.simulation import outputs
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.replace import new_file
 from walkbench.simulation.vocabulary import PROFILES
 
-from . import aggregate, closed_loop, contents, fig_labels, figures, online, render, robustness
+from . import aggregate, closed_loop, contents, fig_labels, figures, online, render, robustness, thesis_gap
 
 QUICK_BANNER = contents.QUICK_BANNER
 
@@ -83,7 +85,10 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     loop = closed_loop.read(folder)
     if loop is not None:
         drawn[:0] = figures.closed_loop_figures(folder / "figures", loop, closed_loop.ranking(loop, rows, docs))
-    content = contents.document(suite_doc, results, rows, docs, drawn, shifted, loop)
+    conditions = thesis_gap.read(folder)
+    if with_thesis:
+        drawn += figures.stretch_figure(folder / "figures", rows, conditions)
+    content = contents.document(suite_doc, results, rows, docs, drawn, shifted, loop, conditions)
     for path, text in (
         (md_path, render.markdown(content)),
         (html_path, render.html_page(content, suite_doc["suite"])),
@@ -98,7 +103,7 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
 def _inputs_digest(folder: Path, suite_doc: dict[str, Any]) -> str:
     """What a report is made from: the results table, the suite document and the report package's code."""
     digest = hashlib.sha256((folder / RESULTS).read_bytes())
-    for derived in (SHIFTS_TABLE, LOOP_TABLE):
+    for derived in (SHIFTS_TABLE, LOOP_TABLE, STRETCHES_TABLE, REFERENCES):
         if (folder / derived).is_file():
             digest.update((folder / derived).read_bytes())
     cells = [{k: c.get(k) for k in ("name", "key", "status", "reason", "error")} for c in suite_doc["cells"]]

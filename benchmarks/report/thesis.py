@@ -80,6 +80,7 @@ def ablation(rows: list[CellRow], varied: str) -> list[CellRow]:
         and r.params in ("", "{}")  # a cell with a training protocol of its own is another experiment
         and (r.label_source or SPEC.label_source)
         == SPEC.label_source  # a cell on the stance foot's labels is another experiment
+        and not r.dataset  # so is a cell on other walks
         and all(getattr(r, k) == getattr(SPEC, k) for k in _VARIED if k != varied)
     ]
 

@@ -41,6 +41,7 @@ def test_shipped_suites_expand_to_the_thesis_experiments():
     assert [c.name for c in thesis.cells if c.dataset] == ["long_segments"]
     assert thesis.datasets["long_segments"].config("paper").sim.terrain.segment_length == 8.0
     assert [s.name for s in thesis.shifts] == ["gentle"] and thesis.shifts[0].slope_max == 3.0
+    assert thesis.stretches is not None and (thesis.stretches.length, thesis.stretches.stride) == (2000, 100)
     assert all(c.spec.trials == 3 and c.spec.estimator == "lstm" for c in thesis.cells)
     assert [c.name for c in thesis.cells if c.spec.label_source != "hip"] == ["stance_label"]
     assert {c.spec.window: c.spec.epochs for c in thesis.cells if c.name.startswith("window")} == {15: 20, 7: 20, 3: 20}
