@@ -13,10 +13,10 @@ Any of them can be ``delay_s`` late (``walkbench.simulation.belief.Delayed``, wh
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from walkbench.simulation.belief import Answer, BeliefSource, Delayed, Oracle
+from walkbench.simulation.dataset import is_number
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.vocabulary import CONTROLLERS
 
@@ -30,8 +30,7 @@ def check_controller(controller: object, delay_s: object, *, has_run: bool) -> N
         raise ConfigError(f"unknown controller {controller!r:.40}; known: {', '.join(CONTROLLERS)}")
     if controller == "estimated" and not has_run:
         raise ConfigError("--controller estimated needs a run folder (its estimator is the belief): bench walk RUN")
-    ok = isinstance(delay_s, (int, float)) and not isinstance(delay_s, bool) and math.isfinite(delay_s)
-    if not ok or not 0.0 <= float(delay_s) <= MAX_DELAY_S:  # type: ignore[arg-type]
+    if not is_number(delay_s) or not 0.0 <= float(delay_s) <= MAX_DELAY_S:  # type: ignore[arg-type]
         raise ConfigError(f"delay must be in [0, {MAX_DELAY_S:g}] s, got {delay_s!r:.40}")
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from walkbench.simulation.config import TerrainConfig
-from walkbench.simulation.dataset import MAX_SECONDS, MAX_SEED, MIN_SECONDS, make_config
+from walkbench.simulation.dataset import MAX_SECONDS, MAX_SEED, MIN_SECONDS, is_number, is_whole, make_config
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.vocabulary import DATASET_CONTROLLERS
 
@@ -103,13 +103,13 @@ def parse_loop(path: Path, table: Any) -> LoopPlan:
     _known(where, table, ("walks", "seconds", "seed", "delay"))
     values = {**dataclasses.asdict(LoopPlan()), **table}
     walks, seconds, seed, delay = values["walks"], values["seconds"], values["seed"], values["delay"]
-    if isinstance(walks, bool) or not isinstance(walks, int) or not 1 <= walks <= MAX_WALKS:
+    if not is_whole(walks) or not 1 <= walks <= MAX_WALKS:
         raise ConfigError(f"{where}.walks = {walks!r}: expected a whole number in [1, {MAX_WALKS}]")
-    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not MIN_SECONDS <= seconds <= MAX_SECONDS:
+    if not is_number(seconds) or not MIN_SECONDS <= seconds <= MAX_SECONDS:
         raise ConfigError(f"{where}.seconds = {seconds!r}: expected seconds in [{MIN_SECONDS}, {MAX_SECONDS:g}]")
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+    if not is_whole(seed) or not 0 <= seed <= MAX_SEED:
         raise ConfigError(f"{where}.seed = {seed!r}: expected a whole number in [0, 2**32)")
-    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or not 0 <= delay <= MAX_DELAY_S:
+    if not is_number(delay) or not 0 <= delay <= MAX_DELAY_S:
         raise ConfigError(f"{where}.delay = {delay!r}: expected seconds in [0, {MAX_DELAY_S:g}]")
     return LoopPlan(walks=walks, seconds=float(seconds), seed=seed, delay=float(delay))
 

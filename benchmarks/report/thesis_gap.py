@@ -23,9 +23,10 @@ from walkbench.harness.shift_runner import SHIFTS_TABLE
 from walkbench.harness.stretches import STRETCHES_TABLE, summary
 from walkbench.simulation.vocabulary import TARGETS
 
+from . import ranking
 from .aggregate import CellDocument, CellRow, finished
 from .tables import DASH, Table, fmt
-from .thesis import GAP_CELL, PUBLISHED
+from .thesis import GAP_CELL, PUBLISHED, SPEC
 
 #: The thesis's training labels' σ in physical units: "0.1 σ_s = 0.288°, and 0.1 σ_c = 57.192" N/m (§5.2).
 THESIS_LABEL_SIGMA = {"slope": 2.88, "compliance": 571.92}
@@ -184,9 +185,12 @@ def oracle_table(rows: list[CellRow], conditions: Conditions) -> Table | None:
         for t in TARGETS:
             line += [fmt(values[t]["std"]), fmt(values[t]["std_far"]), fmt(values[t]["std_near"])]
         body.append(line)
-    row = finished(rows).get(GAP_CELL)
+    row, what = finished(rows).get(GAP_CELL), "the thesis's network"
+    if row is None:  # a suite without the thesis's cell: its best estimator at the thesis's window
+        order = ranking.ranked(ranking.comparable(rows), SPEC.window)
+        row, what = (order[0], "the best-ranked estimator") if order else (None, "")
     if row is not None and all(t in row.errors for t in TARGETS):
-        line = [f"{GAP_CELL} (the thesis's network, for comparison)"]
+        line = [f"{row.entry if row.cell != GAP_CELL else GAP_CELL} ({what}, for comparison)"]
         for t in TARGETS:
             e = row.errors[t]
             line += [fmt(e.std), fmt(e.std_far), fmt(e.std_near)]
