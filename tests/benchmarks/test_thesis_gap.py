@@ -159,3 +159,36 @@ def test_a_suite_with_stretches_writes_them_and_the_oracle_references(tmp_path, 
     run_suite(str(suite), profile="quick", data=str(tiny_dataset), out=tmp_path / "s", log=lines.append)
     again = pd.read_parquet(folder / stretches.STRETCHES_TABLE)
     assert np.diff(again[again.target == "slope"]["start"]).min() == 5
+
+
+def test_an_oracle_rule_on_the_tiny_dataset_against_a_sigma_computed_by_hand(tiny_dataset, tmp_path):
+    import shutil
+
+    from walkbench.harness.data import load_dataset
+    from walkbench.harness.runner import TEST_WINDOWS
+    from walkbench.simulation.dataset import load_split
+
+    # The tiny test walk crosses one boundary, seen at once; here its first 20 samples past the
+    # crossing are unseen, as when both feet are still behind.
+    data = tmp_path / "data"
+    shutil.copytree(tiny_dataset, data)
+    test = load_split(data, "test")
+    crossing = int(np.flatnonzero(np.diff(test["segment"].to_numpy()))[0]) + 1
+    test.loc[crossing : crossing + 19, "label_seen"] = False
+    test.to_parquet(data / "test.parquet", index=False)
+    train = load_split(data, "train")
+    # The last-touched rule sample by sample: the hip's label once seen, else the last label the hip
+    # had over another segment of the walk.
+    predicted = []
+    for _, part in test.groupby("episode", sort=False):
+        last_segment, last_label, behind = None, None, float(train["slope"].mean())
+        for segment, label, seen in zip(part["segment"], part["slope"], part["label_seen"]):
+            if segment != last_segment and last_segment is not None:
+                behind = last_label
+            last_segment, last_label = segment, label
+            predicted.append(label if seen else behind)
+    ends = load_dataset(data, window=references.WINDOW).splits.test.evenly_spaced(TEST_WINDOWS).ends
+    error = (np.array(predicted)[ends] - test["slope"].to_numpy()[ends]) / train["slope"].std(ddof=0)
+    by_hand = float(np.std(error))
+    assert by_hand > 0
+    assert references.rule_metrics(data)["last_touched"]["slope"]["std"] == pytest.approx(by_hand, rel=1e-9)
