@@ -5,7 +5,9 @@ defaults: learning rate 1e-3, rho 0.9, eps 1e-7), batches of 32 windows drawn un
 training walks, 530 batches an epoch, early stopping with a patience of 10 epochs on the
 validation loss, at most 40 epochs, and the weights with the lowest validation loss kept. The
 optimiser, a learning-rate schedule and gradient clipping are parameters
-(``walkbench.estimators.protocol``); their defaults are the thesis's.
+(``walkbench.estimators.protocol``); their defaults are the thesis's. Training-time augmentation
+(``aug_dropout``, ``aug_noise``, ``aug_drift``: sensors that die, read noisy or drift) changes the
+training batches only and is off by default (``walkbench.estimators.augment``).
 Recurrent nets train many-to-many (the loss over every step of the window) and are tested
 many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
 evenly spaced validation windows (all of them if fewer), summed over the targets.
@@ -36,6 +38,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from . import augment
+from .augment import Augmentation, Augmenter
 from .base import NotFittedError, PointEstimator, Progress, ProgressBar, load_arrays, save_arrays, spec_value
 from .params import InvalidParameter, in_range, one_of
 from .precision import PRECISIONS, resolve_precision, training_precision
@@ -144,9 +148,11 @@ def fit_module(
     precision: str = "float32",
     progress: Progress = False,
     label: str = "",
+    augmentation: Augmentation | None = None,
 ) -> dict[str, Any]:
     """Train ``module`` in place (on ``device``, default the CPU; the forward pass in ``precision``,
-    ``float32`` or ``bfloat16``); load the best-validation weights; return the history.
+    ``float32`` or ``bfloat16``; the training batches changed by ``augmentation``, none by default);
+    load the best-validation weights; return the history.
     ``progress``: ``False``, ``True`` (a tqdm bar) or the harness's ``progress(total, desc, unit)``."""
     device = device or torch.device("cpu")
     module.to(device)
@@ -158,7 +164,8 @@ def fit_module(
     history: dict[str, Any] = {"train_loss": [], "val_loss": [], "lr": [], "train_seconds": [], "val_seconds": []}
     best, best_state, since_best = float("inf"), None, 0
     bar = _epoch_bar(progress, epochs, label or "epochs")
-    batches = _Batches(train, rng, batch_size, batches_per_epoch, many_to_many, device)
+    augmenter = Augmenter(augmentation or Augmentation(), train, seed)
+    batches = _Batches(train, rng, batch_size, batches_per_epoch, many_to_many, device, augmenter)
     for _ in range(epochs):
         start = time.perf_counter()
         history["lr"].append(updater.lr)  # the epoch's first step's
@@ -198,6 +205,7 @@ class _Batches:
     count: int
     many_to_many: bool
     device: torch.device
+    augmenter: Augmenter  # changes the training batches (not at all with every option off)
 
 
 def _train_epoch(module: nn.Module, updater: Updater, batches: _Batches, precision: str) -> float:
@@ -207,7 +215,7 @@ def _train_epoch(module: nn.Module, updater: Updater, batches: _Batches, precisi
     total = torch.zeros((), dtype=torch.float64, device=device)  # no sync a batch
     for _ in range(batches.count):
         index = train.sample(batches.rng, batches.size)
-        x = torch.from_numpy(train.X[index]).to(device, non_blocking=True)
+        x = torch.from_numpy(batches.augmenter(train.X[index])).to(device, non_blocking=True)
         labels = train.y_seq[index] if batches.many_to_many else train.y[index]
         y = torch.from_numpy(labels).to(device, non_blocking=True)
         updater.zero_grad()
@@ -267,6 +275,7 @@ class TorchEstimator(PointEstimator):
         "clip": (lambda v: 0 <= v <= 1e6, "in [0, 1e6] (0: no clipping)"),
         "device": (one_of(*DEVICES), f"one of {', '.join(DEVICES)}"),
         "precision": (one_of(*PRECISIONS), f"one of {', '.join(PRECISIONS)}"),
+        **augment.CHECKS,
     }
 
     def __init__(
@@ -288,6 +297,9 @@ class TorchEstimator(PointEstimator):
         threads: int | None = None,
         device: str = "auto",
         precision: str = "auto",
+        aug_dropout: float = 0.0,
+        aug_noise: float = 0.0,
+        aug_drift: float = 0.0,
     ):
         self.width = width
         self.dropout = dropout
@@ -305,6 +317,9 @@ class TorchEstimator(PointEstimator):
         self.threads = threads  # torch threads while fitting and predicting; None: torch's own setting
         self.device = device
         self.precision = precision
+        self.aug_dropout = aug_dropout
+        self.aug_noise = aug_noise
+        self.aug_drift = aug_drift
 
     @property
     def protocol(self) -> TrainingProtocol:
@@ -316,6 +331,11 @@ class TorchEstimator(PointEstimator):
             schedule=self.schedule,
             clip=self.clip,
         )
+
+    @property
+    def augmentation(self) -> Augmentation:
+        """The training batches' augmentation these parameters describe (none by default)."""
+        return Augmentation(dropout=self.aug_dropout, noise=self.aug_noise, drift=self.aug_drift)
 
     def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         raise NotImplementedError
@@ -374,6 +394,7 @@ class TorchEstimator(PointEstimator):
                 precision=precision,
                 progress=progress,
                 label=self.name,
+                augmentation=self.augmentation,
             )
         self.best_val_loss_ = self.history_["best_val_loss"]
         # It predicts and streams on the CPU wherever it trained, as it will once saved and loaded,

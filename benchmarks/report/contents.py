@@ -149,6 +149,23 @@ def _robustness_sections(shifted: robustness.Matrix | None) -> list[render.Secti
             "The RMSEs those ratios divide (normalised units): an estimator that degrades least need not be the "
             "most accurate under a shift.",
         ),
+    ] + _coverage_section(shifted)
+
+
+def _coverage_section(shifted: robustness.Matrix) -> list[render.Section]:
+    """Whether each predictive σ still covers under each shift (none without an estimator that has one)."""
+    table = robustness.coverage_table(shifted)
+    if table is None:
+        return []
+    return [
+        render.Section(
+            "Robustness: does the predictive σ still cover?",
+            table,
+            "The share of test windows whose truth lies within 1.96 σ of the estimate (nominal 0.95) and the "
+            "Gaussian negative log-likelihood a window (nats, normalised units), in distribution and under each "
+            "shift. σ was calibrated on in-distribution validation walks only: a share far below 0.95 under a "
+            "shift is an estimate that does not know it has become worse.",
+        )
     ]
 
 

@@ -10,7 +10,7 @@ sides of a sensor shift (the same windows, changed sensors), each side's own for
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +48,9 @@ class Matrix:
     shifts: list[tuple[str, str, bool]]  # name, description, terrain
     ratios: dict[tuple[str, str, str], Ratio]  # (entry, shift, target)
     blind: set[str]
+    #: (entry, shift, target) -> (coverage of the predictive 95 % interval, NLL), shift "" in distribution;
+    #: only the entries with a predictive σ.
+    calibration: dict[tuple[str, str, str], tuple[float, float]] = field(default_factory=dict)
 
 
 def _errors(frame: pd.DataFrame, target: str) -> np.ndarray:
@@ -142,7 +145,28 @@ def matrix(
                     walks_base=base["episode"].to_numpy(),
                 )
     blind = {label[r.cell] for r in order if "features" in _not_applicable(docs[r.cell])}
-    return Matrix([label[r.cell] for r in order], [(n, d, bool(t)) for n, d, t in shifts], ratios, blind)
+    calibration = _calibration(table, order, label)
+    entries, described = [label[r.cell] for r in order], [(n, d, bool(t)) for n, d, t in shifts]
+    return Matrix(entries, described, ratios, blind, calibration)
+
+
+def _calibration(
+    table: pd.DataFrame, order: list[CellRow], label: dict[str, str]
+) -> dict[tuple[str, str, str], tuple[float, float]]:
+    """(entry, shift, target) -> (coverage_95, nll) of the entries with a predictive σ, in
+    distribution (shift "") from their cells' test metrics and under each shift from its table."""
+    out: dict[tuple[str, str, str], tuple[float, float]] = {}
+    for row in order:
+        for target, e in row.errors.items():
+            if "coverage_95" in e.sigma:
+                out[(label[row.cell], "", target)] = (e.sigma["coverage_95"], e.sigma.get("nll", NAN))
+    wanted = table[table["metric"].isin(["coverage_95", "nll"]) & table["cell"].isin(list(label))]
+    values = wanted.pivot_table(index=["cell", "shift", "target"], columns="metric", values="value", aggfunc="first")
+    for (cell, shift, target), line in values.iterrows():
+        coverage = line.get("coverage_95", NAN)
+        if (label[str(cell)], "", str(target)) in out and np.isfinite(coverage):
+            out[(label[str(cell)], str(shift), str(target))] = (float(coverage), float(line.get("nll", NAN)))
+    return out
 
 
 def _not_applicable(doc: CellDocument) -> list[str]:
@@ -171,6 +195,23 @@ def absolute_table(m: Matrix) -> Table:
     for line, entry in zip(body, m.entries):
         base = [_base_rmse(m, entry, t) for t in TARGETS]
         line[1:1] = [DASH if not np.isfinite(b) else f"{b:.3f}" for b in base]
+    return header, body
+
+
+def coverage_table(m: Matrix) -> Table | None:
+    """One line per entry with a predictive σ: the share of test windows whose truth lies in its
+    95 % interval, in distribution and under each shift, and the NLL beside it; None when no entry has one."""
+    entries = [e for e in m.entries if any((e, "", t) in m.calibration for t in TARGETS)]
+    if not entries:
+        return None
+    columns = [("", "in distribution")] + [(name, name) for name, _, _ in m.shifts]
+    header = ["estimator"] + [f"{title}: {t} cover 95 % / NLL" for _, title in columns for t in TARGETS]
+
+    def cell(entry: str, shift: str, target: str) -> str:
+        found = m.calibration.get((entry, shift, target))
+        return DASH if found is None else f"{found[0]:.2f} / {found[1]:.2f}"
+
+    body = [[e] + [cell(e, shift, t) for shift, _ in columns for t in TARGETS] for e in entries]
     return header, body
 
 

@@ -26,7 +26,10 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
     assert soft.stiffness == (500.0, 1000.0)
     assert [s.describe() for s in suite.shifts[2:4]] == ["state noise 2 %", "state noise 10 %"]
     assert suite.shifts[-1].dead == "r" and not suite.shifts[-1].terrain
-    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 9
+    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 13
+    robust = {c.name: c.spec for c in suite.cells if c.name.endswith("_robust")}
+    assert sorted(robust) == ["gru_robust", "lstm_robust", "mlp_robust", "tcn_robust"]
+    assert all(s.params == {"aug_dropout": 0.05, "aug_noise": 0.02, "aug_drift": 0.02} for s in robust.values())
     tuned = [c for c in suite.cells if c.name.startswith("lstm_tuned")]
     assert len(tuned) == 1 and tuned[0].spec.estimator == "lstm" and tuned[0].spec.params["optimizer"] == "adamw"
 
@@ -195,6 +198,10 @@ def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_da
     md, _ = write_report(folder)
     text = md.read_text()
     assert "## Robustness: σ under each shift" in text and (folder / "figures" / "robustness.png").is_file()
+    # The MLP's calibrated σ is scored under the shift too; the mean baseline's fixed σ in distribution.
+    coverage = text[text.index("## Robustness: does the predictive σ still cover?") :]
+    line = next(row for row in coverage.splitlines() if row.startswith("| mlp |"))
+    assert len([c for c in line.split("|") if "/" in c]) == 4  # slope and compliance, in distribution and shifted
     # A shifted test walkbench deleted nothing of is tested again once its files are gone; a changed
     # one is the user's now, and refused before any work.
     damaged = next((folder / "cells").glob("*/shifts/*.parquet"))

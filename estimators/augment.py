@@ -1,0 +1,110 @@
+"""Training-time augmentation of the networks' batches: sensors that die, read noisy, or drift.
+
+A robot's sensors fail in ways no training walk shows. Each option changes the training batches
+only (never validation or test windows: the harness scores what the sensors really read), drawn
+from a generator of its own seeded by the fit's seed, so that a fit with every option off draws
+exactly the batches it drew before (the default: off, the thesis's protocol).
+
+- ``aug_dropout``: the probability that a sensor group reads dead in a window, each group drawn
+  on its own. A dead sensor reads zero in its physical unit (the z-scored value of 0 N, 0 m, 0 rad),
+  for the whole window. The groups (``sensor_groups``): each body's state (distance, angle, angular
+  velocity; the torso's with its velocities), the left foot's forces, and the heel and toe halves of
+  the right foot's forces. The right foot's forces are never dead all together: that is the
+  robustness suite's ``dead_force_sensor`` shift, kept out of training so that the test stays a test;
+  in a window where both its halves were drawn, one of them (at random) reads as it should.
+- ``aug_noise``: Gaussian noise added to every feature at every step, as a fraction of the feature's
+  training σ (the features are z-scored, so in z units as given).
+- ``aug_drift``: a gain and a bias a feature and window, gain 1 + N(0, drift) on the physical reading
+  and bias N(0, drift) training σ: a calibration that has drifted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import in_range
+from .windows import WindowSet
+
+#: Where each augmentation option's value must lie, for ``param_checks``.
+CHECKS = {
+    "aug_dropout": (in_range(0.0, 1.0), "a probability in [0, 1]"),
+    "aug_noise": (in_range(0.0, 2.0), "a fraction of each feature's σ in [0, 2]"),
+    "aug_drift": (in_range(0.0, 1.0), "in [0, 1] (the gain's and bias's σ)"),
+}
+#: The force group the robustness suite kills, never dead whole in training.
+HELD_OUT_FOOT = "r"
+#: The first force feature of a foot's toe half (features 0-5 heel, 6-10 toe of the 11).
+TOE_START = 6
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """The options of one fit (all zero: none)."""
+
+    dropout: float = 0.0
+    noise: float = 0.0
+    drift: float = 0.0
+
+    @property
+    def active(self) -> bool:
+        return bool(self.dropout or self.noise or self.drift)
+
+
+def sensor_groups(schema: list[dict]) -> tuple[list[np.ndarray], tuple[int, int] | None]:
+    """The feature columns of each sensor group that may read dead, and the indices (into that list)
+    of the held-out foot's two force halves (None where the schema lacks one of them)."""
+    groups: dict[str, list[int]] = {}
+    for i, feature in enumerate(schema):
+        name = str(feature["name"])
+        if feature.get("group") == "forces":
+            foot, index = name.split("_foot_force")
+            half = "toe" if int(index) >= TOE_START else "heel"
+            key = f"{foot}_forces_{half}" if foot == HELD_OUT_FOOT else f"{foot}_forces"
+        else:
+            key = name.rsplit("_", 1)[0] if not name.startswith("torso") else "torso"
+        groups.setdefault(key, []).append(i)
+    names = list(groups)
+    halves = [f"{HELD_OUT_FOOT}_forces_{h}" for h in ("heel", "toe")]
+    held = (names.index(halves[0]), names.index(halves[1])) if all(h in groups for h in halves) else None
+    return [np.asarray(v, dtype=np.int64) for v in groups.values()], held
+
+
+class Augmenter:
+    """Applies an ``Augmentation`` to training batches of one window set (see the module)."""
+
+    def __init__(self, options: Augmentation, train: WindowSet, seed: int):
+        self.options = options
+        # A stream of its own: the batches' draws are the same with augmentation on or off.
+        self.rng = np.random.default_rng([seed, 0xA5])
+        self.groups, self.held = sensor_groups(train.schema)
+        mean = np.asarray(train.feature_mean, dtype=np.float64)
+        std = np.asarray(train.feature_std, dtype=np.float64)
+        self.dead = ((0.0 - mean) / std).astype(np.float32)  # zero in physical units, z-scored
+        self.offset = (mean / std).astype(np.float32)  # a gain on the physical reading, in z units
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """A changed copy of the batch ``x`` ``(batch, window, features)`` (``x`` itself when off)."""
+        o = self.options
+        if not o.active:
+            return x
+        x = np.array(x, dtype=np.float32, copy=True)
+        n, _, f = x.shape
+        if o.drift:
+            gain = 1.0 + self.rng.normal(0.0, o.drift, size=(n, 1, f)).astype(np.float32)
+            bias = self.rng.normal(0.0, o.drift, size=(n, 1, f)).astype(np.float32)
+            x = gain * x + (gain - 1.0) * self.offset + bias
+        if o.noise:
+            x += self.rng.normal(0.0, o.noise, size=x.shape).astype(np.float32)
+        if o.dropout:
+            dead = self.rng.random((n, len(self.groups))) < o.dropout
+            if self.held is not None:
+                both = dead[:, self.held[0]] & dead[:, self.held[1]]
+                keep = np.where(self.rng.random(n) < 0.5, self.held[0], self.held[1])
+                dead[np.flatnonzero(both), keep[both]] = False
+            for k, columns in enumerate(self.groups):
+                rows = np.flatnonzero(dead[:, k])
+                if len(rows):
+                    x[np.ix_(rows, np.arange(x.shape[1]), columns)] = self.dead[columns]
+        return x

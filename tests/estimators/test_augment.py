@@ -1,0 +1,105 @@
+"""Training-time augmentation: off by default and then bit-identical, seeded, training batches only,
+and never the held-out dead sensor."""
+
+import numpy as np
+import pytest
+
+from walkbench.check import make_data
+from walkbench.estimators import augment
+from walkbench.estimators.augment import Augmentation, Augmenter, sensor_groups
+from walkbench.estimators.mlp import MLP
+from walkbench.estimators.params import InvalidParameter
+
+SMALL = {"width": 8, "epochs": 2, "patience": 2, "batches_per_epoch": 4, "val_windows": 64, "device": "cpu"}
+
+
+def _weights(model) -> list[np.ndarray]:
+    return [v.detach().numpy().copy() for v in model.module_.state_dict().values()]
+
+
+def test_augmentation_is_off_by_default_and_a_fit_with_every_option_zero_is_bit_identical():
+    train, val = make_data(5)
+    assert not MLP().augmentation.active
+    plain = MLP(**SMALL).fit(train, val)
+    zeros = MLP(**SMALL, aug_dropout=0.0, aug_noise=0.0, aug_drift=0.0).fit(train, val)
+    assert all(np.array_equal(a, b) for a, b in zip(_weights(plain), _weights(zeros)))
+    assert plain.history_["val_loss"] == zeros.history_["val_loss"]
+    x = train.X[np.arange(4)]
+    assert Augmenter(Augmentation(), train, seed=0)(x) is x  # nothing copied, nothing drawn
+
+
+def test_an_augmented_fit_is_seeded_and_differs_from_the_plain_one():
+    train, val = make_data(5)
+    options = {"aug_dropout": 0.3, "aug_noise": 0.1, "aug_drift": 0.05}
+    a = MLP(**SMALL, **options).fit(train, val)
+    b = MLP(**SMALL, **options).fit(train, val)
+    plain = MLP(**SMALL).fit(train, val)
+    assert all(np.array_equal(x, y) for x, y in zip(_weights(a), _weights(b)))
+    assert not all(np.array_equal(x, y) for x, y in zip(_weights(a), _weights(plain)))
+
+
+def test_augmentation_touches_training_batches_only(monkeypatch):
+    train, val = make_data(5)
+    calls: list[tuple] = []
+    original = Augmenter.__call__
+
+    def recording(self, x):
+        calls.append(x.shape)
+        return original(self, x)
+
+    monkeypatch.setattr(Augmenter, "__call__", recording)
+    model = MLP(**SMALL, batch_size=16, aug_noise=0.5).fit(train, val)
+    epochs = len(model.history_["val_loss"])
+    assert calls == [(16, 5, train.n_features)] * (SMALL["batches_per_epoch"] * epochs)
+    calls.clear()
+    model.predict(val.X)
+    assert calls == []  # validation, calibration and prediction read the windows as they are
+
+
+def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_dead_whole():
+    train, _ = make_data(5)
+    groups, held = sensor_groups(train.schema)
+    names = [f["name"] for f in train.schema]
+    right = [i for i, n in enumerate(names) if n.startswith("r_foot_force")]
+    assert held is not None
+    heel, toe = (groups[k].tolist() for k in held)
+    assert sorted(heel + toe) == right and len(heel) == augment.TOE_START
+    assert any({names[i] for i in g} == {f"l_foot_force{k}" for k in range(11)} for g in groups)
+    x = train.X[np.arange(100)]
+    dead = Augmenter(Augmentation(dropout=1.0), train, seed=3)(x)  # every group drawn dead
+    zero = ((0.0 - train.feature_mean) / train.feature_std).astype(np.float32)
+    others = [i for i in range(len(names)) if i not in right]
+    assert np.array_equal(dead[:, :, others], np.broadcast_to(zero[others], dead[:, :, others].shape))
+
+    # Every window keeps exactly one half of the right foot reading as it did, the other dead: seen
+    # in the windows where both halves carry load (a foot in the air reads 0 N, as a dead one does).
+    def reads_zero(a, columns):
+        return np.array([np.array_equal(a[w][:, columns], np.broadcast_to(zero[columns], a[w][:, columns].shape))
+                         for w in range(len(a))])  # fmt: skip
+
+    loaded = ~reads_zero(x, heel) & ~reads_zero(x, toe)
+    heel_dead, toe_dead = reads_zero(dead, heel)[loaded], reads_zero(dead, toe)[loaded]
+    assert loaded.sum() >= 10 and (heel_dead ^ toe_dead).all()
+    assert 0 < heel_dead.sum() < loaded.sum()  # which half lives is drawn
+
+
+def test_drift_is_a_gain_on_the_physical_reading_and_noise_a_fraction_of_sigma():
+    train, _ = make_data(5)
+    x = train.X[np.arange(100)]
+    noisy = Augmenter(Augmentation(noise=0.2), train, seed=1)(x)
+    assert np.std(noisy - x) == pytest.approx(0.2, rel=0.05)
+    drifted = Augmenter(Augmentation(drift=0.1), train, seed=1)(x)
+    physical = x[:, :, 0] * train.feature_std[0] + train.feature_mean[0]  # the torso's forward velocity
+    back = drifted[:, :, 0] * train.feature_std[0] + train.feature_mean[0]
+    # One gain and one bias a window: back = gain * physical + bias * σ at every step of it.
+    gain = (back[:, -1] - back[:, 0]) / (physical[:, -1] - physical[:, 0])
+    bias = back - gain[:, None] * physical
+    assert np.allclose(bias, bias[:, :1], atol=1e-3 * train.feature_std[0])
+    assert 0.05 < np.std(gain) < 0.2 and abs(np.mean(gain) - 1.0) < 0.05
+
+
+@pytest.mark.parametrize("name, value", [("aug_dropout", 1.5), ("aug_noise", -0.1), ("aug_drift", "a lot")])
+def test_a_bad_augmentation_value_is_refused_before_any_work(name, value):
+    with pytest.raises(InvalidParameter, match=name):
+        MLP.validate_params({name: value})
+    assert name in augment.CHECKS
