@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import Any
 
 from walkbench.simulation.belief import Answer, BeliefSource, Delayed, Oracle
+from walkbench.simulation.config import AdaptationConfig
 from walkbench.simulation.dataset import is_number
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.vocabulary import CONTROLLERS
@@ -32,6 +33,11 @@ def check_controller(controller: object, delay_s: object, *, has_run: bool) -> N
         raise ConfigError("--controller estimated needs a run folder (its estimator is the belief): bench walk RUN")
     if not is_number(delay_s) or not 0.0 <= float(delay_s) <= MAX_DELAY_S:  # type: ignore[arg-type]
         raise ConfigError(f"delay must be in [0, {MAX_DELAY_S:g}] s, got {delay_s!r:.40}")
+
+
+#: The belief an estimate from a stream with flagged sensors gives way to: flat ground as stiff as the
+#: law's range allows, under which every offset of the law is zero, the blind walker's gait.
+BLIND_BELIEF = (0.0, AdaptationConfig().kp_range[1])
 
 
 class EstimatedBelief:

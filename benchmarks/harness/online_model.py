@@ -27,25 +27,29 @@ from walkbench.simulation.arguments import as_path
 from walkbench.simulation.errors import ConfigError, WalkbenchError
 from walkbench.simulation.vocabulary import TARGETS
 
+from .sensor_health import SensorHealth
 from .timing import Conditions, conditions, one_thread
 
 
 @dataclass(frozen=True)
 class OnlineEstimate:
     """One sample's estimate in physical units: ``mean`` (n_targets,), its predictive ``sigma``
-    (n_targets,) or ``None`` (an estimator without one); NaN until the estimator has enough samples."""
+    (n_targets,) or ``None`` (an estimator without one); NaN until the estimator has enough samples.
+    ``flags``: the sensor groups that have read constant or out of their training range for longer
+    than a window (``sensor_health``): an estimate with any is not to be walked by."""
 
     mean: np.ndarray
     sigma: np.ndarray | None
     targets: tuple[str, ...]  # the target names, in the order of ``mean``
     units: tuple[str, ...]  # each target's unit (``walkbench.simulation.vocabulary.TARGETS``)
+    flags: tuple[str, ...] = ()
 
 
 class OnlineStreamer:
     """A streamer in physical units: selects and z-scores a raw sample, steps the estimator's
     streamer, scales its estimate back. ``reset()`` starts a walk."""
 
-    def __init__(self, inner: Streamer, raw_features: Sequence[str], scaling: dict):
+    def __init__(self, inner: Streamer, raw_features: Sequence[str], scaling: dict, window: int | None = None):
         self.inner = inner
         self.mode = inner.mode
         self.raw_features = tuple(raw_features)
@@ -58,9 +62,13 @@ class OnlineStreamer:
         self._feature_std = np.asarray(scaling["feature_std"], np.float64)
         self._target_mean = np.asarray(scaling["target_mean"], np.float64)
         self._target_std = np.asarray(scaling["target_std"], np.float64)
+        # The sensors' health over the model's features (None: a caller that gave no window).
+        self.health = SensorHealth(self.features, window) if window else None
 
     def reset(self) -> None:
         self.inner.reset()
+        if self.health is not None:
+            self.health.reset()
 
     def normalise(self, raw: np.ndarray) -> np.ndarray:
         """The model's input for a raw sample ``(n_raw,)``: the selected features, z-scored, ``(n_features,)``."""
@@ -73,10 +81,12 @@ class OnlineStreamer:
 
     def update(self, raw: np.ndarray) -> OnlineEstimate:
         """Take one raw sample ``(n_raw,)`` in physical units; return the estimate at it."""
-        estimate = self.inner.update(self.normalise(raw))
+        z = self.normalise(raw)
+        estimate = self.inner.update(z)
         mean = np.asarray(estimate.mean, np.float64) * self._target_std + self._target_mean
         sigma = None if estimate.sigma is None else np.asarray(estimate.sigma, np.float64) * self._target_std
-        return OnlineEstimate(mean, sigma, self.targets, self.units)
+        flags = self.health.update(z) if self.health is not None else ()
+        return OnlineEstimate(mean, sigma, self.targets, self.units, flags)
 
 
 def stream_modes(cls) -> tuple[str, ...]:
@@ -155,7 +165,7 @@ def load_streamer(
             torch = sys.modules.get("torch")  # a plugin without the parameter: torch's process-wide count
             if torch is not None:
                 torch.set_num_threads(threads)
-    return OnlineStreamer(estimator.stream(mode), names, scaling)
+    return OnlineStreamer(estimator.stream(mode), names, scaling, window=int(document["spec"]["window"]))
 
 
 @dataclass(frozen=True)

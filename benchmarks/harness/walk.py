@@ -28,7 +28,7 @@ from walkbench.simulation.dataset import MAX_EPISODES, make_config, validate_con
 from walkbench.simulation.errors import ConfigError, WalkbenchError
 from walkbench.simulation.replace import new_file
 
-from .beliefs import check_controller, controller_belief
+from .beliefs import BLIND_BELIEF, check_controller, controller_belief
 from .loop_metrics import walk_speed
 from .online_model import OnlineStreamer, load_streamer, simulator_features
 from .run_folder import read_document
@@ -199,7 +199,8 @@ def prepare(run_folder: str | os.PathLike | None, spec: WalkSpec) -> Prepared:
 def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], suffixes: tuple[str, ...]):
     """The ``estimates.parquet`` table: t, hip_x, then for each suffix (``""`` the truth, ``_est``,
     ``_sigma`` the predictive σ, ``_belief`` the controller's) each target's column, then
-    ``controller``."""
+    ``controller`` and, with estimates, ``sensor_flags`` (the sensor groups flagged at each sample,
+    comma-separated; "" none)."""
     import pandas as pd
 
     columns: dict[str, Any] = {"t": np.asarray(rows["t"]), "hip_x": np.asarray(rows["hip_x"])}
@@ -207,6 +208,8 @@ def estimates_frame(rows: dict[str, list], targets: tuple[str, ...], suffixes: t
         for target in targets:
             columns[f"{target}{suffix}"] = np.asarray(rows[f"{target}{suffix}"], np.float64)
     columns["controller"] = rows["controller"]
+    if "_est" in suffixes and len(rows.get("sensor_flags", ())) == len(columns["t"]):
+        columns["sensor_flags"] = rows["sensor_flags"]
     return pd.DataFrame(columns)
 
 
@@ -223,6 +226,7 @@ class EstimateRecorder:
         self.rows: dict[str, list] = {"t": [], "hip_x": []}
         for target in targets:
             self.rows.update({target: [], f"{target}_est": [], f"{target}_sigma": []})
+        self.rows["sensor_flags"] = []
         self.seconds = 0.0
         self.update_us: list[float] = []  # each update's wall time (µs), when ``time_updates``
         self.time_updates = time_updates
@@ -230,6 +234,8 @@ class EstimateRecorder:
         # NaN sigmas until its window fills, before it has asked the estimator).
         self.with_sigma = False
         self.last = np.full(len(targets), np.nan)
+        self.flags: tuple[str, ...] = ()  # the sensor groups the last estimate's stream flagged
+        self.flagged_samples = 0  # samples whose estimate came from a flagged stream
 
     def __call__(self, sample: Any) -> None:
         rows = self.rows
@@ -238,6 +244,7 @@ class EstimateRecorder:
         for target in self.targets:
             rows[target].append(getattr(sample, self.fields.get(target, target), np.nan))
         if self.streamer is None:
+            rows["sensor_flags"].append("")
             return
         start = time.perf_counter()
         estimate = self.streamer.update(sample.features)
@@ -246,13 +253,19 @@ class EstimateRecorder:
         if self.time_updates:
             self.update_us.append(took * 1e6)
         self.last = estimate.mean
+        self.flags = tuple(getattr(estimate, "flags", ()))
+        self.flagged_samples += bool(self.flags)
+        rows["sensor_flags"].append(",".join(self.flags))
         for k, target in enumerate(self.targets):
             rows[f"{target}_est"].append(estimate.mean[k])
             rows[f"{target}_sigma"].append(np.nan if estimate.sigma is None else estimate.sigma[k])
         self.with_sigma = estimate.sigma is not None
 
     def answer(self) -> tuple[float, float]:
-        """The last estimate as a belief: (slope deg, kp N/m), NaN for a target the run lacks."""
+        """The last estimate as a belief: (slope deg, kp N/m), NaN for a target the run lacks; from a
+        stream whose sensors are flagged, ``BLIND_BELIEF`` (the blind walker's flat, stiff ground)."""
+        if self.flags:
+            return BLIND_BELIEF
         by_target = dict(zip(self.targets, (float(v) for v in self.last)))
         return (by_target.get("slope", np.nan), by_target.get("compliance", np.nan))
 

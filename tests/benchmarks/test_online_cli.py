@@ -194,9 +194,9 @@ def test_walk_writes_estimates_and_a_gif(capsys, trained, tmp_path):
     table = pd.read_parquet(out / "estimates.parquet")
     assert list(table.columns) == [
         "t", "hip_x", "slope", "compliance", "slope_est", "compliance_est", "slope_sigma", "compliance_sigma",
-        "controller",
+        "controller", "sensor_flags",
     ]  # fmt: skip
-    assert set(table["controller"]) == {"blind"}
+    assert set(table["controller"]) == {"blind"} and set(table["sensor_flags"]) == {""}  # healthy sensors
     summary = json.loads((out / "walk.json").read_text())
     assert summary["controller"] == "blind" and summary["ground"]["seed"] == 4 and summary["fell"] is False
     assert summary["distance_m"] == pytest.approx(summary["speed_mps"] * 3.0)
@@ -217,7 +217,7 @@ def test_walk_of_a_single_target_with_a_sigma_writes_only_its_columns(capsys, sl
     code, _, err = _run(capsys, "walk", slope_only, "--seconds", "1", "--out", out)
     assert code == 0, err
     table = pd.read_parquet(out / "estimates.parquet")
-    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_sigma", "controller"]
+    assert list(table.columns) == ["t", "hip_x", "slope", "slope_est", "slope_sigma", "controller", "sensor_flags"]
     assert (table["slope_sigma"].dropna() > 0).all() and table["slope_sigma"].notna().sum() == len(table) - 4
 
 
@@ -404,3 +404,21 @@ def test_walk_refuses_a_run_whose_dataset_manifest_was_edited(capsys, run_copy, 
     code, out, err = _run(capsys, "walk", run_copy, "--seconds", "2")
     _one_line_exit_2(code, err, "fails its check")
     assert not list(run_copy.glob("walk-*"))
+
+
+def test_a_dead_force_sensor_in_a_streamed_walk_is_flagged_within_a_window(trained, tiny_dataset):
+    frame, names = _test_walks(tiny_dataset)
+    walk = frame[frame["episode"] == frame["episode"].iloc[0]][names].to_numpy().copy()
+    from walkbench.harness.sensor_health import MIN_SAMPLES
+
+    window = json.loads((trained / "metrics.json").read_text())["spec"]["window"]
+    streamer = load_streamer(trained)
+    healthy = [streamer.update(row).flags for row in walk]
+    assert not any(healthy)  # the walk as it was: its feet lift, but no group reads dead for a window
+    dies = 20
+    walk[dies:, [k for k, n in enumerate(names) if n.startswith("r_foot_force")]] = 0.0  # 0 N from sample 20
+    streamer.reset()
+    flags = [streamer.update(row).flags for row in walk]
+    first = next(k for k, f in enumerate(flags) if f)
+    # At most that many samples after it died; sooner when the foot was in the air (0 N) just before.
+    assert dies <= first <= dies + max(window, MIN_SAMPLES) - 1 and flags[first] == ("r_foot forces",)
