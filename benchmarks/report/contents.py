@@ -58,7 +58,9 @@ def document(
             ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
             (
                 "Robustness (computed from the matrix above)",
-                robustness.findings(shifted) if shifted is not None else [],
+                [*robustness.findings(shifted), *robustness.augmentation_findings(shifted, rows)]
+                if shifted is not None
+                else [],
             ),
             (
                 "The thesis's conclusions on our data (computed from the numbers above)",

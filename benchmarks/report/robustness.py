@@ -271,5 +271,36 @@ def findings(m: Matrix) -> list[str]:
     return out
 
 
+#: The suffix of a cell that trains a network with sensor augmentation (``estimators.augment``).
+ROBUST = "_robust"
+
+
+def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
+    """For each entry with an augmented sibling (``lstm`` and ``lstm_robust``): its in-distribution σ
+    and its σ ratio under each sensor shift, plain against augmented, per target; and how far the
+    augmented σ covers under those shifts."""
+    by_entry = {str(r.entry): r for r in rows if r.ok}
+    out = []
+    for entry in m.entries:
+        robust = f"{entry}{ROBUST}"
+        if robust not in m.entries or entry not in by_entry or robust not in by_entry:
+            continue
+        plain_row, robust_row = by_entry[entry], by_entry[robust]
+        parts = []
+        for target in TARGETS:
+            if target not in plain_row.errors or target not in robust_row.errors:
+                continue
+            a, b = plain_row.errors[target].std, robust_row.errors[target].std
+            shifts = [
+                f"{name} ×{m.ratios[(entry, name, target)].ratio:.2f} → ×{m.ratios[(robust, name, target)].ratio:.2f}"
+                for name, _, terrain in m.shifts
+                if not terrain and (entry, name, target) in m.ratios and (robust, name, target) in m.ratios
+            ]
+            parts.append(f"{target} σ in distribution {a:.3f} → {b:.3f} ({b / a - 1:+.1%}); " + ", ".join(shifts))
+        if parts:
+            out.append(f"{robust} against {entry} (σ ratio to its own in-distribution σ): " + "; ".join(parts) + ".")
+    return out
+
+
 def _ratios(values: list[tuple[str, Ratio]], rmse: bool = False) -> str:
     return ", ".join(f"{target} ×{v.rmse_ratio if rmse else v.ratio:.2f}" for target, v in values)

@@ -271,3 +271,30 @@ def test_two_cells_of_one_estimator_keep_their_own_rows_and_another_runs_cell_is
     assert m.entries == ["a", "b"] and set(m.ratios) == {("a", "n", "slope"), ("b", "n", "slope")}
     assert all(1.2 < r.ratio < 1.8 for r in m.ratios.values())  # not the old cell's 9-fold errors
     assert robustness.matrix(tmp_path / "none", rows, docs, {}) is None  # no table: no matrix
+
+
+def test_an_augmented_network_is_set_beside_its_plain_one_under_every_sensor_shift():
+    from walkbench.report.aggregate import CellRow, TargetErrors
+
+    r = robustness.Ratio
+    m = robustness.Matrix(
+        entries=["lstm", "lstm_robust"],
+        shifts=[("dead", "dead r-foot force sensor", False), ("soft", "stiffness 500–1000 N/m", True)],
+        ratios={
+            ("lstm", "dead", "slope"): r(4.0, 3.5, 4.5, 4.0),
+            ("lstm_robust", "dead", "slope"): r(1.4, 1.2, 1.6, 1.4),
+            ("lstm", "soft", "slope"): r(1.0, 0.9, 1.1, 2.0),
+            ("lstm_robust", "soft", "slope"): r(1.0, 0.9, 1.1, 2.0),
+        },
+        blind=set(),
+    )
+
+    def row(cell, std, params="{}"):
+        return CellRow(cell=cell, status="ok", estimator="lstm", params=params,
+                       errors={"slope": TargetErrors(mean=0.0, std=std)})  # fmt: skip
+
+    rows = [row("trained[estimator=lstm]", 0.20), row("lstm_robust", 0.21, '{"aug_dropout": 0.05}')]
+    assert robustness.augmentation_findings(m, rows) == [
+        "lstm_robust against lstm (σ ratio to its own in-distribution σ): slope σ in distribution 0.200 → 0.210 "
+        "(+5.0%); dead ×4.00 → ×1.40."
+    ]
