@@ -8,8 +8,9 @@
   ``uncertainty`` (a predictive σ calibrated on validation walks), ``conformance`` (the checks every
   estimator passes) and ``registry`` (estimators by name, plugins by entry point).
 - The networks: ``_torch`` (their modules, one training loop, saving and predicting), ``protocol``
-  (optimiser, schedule, clipping), ``precision`` (float32 or native bfloat16), ``recurrent_stream``
-  (the recurrent nets' stateful step in numpy); ``lstm``, ``gru``, ``mlp``, ``tcn``.
+  (optimiser, schedule, clipping), ``augment`` (training batches with sensors that die, read noisy
+  or drift; off by default), ``precision`` (float32 or native bfloat16), ``recurrent_stream`` (the
+  recurrent nets' stateful step in numpy); ``lstm``, ``gru``, ``mlp``, ``tcn``.
 - The others: ``rocket`` (MiniRocket features with the chunked ``ridge``), ``svm``, ``ekf`` (the
   system-identification filter: its model of the walk in ``ekf_model``, streamed by ``ekf_stream``)
   and ``mean`` (the mean-label baseline).

@@ -12,7 +12,8 @@ Data flows one way through it:
   is timed (one thread, warm-up, median) and the machine's load kept beside it.
 - ``online_measure``: the selected model streamed over the test walks in each of its modes (the
   run's ``online`` record); ``online_model``: a saved run used online (``load_streamer``, ``bench
-  stream``); ``walk``: ``bench walk``, a new walk with the estimator in the loop, its controller
+  stream``) with ``sensor_health`` (its flag of a sensor group that reads dead, stuck or out of
+  range); ``walk``: ``bench walk``, a new walk with the estimator in the loop, its controller
   blind or driven by a belief ``beliefs`` names (the truth, or the estimate); ``closed_loop``:
   many such walks on a ground, one row a walk (falls, speed, the belief's error), and
   ``loop_metrics`` their metrics (the fall rate's Wilson interval, stalls, falls per km);
@@ -20,7 +21,9 @@ Data flows one way through it:
   ``loop_runner`` the suite's grounds walked by every walker into ``closed_loop.parquet``.
 - ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells; ``shift``
   / ``shift_runner``: the robustness suite's shifted test walks and sensors, and every finished
-  cell's model tested on them.
+  cell's model tested on them; ``stretches``: every finished cell's σ over contiguous stretches of
+  its joined test walks (the thesis's test condition); ``references``: what the suite's dataset
+  alone sets, the oracle rules of the label-timing floor and the label spread.
 - ``regress``: CI's comparison with the committed baseline, under ``numerics``' pinned kernels.
 
 What they write is typed in ``records`` (a run's metrics, a cell, a results row) and labelled by

@@ -9,12 +9,14 @@
   falls, speed and the belief's error of each walker on each ground, and the estimators ranked by
   the falls they prevent.
 - ``thesis``: everything about the thesis: its published figures beside ours, Table 5.1 on our data,
-  its conclusions checked against our numbers.
+  its conclusions checked against our numbers; ``thesis_gap``: the gap to its σ taken apart (both
+  units, contiguous stretches, the label spread, the oracle floor, the 8 m cell).
 - ``figures``: the run's and the suite's PNG figures (matplotlib's Figure API; no pyplot), one
   module a kind of figure: ``fig_bars`` (σ per entry), ``fig_histograms`` (test errors),
   ``fig_sweep`` (σ against window), ``fig_boundary`` (σ against the distance to, and the time since,
   a boundary), ``fig_reliability`` (coverage against nominal), ``fig_robustness`` (the shift heat
-  map), ``fig_closed_loop`` (falls and speed on each ground), ``fig_validation`` (validation loss
+  map), ``fig_stretches`` (σ over contiguous stretches), ``fig_closed_loop`` (falls and speed on
+  each ground), ``fig_validation`` (validation loss
   per epoch); ``fig_labels`` holds their words and ``fig_scales`` the ranges and ticks they share.
   ``walk_figure``: ``bench walk``'s GIF.
 - ``contents``: what a report says, in order (notes, table sections, findings), as a document.
