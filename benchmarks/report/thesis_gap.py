@@ -183,7 +183,7 @@ def oracle_table(rows: list[CellRow], conditions: Conditions) -> Table | None:
             continue
         line = [f"oracle: {RULE_NAMES[rule]}"]
         for t in TARGETS:
-            line += [fmt(values[t]["std"]), fmt(values[t]["std_far"]), fmt(values[t]["std_near"])]
+            line += [fmt(_number(values[t], k)) for k in ("std", "std_far", "std_near")]
         body.append(line)
     row, what = finished(rows).get(GAP_CELL), "the thesis's network"
     if row is None:  # a suite without the thesis's cell: its best estimator at the thesis's window
@@ -196,6 +196,12 @@ def oracle_table(rows: list[CellRow], conditions: Conditions) -> Table | None:
             line += [fmt(e.std), fmt(e.std_far), fmt(e.std_near)]
         body.append(line)
     return header, body
+
+
+def _number(values: dict, key: str) -> float:
+    """``values[key]`` as a float; NaN where ``references.json`` holds null (a metric with no value)."""
+    value = values.get(key)
+    return math.nan if value is None else float(value)
 
 
 def _share_near(docs: dict[str, CellDocument], cell: str, target: str) -> float:
@@ -283,12 +289,13 @@ def decomposition(rows: list[CellRow], docs: dict[str, CellDocument], conditions
         floor = refs.get("rules", {}).get("pattern", {}).get(t)
         if floor is not None and math.isfinite(e.std_far):
             share = _share_near(docs, GAP_CELL, t)
-            explained = (share * floor["std_near"] ** 2) / e.std**2 if e.std > 0 else math.nan
+            near = _number(floor, "std_near")
+            explained = (share * near**2) / e.std**2 if e.std > 0 else math.nan
             out.append(
                 f"{t}, near boundaries: far from one (> 0.5 m) σ is {e.std_far:.3f} "
                 f"({'below' if e.std_far < theirs else 'not below'} the thesis's {theirs:.3f}), near one "
                 f"{e.std_near:.3f} over {share:.1%} of the windows; the best oracle rule's σ near a boundary is "
-                f"{floor['std_near']:.3f}, which accounts for {explained:.1%} of our error variance: the rest of "
+                f"{near:.3f}, which accounts for {explained:.1%} of our error variance: the rest of "
                 "the near-boundary error is the estimator's, not the label timing's."
             )
     return out

@@ -192,3 +192,29 @@ def test_an_oracle_rule_on_the_tiny_dataset_against_a_sigma_computed_by_hand(tin
     by_hand = float(np.std(error))
     assert by_hand > 0
     assert references.rule_metrics(data)["last_touched"]["slope"]["std"] == pytest.approx(by_hand, rel=1e-9)
+
+
+def test_the_decomposition_reads_every_step_from_the_suite_s_files():
+    rows = [_row("shared", (0.172, 0.156), (0.413, 89.3))]  # σ far 0.086, near 0.344
+    docs = {"shared": CellDocument(metrics={"test": {t: {"share_near": 0.25} for t in ("slope", "compliance")}},
+                                   predictions=pd.DataFrame())}  # fmt: skip
+    frame = pd.DataFrame(
+        [{"cell": "shared", "cell_key": "k", "target": t, "start": 100 * k, "length": 2000, "sigma": v, "joins": 1}
+         for t in ("slope", "compliance") for k, v in enumerate([0.08, 0.15, 0.17, 0.2])]  # fmt: skip
+    )
+    rule = {"std": 0.01, "std_far": 0.0, "std_near": 0.02}
+    refs = {
+        "rules": {"pattern": {"slope": rule, "compliance": {**rule, "std_far": None}}},
+        "label_spread": {"val": {t: {"mean_label_loss": 1.0, "rms_phys": 2.4, "sigma_phys": 2.4}
+                                 for t in ("slope", "compliance")}},
+    }  # fmt: skip
+    found = thesis_gap.decomposition(rows, docs, thesis_gap.Conditions(frame, refs, {"shared": {"slope": 0.12}}))
+    slope = [f for f in found if f.startswith("slope")]
+    assert "over 4 stretches σ has median 0.160" in slope[1]
+    assert "25.0% of them are at or below the thesis's 0.084" in slope[1]
+    assert "the network's σ, still normalised by its training σ, is 0.120 against 0.172" in slope[2]
+    # The floor's share of our error variance: 0.25 * 0.02² / 0.172².
+    assert f"accounts for {0.25 * 0.02**2 / 0.172**2:.1%} of our error variance" in slope[3]
+    assert thesis_gap.stretch_plan(thesis_gap.Conditions(frame, None, None)) == (2000, 100)
+    oracle = thesis_gap.oracle_table(rows, thesis_gap.Conditions(None, refs, None))
+    assert oracle[1][0][4:7] == ["0.0100", "–", "0.0200"]  # a null in references.json prints as a dash
