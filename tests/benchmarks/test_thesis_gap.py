@@ -199,8 +199,11 @@ def test_the_decomposition_reads_every_step_from_the_suite_s_files():
     docs = {"shared": CellDocument(metrics={"test": {t: {"share_near": 0.25} for t in ("slope", "compliance")}},
                                    predictions=pd.DataFrame())}  # fmt: skip
     frame = pd.DataFrame(
-        [{"cell": "shared", "cell_key": "k", "target": t, "start": 100 * k, "length": 2000, "sigma": v, "joins": 1}
-         for t in ("slope", "compliance") for k, v in enumerate([0.08, 0.15, 0.17, 0.2])]  # fmt: skip
+        [
+            {"cell": "shared", "cell_key": "k", "target": t, "start": 100 * k, "length": 2000, "sigma": v, "joins": 1}
+            for t in ("slope", "compliance")
+            for k, v in enumerate([0.08, 0.15, 0.17, 0.2])
+        ]  # fmt: skip
     )
     rule = {"std": 0.01, "std_far": 0.0, "std_near": 0.02}
     refs = {
