@@ -52,21 +52,28 @@ class Augmentation:
         return bool(self.dropout or self.noise or self.drift)
 
 
+def sensor_group(name: str) -> str:
+    """The sensor a feature comes from, by its name: a foot's forces (``r_foot forces``), or a body's
+    state (``torso`` with its velocities, ``l_upper_leg``, ``r_foot``, ...)."""
+    if "_foot_force" in name:
+        return f"{name.split('_foot_force')[0]}_foot forces"
+    return "torso" if name.startswith("torso") else name.rsplit("_", 1)[0]
+
+
 def sensor_groups(schema: list[dict]) -> tuple[list[np.ndarray], tuple[int, int] | None]:
-    """The feature columns of each sensor group that may read dead, and the indices (into that list)
-    of the held-out foot's two force halves (None where the schema lacks one of them)."""
+    """The feature columns of each sensor group that may read dead (``sensor_group``'s, the held-out
+    foot's forces split into heel and toe halves), and the indices (into that list) of those two
+    halves (None where the schema lacks one of them)."""
+    held_out = f"{HELD_OUT_FOOT}_foot forces"
     groups: dict[str, list[int]] = {}
     for i, feature in enumerate(schema):
         name = str(feature["name"])
-        if feature.get("group") == "forces":
-            foot, index = name.split("_foot_force")
-            half = "toe" if int(index) >= TOE_START else "heel"
-            key = f"{foot}_forces_{half}" if foot == HELD_OUT_FOOT else f"{foot}_forces"
-        else:
-            key = name.rsplit("_", 1)[0] if not name.startswith("torso") else "torso"
+        key = sensor_group(name)
+        if key == held_out:
+            key += " toe" if int(name.split("_foot_force")[1]) >= TOE_START else " heel"
         groups.setdefault(key, []).append(i)
     names = list(groups)
-    halves = [f"{HELD_OUT_FOOT}_forces_{h}" for h in ("heel", "toe")]
+    halves = [f"{held_out} {h}" for h in ("heel", "toe")]
     held = (names.index(halves[0]), names.index(halves[1])) if all(h in groups for h in halves) else None
     return [np.asarray(v, dtype=np.int64) for v in groups.values()], held
 

@@ -17,6 +17,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from walkbench.estimators.augment import sensor_group
+
 #: How many training σ from its training mean a feature may read before it counts as out of range.
 Z_LIMIT = 8.0
 #: The fewest samples in a row that raise a flag, whatever the window: a swing's 0 N lasts about 12
@@ -24,11 +26,8 @@ Z_LIMIT = 8.0
 MIN_SAMPLES = 30
 
 
-def group_of(name: str) -> str:
-    """The sensor group of a feature name: ``r_foot forces``, ``l_upper_leg``, ``torso``, …"""
-    if "_foot_force" in name:
-        return f"{name.split('_foot_force')[0]}_foot forces"
-    return "torso" if name.startswith("torso") else name.rsplit("_", 1)[0]
+#: The sensor group of a feature name: each foot's forces, each body's state (the augmentation's groups).
+group_of = sensor_group
 
 
 class SensorHealth:
@@ -39,7 +38,8 @@ class SensorHealth:
     def __init__(self, features: Sequence[str], window: int, z_limit: float = Z_LIMIT):
         names = [group_of(str(n)) for n in features]
         self.groups = list(dict.fromkeys(names))
-        self.columns = [np.array([i for i, g in enumerate(names) if g == group]) for group in self.groups]
+        self._group = np.array([self.groups.index(g) for g in names], dtype=np.int64)  # each feature's
+        self._sizes = np.bincount(self._group, minlength=len(self.groups))
         self.samples = max(int(window), MIN_SAMPLES)
         self.z_limit = float(z_limit)
         self.reset()
@@ -56,8 +56,12 @@ class SensorHealth:
         same = np.zeros(len(z), dtype=bool) if self._last is None else z == self._last
         self._last = z.copy()
         far = ~(np.abs(z) <= self.z_limit)  # NaN counts as out of range
-        for k, columns in enumerate(self.columns):
-            self._constant[k] = self._constant[k] + 1 if same[columns].all() else 1
-            self._outside[k] = self._outside[k] + 1 if far[columns].any() else 0
+        # Per group at once (a sample costs a few array calls, not a loop over the groups).
+        all_same = np.bincount(self._group, weights=same, minlength=len(self.groups)) == self._sizes
+        any_far = np.bincount(self._group, weights=far, minlength=len(self.groups)) > 0
+        self._constant = np.where(all_same, self._constant + 1, 1)
+        self._outside = np.where(any_far, self._outside + 1, 0)
         flagged = (self._constant >= self.samples) | (self._outside >= self.samples)
+        if not flagged.any():
+            return ()
         return tuple(g for g, f in zip(self.groups, flagged) if f)
