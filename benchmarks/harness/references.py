@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from walkbench.simulation import jsonio, outputs
-from walkbench.simulation.dataset import load_manifest, load_split
+from walkbench.simulation.dataset import SPLITS, load_manifest, load_split
 from walkbench.simulation.vocabulary import TARGETS, label_columns
 
 from .metrics import target_metrics
@@ -91,15 +91,29 @@ def rule_predictions(frame: pd.DataFrame, train_mean: dict[str, float]) -> dict[
     return out
 
 
-def rule_metrics(folder: Path, window: int = WINDOW) -> dict[str, dict[str, dict[str, float]]]:
-    """rule -> target -> ``target_metrics`` of the rule on the dataset's test windows (see the module)."""
-    from .data import load_dataset
-
-    train, test = load_split(folder, "train"), load_split(folder, "test")
+def _label_stats(train) -> tuple[dict[str, float], dict[str, float]]:
+    """The training labels' mean and σ (population) a target, physical units: a run's z-scoring."""
     hip = label_columns("hip")
     mean = {t: float(train[hip[t]].mean()) for t in TARGETS}
-    scale = {t: float(train[hip[t]].std(ddof=0)) for t in TARGETS}
-    ends = load_dataset(folder, window=window).splits.test.evenly_spaced(TEST_WINDOWS).ends
+    sigma = {t: float(train[hip[t]].std(ddof=0)) for t in TARGETS}
+    return mean, sigma
+
+
+def _splits(folder: Path, frames: dict | None) -> dict:
+    return frames if frames is not None else {split: load_split(folder, split) for split in SPLITS}
+
+
+def rule_metrics(
+    folder: Path, window: int = WINDOW, frames: dict | None = None
+) -> dict[str, dict[str, dict[str, float]]]:
+    """rule -> target -> ``target_metrics`` of the rule on the dataset's test windows (see the module);
+    ``frames``: the dataset's splits when the caller has read them already."""
+    from .data import load_dataset
+
+    frames = _splits(folder, frames)
+    mean, scale = _label_stats(frames["train"])
+    test, hip = frames["test"], label_columns("hip")
+    ends = load_dataset(folder, window=window, frames=frames).splits.test.evenly_spaced(TEST_WINDOWS).ends
     predicted = rule_predictions(test, mean)  # over whole walks: a rule reads the segments behind
     rows = test.iloc[ends]
     out: dict[str, dict[str, dict[str, float]]] = {}
@@ -116,33 +130,36 @@ def rule_metrics(folder: Path, window: int = WINDOW) -> dict[str, dict[str, dict
     return out
 
 
-def label_spread(folder: Path) -> dict[str, dict[str, dict[str, float]]]:
+def label_spread(folder: Path, frames: dict | None = None) -> dict[str, dict[str, dict[str, float]]]:
     """split -> target -> ``mean_label_loss`` and the ``rms_phys`` deviation from the training mean it
     implies, with the training labels' ``sigma_phys``, for the validation and test splits."""
-    train = load_split(folder, "train")
+    frames = _splits(folder, frames)
+    mean, sigma = _label_stats(frames["train"])
     hip = label_columns("hip")
     out: dict[str, dict[str, dict[str, float]]] = {}
     for split in ("val", "test"):
-        frame = load_split(folder, split)
         out[split] = {}
         for target in TARGETS:
-            mean, sigma = float(train[hip[target]].mean()), float(train[hip[target]].std(ddof=0))
-            z = (frame[hip[target]].to_numpy(np.float64) - mean) / sigma
+            z = (frames[split][hip[target]].to_numpy(np.float64) - mean[target]) / sigma[target]
             loss = float(np.mean(z**2))
-            rms = float(np.sqrt(loss) * sigma)
-            out[split][target] = {"mean_label_loss": loss, "rms_phys": rms, "sigma_phys": sigma}
+            out[split][target] = {
+                "mean_label_loss": loss,
+                "rms_phys": float(np.sqrt(loss) * sigma[target]),
+                "sigma_phys": sigma[target],
+            }
     return out
 
 
 def write_references(suite_folder: Path, dataset: Path) -> Path:
     """``references.json`` of the suite's dataset: the oracle rules and the label spread."""
+    frames = _splits(dataset, None)  # each split read once, for both
     document = {
         "dataset": str(dataset),
         "dataset_hash": str(load_manifest(dataset)["hash"]),
         "window": WINDOW,
         "n_test": TEST_WINDOWS,
-        "rules": rule_metrics(dataset),
-        "label_spread": label_spread(dataset),
+        "rules": rule_metrics(dataset, frames=frames),
+        "label_spread": label_spread(dataset, frames=frames),
     }
     path = suite_folder / REFERENCES
     jsonio.write(path, document)

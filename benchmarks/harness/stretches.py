@@ -102,26 +102,12 @@ def joined_errors(run_folder: Path, data: Path, manifest: dict) -> tuple[dict[st
     joined in order, and the walk (0-based) of each."""
     from walkbench.estimators.calling import predict_with_sigma
 
-    from .data import load_dataset
-    from .run_folder import load_run_model, open_run
+    from .runner import open_test
 
-    opened = open_run(run_folder, data, manifest=manifest)
-    spec = opened.spec
-    estimator = load_run_model(opened.cls, run_folder, opened.document)
-    test = load_dataset(
-        data,
-        window=spec["window"],
-        features=spec["features"],
-        targets=spec["targets"],
-        label_source=spec.get("label", "hip"),
-        stats=opened.scaling,
-        manifest=opened.manifest,
-    ).splits.test
-    parts = [
-        predict_with_sigma(estimator, test.subset(np.arange(lo, min(lo + CHUNK, len(test)))).X)[0]
-        for lo in range(0, len(test), CHUNK)
-    ]
-    error = np.concatenate(parts) - test.y
+    opened = open_test(run_folder, data, manifest=manifest)  # the checks of bench eval, then its model
+    test = opened.test.with_window(opened.test.window)  # every window, not the evenly spaced ones
+    prediction = np.concatenate([predict_with_sigma(opened.estimator, chunk)[0] for chunk in test.X.batches(CHUNK)])
+    error = prediction - test.y
     return {t: error[:, k] for k, t in enumerate(test.target_names)}, test.walk_of()
 
 
