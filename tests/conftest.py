@@ -1,13 +1,24 @@
-"""Shared test set-up: a private cache folder, so tests never touch the user's cache."""
+"""Shared test set-up: a private cache folder, so tests never touch the user's cache, removed when
+the session ends (a test run leaves nothing behind in the temporary folder)."""
 
 import os
+import shutil
 import tempfile
 
 import pytest
 
+_CACHE: list[str] = []  # the folder this session made
+
 
 def pytest_configure(config):
-    os.environ["WALKBENCH_CACHE"] = tempfile.mkdtemp(prefix="walkbench-test-cache-")
+    folder = tempfile.mkdtemp(prefix="walkbench-test-cache-")
+    _CACHE.append(folder)
+    os.environ["WALKBENCH_CACHE"] = folder
+
+
+def pytest_unconfigure(config):
+    while _CACHE:
+        shutil.rmtree(_CACHE.pop(), ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
