@@ -5,7 +5,8 @@
   threads; the harness, the streamers and the conformance suite share it), ``windows``
   (the window sets ``fit`` receives) with ``dataset_info`` (the walks' physical constants, typed),
   ``params`` (hyperparameters checked before any work), ``stream`` (one estimate a sample online),
-  ``uncertainty`` (a predictive σ calibrated on validation walks), ``conformance`` (the checks every
+  ``uncertainty`` (a predictive σ calibrated on validation walks) with ``novelty`` (that σ widened
+  when the sensors read unlike any training walk), ``conformance`` (the checks every
   estimator passes) and ``registry`` (estimators by name, plugins by entry point).
 - The networks: ``_torch`` (their modules, one training loop, saving and predicting), ``protocol``
   (optimiser, schedule, clipping), ``augment`` (training batches with sensors that die, read noisy

@@ -21,7 +21,8 @@ streams on the CPU. ``precision``
 (``auto``, ``float32``, ``bfloat16``) is the training forward pass's arithmetic
 (``walkbench.estimators.precision``: ``auto`` is bfloat16 mixed precision where the hardware has it natively);
 validation and prediction are float32. The predictive sigma is calibrated on validation windows
-after training (``walkbench.estimators.uncertainty``).
+after training (``walkbench.estimators.uncertainty``); with ``sigma_novelty`` it also widens when the
+sensors read unlike any training walk (``walkbench.estimators.novelty``; off by default).
 """
 
 from __future__ import annotations
@@ -300,6 +301,7 @@ class TorchEstimator(PointEstimator):
         aug_dropout: float = 0.0,
         aug_noise: float = 0.0,
         aug_drift: float = 0.0,
+        sigma_novelty: bool = False,
     ):
         self.width = width
         self.dropout = dropout
@@ -320,6 +322,7 @@ class TorchEstimator(PointEstimator):
         self.aug_dropout = aug_dropout
         self.aug_noise = aug_noise
         self.aug_drift = aug_drift
+        self.sigma_novelty = sigma_novelty  # widen sigma by the input's novelty (estimators/novelty.py)
 
     @property
     def protocol(self) -> TrainingProtocol:
@@ -404,6 +407,9 @@ class TorchEstimator(PointEstimator):
         self.precision_ = precision
         self.fitted_ = True
         self._calibrate(val)
+        if self.sigma_novelty:
+            with torch_threads(self.threads):
+                self._fit_novelty(train, val, seed=self.seed)
         return self
 
     def _shape(self) -> InputShape:

@@ -78,6 +78,14 @@ def sensor_groups(schema: list[dict]) -> tuple[list[np.ndarray], tuple[int, int]
     return [np.asarray(v, dtype=np.int64) for v in groups.values()], held
 
 
+def fault_values(train: WindowSet) -> tuple[np.ndarray, np.ndarray]:
+    """In ``train``'s z units, per feature: what a dead sensor reads (zero in its physical unit), and
+    the offset a gain on the physical reading adds per unit of gain (``gain * x + (gain - 1) * offset``)."""
+    mean = np.asarray(train.feature_mean, dtype=np.float64)
+    std = np.asarray(train.feature_std, dtype=np.float64)
+    return ((0.0 - mean) / std).astype(np.float32), (mean / std).astype(np.float32)
+
+
 class Augmenter:
     """Applies an ``Augmentation`` to training batches of one window set (see the module)."""
 
@@ -86,10 +94,7 @@ class Augmenter:
         # A stream of its own: the batches' draws are the same with augmentation on or off.
         self.rng = np.random.default_rng([seed, 0xA5])
         self.groups, self.held = sensor_groups(train.schema)
-        mean = np.asarray(train.feature_mean, dtype=np.float64)
-        std = np.asarray(train.feature_std, dtype=np.float64)
-        self.dead = ((0.0 - mean) / std).astype(np.float32)  # zero in physical units, z-scored
-        self.offset = (mean / std).astype(np.float32)  # a gain on the physical reading, in z units
+        self.dead, self.offset = fault_values(train)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """A changed copy of the batch ``x`` ``(batch, window, features)`` (``x`` itself when off)."""

@@ -41,6 +41,7 @@ import numpy as np
 from .shape import InputShape
 
 if TYPE_CHECKING:
+    from .novelty import NoveltyModel
     from .stream import Streamer
     from .uncertainty import SigmaModel
     from .windows import Windows, WindowSet
@@ -100,6 +101,9 @@ class BaseEstimator:
     #: The predictive sigma calibrated on validation walks (``walkbench.estimators.uncertainty``); ``None``:
     #: the estimator has none of its own making (``save`` and ``load`` keep it).
     sigma_: SigmaModel | None = None
+    #: The widening of that sigma by the input's novelty (``walkbench.estimators.novelty``); ``None``:
+    #: none (the default; ``save`` and ``load`` keep it).
+    novelty_: NoveltyModel | None = None
 
     # -- parameters -------------------------------------------------------------------------
     @classmethod
@@ -202,7 +206,8 @@ class BaseEstimator:
         if sigma is not None:
             from .stream import SigmaStreamer
 
-            return SigmaStreamer(streamer, sigma)  # predict's calibration, a sample at a time
+            # predict's calibration (and widening), a sample at a time
+            return SigmaStreamer(streamer, sigma, self.novelty_, self.input_shape_.window)
         return streamer
 
     def _stream(self, mode: str) -> Streamer:
@@ -216,6 +221,17 @@ class BaseEstimator:
         if sigma is None:
             raise NotImplementedError(f"this {type(self).__name__} has no predictive sigma (it was fitted without one)")
         return sigma(mean, base)
+
+    def _widen(self, sigma: np.ndarray, X: Windows) -> np.ndarray:
+        """``sigma`` of the windows ``X``, widened by their novelty where ``novelty_`` is fitted."""
+        return sigma if self.novelty_ is None else self.novelty_.widen(sigma, X)
+
+    def _fit_novelty(self, train: WindowSet, val: WindowSet, seed: int = 0) -> None:
+        """Fit ``novelty_`` to this fitted, calibrated estimator (``walkbench.estimators.novelty``)."""
+        from .novelty import fit_novelty
+
+        self.novelty_ = None  # fitted on the calibrated sigma alone
+        self.novelty_ = fit_novelty(train, val, lambda X: self.predict(X, return_std=True), seed=seed)
 
     def _calibration(self) -> SigmaModel | None:
         """``sigma_`` where it is a ``SigmaModel`` (a subclass may use the name for something of its own)."""
@@ -245,6 +261,8 @@ class BaseEstimator:
         sigma = self._calibration()
         if sigma is not None:
             doc["sigma"] = sigma.to_document()
+        if self.novelty_ is not None:
+            doc["novelty"] = self.novelty_.to_document()
         # Strict JSON: a non-finite float (a loss that diverged) is written as null, never NaN.
         (folder / "estimator.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
         return folder
@@ -282,6 +300,13 @@ class BaseEstimator:
             if shape is not None and sigma.n_targets != shape.n_targets:
                 raise ValueError(f"estimator.json: sigma has {sigma.n_targets} target(s), the model {shape.n_targets}")
             estimator.sigma_ = sigma
+        if doc.get("novelty") is not None:
+            from .novelty import NoveltyModel
+
+            shape = estimator.input_shape_
+            if shape is None or estimator._calibration() is None:
+                raise ValueError("estimator.json: novelty needs the model's input shape and its calibrated sigma")
+            estimator.novelty_ = NoveltyModel.from_document(doc["novelty"], shape.n_features, shape.n_targets)
         estimator.fitted_ = True
         return estimator
 
@@ -302,7 +327,7 @@ class PointEstimator(BaseEstimator):
     def predict(self, X: Windows, return_std: bool = False) -> Any:
         self._check_fitted()
         mean = self._predict_mean(X)
-        return (mean, self._sigma(mean)) if return_std else mean
+        return (mean, self._widen(self._sigma(mean), X)) if return_std else mean
 
     def _predict_mean(self, X: Windows) -> np.ndarray:
         """The point estimates of the windows ``X``, before any sigma."""

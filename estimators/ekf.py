@@ -246,7 +246,7 @@ class EKF(BaseEstimator):
         mean, posterior = self._posterior(X)
         if not return_std:
             return mean
-        return mean, (posterior if self._calibration() is None else self._sigma(mean, posterior))
+        return mean, (posterior if self._calibration() is None else self._widen(self._sigma(mean, posterior), X))
 
     def _posterior(self, X: Windows) -> tuple[np.ndarray, np.ndarray]:
         """The filters' posterior means and sigmas, normalised, before calibration."""

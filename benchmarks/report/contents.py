@@ -58,7 +58,11 @@ def document(
             ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
             (
                 "Robustness (computed from the matrix above)",
-                [*robustness.findings(shifted), *robustness.augmentation_findings(shifted, rows)]
+                [
+                    *robustness.findings(shifted),
+                    *robustness.augmentation_findings(shifted, rows),
+                    *robustness.coverage_findings(shifted),
+                ]
                 if shifted is not None
                 else [],
             ),

@@ -260,15 +260,28 @@ def stretch_figure(folder: Path, rows: list[CellRow], conditions: thesis_gap.Con
     ]
 
 
-def robustness_figure(folder: Path, m: robustness.Matrix) -> tuple[Path, str]:
-    """The robustness heat map, with its caption."""
-    path = fig_robustness.heatmap_figure(folder / "robustness.png", m)
-    return (
-        path,
-        "Each estimator's test σ under each shift over its own in-distribution σ (the selected trial's model, on "
-        "the test windows of the shifted walks or sensors); rows best first in distribution. Red: worse under "
-        "the shift; blue: better (a terrain shift's walks have other labels, so σ can fall).",
-    )
+def robustness_figures(folder: Path, m: robustness.Matrix) -> list[tuple[Path, str]]:
+    """The robustness heat map and, where an entry has a predictive σ, its coverage map, with captions."""
+    drawn = [
+        (
+            fig_robustness.heatmap_figure(folder / "robustness.png", m),
+            "Each estimator's test σ under each shift over its own in-distribution σ (the selected trial's model, "
+            "on the test windows of the shifted walks or sensors); rows best first in distribution. Red: worse "
+            "under the shift; blue: better (a terrain shift's walks have other labels, so σ can fall).",
+        )
+    ]
+    coverage = fig_robustness.coverage_figure(folder / "robustness_coverage.png", m)
+    if coverage is not None:
+        drawn.append(
+            (
+                coverage,
+                "The share of each estimator's test windows whose truth lies in its predictive 95 % interval "
+                "(μ ± 1.96σ, σ calibrated on in-distribution validation walks), in distribution and under each "
+                "shift. White: the promised 0.95; red: below it, the σ too narrow for the errors the shift "
+                "causes, so a user trusting it is misled.",
+            )
+        )
+    return drawn
 
 
 def _reliability(folder: Path, panels: list[tuple[str, CellRow]], window: int) -> list[tuple[Path, str]]:

@@ -81,7 +81,7 @@ def write_report(folder: str | Path) -> tuple[Path, Path]:
     shifted = robustness.matrix(folder, rows, docs, {c["name"]: c.get("key") for c in suite_doc["cells"]})
     drawn = figures.suite_figures(folder / "figures", rows, docs, boundary, since, with_thesis=with_thesis)
     if shifted is not None and shifted.ratios:
-        drawn.insert(0, figures.robustness_figure(folder / "figures", shifted))
+        drawn[:0] = figures.robustness_figures(folder / "figures", shifted)
     loop = closed_loop.read(folder)
     if loop is not None:
         drawn[:0] = figures.closed_loop_figures(folder / "figures", loop, closed_loop.ranking(loop, rows, docs))

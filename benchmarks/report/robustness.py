@@ -302,5 +302,62 @@ def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
     return out
 
 
+#: The suffix of a cell whose network's sigma widens by the input's novelty alone (``estimators.novelty``).
+NOVELTY = "_novelty"
+#: The coverage of the 95 % interval a user can still lean on under a shift.
+ENOUGH_COVERAGE = 0.85
+
+
+def coverage_findings(m: Matrix) -> list[str]:
+    """For each entry with a sibling whose sigma was made to widen (``lstm_novelty``, ``lstm_robust``):
+    the coverage of the 95 % interval in distribution and under each sensor shift, the entry's against
+    the sibling's, per target. Then the entries (those with a sigma that read sensors) whose interval
+    covers at least ``ENOUGH_COVERAGE`` under every sensor shift on every target, or the best one.
+    A sensor shift is named only where the two differ by ``CHANGED`` or more."""
+    sensor_shifts = [name for name, _, terrain in m.shifts if not terrain]
+    out = []
+    for entry in m.entries:
+        for sibling in (f"{entry}{NOVELTY}", f"{entry}{ROBUST}"):
+            parts = [part for target in TARGETS if (part := _coverage_pair(m, entry, sibling, target, sensor_shifts))]
+            if parts:
+                out.append(f"Coverage of the 95 % interval, {entry} → {sibling}: " + "; ".join(parts) + ".")
+    worst = {}
+    for entry in m.entries:
+        if entry in m.blind:
+            continue
+        values = [m.calibration.get((entry, name, t), (NAN,))[0] for name in sensor_shifts for t in TARGETS]
+        if sensor_shifts and all(np.isfinite(values)):
+            worst[entry] = min(values)
+    if worst:
+        enough = [e for e, v in worst.items() if v >= ENOUGH_COVERAGE]
+        if enough:
+            listed = ", ".join(f"{e} (lowest {worst[e]:.2f})" for e in enough)
+            out.append(f"Covering at least {ENOUGH_COVERAGE:.2f} under every sensor shift, on both targets: {listed}.")
+        else:
+            best = max(worst, key=lambda e: worst[e])
+            out.append(
+                f"No estimator's interval covers {ENOUGH_COVERAGE:.2f} under every sensor shift; the closest is "
+                f"{best} (its lowest {worst[best]:.2f})."
+            )
+    return out
+
+
+#: A change of coverage worth naming.
+CHANGED = 0.02
+
+
+def _coverage_pair(m: Matrix, entry: str, sibling: str, target: str, shifts: list[str]) -> str:
+    """``slope in distribution 0.96 → 0.96, dead_force_sensor 0.56 → 0.98`` ('' where either lacks one)."""
+    if (entry, "", target) not in m.calibration or (sibling, "", target) not in m.calibration:
+        return ""
+    pairs = [("in distribution", m.calibration[(entry, "", target)][0], m.calibration[(sibling, "", target)][0])]
+    for name in shifts:
+        if (entry, name, target) in m.calibration and (sibling, name, target) in m.calibration:
+            a, b = m.calibration[(entry, name, target)][0], m.calibration[(sibling, name, target)][0]
+            if abs(b - a) >= CHANGED:
+                pairs.append((name, a, b))
+    return f"{target} " + ", ".join(f"{name} {a:.2f} → {b:.2f}" for name, a, b in pairs)
+
+
 def _ratios(values: list[tuple[str, Ratio]], rmse: bool = False) -> str:
     return ", ".join(f"{target} ×{v.rmse_ratio if rmse else v.ratio:.2f}" for target, v in values)

@@ -26,10 +26,13 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
     assert soft.stiffness == (500.0, 1000.0)
     assert [s.describe() for s in suite.shifts[2:4]] == ["state noise 2 %", "state noise 10 %"]
     assert suite.shifts[-1].dead == "r" and not suite.shifts[-1].terrain
-    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 13
+    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 14
     robust = {c.name: c.spec for c in suite.cells if c.name.endswith("_robust")}
     assert sorted(robust) == ["gru_robust", "lstm_robust", "mlp_robust", "tcn_robust"]
-    assert all(s.params == {"aug_dropout": 0.05, "aug_noise": 0.02, "aug_drift": 0.02} for s in robust.values())
+    augmented = {"aug_dropout": 0.05, "aug_noise": 0.02, "aug_drift": 0.02, "sigma_novelty": True}
+    assert all(s.params == augmented for s in robust.values())
+    widened = next(c.spec for c in suite.cells if c.name == "lstm_novelty")
+    assert widened.estimator == "lstm" and widened.params == {"sigma_novelty": True}
     tuned = [c for c in suite.cells if c.name.startswith("lstm_tuned")]
     assert len(tuned) == 1 and tuned[0].spec.estimator == "lstm" and tuned[0].spec.params["optimizer"] == "adamw"
 
@@ -202,6 +205,8 @@ def test_a_suite_with_a_shift_writes_the_matrix_and_its_report(tmp_path, tiny_da
     coverage = text[text.index("## Robustness: does the predictive σ still cover?") :]
     line = next(row for row in coverage.splitlines() if row.startswith("| mlp |"))
     assert len([c for c in line.split("|") if "/" in c]) == 4  # slope and compliance, in distribution and shifted
+    # ... and drawn: the coverage map beside the σ heat map, its caption in the report.
+    assert (folder / "figures" / "robustness_coverage.png").is_file() and "promised 0.95" in text
     # A shifted test walkbench deleted nothing of is tested again once its files are gone; a changed
     # one is the user's now, and refused before any work.
     damaged = next((folder / "cells").glob("*/shifts/*.parquet"))
@@ -298,3 +303,52 @@ def test_an_augmented_network_is_set_beside_its_plain_one_under_every_sensor_shi
         "lstm_robust against lstm (σ ratio to its own in-distribution σ): slope σ in distribution 0.200 → 0.210 "
         "(+5.0%); dead ×4.00 → ×1.40."
     ]
+
+
+def test_the_coverage_map_draws_only_the_entries_with_a_predictive_sigma(tmp_path):
+    from walkbench.report import fig_robustness
+
+    shifts = [("dead", "dead r-foot force sensor", False)]
+    bare = robustness.Matrix(entries=["svm"], shifts=shifts, ratios={}, blind=set())
+    assert fig_robustness.coverage_figure(tmp_path / "none.png", bare) is None  # no σ: no map
+    calibrated = robustness.Matrix(
+        entries=["lstm", "svm"],
+        shifts=shifts,
+        ratios={},
+        blind=set(),
+        calibration={("lstm", "", "slope"): (0.95, 0.1), ("lstm", "dead", "slope"): (0.41, 3.0)},
+    )
+    path = fig_robustness.coverage_figure(tmp_path / "coverage.png", calibrated)
+    assert path == tmp_path / "coverage.png" and path.stat().st_size > 1000
+    assert fig_robustness._coverage(calibrated, "lstm", "dead", "slope") == 0.41
+    assert np.isnan(fig_robustness._coverage(calibrated, "lstm", "dead", "compliance"))
+    # White at the promised 0.95, the deepest red at 0, a coverage of 1 only light blue.
+    positions = fig_robustness._colour_position(np.array([0.0, 0.95, 1.0]))
+    top = 0.5 + fig_robustness.OVER_NOMINAL  # the map is RdBu up to there
+    assert np.allclose(positions * top, [0.0, 0.5, top])
+
+
+def test_the_coverage_findings_set_a_widened_sigma_beside_its_plain_one_and_name_who_covers():
+    shifts = [("noise", "forces noise 2 %", False), ("dead", "dead r-foot force sensor", False), ("soft", "soft", True)]
+    c = {}
+    for target in ("slope", "compliance"):
+        c |= {
+            ("lstm", "", target): (0.96, 0.1), ("lstm", "noise", target): (0.95, 0.1),
+            ("lstm", "dead", target): (0.56, 9.0), ("lstm", "soft", target): (0.05, 20.0),
+            ("lstm_novelty", "", target): (0.96, 0.1), ("lstm_novelty", "noise", target): (0.955, 0.1),
+            ("lstm_novelty", "dead", target): (0.98, 1.0), ("lstm_novelty", "soft", target): (0.26, 5.0),
+        }  # fmt: skip
+    m = robustness.Matrix(
+        entries=["lstm", "lstm_novelty", "mean"], shifts=shifts, ratios={}, blind={"mean"}, calibration=c
+    )
+    found = robustness.coverage_findings(m)
+    # The unchanged noise shift and the terrain shift are left out of the pair's sentence.
+    assert found[0] == (
+        "Coverage of the 95 % interval, lstm → lstm_novelty: slope in distribution 0.96 → 0.96, dead 0.56 → 0.98; "
+        "compliance in distribution 0.96 → 0.96, dead 0.56 → 0.98."
+    )
+    assert found[1] == "Covering at least 0.85 under every sensor shift, on both targets: lstm_novelty (lowest 0.95)."
+    c[("lstm_novelty", "dead", "slope")] = (0.80, 1.0)
+    assert robustness.coverage_findings(m)[1] == (
+        "No estimator's interval covers 0.85 under every sensor shift; the closest is lstm_novelty (its lowest 0.80)."
+    )

@@ -1,0 +1,217 @@
+"""A predictive sigma that widens when the sensors read what no training walk showed.
+
+The calibrated sigma (``walkbench.estimators.uncertainty``) depends only on the prediction: fitted on
+in-distribution validation walks, it stays as narrow as there when a force sensor dies, and a user
+is told the estimate is good when it is worthless. This module adds an **input-novelty** term:
+
+1. **How unusual each sensor group reads.** A window's summary is each feature's mean over the
+   window and the log of its spread, ``log(std + SUMMARY_EPS)`` (a dead sensor reads constant: its
+   spread collapses; a noisy one spreads). Each is standardised by its mean and standard deviation
+   over training windows, the standard deviation floored (``MEAN_FLOOR``, ``LOG_STD_FLOOR``) so that
+   a feature that barely moves in training (a body's distance) does not call small noise a fault.
+   A group's novelty ``d_g`` is the root mean square of its standardised summaries; the groups are
+   the sensors ``walkbench.estimators.augment.sensor_groups`` names (each body's state, each foot's
+   forces, the right foot's in heel and toe halves).
+2. **Only what exceeds in-distribution.** ``h_g = log(1 + max(0, d_g - q_g))``, ``q_g`` the
+   ``1 - UNTOUCHED / G`` quantile of ``d_g`` over the validation windows (``G`` groups): every term
+   is zero on all but about ``UNTOUCHED`` (1 %) of in-distribution windows.
+3. **A variance per group.** ``sigma'^2 = sigma^2 + sum_g v_g h_g`` per target, ``v_g >= 0``: faults
+   of separate sensors add variance, as independent errors do. ``v`` minimises the Gaussian negative
+   log-likelihood of the model's errors on the validation windows as they are together with a copy in
+   which each window has one fault: one sensor group dead (reading zero in its physical unit), or
+   noisy (``NOISE_RANGE`` of its training sigma), or drifted (gain and bias ``DRIFT``). A group whose
+   fault the model shrugs off gets ``v_g = 0``. The faults follow the augmentation's rule: the right
+   foot's forces are never dead whole (one half at a time), so the robustness suite's dead right foot
+   stays a test of what was not shown.
+
+Everything is fitted on training windows (the summaries' scale) and validation windows (the
+thresholds and variances), never on test windows. Off by default (``sigma_novelty``): the sigma
+then is the calibrated one, to the bit.
+
+Streaming: a mode that updates one sample at a time keeps the last ``window`` samples and widens
+its sigma the same way once it holds a full window (before that, the calibrated sigma alone); the
+``exact`` mode predicts whole windows and so widens as ``predict`` does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .augment import fault_values, sensor_groups
+from .windows import Windows, WindowSet
+
+#: Added to a feature's spread over a window before its log: a dead sensor's zero spread stays finite.
+SUMMARY_EPS = 0.05
+#: Floors of the training standard deviation of a window's mean (z units) and of its log spread.
+MEAN_FLOOR = 0.1
+LOG_STD_FLOOR = 0.25
+#: About the share of in-distribution (validation) windows whose sigma is widened at all.
+UNTOUCHED = 0.01
+#: Training windows (evenly spaced, at most) the summaries' scale is taken from.
+REFERENCE_WINDOWS = 20_000
+#: Validation windows (evenly spaced, at most) the thresholds and variances are fitted on.
+FIT_WINDOWS = 8000
+#: The faults of the fitting copy: the noise's sigma drawn in this range (fractions of training sigma),
+#: the drift's gain and bias sigma.
+NOISE_RANGE = (0.02, 0.3)
+DRIFT = 0.1
+
+#: ``predict(X) -> (mean, calibrated sigma)``, both ``(n, T)``: the estimator before widening.
+PredictWithSigma = Callable[[Windows], tuple[np.ndarray, np.ndarray]]
+
+
+def window_summary(X: Windows) -> np.ndarray:
+    """``(n, 2F)``: each feature's mean over each window, then the log of its spread."""
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim == 2:
+        X = X[None]
+    return np.concatenate([X.mean(axis=1), np.log(X.std(axis=1) + SUMMARY_EPS)], axis=1)
+
+
+@dataclass(frozen=True)
+class NoveltyModel:
+    """The widening of one fitted estimator's sigma; arrays as described in the module."""
+
+    group_of: np.ndarray  # (F,): each feature's sensor group, 0..G-1
+    loc: np.ndarray  # (2F,): the summaries' training mean
+    scale: np.ndarray  # (2F,): their floored training standard deviation
+    threshold: np.ndarray  # (G,): q_g
+    variance: np.ndarray  # (T, G): v_g per target (normalised units squared)
+    n_windows: int  # fitting windows, clean and faulty together
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.threshold)
+
+    @functools.cached_property
+    def _averaging(self) -> np.ndarray:
+        """``(2F, G)``: the mean over each group's summaries, as a matrix (one product a window)."""
+        both = np.concatenate([self.group_of, self.group_of])
+        onehot = (both[:, None] == np.arange(self.n_groups)[None, :]).astype(np.float64)
+        return onehot / onehot.sum(axis=0)
+
+    def distances(self, X: Windows) -> np.ndarray:
+        """``(n, G)``: each window's novelty ``d_g`` per sensor group."""
+        z = (window_summary(X) - self.loc) / self.scale
+        return np.sqrt((z * z) @ self._averaging)
+
+    def terms(self, X: Windows) -> np.ndarray:
+        """``(n, G)``: each window's ``h_g``, zero where the group reads as in distribution."""
+        return np.log1p(np.maximum(0.0, self.distances(X) - self.threshold))
+
+    def widen(self, sigma: np.ndarray, X: Windows) -> np.ndarray:
+        """The calibrated ``sigma`` ``(n, T)`` of windows ``X`` (``(T,)`` for one window), widened by
+        their novelty."""
+        sigma = np.asarray(sigma, dtype=np.float64)
+        extra = self.terms(X) @ self.variance.T
+        return np.sqrt(sigma**2 + (extra[0] if sigma.ndim == 1 else extra))
+
+    def to_document(self) -> dict[str, Any]:
+        """A JSON-able table (``estimator.json``'s ``novelty``)."""
+        arrays = ("group_of", "loc", "scale", "threshold", "variance")
+        return {**{k: np.asarray(getattr(self, k)).tolist() for k in arrays}, "n_windows": self.n_windows}
+
+    @classmethod
+    def from_document(cls, doc: Mapping[str, Any], n_features: int, n_targets: int) -> NoveltyModel:
+        """The model ``to_document`` wrote, for an estimator of ``n_features`` and ``n_targets``
+        (``ValueError`` for a table that does not hold one)."""
+        try:
+            group_of = np.asarray(doc["group_of"], dtype=np.int64)
+            loc, scale, threshold, variance = (
+                np.asarray(doc[k], dtype=np.float64) for k in ("loc", "scale", "threshold", "variance")
+            )
+            n_windows = int(doc["n_windows"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"estimator.json: novelty is not a novelty model ({exc})") from None
+        groups = len(threshold)
+        fits = (
+            groups >= 1
+            and group_of.shape == (n_features,)
+            and loc.shape == scale.shape == (2 * n_features,)
+            and variance.shape == (n_targets, groups)
+            and set(group_of.tolist()) == set(range(groups))
+        )
+        if not fits:
+            raise ValueError(
+                f"estimator.json: novelty does not fit a model of {n_features} features, {n_targets} targets"
+            )
+        finite = all(np.isfinite(a).all() for a in (loc, scale, threshold, variance))
+        if not finite or (scale <= 0).any() or (variance < 0).any():
+            raise ValueError("estimator.json: novelty holds a non-finite number, a scale <= 0 or a variance < 0")
+        return cls(group_of, loc, scale, threshold, variance, n_windows)
+
+
+def fit_novelty(train: WindowSet, val: WindowSet, predict: PredictWithSigma, *, seed: int = 0) -> NoveltyModel:
+    """The novelty model of an estimator whose calibrated prediction is ``predict``: the summaries'
+    scale from ``train``'s windows, the thresholds and variances from ``val``'s (see the module)."""
+    columns, _ = sensor_groups(train.schema)
+    group_of = np.empty(train.n_features, dtype=np.int64)
+    for g, found in enumerate(columns):
+        group_of[found] = g
+    reference = window_summary(train.evenly_spaced(REFERENCE_WINDOWS).X)
+    floors = np.repeat([MEAN_FLOOR, LOG_STD_FLOOR], train.n_features)
+    groups, targets = len(columns), train.n_targets
+    scaled = NoveltyModel(
+        group_of=group_of,
+        loc=reference.mean(axis=0),
+        scale=np.maximum(reference.std(axis=0), floors),
+        threshold=np.zeros(groups),
+        variance=np.zeros((targets, groups)),
+        n_windows=0,
+    )
+    check = val.evenly_spaced(FIT_WINDOWS)
+    clean = np.asarray(check.X, dtype=np.float32)
+    threshold = np.quantile(scaled.distances(clean), 1.0 - UNTOUCHED / groups, axis=0)
+    faulty = one_fault_each(clean, train, columns, np.random.default_rng([seed, 0x5E]))
+    windows = np.concatenate([clean, faulty])
+    mean, sigma = predict(windows)
+    error = np.asarray(mean, dtype=np.float64) - np.concatenate([check.y, check.y])
+    thresholded = dataclasses.replace(scaled, threshold=threshold)
+    terms = thresholded.terms(windows)
+    sigma = np.asarray(sigma, dtype=np.float64)
+    variance = np.stack([_fit_variance(error[:, k] ** 2, sigma[:, k] ** 2, terms) for k in range(targets)])
+    return dataclasses.replace(thresholded, variance=variance, n_windows=len(windows))
+
+
+def one_fault_each(
+    windows: np.ndarray, train: WindowSet, columns: list[np.ndarray], rng: np.random.Generator
+) -> np.ndarray:
+    """A copy of ``windows`` ``(n, L, F)`` (z-scored as ``train``'s) with one fault each, on one sensor
+    group of ``columns`` drawn at random: dead, noisy or drifted, each a third of the windows."""
+    out = np.array(windows, dtype=np.float32, copy=True)
+    n, length, _ = out.shape
+    dead, offset = fault_values(train)
+    kinds = [int(k) for k in np.asarray(rng.integers(0, 3, size=n))]
+    groups = [int(g) for g in np.asarray(rng.integers(0, len(columns), size=n))]
+    for i, (kind, group) in enumerate(zip(kinds, groups)):
+        g = columns[group]
+        if kind == 0:
+            out[i][:, g] = dead[g]
+        elif kind == 1:
+            out[i][:, g] += rng.normal(0.0, rng.uniform(*NOISE_RANGE), size=(length, len(g))).astype(np.float32)
+        else:
+            gain = (1.0 + rng.normal(0.0, DRIFT, size=len(g))).astype(np.float32)
+            bias = rng.normal(0.0, DRIFT, size=len(g)).astype(np.float32)
+            out[i][:, g] = gain * out[i][:, g] + (gain - 1.0) * offset[g] + bias
+    return out
+
+
+def _fit_variance(squared: np.ndarray, base: np.ndarray, terms: np.ndarray) -> np.ndarray:
+    """``v >= 0`` minimising ``mean(log(var) + squared / var)``, ``var = base + terms v`` (the Gaussian
+    NLL up to constants), by L-BFGS-B within the bounds."""
+    from scipy.optimize import minimize
+
+    def loss(v: np.ndarray) -> tuple[float, np.ndarray]:
+        var = base + terms @ v
+        gradient = terms.T @ (1.0 / var - squared / var**2) / len(var)
+        return float(np.mean(np.log(var) + squared / var)), gradient
+
+    start = np.zeros(terms.shape[1])
+    found = minimize(loss, start, jac=True, method="L-BFGS-B", bounds=[(0.0, None)] * len(start))
+    return np.maximum(np.asarray(found.x, dtype=np.float64), 0.0)

@@ -1,0 +1,136 @@
+"""The input-novelty widening of sigma: off by default, zero on in-distribution windows, wide on a
+dead sensor, fitted on validation windows only, kept by save and load, the same a sample at a time."""
+
+import json
+
+import numpy as np
+import pytest
+
+from walkbench.check import make_data
+from walkbench.estimators import novelty
+from walkbench.estimators.augment import sensor_groups
+from walkbench.estimators.gru import GRU
+from walkbench.estimators.mlp import MLP
+from walkbench.estimators.stream import Estimate, SigmaStreamer
+
+SMALL = {"width": 8, "epochs": 2, "patience": 2, "batches_per_epoch": 4, "val_windows": 64, "device": "cpu"}
+
+
+@pytest.fixture(scope="module")
+def widened():
+    """A small MLP with the widening, and the data it was fitted on: windows of 30 samples (1 s, about
+    a stride), so that every window of a healthy foot holds some stance."""
+    train, val = make_data(30)
+    return MLP(**SMALL, sigma_novelty=True).fit(train, val), train, val
+
+
+def test_the_widening_is_off_by_default_and_leaves_an_in_distribution_sigma_to_the_bit(widened):
+    model, train, val = widened
+    plain = MLP(**SMALL).fit(train, val)
+    assert MLP().sigma_novelty is False and plain.novelty_ is None and model.novelty_ is not None
+    mean, sigma = plain.predict(val.X, return_std=True)
+    wide_mean, wide = model.predict(val.X, return_std=True)
+    assert np.array_equal(mean, wide_mean)  # the widening never moves the estimate
+    # Each group's threshold is exceeded by 1 % / G of the validation windows (here, with few
+    # windows, by one at most); below every group's threshold sigma is unchanged.
+    terms = model.novelty_.terms(val.X)
+    assert ((terms > 0).sum(axis=0) <= max(1, novelty.UNTOUCHED / terms.shape[1] * len(val))).all()
+    quiet = (terms == 0).all(axis=1)
+    assert quiet.mean() > 0.5 and np.array_equal(sigma[quiet], wide[quiet])
+    assert (wide >= sigma).all()
+
+
+def test_a_dead_sensor_group_widens_sigma_and_the_terms_name_that_group(widened):
+    model, train, val = widened
+    columns, _ = sensor_groups(train.schema)
+    left = next(i for i, c in enumerate(columns) if train.schema[c[0]]["name"].startswith("l_foot_force"))
+    X = np.asarray(val.X, dtype=np.float32)
+    dead = X.copy()
+    mean, std = np.asarray(train.feature_mean), np.asarray(train.feature_std)
+    dead[:, :, columns[left]] = ((0.0 - mean) / std)[columns[left]]  # zero newtons, z-scored
+    terms = model.novelty_.terms(dead)
+    assert (terms[:, left] > 0).all() and np.median(terms[:, left]) > 5 * np.median(np.delete(terms, left, axis=1))
+    # The fit found that a dead left foot costs this model accuracy; where a window is new enough, sigma grows.
+    costly = model.novelty_.variance[:, left] > 0
+    assert costly.any()
+    grown = model.predict(dead, return_std=True)[1] > model.predict(X, return_std=True)[1]
+    assert grown[:, costly].mean() > 0.9
+
+
+def test_the_variance_fit_recovers_a_known_error_model():
+    rng = np.random.default_rng(0)
+    n = 20_000
+    terms = np.zeros((n, 3))
+    terms[: n // 2, 0] = rng.uniform(0.5, 2.0, n // 2)  # group 0 adds 2 units of variance per unit term
+    terms[n // 2 :, 1] = rng.uniform(0.5, 2.0, n // 2)  # group 1 reads odd but costs nothing
+    base = np.full(n, 0.25)
+    error = rng.normal(0.0, np.sqrt(base + 2.0 * terms[:, 0]))
+    v = novelty._fit_variance(error**2, base, terms)
+    assert v[0] == pytest.approx(2.0, rel=0.05) and v[1] < 0.02 and v[2] == 0.0
+
+
+def test_each_faulty_window_has_one_sensor_group_changed_never_the_right_foot_whole():
+    train, val = make_data(5)
+    columns, halves = sensor_groups(train.schema)
+    X = np.asarray(val.X, dtype=np.float32)
+    faulty = novelty.one_fault_each(X, train, columns, np.random.default_rng(1))
+    assert faulty.shape == X.shape and not np.shares_memory(faulty, X)
+    right = np.concatenate([columns[h] for h in halves])
+    for before, after in zip(X, faulty):
+        changed = np.flatnonzero((before != after).any(axis=0))
+        touched = [g for g, c in enumerate(columns) if np.isin(changed, c).any()]
+        assert len(touched) <= 1 and not np.isin(right, changed).all()
+        if touched:
+            assert np.isin(changed, columns[touched[0]]).all()
+
+
+def test_the_novelty_model_is_saved_and_loaded_and_a_damaged_one_refused(widened, tmp_path):
+    model, _, val = widened
+    folder = model.save(tmp_path / "model")
+    loaded = MLP.load(folder)
+    assert np.array_equal(loaded.predict(val.X, return_std=True)[1], model.predict(val.X, return_std=True)[1])
+    doc = json.loads((folder / "estimator.json").read_text())
+    doc["novelty"]["variance"][0][0] = -1.0
+    (folder / "estimator.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="novelty holds .* a variance < 0"):
+        MLP.load(folder)
+    doc["novelty"]["variance"] = [[0.0]]
+    (folder / "estimator.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="novelty does not fit a model"):
+        MLP.load(folder)
+
+
+class _Fixed:
+    """An inner streamer whose estimate is always the same: the widening alone changes sigma."""
+
+    mode = "stateful"
+
+    def reset(self):
+        pass
+
+    def update(self, sample):
+        return Estimate(np.zeros(2), None)
+
+
+def test_a_streamer_widens_a_full_window_as_predict_does_and_not_before(widened):
+    model, _, val = widened
+    window = model.input_shape_.window
+    streamer = SigmaStreamer(_Fixed(), model.sigma_, model.novelty_, window)
+    samples = np.asarray(val.features[:40], dtype=np.float32)
+    samples[10:, :3] = 5.0  # a group reads constant and far off from the 11th sample on
+    out = [streamer.update(x).sigma for x in samples]
+    calibrated = model.sigma_.one(np.zeros(2))
+    assert all(np.array_equal(s, calibrated) for s in out[: window - 1])  # no full window yet
+    for i in range(window - 1, len(samples)):
+        expected = model.novelty_.widen(calibrated[None], samples[i - window + 1 : i + 1][None])[0]
+        assert np.allclose(out[i], expected, rtol=1e-12)
+    assert (out[-1] >= calibrated).all()
+    streamer.reset()
+    assert np.array_equal(streamer.update(samples[0]).sigma, calibrated)  # the window starts again
+
+
+def test_a_recurrent_network_streams_with_the_widening_it_predicts_with():
+    train, val = make_data(5)
+    model = GRU(**SMALL, sigma_novelty=True).fit(train, val)
+    streamer = model.stream("stateful")
+    assert isinstance(streamer, SigmaStreamer) and streamer.novelty is model.novelty_
