@@ -117,7 +117,7 @@ def test_bad_closed_loop_tables_name_the_file_and_key(tmp_path, text, needle):
 def test_the_shipped_closed_loop_suite_walks_every_streaming_estimator_on_four_grounds():
     suite = load("closed-loop")
     assert [g.name for g in suite.grounds] == ["slope_12", "slope_15", "slope_20", "soft_12"]
-    assert suite.loop.walks >= 20 and suite.loop.seconds >= 30.0 and suite.loop.seed not in (0, 31, 32, 41)
+    assert suite.loop.walks >= 50 and suite.loop.seconds >= 60.0 and suite.loop.seed not in (0, 31, 32, 41)
     trained = {(c.spec.estimator, c.dataset) for c in suite.cells}
     assert {e for e, d in trained if d == ""} == {e for e, d in trained if d == "adapted_gait"}
     assert suite.datasets["adapted_gait"].controller == "oracle"
