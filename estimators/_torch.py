@@ -373,6 +373,7 @@ class TorchEstimator(PointEstimator):
 
     def fit(self, train: WindowSet, val: WindowSet, *, progress: Progress = False) -> TorchEstimator:
         self.input_shape_ = InputShape(train.window, train.n_features, train.n_targets)
+        self.novelty_ = None  # a refit without sigma_novelty keeps no widening of an earlier fit
         device = resolve_device(self.device)
         precision = resolve_precision(self.precision, device)
         # Initial weights and dropout masks come from torch's global generator: seed a private
@@ -408,8 +409,7 @@ class TorchEstimator(PointEstimator):
         self.fitted_ = True
         self._calibrate(val)
         if self.sigma_novelty:
-            with torch_threads(self.threads):
-                self._fit_novelty(train, val, seed=self.seed)
+            self._fit_novelty(train, val, seed=self.seed)
         return self
 
     def _shape(self) -> InputShape:

@@ -86,6 +86,12 @@ def fault_values(train: WindowSet) -> tuple[np.ndarray, np.ndarray]:
     return ((0.0 - mean) / std).astype(np.float32), (mean / std).astype(np.float32)
 
 
+def drifted(x: np.ndarray, gain: np.ndarray, bias: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """z-scored readings ``x`` of a sensor whose gain on the physical reading is ``gain`` and whose
+    bias is ``bias`` (in training σ), ``offset`` from ``fault_values``."""
+    return gain * x + (gain - 1.0) * offset + bias
+
+
 class Augmenter:
     """Applies an ``Augmentation`` to training batches of one window set (see the module)."""
 
@@ -106,7 +112,7 @@ class Augmenter:
         if o.drift:
             gain = 1.0 + self.rng.normal(0.0, o.drift, size=(n, 1, f)).astype(np.float32)
             bias = self.rng.normal(0.0, o.drift, size=(n, 1, f)).astype(np.float32)
-            x = gain * x + (gain - 1.0) * self.offset + bias
+            x = drifted(x, gain, bias, self.offset)
         if o.noise:
             x += self.rng.normal(0.0, o.noise, size=x.shape).astype(np.float32)
         if o.dropout:

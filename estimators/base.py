@@ -207,7 +207,7 @@ class BaseEstimator:
             from .stream import SigmaStreamer
 
             # predict's calibration (and widening), a sample at a time
-            return SigmaStreamer(streamer, sigma, self.novelty_, self.input_shape_.window)
+            return SigmaStreamer(streamer, sigma, self.novelty_, window=self.input_shape_.window)
         return streamer
 
     def _stream(self, mode: str) -> Streamer:

@@ -20,7 +20,7 @@ is told the estimate is good when it is worthless. This module adds an **input-n
    log-likelihood of the model's errors on the validation windows as they are together with a copy in
    which each window has one fault: one sensor group dead (reading zero in its physical unit), or
    noisy (``NOISE_RANGE`` of its training sigma), or drifted (gain and bias ``DRIFT``). A group whose
-   fault the model shrugs off gets ``v_g = 0``. The faults follow the augmentation's rule: the right
+   fault the model shrugs off gets ``v_g`` at or near 0. The faults follow the augmentation's rule: the right
    foot's forces are never dead whole (one half at a time), so the robustness suite's dead right foot
    stays a test of what was not shown.
 
@@ -43,8 +43,8 @@ from typing import Any
 
 import numpy as np
 
-from .augment import fault_values, sensor_groups
-from .windows import Windows, WindowSet
+from .augment import drifted, fault_values, sensor_groups
+from .windows import Windows, WindowSet, iter_windows
 
 #: Added to a feature's spread over a window before its log: a dead sensor's zero spread stays finite.
 SUMMARY_EPS = 0.05
@@ -67,14 +67,68 @@ PredictWithSigma = Callable[[Windows], tuple[np.ndarray, np.ndarray]]
 
 
 def window_summary(X: Windows) -> np.ndarray:
-    """``(n, 2F)``: each feature's mean over each window, then the log of its spread."""
-    X = np.asarray(X, dtype=np.float64)
-    if X.ndim == 2:
-        X = X[None]
-    return np.concatenate([X.mean(axis=1), np.log(X.std(axis=1) + SUMMARY_EPS)], axis=1)
+    """``(n, 2F)``: each feature's mean over each window, then the log of its spread; in chunks of
+    windows, so that a large set costs no more memory than a chunk."""
+    parts = []
+    for chunk in iter_windows(X):
+        chunk = np.asarray(chunk, dtype=np.float64)
+        parts.append(np.concatenate([chunk.mean(axis=1), np.log(chunk.std(axis=1) + SUMMARY_EPS)], axis=1))
+    return np.concatenate(parts) if parts else np.zeros((0, 2 * np.shape(X)[-1]))
 
 
-@dataclass(frozen=True)
+def summary_of_moments(mean: np.ndarray, mean_square: np.ndarray) -> np.ndarray:
+    """``(2F,)``: ``window_summary`` of one window from its features' mean and mean square (what a
+    streamer keeps as running sums)."""
+    spread = np.sqrt(np.maximum(mean_square - mean * mean, 0.0))
+    return np.concatenate([mean, np.log(spread + SUMMARY_EPS)])
+
+
+#: A streamer's running sums are summed afresh from its samples every this many windows (the
+#: additions and subtractions of a long stream would otherwise drift).
+RESUM_WINDOWS = 64
+
+
+class RunningSummary:
+    """``window_summary`` of a stream's last ``window`` samples, kept as running sums of each feature
+    and its square: a few array operations a sample, however long the window."""
+
+    def __init__(self, window: int, n_features: int):
+        self.window = window
+        self._ring = np.zeros((window, n_features))
+        self._sum = np.zeros(n_features)
+        self._square = np.zeros(n_features)
+        self.count = 0
+
+    def reset(self) -> None:
+        self.count = 0
+        self._sum[:] = 0.0
+        self._square[:] = 0.0
+
+    def push(self, sample: np.ndarray) -> None:
+        x = np.asarray(sample, dtype=np.float64)
+        slot = self.count % self.window
+        if self.count >= self.window:
+            old = self._ring[slot]
+            self._sum -= old
+            self._square -= old * old
+        self._ring[slot] = x
+        self._sum += x
+        self._square += x * x
+        self.count += 1
+        if self.count % (RESUM_WINDOWS * self.window) == 0:
+            self._sum = self._ring.sum(axis=0)
+            self._square = (self._ring * self._ring).sum(axis=0)
+
+    @property
+    def full(self) -> bool:
+        return self.count >= self.window
+
+    def summary(self) -> np.ndarray:
+        """The last ``window`` samples' summary ``(2F,)`` (meaningful once ``full``)."""
+        return summary_of_moments(self._sum / self.window, self._square / self.window)
+
+
+@dataclass(frozen=True, eq=False)
 class NoveltyModel:
     """The widening of one fitted estimator's sigma; arrays as described in the module."""
 
@@ -98,19 +152,36 @@ class NoveltyModel:
 
     def distances(self, X: Windows) -> np.ndarray:
         """``(n, G)``: each window's novelty ``d_g`` per sensor group."""
-        z = (window_summary(X) - self.loc) / self.scale
+        return self._distances(window_summary(X))
+
+    def _distances(self, summary: np.ndarray) -> np.ndarray:
+        z = (summary - self.loc) / self.scale
         return np.sqrt((z * z) @ self._averaging)
 
     def terms(self, X: Windows) -> np.ndarray:
         """``(n, G)``: each window's ``h_g``, zero where the group reads as in distribution."""
-        return np.log1p(np.maximum(0.0, self.distances(X) - self.threshold))
+        return self._terms(window_summary(X))
+
+    def _terms(self, summary: np.ndarray) -> np.ndarray:
+        return np.log1p(np.maximum(0.0, self._distances(summary) - self.threshold))
 
     def widen(self, sigma: np.ndarray, X: Windows) -> np.ndarray:
-        """The calibrated ``sigma`` ``(n, T)`` of windows ``X`` (``(T,)`` for one window), widened by
-        their novelty."""
+        """The calibrated ``sigma`` ``(n, T)`` of the windows ``X``, widened by their novelty."""
         sigma = np.asarray(sigma, dtype=np.float64)
         extra = self.terms(X) @ self.variance.T
-        return np.sqrt(sigma**2 + (extra[0] if sigma.ndim == 1 else extra))
+        if extra.shape != sigma.shape:
+            raise ValueError(f"sigma of shape {sigma.shape} for {len(extra)} window(s) of {self.n_targets} target(s)")
+        return np.sqrt(sigma**2 + extra)
+
+    def widen_one(self, sigma: np.ndarray, summary: np.ndarray) -> np.ndarray:
+        """The calibrated ``sigma`` ``(T,)`` of one window whose ``window_summary`` is ``summary`` ``(2F,)``,
+        widened (a streamer's update: a few small products)."""
+        extra = self.variance @ self._terms(summary)
+        return np.sqrt(np.asarray(sigma, dtype=np.float64) ** 2 + extra)
+
+    @property
+    def n_targets(self) -> int:
+        return len(self.variance)
 
     def to_document(self) -> dict[str, Any]:
         """A JSON-able table (``estimator.json``'s ``novelty``)."""
@@ -122,14 +193,19 @@ class NoveltyModel:
         """The model ``to_document`` wrote, for an estimator of ``n_features`` and ``n_targets``
         (``ValueError`` for a table that does not hold one)."""
         try:
-            group_of = np.asarray(doc["group_of"], dtype=np.int64)
+            raw_groups = np.asarray(doc["group_of"], dtype=np.float64)
             loc, scale, threshold, variance = (
                 np.asarray(doc[k], dtype=np.float64) for k in ("loc", "scale", "threshold", "variance")
             )
-            n_windows = int(doc["n_windows"])
+            n_windows = doc["n_windows"]
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"estimator.json: novelty is not a novelty model ({exc})") from None
-        groups = len(threshold)
+        if not (isinstance(n_windows, int) and not isinstance(n_windows, bool) and n_windows >= 0):
+            raise ValueError(f"estimator.json: novelty's n_windows must be a whole number >= 0, got {n_windows!r}")
+        if raw_groups.ndim != 1 or not np.isfinite(raw_groups).all() or (raw_groups != np.round(raw_groups)).any():
+            raise ValueError("estimator.json: novelty's group_of must be whole numbers, one a feature")
+        group_of = raw_groups.astype(np.int64)
+        groups = len(threshold) if threshold.ndim == 1 else -1
         fits = (
             groups >= 1
             and group_of.shape == (n_features,)
@@ -198,14 +274,22 @@ def one_fault_each(
         else:
             gain = (1.0 + rng.normal(0.0, DRIFT, size=len(g))).astype(np.float32)
             bias = rng.normal(0.0, DRIFT, size=len(g)).astype(np.float32)
-            out[i][:, g] = gain * out[i][:, g] + (gain - 1.0) * offset[g] + bias
+            out[i][:, g] = drifted(out[i][:, g], gain, bias, offset[g])
     return out
 
 
 def _fit_variance(squared: np.ndarray, base: np.ndarray, terms: np.ndarray) -> np.ndarray:
     """``v >= 0`` minimising ``mean(log(var) + squared / var)``, ``var = base + terms v`` (the Gaussian
-    NLL up to constants), by L-BFGS-B within the bounds."""
+    NLL up to constants), by L-BFGS-B within the bounds; fitted in units of the mean base variance,
+    so that the optimiser's tolerances mean the same for every scale of error."""
     from scipy.optimize import minimize
+
+    if not (np.isfinite(squared).all() and np.isfinite(base).all() and np.isfinite(terms).all()):
+        raise ValueError("the novelty fit needs finite errors, sigmas and terms")
+    if (base <= 0).any():
+        raise ValueError("the novelty fit needs a positive calibrated sigma on every window")
+    unit = float(np.mean(base))
+    squared, base = squared / unit, base / unit
 
     def loss(v: np.ndarray) -> tuple[float, np.ndarray]:
         var = base + terms @ v
@@ -214,4 +298,6 @@ def _fit_variance(squared: np.ndarray, base: np.ndarray, terms: np.ndarray) -> n
 
     start = np.zeros(terms.shape[1])
     found = minimize(loss, start, jac=True, method="L-BFGS-B", bounds=[(0.0, None)] * len(start))
-    return np.maximum(np.asarray(found.x, dtype=np.float64), 0.0)
+    v = np.maximum(np.asarray(found.x, dtype=np.float64), 0.0)
+    # An optimiser that stopped early may still have improved on no widening; never keep worse.
+    return unit * v if loss(v)[0] <= loss(start)[0] else start

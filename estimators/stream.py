@@ -36,7 +36,7 @@ from .shape import InputShape
 
 if TYPE_CHECKING:
     from .base import BaseEstimator
-    from .novelty import NoveltyModel
+    from .novelty import NoveltyModel, RunningSummary
     from .uncertainty import SigmaModel
 
 #: Every mode name a streamer may have.
@@ -101,39 +101,12 @@ def check_sample(sample: np.ndarray, n_features: int) -> np.ndarray:
     return x
 
 
-class RecentSamples:
-    """The last ``window`` samples of a stream, always as one contiguous ``(window, n_features)`` slice.
+class WindowStreamer:
+    """The ``exact`` mode: ``predict`` on a ring buffer of the last ``window`` samples.
 
     The buffer holds every sample twice, at ``i`` and ``i + window``, so the last ``window``
-    samples are one slice whatever the ring's position: no copy to read them."""
-
-    def __init__(self, window: int, n_features: int):
-        self.window = window
-        self._buffer = np.zeros((2 * window, n_features), dtype=np.float32)
-        self.count = 0
-
-    def reset(self) -> None:
-        self.count = 0
-
-    def push(self, x: np.ndarray) -> None:
-        slot = self.count % self.window
-        self._buffer[slot] = x
-        self._buffer[slot + self.window] = x
-        self.count += 1
-
-    @property
-    def full(self) -> bool:
-        return self.count >= self.window
-
-    def last(self) -> np.ndarray:
-        """The last ``window`` samples, oldest first (a view: valid until the next ``push``)."""
-        start = self.count % self.window
-        return self._buffer[start : start + self.window]
-
-
-class WindowStreamer:
-    """The ``exact`` mode: ``predict`` on the last ``window`` samples (``RecentSamples``), copied
-    into one aligned window (``ALIGNMENT``) that ``predict`` reads: the same address for every update.
+    samples are always one contiguous slice, copied into one aligned window (``ALIGNMENT``) that
+    ``predict`` reads: the same address for every update.
     """
 
     mode = "exact"
@@ -141,19 +114,26 @@ class WindowStreamer:
     def __init__(self, estimator: BaseEstimator, shape: InputShape):
         self.estimator = estimator
         self.shape = shape
-        self._recent = RecentSamples(shape.window, shape.n_features)
+        self._buffer = np.zeros((2 * shape.window, shape.n_features), dtype=np.float32)
         self._window = aligned_empty((1, shape.window, shape.n_features))
         self._nan = np.full(shape.n_targets, np.nan)
         self._with_std: bool | None = None  # learnt at the first full window
+        self._count = 0
 
     def reset(self) -> None:
-        self._recent.reset()
+        self._count = 0
 
     def update(self, sample: np.ndarray) -> Estimate:
-        self._recent.push(check_sample(sample, self.shape.n_features))
-        if not self._recent.full:
+        x = check_sample(sample, self.shape.n_features)
+        window = self.shape.window
+        slot = self._count % window
+        self._buffer[slot] = x
+        self._buffer[slot + window] = x
+        self._count += 1
+        if self._count < window:
             return Estimate(self._nan.copy(), None if self._with_std is False else self._nan.copy())
-        np.copyto(self._window[0], self._recent.last())
+        start = self._count % window
+        np.copyto(self._window[0], self._buffer[start : start + window])
         return self._predict(self._window)
 
     def _predict(self, X: np.ndarray) -> Estimate:
@@ -167,16 +147,22 @@ class WindowStreamer:
 class SigmaStreamer:
     """A mode's streamer with the estimator's calibrated sigma (``walkbench.estimators.uncertainty``) put on
     its estimates: the streamer's own sigma, where it has one, is the calibration's base, as in
-    ``predict``. With a ``novelty`` model (``walkbench.estimators.novelty``) it keeps the last
-    ``window`` samples and widens the sigma by their novelty once it holds a full window, as
-    ``predict`` widens a window's."""
+    ``predict``. With a ``novelty`` model (``walkbench.estimators.novelty``) it keeps the running
+    summary of the last ``window`` samples and widens the sigma by their novelty once it holds a full
+    window, as ``predict`` widens a window's."""
 
-    def __init__(self, inner: Streamer, sigma: SigmaModel, novelty: NoveltyModel | None = None, window: int = 0):
+    def __init__(self, inner: Streamer, sigma: SigmaModel, novelty: NoveltyModel | None = None, *, window: int = 0):
         self.inner = inner
         self.sigma = sigma
         self.novelty = novelty
         self.mode = inner.mode
-        self._recent = RecentSamples(window, len(novelty.group_of)) if novelty is not None else None
+        self._recent: RunningSummary | None = None
+        if novelty is not None:
+            from .novelty import RunningSummary
+
+            if not (isinstance(window, int) and window >= 1):
+                raise ValueError(f"a sigma widened by novelty needs the window it was fitted on, got window={window!r}")
+            self._recent = RunningSummary(window, len(novelty.group_of))
 
     def __getattr__(self, name: str) -> object:
         # What the wrapper does not define is the wrapped streamer's (its state, for inspection).
@@ -197,7 +183,7 @@ class SigmaStreamer:
             return Estimate(mean, np.where(np.isfinite(mean), self.sigma.one(mean, base), np.nan))
         sigma = self.sigma.one(mean, base)
         if self.novelty is not None and self._recent is not None and self._recent.full:
-            sigma = self.novelty.widen(sigma, self._recent.last())
+            sigma = self.novelty.widen_one(sigma, self._recent.summary())
         return Estimate(mean, sigma)
 
 

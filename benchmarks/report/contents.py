@@ -61,7 +61,7 @@ def document(
                 [
                     *robustness.findings(shifted),
                     *robustness.augmentation_findings(shifted, rows),
-                    *robustness.coverage_findings(shifted),
+                    *robustness.coverage_findings(shifted, rows),
                 ]
                 if shifted is not None
                 else [],

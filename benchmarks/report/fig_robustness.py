@@ -54,7 +54,7 @@ NOMINAL = 0.95
 def coverage_figure(path: Path, m: Matrix) -> Path | None:
     """The coverage of each entry's predictive 95 % interval, in distribution and under each shift, as
     two heat maps annotated with the share; None when no entry has a predictive σ."""
-    entries = [e for e in m.entries if any((e, "", t) in m.calibration for t in TARGETS)]
+    entries = m.with_sigma()
     if not entries:
         return None
     columns = [("", "in distribution"), *((name, description) for name, description, _ in m.shifts)]
@@ -62,7 +62,7 @@ def coverage_figure(path: Path, m: Matrix) -> Path | None:
     fig = Figure(figsize=(2.0 + 1.05 * n_cols * 2, 1.6 + 0.42 * n_rows), layout="constrained")
     axes = fig.subplots(1, len(TARGETS), squeeze=False, sharey=True)[0]
     for ax, target in zip(axes, TARGETS):
-        grid = np.array([[_coverage(m, e, shift, target) for shift, _ in columns] for e in entries])
+        grid = np.array([[m.coverage(e, shift, target) for shift, _ in columns] for e in entries])
         image = ax.imshow(_colour_position(grid), cmap=_COVERAGE_MAP, vmin=0.0, vmax=1.0, aspect="auto")
         for i in range(n_rows):
             for j in range(n_cols):
@@ -97,11 +97,6 @@ def _colour_position(coverage: np.ndarray) -> np.ndarray:
     below = 0.5 * coverage / NOMINAL
     above = 0.5 + OVER_NOMINAL * (coverage - NOMINAL) / (1.0 - NOMINAL)
     return np.where(coverage <= NOMINAL, below, above) / (0.5 + OVER_NOMINAL)
-
-
-def _coverage(m: Matrix, entry: str, shift: str, target: str) -> float:
-    found = m.calibration.get((entry, shift, target))
-    return found[0] if found is not None else float("nan")
 
 
 def _value(m: Matrix, entry: str, shift: str, target: str) -> float:

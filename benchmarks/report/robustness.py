@@ -9,7 +9,8 @@ sides of a sensor shift (the same windows, changed sensors), each side's own for
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,6 +52,15 @@ class Matrix:
     #: (entry, shift, target) -> (coverage of the predictive 95 % interval, NLL), shift "" in distribution;
     #: only the entries with a predictive σ.
     calibration: dict[tuple[str, str, str], tuple[float, float]] = field(default_factory=dict)
+
+    def coverage(self, entry: str, shift: str, target: str) -> float:
+        """The coverage of ``entry``'s 95 % interval under ``shift`` ("" in distribution); NaN: none."""
+        found = self.calibration.get((entry, shift, target))
+        return found[0] if found is not None else NAN
+
+    def with_sigma(self) -> list[str]:
+        """The entries with a predictive σ (a coverage in distribution), in rank order."""
+        return [e for e in self.entries if any((e, "", t) in self.calibration for t in TARGETS)]
 
 
 def _errors(frame: pd.DataFrame, target: str) -> np.ndarray:
@@ -201,7 +211,7 @@ def absolute_table(m: Matrix) -> Table:
 def coverage_table(m: Matrix) -> Table | None:
     """One line per entry with a predictive σ: the share of test windows whose truth lies in its
     95 % interval, in distribution and under each shift, and the NLL beside it; None when no entry has one."""
-    entries = [e for e in m.entries if any((e, "", t) in m.calibration for t in TARGETS)]
+    entries = m.with_sigma()
     if not entries:
         return None
     columns = [("", "in distribution")] + [(name, name) for name, _, _ in m.shifts]
@@ -308,24 +318,27 @@ NOVELTY = "_novelty"
 ENOUGH_COVERAGE = 0.85
 
 
-def coverage_findings(m: Matrix) -> list[str]:
-    """For each entry with a sibling whose sigma was made to widen (``lstm_novelty``, ``lstm_robust``):
+def coverage_findings(m: Matrix, rows: Sequence[CellRow] = ()) -> list[str]:
+    """For each entry with a sibling trained or calibrated otherwise (``lstm_novelty``, ``lstm_robust``):
     the coverage of the 95 % interval in distribution and under each sensor shift, the entry's against
-    the sibling's, per target. Then the entries (those with a sigma that read sensors) whose interval
-    covers at least ``ENOUGH_COVERAGE`` under every sensor shift on every target, or the best one.
-    A sensor shift is named only where the two differ by ``CHANGED`` or more."""
+    the sibling's, per target, and what the sibling changed (from its cell's parameters in ``rows``).
+    Then the entries (those with a sigma that read sensors) whose interval covers at least
+    ``ENOUGH_COVERAGE`` under every sensor shift on every target, or the best one. A sensor shift is
+    named only where the two differ by ``CHANGED`` or more."""
     sensor_shifts = [name for name, _, terrain in m.shifts if not terrain]
+    params = {str(r.entry): r.params for r in rows if r.ok}
     out = []
     for entry in m.entries:
         for sibling in (f"{entry}{NOVELTY}", f"{entry}{ROBUST}"):
             parts = [part for target in TARGETS if (part := _coverage_pair(m, entry, sibling, target, sensor_shifts))]
             if parts:
-                out.append(f"Coverage of the 95 % interval, {entry} → {sibling}: " + "; ".join(parts) + ".")
+                changed = _what_changed(params.get(sibling, "{}"))
+                out.append(f"Coverage of the 95 % interval, {entry} → {sibling}{changed}: " + "; ".join(parts) + ".")
     worst = {}
     for entry in m.entries:
         if entry in m.blind:
             continue
-        values = [m.calibration.get((entry, name, t), (NAN,))[0] for name in sensor_shifts for t in TARGETS]
+        values = [m.coverage(entry, name, t) for name in sensor_shifts for t in TARGETS]
         if sensor_shifts and all(np.isfinite(values)):
             worst[entry] = min(values)
     if worst:
@@ -346,17 +359,29 @@ def coverage_findings(m: Matrix) -> list[str]:
 CHANGED = 0.02
 
 
+def _what_changed(params: str) -> str:
+    """`` (augmented training, σ widened by novelty)`` from a cell's parameters as sorted JSON ('' for none)."""
+    try:
+        values = json.loads(params or "{}")
+    except ValueError:
+        return ""
+    said = []
+    if any(values.get(k) for k in ("aug_dropout", "aug_noise", "aug_drift")):
+        said.append("augmented training")
+    if values.get("sigma_novelty"):
+        said.append("σ widened by novelty")
+    return f" ({', '.join(said)})" if said else ""
+
+
 def _coverage_pair(m: Matrix, entry: str, sibling: str, target: str, shifts: list[str]) -> str:
     """``slope in distribution 0.96 → 0.96, dead_force_sensor 0.56 → 0.98`` ('' where either lacks one)."""
-    if (entry, "", target) not in m.calibration or (sibling, "", target) not in m.calibration:
+    pairs = [(name, m.coverage(entry, name, target), m.coverage(sibling, name, target)) for name in ["", *shifts]]
+    if not (np.isfinite(pairs[0][1]) and np.isfinite(pairs[0][2])):
         return ""
-    pairs = [("in distribution", m.calibration[(entry, "", target)][0], m.calibration[(sibling, "", target)][0])]
-    for name in shifts:
-        if (entry, name, target) in m.calibration and (sibling, name, target) in m.calibration:
-            a, b = m.calibration[(entry, name, target)][0], m.calibration[(sibling, name, target)][0]
-            if abs(b - a) >= CHANGED:
-                pairs.append((name, a, b))
-    return f"{target} " + ", ".join(f"{name} {a:.2f} → {b:.2f}" for name, a, b in pairs)
+    kept = [("in distribution", *pairs[0][1:])] + [
+        (name, a, b) for name, a, b in pairs[1:] if np.isfinite(a) and np.isfinite(b) and abs(b - a) >= CHANGED
+    ]
+    return f"{target} " + ", ".join(f"{name} {a:.2f} → {b:.2f}" for name, a, b in kept)
 
 
 def _ratios(values: list[tuple[str, Ratio]], rmse: bool = False) -> str:

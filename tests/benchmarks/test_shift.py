@@ -320,8 +320,8 @@ def test_the_coverage_map_draws_only_the_entries_with_a_predictive_sigma(tmp_pat
     )
     path = fig_robustness.coverage_figure(tmp_path / "coverage.png", calibrated)
     assert path == tmp_path / "coverage.png" and path.stat().st_size > 1000
-    assert fig_robustness._coverage(calibrated, "lstm", "dead", "slope") == 0.41
-    assert np.isnan(fig_robustness._coverage(calibrated, "lstm", "dead", "compliance"))
+    assert calibrated.coverage("lstm", "dead", "slope") == 0.41 and calibrated.with_sigma() == ["lstm"]
+    assert np.isnan(calibrated.coverage("lstm", "dead", "compliance"))
     # White at the promised 0.95, the deepest red at 0, a coverage of 1 only light blue.
     positions = fig_robustness._colour_position(np.array([0.0, 0.95, 1.0]))
     top = 0.5 + fig_robustness.OVER_NOMINAL  # the map is RdBu up to there
@@ -341,14 +341,21 @@ def test_the_coverage_findings_set_a_widened_sigma_beside_its_plain_one_and_name
     m = robustness.Matrix(
         entries=["lstm", "lstm_novelty", "mean"], shifts=shifts, ratios={}, blind={"mean"}, calibration=c
     )
-    found = robustness.coverage_findings(m)
+    from walkbench.report.aggregate import CellRow
+
+    rows = [CellRow(cell="lstm_novelty", status="ok", estimator="lstm", params='{"sigma_novelty": true}')]
+    found = robustness.coverage_findings(m, rows)
     # The unchanged noise shift and the terrain shift are left out of the pair's sentence.
     assert found[0] == (
-        "Coverage of the 95 % interval, lstm → lstm_novelty: slope in distribution 0.96 → 0.96, dead 0.56 → 0.98; "
+        "Coverage of the 95 % interval, lstm → lstm_novelty (σ widened by novelty): slope in distribution "
+        "0.96 → 0.96, dead 0.56 → 0.98; "
         "compliance in distribution 0.96 → 0.96, dead 0.56 → 0.98."
     )
     assert found[1] == "Covering at least 0.85 under every sensor shift, on both targets: lstm_novelty (lowest 0.95)."
     c[("lstm_novelty", "dead", "slope")] = (0.80, 1.0)
+    assert robustness._what_changed('{"aug_noise": 0.02, "sigma_novelty": true}') == (
+        " (augmented training, σ widened by novelty)"
+    )
     assert robustness.coverage_findings(m)[1] == (
         "No estimator's interval covers 0.85 under every sensor shift; the closest is lstm_novelty (its lowest 0.80)."
     )

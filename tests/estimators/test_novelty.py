@@ -67,6 +67,11 @@ def test_the_variance_fit_recovers_a_known_error_model():
     error = rng.normal(0.0, np.sqrt(base + 2.0 * terms[:, 0]))
     v = novelty._fit_variance(error**2, base, terms)
     assert v[0] == pytest.approx(2.0, rel=0.05) and v[1] < 0.02 and v[2] == 0.0
+    # The same errors in other units: the fit scales with them.
+    tiny = novelty._fit_variance(1e-6 * error**2, 1e-6 * base, terms)
+    assert np.allclose(tiny, 1e-6 * v, rtol=1e-3, atol=1e-9)
+    with pytest.raises(ValueError, match="finite"):
+        novelty._fit_variance(np.full(n, np.nan), base, terms)
 
 
 def test_each_faulty_window_has_one_sensor_group_changed_never_the_right_foot_whole():
@@ -94,10 +99,27 @@ def test_the_novelty_model_is_saved_and_loaded_and_a_damaged_one_refused(widened
     (folder / "estimator.json").write_text(json.dumps(doc))
     with pytest.raises(ValueError, match="novelty holds .* a variance < 0"):
         MLP.load(folder)
-    doc["novelty"]["variance"] = [[0.0]]
-    (folder / "estimator.json").write_text(json.dumps(doc))
-    with pytest.raises(ValueError, match="novelty does not fit a model"):
-        MLP.load(folder)
+    good = model.novelty_.to_document()
+    for key, value, needle in [
+        ("variance", [[0.0]], "novelty does not fit a model"),
+        ("threshold", [good["threshold"]], "novelty does not fit a model"),
+        ("threshold", 1.0, "novelty does not fit a model"),
+        ("group_of", [g + 0.5 for g in good["group_of"]], "group_of must be whole numbers"),
+        ("n_windows", -1, "n_windows must be a whole number"),
+        ("loc", "many", "novelty is not a novelty model"),
+    ]:
+        doc["novelty"] = {**good, key: value}
+        (folder / "estimator.json").write_text(json.dumps(doc))
+        with pytest.raises(ValueError, match=needle):
+            MLP.load(folder)
+
+
+def test_a_refit_without_the_option_keeps_no_widening_of_the_earlier_fit(widened):
+    model, train, val = widened
+    refit = MLP(**SMALL, sigma_novelty=True).fit(train, val)
+    assert refit.novelty_ is not None
+    refit.set_params(sigma_novelty=False).fit(train, val)
+    assert refit.novelty_ is None
 
 
 class _Fixed:
@@ -115,22 +137,46 @@ class _Fixed:
 def test_a_streamer_widens_a_full_window_as_predict_does_and_not_before(widened):
     model, _, val = widened
     window = model.input_shape_.window
-    streamer = SigmaStreamer(_Fixed(), model.sigma_, model.novelty_, window)
+    streamer = SigmaStreamer(_Fixed(), model.sigma_, model.novelty_, window=window)
     samples = np.asarray(val.features[:40], dtype=np.float32)
     samples[10:, :3] = 5.0  # a group reads constant and far off from the 11th sample on
     out = [streamer.update(x).sigma for x in samples]
     calibrated = model.sigma_.one(np.zeros(2))
     assert all(np.array_equal(s, calibrated) for s in out[: window - 1])  # no full window yet
+    # From the window's own summary (the batch path), not the streamer's running sums.
     for i in range(window - 1, len(samples)):
-        expected = model.novelty_.widen(calibrated[None], samples[i - window + 1 : i + 1][None])[0]
-        assert np.allclose(out[i], expected, rtol=1e-12)
-    assert (out[-1] >= calibrated).all()
+        terms = model.novelty_.terms(samples[i - window + 1 : i + 1][None])[0]
+        assert np.allclose(out[i] ** 2, calibrated**2 + model.novelty_.variance @ terms, rtol=1e-9)
+    assert (out[-1] >= calibrated).all() and (out[-1] > calibrated).any()
     streamer.reset()
     assert np.array_equal(streamer.update(samples[0]).sigma, calibrated)  # the window starts again
 
 
-def test_a_recurrent_network_streams_with_the_widening_it_predicts_with():
-    train, val = make_data(5)
+def test_every_streaming_mode_widens_as_predict_does_on_the_same_window():
+    train, val = make_data(30)
     model = GRU(**SMALL, sigma_novelty=True).fit(train, val)
-    streamer = model.stream("stateful")
-    assert isinstance(streamer, SigmaStreamer) and streamer.novelty is model.novelty_
+    samples = np.asarray(val.features[:60], dtype=np.float32)
+    costly = int(model.novelty_.variance.max(axis=0).argmax())  # the group whose fault costs most
+    samples[20:, model.novelty_.group_of == costly] = 5.0  # reads constant and far off
+    windows = np.stack([samples[i - 29 : i + 1] for i in range(29, 60)])
+    mean, sigma = model.predict(windows, return_std=True)
+    # exact: predict on each window (one at a time, as the streamer does: to the bit)
+    exact = model.stream("exact")
+    streamed = [exact.update(x) for x in samples][29:]
+    one_by_one = np.concatenate([model.predict(w[None], return_std=True)[1] for w in windows])
+    assert np.array_equal(np.array([e.sigma for e in streamed]), one_by_one)
+    assert np.allclose(one_by_one, sigma, rtol=1e-5)
+    # stateful: its own estimate, so its own calibrated sigma; the variance the widening adds is predict's
+    stateful = model.stream("stateful")
+    assert isinstance(stateful, SigmaStreamer) and stateful.novelty is model.novelty_
+    estimates = [stateful.update(x) for x in samples][29:]
+    means = np.array([e.mean for e in estimates])
+    added = np.array([e.sigma for e in estimates]) ** 2 - model.sigma_(means) ** 2
+    assert np.allclose(added, sigma**2 - model.sigma_(mean) ** 2, rtol=1e-6, atol=1e-12)
+    assert (added[-1] > 0).any()
+
+
+def test_a_streamer_without_the_window_it_was_fitted_on_is_refused(widened):
+    model, _, _ = widened
+    with pytest.raises(ValueError, match="needs the window it was fitted on"):
+        SigmaStreamer(_Fixed(), model.sigma_, model.novelty_)
