@@ -97,6 +97,7 @@ class EKF(BaseEstimator):
         "n_sub": (in_range(1, 100), "in [1, 100]"),
         "n_models": (in_range(1, 100), "in [1, 100]"),
         "fit_windows": (in_range(1, 1_000_000), "in [1, 1000000]"),
+        "calibration_windows": (in_range(2, 1_000_000), "in [2, 1000000]"),
         **{name: (in_range(lo, hi), f"in [{lo:g}, {hi:g}] ({unit})") for name, (lo, hi, unit) in PARAM_BOUNDS.items()},
     }
 
@@ -110,6 +111,7 @@ class EKF(BaseEstimator):
         q_height: float = 1e-3,
         h_sigma: float = 0.03,
         r_inflation: float = 2.0,
+        calibration_windows: int = CALIBRATION_WINDOWS,
         seed: int = 0,
     ):
         self.n_sub = n_sub  # Hermite points a sample interval
@@ -119,10 +121,16 @@ class EKF(BaseEstimator):
         self.q_height = q_height  # m a sample: drift of the integrated hip height
         self.h_sigma = h_sigma  # m: prior sigma of the hip's height above the ground
         self.r_inflation = r_inflation  # R times this: residuals correlate over time and blocks
+        self.calibration_windows = calibration_windows  # validation windows the sigma is calibrated on
         self.seed = seed
 
     @classmethod
     def test_params(cls) -> dict[str, Any]:
+        # A tenth of a second a window: the tests calibrate on a few hundred, not thousands.
+        return {**cls.quick_params(), "calibration_windows": 200}
+
+    @classmethod
+    def quick_params(cls) -> dict[str, Any]:
         return {"fit_windows": 12, "n_models": 1}
 
     def skip(self, spec: Any) -> tuple[bool, str | None]:
@@ -165,7 +173,7 @@ class EKF(BaseEstimator):
                     self.stiffness_scale_ = float(np.clip(self.stiffness_scale_ * np.exp(bias), 0.2, 5.0))
         self.fitted_ = True
         # The posterior sigma, calibrated on validation walks (without them, the raw posterior's).
-        self.sigma_ = None if val is None else calibrate(val, self._posterior, windows=CALIBRATION_WINDOWS)
+        self.sigma_ = None if val is None else calibrate(val, self._posterior, windows=self.calibration_windows)
         return self
 
     def _one_segment_windows(self, train: WindowSet, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -155,7 +155,7 @@ def test_beats_the_mean_on_both_targets(splits):
     The bounds leave room for small changes, not for a filter that has stopped working.
     """
     windows = splits.test.evenly_spaced(150)
-    error = EKF(fit_windows=40).fit(splits.train, splits.val).predict(windows.X) - windows.y
+    error = EKF(fit_windows=40, calibration_windows=200).fit(splits.train, splits.val).predict(windows.X) - windows.y
     rmse, mean_rmse = np.sqrt((error**2).mean(axis=0)), np.sqrt((windows.y**2).mean(axis=0))
     assert error.std(axis=0)[0] < 0.6 and rmse[0] < 0.6 * mean_rmse[0], (rmse, mean_rmse)
     assert error.std(axis=0)[1] < 0.9 and rmse[1] < 0.9 * mean_rmse[1], (rmse, mean_rmse)
@@ -167,7 +167,7 @@ def test_beats_the_mean_on_both_targets(splits):
 @pytest.fixture(scope="module")
 def streaming(splits):
     """The three-model EKF fitted as the harness fits it (``input_shape_`` recorded), and a test walk."""
-    estimator = fit_estimator(EKF(fit_windows=12), splits.train, splits.val)
+    estimator = fit_estimator(EKF(fit_windows=12, calibration_windows=200), splits.train, splits.val)
     test = splits.test
     return estimator, test.features[test.walk_starts[0] : test.walk_starts[1]]
 
