@@ -180,3 +180,18 @@ def test_a_streamer_without_the_window_it_was_fitted_on_is_refused(widened):
     model, _, _ = widened
     with pytest.raises(ValueError, match="needs the window it was fitted on"):
         SigmaStreamer(_Fixed(), model.sigma_, model.novelty_)
+
+
+def test_a_running_summary_is_the_window_summary_of_the_last_samples_however_long_the_stream():
+    rng = np.random.default_rng(3)
+    window, n = 30, novelty.RESUM_WINDOWS * 30 + 45  # past the running sums' fresh summation
+    samples = (rng.normal(0.0, 1.0, (n, 4)) * [1.0, 1e-3, 10.0, 0.0] + [0.0, 2.0, -5.0, 1.5]).astype(np.float32)
+    running = novelty.RunningSummary(window, 4)
+    for i, x in enumerate(samples):
+        running.push(x)
+        assert running.full == (i >= window - 1)
+        if i in (window - 1, window + 7, n - 50, n - 1):
+            expected = novelty.window_summary(samples[i - window + 1 : i + 1][None])[0]
+            assert np.allclose(running.summary(), expected, rtol=1e-9, atol=1e-9)
+    running.reset()
+    assert not running.full
