@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from walkbench.estimators.augment import fault_values
 from walkbench.estimators.windows import WindowSet
 from walkbench.simulation.dataset import (
     MAX_SEGMENT,
@@ -220,6 +221,6 @@ def apply_sensors(test: WindowSet, shift: Shift) -> WindowSet:
         ]
         if not columns:
             raise ConfigError(f"shift {shift.name}: the model reads no force feature of the {shift.dead} foot")
-        mean, std = np.asarray(test.feature_mean), np.asarray(test.feature_std)
-        features[:, columns] = ((0.0 - mean[columns]) / std[columns]).astype(np.float32)  # zero newtons, z-scored
+        dead, _ = fault_values(test)  # zero newtons, z-scored: what augmentation's dead sensors read
+        features[:, columns] = dead[columns]
     return dataclasses.replace(test, features=features)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from walkbench.estimators.augment import CHECKS as AUGMENTATION_PARAMS
 from walkbench.harness.shift_runner import SHIFTS_TABLE, shifted_predictions
 from walkbench.simulation.vocabulary import TARGETS
 
@@ -366,7 +367,7 @@ def _what_changed(params: str) -> str:
     except ValueError:
         return ""
     said = []
-    if any(values.get(k) for k in ("aug_dropout", "aug_noise", "aug_drift")):
+    if any(values.get(k) for k in AUGMENTATION_PARAMS):
         said.append("augmented training")
     if values.get("sigma_novelty"):
         said.append("σ widened by novelty")
