@@ -6,7 +6,8 @@
   (one walk's loop), ``belief`` (the terrain-aware controller's belief sources and its law).
 - The dataset: ``dataset`` (generate, verify, load), ``walks`` (finished walks kept for a resume),
   ``parallel`` (the one fan-out over processes), ``integrity`` (checksums and schema hash),
-  ``show`` (figures of a dataset).
+  ``show`` (figures of a dataset), ``aggregate`` (one dataset's walks added to another's
+  training split: a DAgger round's data).
 - The files: ``cache``, ``outputs`` (where walkbench may write), ``atomic`` (folders published
   whole), ``replace`` (a file written whole, never through a link), ``jsonio``, ``lock``,
   ``progress``, ``version``, ``errors``; ``arguments``, the public functions' arguments checked.

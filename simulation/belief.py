@@ -12,14 +12,17 @@ steps that led to it.
 - ``blind`` is no source at all: the offsets stay 0.0 and the walk is the blind walker's.
 
 An estimator's source lives with the harness, which wraps a streamer; this package imports none.
+A dataset walked by such a source gets it as a ``Gait``: a picklable description that each worker
+opens once a walk.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -48,6 +51,18 @@ class BeliefSource(Protocol):
 
     def update(self, sample) -> Answer | None:
         """The belief from ``sample`` (a ``walking.Sample``) and the samples before it, or None."""
+
+
+class Gait(Protocol):
+    """A gait this package cannot make itself (an estimator's belief, made by the harness) that a
+    dataset's walks are walked by: it travels to the worker that walks, so it pickles."""
+
+    def identity(self) -> dict[str, Any]:
+        """What walks, as JSON: recorded in the dataset's manifest and part of its cache key."""
+
+    def open(self, sim) -> tuple[Callable[[Any], object] | None, BeliefSource]:
+        """For one walk on ``sim`` (a ``SimConfig``): the ``on_sample`` listener that feeds the
+        source (or None) and the source itself, both fresh."""
 
 
 @dataclass

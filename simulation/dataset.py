@@ -9,6 +9,10 @@ same config and seed give the same content ``hash`` whatever the number of jobs.
 Format 2 (this code) added the stance labels and ``label_seen``; the manifest names them
 (``label_columns``, ``meta``). A format-1 folder (made by earlier code) still verifies and loads,
 its splits without those columns: ``label_sources`` and ``has_observability`` tell the two apart.
+
+The walks are walked blind, by the oracle-adapted gait, or (``controller`` ``estimated``) by a
+``belief.Gait`` the caller hands ``generate``: an estimator's model, whose identity the manifest
+records under ``gait`` and the cache key includes.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import numpy as np
 from . import cache, integrity, jsonio, lock, outputs
 from .arguments import as_path
 from .atomic import atomic_folder
+from .belief import Gait
 from .config import PROFILES, DatasetConfig, SimConfig, from_dict
 from .errors import ConfigError, DatasetError, GenerationInterrupted, WalkbenchError
 from .parallel import connect as connect  # re-exported: the harness checks a dask address with it
@@ -120,10 +125,7 @@ def validate_config(config: DatasetConfig) -> None:
     if not (is_number(lo) and is_number(hi) and 0 < lo <= hi <= MAX_STIFFNESS):
         raise ConfigError(f"stiffness must be LO HI with 0 < LO <= HI <= {MAX_STIFFNESS:.0e} (N/m), got {lo} {hi}")
     if config.controller not in DATASET_CONTROLLERS:
-        raise ConfigError(
-            f"unknown dataset controller {config.controller!r}; known: {', '.join(DATASET_CONTROLLERS)} "
-            "(an estimated gait needs a run: bench walk RUN --controller estimated)"
-        )
+        raise ConfigError(f"unknown dataset controller {config.controller!r}; known: {', '.join(DATASET_CONTROLLERS)}")
     if len(config.split_fractions) != 3 or abs(sum(config.split_fractions) - 1) > 1e-9:
         raise ConfigError(f"split fractions must be three numbers summing to 1, got {config.split_fractions}")
     dt, rate = config.sim.body.dt, config.sim.sensors.rate_hz
@@ -133,11 +135,20 @@ def validate_config(config: DatasetConfig) -> None:
         raise ConfigError(f"the sensor rate must be in (0, 1/dt] Hz, got {rate}")
 
 
-def validate_options(config: DatasetConfig, jobs, backend: str, address: str | None) -> int:
+def validate_options(config: DatasetConfig, jobs, backend: str, address: str | None, gait: Gait | None = None) -> int:
     """Check a generation request whole, before any work; return the jobs to use (at most one a walk)."""
     validate_config(config)
+    check_gait(config, gait)
     validate_parallel(jobs, backend, address)
     return min(int(jobs), config.episodes)
+
+
+def check_gait(config: DatasetConfig, gait: Gait | None) -> None:
+    """``ConfigError`` unless a gait is given exactly when the config's controller is ``estimated``."""
+    if config.controller == "estimated" and gait is None:
+        raise ConfigError("an estimated gait needs the run whose model walks it: --controller estimated --run RUN")
+    if config.controller != "estimated" and gait is not None:
+        raise ConfigError(f"a model walks the estimated gait only; the controller is {config.controller}")
 
 
 def validate_parallel(jobs, backend: str, address: str | None) -> None:
@@ -162,15 +173,22 @@ def split_sizes(config: DatasetConfig) -> dict[str, int]:
     return {"train": n - val - test, "val": val, "test": test}
 
 
-def config_key(config: DatasetConfig) -> str:
-    """Hash of everything that produced the data (config and code version): the cache key."""
-    text = json.dumps({"config": config.to_dict(), "code": code_version()}, sort_keys=True)
+def config_key(config: DatasetConfig, gait: Gait | None = None) -> str:
+    """Hash of everything that produced the data (config, code version and the gait's model, if
+    any): the cache key."""
+    produced = {"config": config.to_dict(), "code": code_version()}
+    if gait is not None:
+        produced["gait"] = gait.identity()
+    text = json.dumps(produced, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def simulate_walk(sim: SimConfig, seconds: float, seed: int, index: int, controller: str = "blind") -> dict:
-    """Simulate walk ``index`` of a dataset, by the gait ``controller`` names (``gait_belief``); a
-    plain function so that any worker can run it.
+def simulate_walk(
+    sim: SimConfig, seconds: float, seed: int, index: int, controller: str = "blind", gait: Gait | None = None
+) -> dict:
+    """Simulate walk ``index`` of a dataset, by ``gait`` where given (opened here, once a walk),
+    else by the gait ``controller`` names (``gait_belief``); a plain function so that any worker
+    can run it.
 
     ``sim`` travels to the worker as the frozen dataclass itself (it pickles), not rebuilt from a
     dict a walk.
@@ -178,7 +196,9 @@ def simulate_walk(sim: SimConfig, seconds: float, seed: int, index: int, control
     from .belief import gait_belief
     from .walking import simulate
 
-    walk = simulate(sim, walk_terrain(sim.terrain, seconds, seed, index), seconds, belief=gait_belief(controller))
+    on_sample, belief = gait.open(sim) if gait is not None else (None, gait_belief(controller))
+    terrain = walk_terrain(sim.terrain, seconds, seed, index)
+    walk = simulate(sim, terrain, seconds, on_sample=on_sample, belief=belief)
     return {
         "episode": index,
         "features": walk.features.astype(np.float32),
@@ -211,10 +231,11 @@ def _simulate_all(
     address: str | None,
     progress: bool,
     on_result=None,
+    gait: Gait | None = None,
 ) -> list[dict]:
-    """Simulate the walks ``indices``; ``on_result(walk)`` is called here, in this process, as each
-    one arrives (so a killed worker loses only the walk it was simulating)."""
-    args = [(config.sim, config.seconds, config.seed, k, config.controller) for k in indices]
+    """Simulate the walks ``indices`` (by ``gait``, if given); ``on_result(walk)`` is called here, in
+    this process, as each one arrives (so a killed worker loses only the walk it was simulating)."""
+    args = [(config.sim, config.seconds, config.seed, k, config.controller, gait) for k in indices]
     results = []
     jobs = min(jobs, max(len(args), 1))  # one walk (a resumed run's last) runs here
     with (
@@ -281,10 +302,10 @@ def content_hash(frames: dict) -> str:
     return digest.hexdigest()
 
 
-def walk_store(config: DatasetConfig) -> WalkStore:
-    """Where the finished walks of ``config`` are kept until its dataset is written."""
+def walk_store(config: DatasetConfig, gait: Gait | None = None) -> WalkStore:
+    """Where the finished walks of ``config`` (by ``gait``) are kept until its dataset is written."""
     schema = feature_schema(config.sim.body.n_sole_vertices, config.sim.sensors.force_block)
-    return WalkStore(cache.walks_cache() / config_key(config), len(schema), len(LABELS))
+    return WalkStore(cache.walks_cache() / config_key(config, gait), len(schema), len(LABELS))
 
 
 def generate(
@@ -296,8 +317,11 @@ def generate(
     address: str | None = None,
     progress: bool = False,
     log=None,
+    gait: Gait | None = None,
 ) -> Path:
     """Make (or reuse) the dataset for ``config`` and return its folder.
+
+    ``gait``: what walks a config whose controller is ``estimated`` (and only such a config).
 
     With ``out`` None the folder is ``<cache>/datasets/<config key>``; an existing complete folder
     there is checked and reused. The folder is written under a temporary name and renamed at the
@@ -311,26 +335,26 @@ def generate(
         raise ConfigError(f"generate takes a DatasetConfig (make_config), got {type(config).__name__} {config!r:.60}")
     if out is not None:
         out = as_path(out, "out")
-    jobs = validate_options(config, jobs, backend, address)
+    jobs = validate_options(config, jobs, backend, address, gait)
     say = log or (lambda message: None)
-    key = config_key(config)
+    key = config_key(config, gait)
     target = Path(out) if out is not None else cache.dataset_cache() / key
-    if _reusable(target, key):  # a complete dataset is reused, also from a folder that cannot be written
+    if reusable(target, key):  # a complete dataset is reused, also from a folder that cannot be written
         return target
     outputs.check_location(target, "--out" if out is not None else "the dataset cache")
     outputs.check_location(cache.walks_cache(), "the walk cache")
-    store = walk_store(config)
+    store = walk_store(config, gait)
     with lock.exclusive(
         store.folder.with_name(f"{key}.lock"),
         on_wait=lambda: say("waiting for another generation of the same config to finish"),
     ):
-        if _reusable(target, key):
+        if reusable(target, key):
             say(f"reusing {target}: another generation of the same config wrote it meanwhile")
             return target
         store.open()  # before any walk: a folder there that is not walkbench's is refused now
         try:
-            results = _all_walks(config, store, target, jobs, backend, address, progress, say)
-            if _publish(config, key, results, target):
+            results = _all_walks(config, store, target, jobs, backend, address, progress, say, gait)
+            if _publish(config, key, results, target, gait):
                 say(f"reusing {target}: another generation of the same config wrote it meanwhile")
         except KeyboardInterrupt:
             raise GenerationInterrupted(store.count(), config.episodes, store.folder) from None
@@ -338,7 +362,9 @@ def generate(
     return target
 
 
-def _all_walks(config: DatasetConfig, store, target: Path, jobs: int, backend: str, address, progress, say) -> list:
+def _all_walks(
+    config: DatasetConfig, store, target: Path, jobs: int, backend: str, address, progress, say, gait: Gait | None
+) -> list:
     """Every walk of ``config``, in walk order: those ``store`` kept from an earlier run, and the
     rest simulated now (each saved to ``store`` as it arrives, so an interruption loses only the
     walks in progress)."""
@@ -351,7 +377,7 @@ def _all_walks(config: DatasetConfig, store, target: Path, jobs: int, backend: s
     if todo:
         say(_plan(config, len(todo), jobs, target))
     try:
-        new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save)
+        new = _simulate_all(config, todo, jobs, backend, address, progress, on_result=store.save, gait=gait)
     except Exception as exc:
         if _worker_died(exc):
             raise DatasetError(
@@ -383,7 +409,7 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
 
 
-def _reusable(target: Path, key: str) -> bool:
+def reusable(target: Path, key: str) -> bool:
     """Whether ``target`` already holds the dataset of ``key`` (checked); an error if it holds anything else."""
     if not (target.is_dir() and any(target.iterdir())):
         return False
@@ -394,14 +420,14 @@ def _reusable(target: Path, key: str) -> bool:
     return True
 
 
-def _publish(config: DatasetConfig, key: str, results: list[dict], target: Path) -> bool:
+def _publish(config: DatasetConfig, key: str, results: list[dict], target: Path, gait: Gait | None) -> bool:
     """Write the dataset beside ``target`` and rename it into place. True if another process got
     there first with the same dataset (which is then reused); ours is discarded."""
     try:
         with atomic_folder(target) as staging:
-            _write(config, key, results, staging)
+            _write(config, key, results, staging, gait=gait)
     except OSError as exc:
-        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not _reusable(target, key):
+        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not reusable(target, key):
             raise
         return True
     return False
@@ -416,7 +442,7 @@ def _worker_died(exc: BaseException) -> bool:
     return isinstance(exc, (TerminatedWorkerError, BrokenProcessPool))
 
 
-def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -> None:
+def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path, gait: Gait | None = None) -> None:
     schema = feature_schema(config.sim.body.n_sole_vertices, config.sim.sensors.force_block)
     sizes = split_sizes(config)
     order = np.random.default_rng([config.seed, 2**31]).permutation(config.episodes).tolist()
@@ -464,6 +490,7 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path) -
         "falls": {"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / config.episodes, 4)},
         "walks": walks,
         "physics": physics(config),
+        **({"gait": gait.identity()} if gait is not None else {}),
     }
     manifest["files"] = {f"{split}.parquet": integrity.file_sha256(folder / f"{split}.parquet") for split in SPLITS}
     manifest["schema_hash"] = integrity.schema_hash(manifest)

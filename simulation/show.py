@@ -2,7 +2,9 @@
 
 Fig. 1.1 is drawn from the stored samples. The walker pictures (Fig. 1.2 and the GIF) need body
 poses, which the dataset does not store: the walk is simulated again from the manifest's config
-and seed, which reproduces it exactly (the same samples, checked against the stored ones).
+and seed, which reproduces it exactly (the same samples, checked against the stored ones). A walk
+walked by a model's gait (``controller`` ``estimated``, or one an aggregate added) cannot be
+replayed without that model: its dataset gets ``features.png`` alone, and ``log`` says why.
 """
 
 from __future__ import annotations
@@ -56,8 +58,19 @@ def _draw_walker(ax, terrain, frame, x_window=2.0, force_scale=0.004):
     ax.set_yticks([])
 
 
-def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> list[Path]:
-    """Write ``features.png``, ``walker.png`` and ``walk.gif`` for the first walk of ``split``."""
+def _not_replayable(manifest: dict, index: int) -> str | None:
+    """Why walk ``index`` of a dataset cannot be simulated again from its manifest, or None."""
+    added = manifest.get("aggregate", {}).get("added", {})
+    if isinstance(added, dict) and index >= int(added.get("episode_offset", index + 1)):
+        return f"walk {index} was added from another dataset ({added.get('key')})"
+    if manifest["config"].get("controller") == "estimated":
+        return "its walks were walked by a model's estimate, which the dataset does not hold"
+    return None
+
+
+def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0, log=None) -> list[Path]:
+    """Write ``features.png``, ``walker.png`` and ``walk.gif`` for the first walk of ``split``
+    (``features.png`` alone for a walk that cannot be replayed; ``log(message)`` says why)."""
     if isinstance(gif_seconds, bool) or not isinstance(gif_seconds, (int, float)) or not 0 < gif_seconds <= MAX_SECONDS:
         raise ConfigError(f"gif-seconds must be in (0, {MAX_SECONDS:.0f}], got {gif_seconds}")
     if split not in SPLITS:
@@ -74,6 +87,11 @@ def show(folder, out=None, *, split: str = "test", gif_seconds: float = 6.0) -> 
     index = int(frame["episode"].iloc[0])
     walk = frame[frame["episode"] == index]
     written = [_features_figure(out, walk, manifest, f"Features and labels of walk {index} ({split})")]
+    why = _not_replayable(manifest, index)
+    if why is not None:
+        if log is not None:
+            log(f"no walker pictures: {why}")
+        return written
     terrain, frames, replay = _replay(manifest, index, gif_seconds)
     stored = walk[walk["t"] <= replay.t[-1] + 1e-9]
     if len(replay.t) >= len(stored) and not np.allclose(

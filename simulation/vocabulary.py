@@ -29,7 +29,7 @@
 - ``PROFILES``: the named dataset sizes (their values live with the dataset config).
 - ``CONTROLLERS``: what drives the walker's terrain belief. ``blind`` (no belief: the thesis's
   walker), ``oracle`` (the simulator's truth) or ``estimated`` (a run's streamer); a dataset is
-  walked by one of ``DATASET_CONTROLLERS`` (an estimated gait needs a run, which a dataset has not).
+  walked by one of ``DATASET_CONTROLLERS``, ``estimated`` only with the run whose model walks it.
 - ``BACKENDS``: the ways walks and suite cells are fanned out over processes.
 - ``cpu_count()``: the cores this process may use (its affinity where the platform has one).
 """
@@ -46,7 +46,7 @@ TARGET_SETS: dict[str, tuple[str, ...]] = {"both": tuple(TARGETS), "slope": ("sl
 FEATURE_GROUPS: tuple[str, ...] = ("all", "state", "forces")
 LABEL_SOURCES: tuple[str, ...] = ("hip", "stance")
 CONTROLLERS: tuple[str, ...] = ("blind", "oracle", "estimated")
-DATASET_CONTROLLERS: tuple[str, ...] = ("blind", "oracle")
+DATASET_CONTROLLERS: tuple[str, ...] = CONTROLLERS
 META_COLUMNS: tuple[str, ...] = ("episode", "t", "hip_x", "segment", "boundary_dist", "fsm_state", "label_seen")
 
 

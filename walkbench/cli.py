@@ -36,8 +36,12 @@ def _add_data(sub) -> None:
         "--stiffness", type=float, nargs=2, metavar=("LO", "HI"), help="stiffness range kp in N/m (default 1000 3000)"
     )
     gen.add_argument(
-        "--controller", default="blind", help="the gait: blind (default) or oracle (adapted to the true terrain)"
+        "--controller",
+        default="blind",
+        help="the gait: blind (default), oracle (adapted to the true terrain), estimated (to --run's estimate)",
     )
+    gen.add_argument("--run", help="with --controller estimated: the run whose model's estimate the gait follows")
+    gen.add_argument("--mode", help="the run's streaming mode (default: stateful where it has one, else exact)")
     gen.add_argument("--jobs", type=int, default=None, help="parallel walks (default: all cores)")
     gen.add_argument("--backend", default="loky", help="loky (default) or dask")
     gen.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
@@ -75,9 +79,18 @@ def _data_generate(args) -> int:
         stiffness=args.stiffness,
         controller=args.controller,
     )
+    gait = None
+    if args.controller == "estimated" and args.run is not None:
+        from walkbench.harness.model_gait import ModelGait
+
+        gait = ModelGait.of_run(args.run, config.sim, args.mode)
+    elif args.run is not None or args.mode is not None:
+        raise ConfigError(f"--run and --mode go with --controller estimated, not {args.controller}")
     jobs = args.jobs if args.jobs is not None else cpu_count()
     start = time.perf_counter()
-    folder = generate(config, args.out, jobs=jobs, backend=args.backend, address=args.address, progress=True, log=say)
+    folder = generate(
+        config, args.out, jobs=jobs, backend=args.backend, address=args.address, progress=True, log=say, gait=gait
+    )
     from walkbench.simulation.dataset import load_manifest
 
     manifest = load_manifest(folder)
@@ -93,9 +106,10 @@ def _data_generate(args) -> int:
 
 
 def _data_show(args) -> int:
+    from walkbench.simulation.progress import say
     from walkbench.simulation.show import show
 
-    for path in show(args.dir, args.out, split=args.split, gif_seconds=args.gif_seconds):
+    for path in show(args.dir, args.out, split=args.split, gif_seconds=args.gif_seconds, log=say):
         print(path)
     return 0
 

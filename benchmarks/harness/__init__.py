@@ -18,7 +18,8 @@ Data flows one way through it:
   many such walks on a ground, one row a walk (falls, speed, the belief's error), and
   ``loop_metrics`` their metrics (the fall rate's Wilson interval, stalls, falls per km);
   ``loop_spec`` a suite file's ``[grounds]``, ``[loop]`` and ``[datasets]`` tables, and
-  ``loop_runner`` the suite's grounds walked by every walker into ``closed_loop.parquet``.
+  ``loop_runner`` the suite's grounds walked by every walker into ``closed_loop.parquet``;
+  ``model_gait``: a dataset walked by a run's model, its estimate the belief (a DAgger round's walks).
 - ``suite`` / ``suite_runner``: a suite file's cells, and a suite folder of cached cells; ``shift``
   / ``shift_runner``: the robustness suite's shifted test walks and sensors, and every finished
   cell's model tested on them; ``stretches``: every finished cell's σ over contiguous stretches of

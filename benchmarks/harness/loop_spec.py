@@ -9,6 +9,11 @@
   (``controller``, ``slope_max``, ``stiffness``, ``segment_length`` m); a cell trains on it with
   ``dataset = "NAME"``, and NAME is that cell's ``training`` in the closed-loop table (the suite's own
   dataset is ``BLIND_GAIT``).
+- ``[datasets.NAME]`` with ``walked_by = "CELL"``: one round of DAgger. The finished cell's model
+  walks walks of the profile's size on its own training data's ground by its own estimate
+  (``model_gait.ModelGait``; on ``seed``, default ``DAGGER_SEED``, new ground), labelled by the
+  truth, and they join that training data's train split (``walkbench.simulation.aggregate``); its
+  cells' ``training`` is ``DAGGER``. Made after the cells of the other datasets finish.
 """
 
 from __future__ import annotations
@@ -31,6 +36,12 @@ from .shift import table_value
 TERRAIN_KEYS = ("slope_max", "stiffness", "segment_length")
 #: The training name of the cells that train on the suite's own dataset (the blind gait's walks).
 BLIND_GAIT = "blind_gait"
+#: The training name of the cells that train on a DAgger round's data (a ``walked_by`` dataset).
+DAGGER = "dagger"
+#: The seed of a DAgger round's walks unless its table sets one: ground no profile's dataset walks.
+DAGGER_SEED = 1
+#: The gaits a ``[datasets.NAME]`` table names as its ``controller`` (a model's: ``walked_by``).
+TABLE_CONTROLLERS = tuple(c for c in DATASET_CONTROLLERS if c != "estimated")
 QUICK_WALKS = 4
 QUICK_SECONDS = 15.0
 MAX_WALKS = 10_000
@@ -46,9 +57,19 @@ class TrainingData:
     slope_max: float | None = None
     stiffness: tuple[float, float] | None = None
     segment_length: float | None = None
+    walked_by: str = ""  # a DAgger round: the cell whose model walks it (see the module's docstring)
+    seed: int = DAGGER_SEED  # a DAgger round's walks' seed
+
+    @property
+    def training(self) -> str:
+        """What the closed-loop table calls the training of the cells that train on it."""
+        return DAGGER if self.walked_by else self.name
 
     def config(self, profile: str):
-        """The dataset config on ``profile``'s size (validated)."""
+        """The dataset config on ``profile``'s size (validated); not for a DAgger round, whose
+        ground is its walker's training data's (``dagger_config``)."""
+        if self.walked_by:
+            raise ConfigError(f"datasets.{self.name} is walked by cell {self.walked_by}: its ground is that cell's")
         return make_config(
             profile,
             slope_max=self.slope_max,
@@ -81,19 +102,46 @@ def parse_grounds(path: Path, table: Any) -> tuple[Ground, ...]:
     return tuple(grounds)
 
 
+def dagger_config(training: TrainingData, base):
+    """The config of a DAgger round's walks: its walker's training data's (``base``, a
+    ``DatasetConfig``), walked by the estimated gait on the round's seed."""
+    return dataclasses.replace(base, controller="estimated", seed=training.seed)
+
+
 def parse_datasets(path: Path, table: Any) -> dict[str, TrainingData]:
     datasets = {}
     for name, values in _tables(path, table, "datasets").items():
         where = f"{path}: datasets.{name}"
-        _known(where, values, ("controller", *TERRAIN_KEYS))
-        if name == BLIND_GAIT:
-            raise ConfigError(f"{where}: {BLIND_GAIT} names the suite's own dataset; call this one otherwise")
-        controller = values.get("controller", "blind")
-        if controller not in DATASET_CONTROLLERS:
-            raise ConfigError(f"{where}.controller = {controller!r}: expected one of {', '.join(DATASET_CONTROLLERS)}")
-        terrain = {k: table_value(where, k, values[k]) for k in TERRAIN_KEYS if k in values}
-        datasets[name] = TrainingData(name, controller, **terrain)
+        _known(where, values, ("controller", *TERRAIN_KEYS, "walked_by", "seed"))
+        if name in (BLIND_GAIT, DAGGER):
+            raise ConfigError(f"{where}: {name} names the training of other cells; call this one otherwise")
+        datasets[name] = _dagger_round(where, name, values) if "walked_by" in values else _training(where, name, values)
     return datasets
+
+
+def _training(where: str, name: str, values: dict) -> TrainingData:
+    if "seed" in values:
+        raise ConfigError(f"{where}.seed: a training dataset walks the profile's seed; seed goes with walked_by")
+    controller = values.get("controller", "blind")
+    if controller not in TABLE_CONTROLLERS:
+        raise ConfigError(
+            f"{where}.controller = {controller!r}: expected one of {', '.join(TABLE_CONTROLLERS)} "
+            "(a model's gait: walked_by = CELL)"
+        )
+    terrain = {k: table_value(where, k, values[k]) for k in TERRAIN_KEYS if k in values}
+    return TrainingData(name, controller, **terrain)
+
+
+def _dagger_round(where: str, name: str, values: dict) -> TrainingData:
+    walker, seed = values["walked_by"], values.get("seed", DAGGER_SEED)
+    if not isinstance(walker, str) or not walker:
+        raise ConfigError(f"{where}.walked_by = {walker!r:.40}: expected the name of one of the suite's cells")
+    shaped = sorted(set(values) & {"controller", *TERRAIN_KEYS})
+    if shaped:
+        raise ConfigError(f"{where}.{shaped[0]}: a dataset walked_by a cell walks that cell's ground by its gait")
+    if not is_whole(seed) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"{where}.seed = {seed!r}: expected a whole number in [0, 2**32)")
+    return TrainingData(name, "estimated", walked_by=walker, seed=int(seed))
 
 
 def parse_loop(path: Path, table: Any) -> LoopPlan:

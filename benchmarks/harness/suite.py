@@ -11,6 +11,8 @@
     slope_max = 8.0             # (walkbench.harness.shift)
     [stretches]                 # every finished cell's σ over contiguous stretches of its test
     length = 2000               # walks (walkbench.harness.stretches)
+    [datasets.adapted]          # cells may train on other datasets (walkbench.harness.loop_spec),
+    controller = "oracle"       # among them a DAgger round's: walked_by = "CELL"
 """
 
 from __future__ import annotations
@@ -183,6 +185,7 @@ def load(name_or_file: str) -> Suite:
     names = [c.name for c in cells]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: two cells share a name")
+    _check_walkers(path, cells, datasets)
     return Suite(
         name=check_name(path, document.get("name", path.stem)),
         description=str(document.get("description", "")),
@@ -205,6 +208,21 @@ def _dataset_key(path: Path, cell: str, name: object, datasets: dict[str, Traini
     raise ConfigError(
         f"{path}: cells.{cell}.dataset = {str(name)[:40]!r}: expected one of the suite's datasets ({known})"
     )
+
+
+def _check_walkers(path: Path, cells: tuple[Cell, ...], datasets: dict[str, TrainingData]) -> None:
+    """Each DAgger round (``walked_by``) names a cell of the suite that trains on a dataset of no round."""
+    by_name = {cell.name: cell for cell in cells}
+    for training in datasets.values():
+        if not training.walked_by:
+            continue
+        walker = by_name.get(training.walked_by)
+        where = f"{path}: datasets.{training.name}.walked_by = {training.walked_by[:60]!r}"
+        if walker is None:
+            near = [n for n in by_name if n.startswith(training.walked_by.split("[")[0])][:4]
+            raise ConfigError(f"{where}: no such cell{' (' + ', '.join(near) + '?)' if near else ''}")
+        if walker.dataset and datasets[walker.dataset].walked_by:
+            raise ConfigError(f"{where}: that cell trains on a DAgger round itself; one round walks by a first model")
 
 
 def _settings(path: Path, document: dict) -> dict:

@@ -14,11 +14,12 @@ import json
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from walkbench.simulation import cache, jsonio, outputs
 from walkbench.simulation.dataset import connect, is_whole, load_manifest, validate_parallel
-from walkbench.simulation.errors import ConfigError
+from walkbench.simulation.errors import ConfigError, WalkbenchError
 from walkbench.simulation.replace import new_file
 from walkbench.simulation.vocabulary import PROFILES, cpu_count
 
@@ -139,22 +140,67 @@ def run_suite(
     datasets = _training_datasets(suite, profile, dataset, jobs, progress)
     threads = threads or max(1, cpu_count() // jobs)
     settings = {"profile": profile, "data": str(dataset), "threads": threads, "device": device}
-    records, todo = _plan_cells(suite, folder, settings, datasets, numerics, force, figures)
+    work = _Cells(folder, settings, numerics, force, figures, (jobs, backend, address, progress), log)
+    first = [cell for cell in suite.cells if cell.dataset in datasets]  # a DAgger round's cells come after
+    records, todo = work.plan(first, datasets)
     log(
         f"suite {suite.name} ({profile}): {len(suite.cells)} cells, {len(records)} cached, "
         f"{len(todo)} to run on {jobs} job(s) x {threads} thread(s)"
+        + (f"; {len(suite.cells) - len(first)} more after a DAgger round" if len(first) < len(suite.cells) else "")
     )
-    todo.sort(key=lambda item: -expected_cost(item[1]))  # longest first; the results keep the suite's order
     commit = git_commit()  # the checkout that ran, read before anything can change it
     start = time.perf_counter()
-    for record in _execute(todo, jobs, backend, address, progress):
-        records[record.name] = record
-        if record.status == "failed":
-            log(f"  cell {record.name} failed: {record.error}")
+    cells_run = work.run(todo, records)
+    if len(first) < len(suite.cells):
+        cells_run += _dagger_phase(suite, work, records, datasets)
     wall = round(time.perf_counter() - start, 2)
-    this_run = {"jobs": jobs, "threads": threads, "wall_seconds": wall, "cells_run": len(todo), "commit": commit}
+    this_run = {"jobs": jobs, "threads": threads, "wall_seconds": wall, "cells_run": cells_run, "commit": commit}
     ordered = [records[c.name] for c in suite.cells]
     stale = _write_results(folder, suite, ordered, settings, dataset_hash, this_run)
+    _after_cells(folder, suite, ordered, profile, dataset, jobs, progress, log)
+    if stale:
+        log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
+    return folder
+
+
+@dataclass(frozen=True)
+class _Cells:
+    """How a suite's cells are planned and run: its folder, the settings every cell takes, the
+    numerics tag, ``--force``, the figures, the fan-out (jobs, backend, address, progress) and the log."""
+
+    folder: Path
+    settings: dict
+    numerics: str | None
+    force: bool
+    figures: Figures | None
+    parallel: tuple
+    log: Callable[..., object]
+
+    def plan(self, cells, datasets: dict[str, tuple[Path, str]]):
+        return _plan_cells(cells, self.folder, self.settings, datasets, self.numerics, self.force, self.figures)
+
+    def run(self, todo: list, records: dict[str, CellRecord]) -> int:
+        return _run_cells(todo, records, self.parallel, self.log)
+
+
+def _dagger_phase(suite, work: _Cells, records: dict[str, CellRecord], datasets: dict) -> int:
+    """Each DAgger round's data, made once its walker has finished, then the round's cells (their
+    records into ``records``); how many cells ran."""
+    jobs, _, _, progress = work.parallel
+    rounds, skipped = _dagger_rounds(suite, work.folder, records, datasets, jobs, progress, work.log)
+    later = [cell for cell in suite.cells if cell.dataset in rounds]
+    done, todo = work.plan(later, {**datasets, **rounds})
+    records.update(done)
+    records.update(skipped)
+    work.log(f"DAgger round: {len(later)} cell(s), {len(done)} cached, {len(todo)} to run; {len(skipped)} skipped")
+    return work.run(todo, records)
+
+
+def _after_cells(
+    folder: Path, suite, ordered: list[CellRecord], profile: str, dataset: Path, jobs: int, progress: bool, log
+) -> None:
+    """What the finished cells are put through once all have run: the shifts, the stretches, the
+    dataset's references and the closed loop."""
     if suite.shifts:
         run_shifts(
             folder, suite.shifts, ordered, profile=profile, dataset=dataset, jobs=jobs, progress=progress, log=log
@@ -163,11 +209,8 @@ def run_suite(
         run_stretches(folder, suite.stretches, ordered, log=log)
     write_references(folder, dataset)
     if suite.grounds:
-        trainings = {cell.name: cell.dataset or BLIND_GAIT for cell in suite.cells}
+        trainings = {c.name: suite.datasets[c.dataset].training if c.dataset else BLIND_GAIT for c in suite.cells}
         run_loops(folder, suite.grounds, suite.loop, ordered, profile=profile, trainings=trainings, jobs=jobs, log=log)
-    if stale:
-        log(f"  {len(stale)} cell folder(s) from other code versions or specs are left out of the results")
-    return folder
 
 
 def _check(
@@ -189,7 +232,8 @@ def _check(
     if data is None or suite.datasets or any(shift.terrain for shift in suite.shifts):
         outputs.check_location(cache.dataset_cache(), "the dataset cache")
     for training in suite.datasets.values():
-        training.config(profile)  # a dataset no walk can be made of is refused now
+        if not training.walked_by:  # a DAgger round walks its walker's training data's ground
+            training.config(profile)  # a dataset no walk can be made of is refused now
     validate_suite(suite, profile, data)
     for shift in suite.shifts:
         if shift.terrain:
@@ -206,19 +250,67 @@ def _training_datasets(suite, profile: str, dataset: Path, jobs: int, progress: 
 
     folders = {"": dataset}
     for name, training in suite.datasets.items():
-        folders[name] = generate(training.config(profile), jobs=jobs, progress=progress)
+        if not training.walked_by:  # a DAgger round's data is made once its walker has finished
+            folders[name] = generate(training.config(profile), jobs=jobs, progress=progress)
     return {name: (Path(f), str(load_manifest(f)["hash"])) for name, f in folders.items()}
 
 
+def _dagger_rounds(
+    suite, folder: Path, records: dict[str, CellRecord], datasets: dict, jobs: int, progress: bool, log
+) -> tuple[dict[str, tuple[Path, str]], dict[str, CellRecord]]:
+    """Each DAgger round's data (by its dataset name: folder and hash), walked by its walker
+    cell's model and joined to that cell's training data; and the records of the cells skipped
+    because their round's walker did not finish."""
+    from walkbench.simulation.aggregate import aggregate
+    from walkbench.simulation.config import DatasetConfig, from_dict
+    from walkbench.simulation.dataset import generate
+
+    from .loop_spec import dagger_config
+    from .model_gait import ModelGait
+
+    cells = {cell.name: cell for cell in suite.cells}
+    rounds, skipped = {}, {}
+    for name, training in suite.datasets.items():
+        if not training.walked_by:
+            continue
+        walker = records.get(training.walked_by)
+        reason = f"its DAgger round's walker, cell {training.walked_by}, did not finish"
+        if walker is not None and walker.status == "ok":
+            base = datasets[cells[training.walked_by].dataset][0]
+            config = dagger_config(training, from_dict(DatasetConfig, load_manifest(base)["config"]))
+            log(f"DAgger round {name}: {config.episodes} walks by the model of cell {walker.name}")
+            try:
+                gait = ModelGait.of_run(folder / "cells" / walker.key / "run", config.sim)
+                joined = aggregate(base, generate(config, jobs=jobs, progress=progress, gait=gait))
+                rounds[name] = (joined, str(load_manifest(joined)["hash"]))
+                continue
+            except WalkbenchError as exc:  # walks no estimator can learn from: its cells are skipped
+                reason = f"its DAgger round's walks could not be made: {exc}"
+                log(f"  DAgger round {name}: {exc}")
+        for cell in (c for c in suite.cells if c.dataset == name):
+            skipped[cell.name] = CellRecord(cell.name, cell.spec.to_dict(), "", "skipped", reason)
+    return rounds, skipped
+
+
+def _run_cells(todo: list, records: dict[str, CellRecord], parallel: tuple, log) -> int:
+    """Run the cells ``todo`` (``_plan_cells``'s), longest first, into ``records``; how many ran."""
+    todo = sorted(todo, key=lambda item: -expected_cost(item[1]))  # the results keep the suite's order
+    for record in _execute(todo, *parallel):
+        records[record.name] = record
+        if record.status == "failed":
+            log(f"  cell {record.name} failed: {record.error}")
+    return len(todo)
+
+
 def _plan_cells(
-    suite, folder: Path, settings: dict, datasets: dict[str, tuple[Path, str]], numerics, force: bool, figures
+    cells, folder: Path, settings: dict, datasets: dict[str, tuple[Path, str]], numerics, force: bool, figures
 ) -> tuple[dict[str, CellRecord], list[tuple[str, RunSpec, str, Figures | None]]]:
-    """The cells already finished (by name) and those to run, each as ``run_cell``'s arguments; a
-    cell folder to be rerun is emptied of what walkbench wrote there (a file of the user's stops it)."""
+    """The ``cells`` already finished (by name) and those to run, each as ``run_cell``'s arguments;
+    a cell folder to be rerun is emptied of what walkbench wrote there (a file of the user's stops it)."""
     version = code_version()
     todo: list[tuple[str, RunSpec, str, Figures | None]] = []
     records: dict[str, CellRecord] = {}
-    for cell in suite.cells:
+    for cell in cells:
         data, dataset_hash = datasets[cell.dataset]
         spec = cell.spec.replace(**{**settings, "data": str(data)})
         try:

@@ -20,6 +20,7 @@ import pandas as pd
 
 from walkbench.harness.loop_metrics import falls_per_km, wilson
 from walkbench.harness.loop_runner import LOOP_TABLE
+from walkbench.harness.loop_spec import DAGGER
 from walkbench.simulation.vocabulary import TARGETS
 
 from . import online
@@ -262,7 +263,22 @@ def findings(loop: Loop, ranked: list[Ranked]) -> list[str]:
                 f"{'at most' if half else 'more than'} half of blind's, {points:.0f} percentage points above the "
                 f"oracle ({'within' if points <= GOAL_POINTS else 'beyond'} {GOAL_POINTS:.0f})."
             )
+    out += _dagger_rounds(ranked)
     out += _offline_predicts(ranked)
+    return out
+
+
+def _dagger_rounds(ranked: list[Ranked]) -> list[str]:
+    """Each estimator trained on a DAgger round beside its other trainings: falls on every ground."""
+    out = []
+    for r in (r for r in ranked if r.walker[2] == DAGGER):
+        others = [o for o in ranked if o.walker[1] == r.walker[1] and o.walker[2] != DAGGER]
+        if others:
+            beside = ", ".join(f"{o.falls} ({o.walker[2]})" for o in sorted(others, key=lambda o: o.falls))
+            out.append(
+                f"One DAgger round: {r.walker[1]} fell {r.falls} times on every ground together after it, "
+                f"against {beside}."
+            )
     return out
 
 

@@ -59,8 +59,8 @@ def test_generate_then_reuse_then_list_and_clear(capsys, monkeypatch, tmp_path):
         (["--address", "tcp://127.0.0.1:1"], "only used with --backend dask"),
         (["--backend", "dask", "--address", ""], "--address is empty"),
         (["--backend", "dask", "--address", "no-port"], "cannot reach the dask scheduler"),
-        (["--controller", "estimated"], "an estimated gait needs a run"),
-        (["--controller", "smart"], "unknown dataset controller 'smart'; known: blind, oracle"),
+        (["--controller", "estimated"], "an estimated gait needs the run whose model walks it"),
+        (["--controller", "smart"], "unknown dataset controller 'smart'; known: blind, oracle, estimated"),
     ],
 )
 def test_bad_generate_input_is_one_line_and_exit_2(capsys, argv, needle):

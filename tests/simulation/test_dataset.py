@@ -197,13 +197,13 @@ def test_a_rename_lost_to_the_same_dataset_reuses_it(monkeypatch, tmp_path):
     config = _small(episodes=3, seconds=1.0)
     target = generate(config, tmp_path / "d")
     before = (target / "manifest.json").read_text()
-    real, calls = dataset._reusable, []
+    real, calls = dataset.reusable, []
 
     def blind_twice(folder, key):  # as if another process wrote the folder after both checks
         calls.append(folder)
         return False if len(calls) <= 2 else real(folder, key)
 
-    monkeypatch.setattr(dataset, "_reusable", blind_twice)
+    monkeypatch.setattr(dataset, "reusable", blind_twice)
     monkeypatch.setattr(lock, "exclusive", lambda *a, **k: contextlib.nullcontext())
     messages = []
     assert generate(config, target, log=messages.append) == target

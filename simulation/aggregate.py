@@ -1,0 +1,106 @@
+"""One dataset's walks added to another's training split: the data of a DAgger round.
+
+``aggregate(base, added)`` writes a dataset folder whose ``train.parquet`` holds the base's
+training walks and every walk of ``added`` (its three splits), and whose ``val.parquet`` and
+``test.parquet`` are the base's own: an estimator trained on it is validated and tested on the
+walks its predecessor was, so their offline numbers compare. The added walks are renumbered
+after the base's (walk ``k`` of ``added`` becomes ``k`` plus one more than the base's largest).
+
+The manifest is the base's, with its splits, walks, falls, content ``hash`` and checksums those of
+the new folder; ``config`` stays the base's (it made the val and test walks and the ground both
+share) and ``aggregate`` records what was joined: each dataset's key, content hash and gait. The
+two must share the simulator config (body, sensors, ground), or their samples would not mean the
+same; a different one is a ``ConfigError`` before anything is written. The folder's key is a hash of
+the two keys, so the same two datasets are aggregated once and reused from the cache after.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import cache, integrity, jsonio, outputs
+from .atomic import atomic_folder
+from .dataset import MANIFEST, SPLITS, content_hash, load_split, reusable, verify
+from .errors import ConfigError
+
+
+def aggregate_key(base: dict, added: dict) -> str:
+    """The key of ``added``'s walks joined to ``base``'s training split (their manifests)."""
+    return hashlib.sha256(f"aggregate:{base['key']}:{added['key']}".encode()).hexdigest()[:16]
+
+
+def aggregate(base: str | os.PathLike, added: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
+    """Write (or reuse) ``added``'s walks joined to ``base``'s training split; return its folder
+    (default ``<cache>/datasets/<aggregate key>``). Both are verified first."""
+    base, added = Path(base), Path(added)
+    base_manifest, added_manifest = verify(base), verify(added)
+    if base_manifest["config"]["sim"] != added_manifest["config"]["sim"]:
+        raise ConfigError(f"{added} is walked on another simulator config than {base}; their samples cannot be joined")
+    key = aggregate_key(base_manifest, added_manifest)
+    target = Path(out) if out is not None else cache.dataset_cache() / key
+    if reusable(target, key):
+        return target
+    outputs.check_location(target, "--out" if out is not None else "the dataset cache")
+    frames = {split: load_split(base, split) for split in SPLITS}
+    offset = 1 + max(int(frame["episode"].max()) for frame in frames.values() if len(frame))
+    joined = _concat([load_split(added, split) for split in SPLITS]).sort_values("episode", kind="stable")
+    joined["episode"] += offset
+    frames["train"] = _concat([frames["train"], joined])  # in walk order: the added walks' numbers come after
+    manifest = _manifest(base_manifest, added_manifest, key, frames, offset)
+    try:
+        with atomic_folder(target) as staging:
+            for split, frame in frames.items():
+                frame.to_parquet(staging / f"{split}.parquet", index=False)
+            manifest["files"] = {f"{s}.parquet": integrity.file_sha256(staging / f"{s}.parquet") for s in SPLITS}
+            manifest["schema_hash"] = integrity.schema_hash(manifest)
+            jsonio.write(staging / MANIFEST, manifest)  # last: a folder without one is never taken for a dataset
+            outputs.write_marker(staging, outputs.DATASET)
+    except OSError as exc:  # another process wrote the same folder first: reuse it
+        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not reusable(target, key):
+            raise
+    return target
+
+
+def _concat(frames: list):
+    import pandas as pd
+
+    return pd.concat(frames, ignore_index=True)
+
+
+def _manifest(base: dict, added: dict, key: str, frames: dict, offset: int) -> dict:
+    """The joined folder's manifest (checksums added by the caller once its files are written)."""
+    rate = float(base["physics"]["rate_hz"]) if "physics" in base else 30.0
+    walks = [dict(w) for w in base.get("walks", [])]
+    walks += [{**w, "episode": int(w["episode"]) + offset, "split": "train"} for w in added.get("walks", [])]
+    splits = {}
+    for split in SPLITS:
+        episodes = np.unique(frames[split]["episode"].to_numpy()).tolist() if len(frames[split]) else []
+        splits[split] = {
+            "episodes": [int(e) for e in episodes],
+            "samples": int(len(frames[split])),
+            "seconds": round(len(frames[split]) / rate, 2),
+        }
+    fallen = [int(w["episode"]) for w in walks if w.get("fell")]
+    manifest = {k: v for k, v in base.items() if k not in ("files", "schema_hash", "gait")}
+    manifest.update(
+        key=key,
+        hash=content_hash(frames),
+        splits=splits,
+        walks=walks,
+        falls={"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / max(1, len(walks)), 4)},
+        aggregate={
+            "base": _provenance(base),
+            "added": {**_provenance(added), "episode_offset": offset, "into": "train"},
+        },
+    )
+    return manifest
+
+
+def _provenance(manifest: dict) -> dict:
+    gait = manifest.get("gait") or {"controller": manifest["config"].get("controller", "blind")}
+    return {"key": manifest["key"], "hash": manifest["hash"], "gait": gait}

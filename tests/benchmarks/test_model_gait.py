@@ -1,0 +1,135 @@
+"""Datasets walked by a model's gait (``--controller estimated --run RUN``) and a DAgger round's
+aggregate: another dataset's walks added to a training split."""
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.helpers import bench as _run
+from tests.helpers import one_line
+from walkbench.cli import main
+from walkbench.harness.model_gait import ModelGait, model_digest
+from walkbench.simulation.aggregate import aggregate
+from walkbench.simulation.config import SimConfig
+from walkbench.simulation.dataset import SPLITS, generate, load_manifest, load_split, make_config, verify
+from walkbench.simulation.errors import ConfigError
+
+COMMON = ("--profile", "quick", "--episodes", "3", "--seconds", "3", "--slope-max", "12", "--jobs", "1")
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
+    out = tmp_path_factory.mktemp("gait") / "run"
+    assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def walked(tmp_path_factory, trained):
+    """The same three walks, blind and by the MLP's estimate."""
+    tmp = tmp_path_factory.mktemp("walked")
+    assert main(["data", "generate", *COMMON, "--out", str(tmp / "blind")]) == 0
+    by_model = ("--controller", "estimated", "--run", str(trained))
+    assert main(["data", "generate", *COMMON, *by_model, "--out", str(tmp / "model")]) == 0
+    return tmp / "blind", tmp / "model"
+
+
+def test_a_dataset_walked_by_a_model_records_the_model_and_differs_from_the_blind_walks(walked, trained):
+    blind, model = walked
+    manifest = load_manifest(model)
+    assert manifest["config"]["controller"] == "estimated"
+    assert manifest["gait"] == {
+        "controller": "estimated",
+        "estimator": "mlp",
+        "mode": "exact",
+        "model": model_digest(trained),
+    }
+    assert "gait" not in load_manifest(blind)
+    a, b = load_split(blind, "train"), load_split(model, "train")
+    assert a["slope"].tolist()[:30] == b["slope"].tolist()[:30]  # the same ground ...
+    assert not np.allclose(a["torso_angle"], b["torso_angle"])  # ... walked by the estimate's gait
+
+
+def test_the_model_is_part_of_the_dataset_s_key(trained, tmp_path):
+    config = make_config("quick", episodes=3, seconds=3.0, slope_max=12.0, controller="estimated")
+    gait = ModelGait.of_run(trained, config.sim)
+    other = tmp_path / "run"
+    shutil.copytree(trained, other)
+    weights = sorted(p for p in (other / "model").rglob("*") if p.is_file() and p.name != "estimator.json")[0]
+    weights.write_bytes(weights.read_bytes()[:-1] + bytes([weights.read_bytes()[-1] ^ 1]))
+    assert model_digest(other) != gait.model
+    from walkbench.simulation.dataset import config_key
+
+    changed = ModelGait(str(other), gait.mode, gait.estimator, model_digest(other))
+    assert config_key(config, gait) != config_key(config, changed) != config_key(config)
+
+
+def test_a_model_changed_after_its_walks_began_stops_them(trained, tmp_path):
+    sim = SimConfig()
+    gait = ModelGait.of_run(trained, sim)
+    stale = ModelGait(gait.run_folder, gait.mode, gait.estimator, "0" * 64)
+    with pytest.raises(ConfigError, match="its model changed since its walks began"):
+        stale.open(sim)
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--run", "RUN"], "--run and --mode go with --controller estimated, not blind"),
+        (["--controller", "oracle", "--mode", "exact"], "--run and --mode go with --controller estimated"),
+        (["--controller", "estimated", "--run", "/nonexistent/run"], "is not a run folder"),
+        (["--controller", "estimated", "--run", "RUN", "--mode", "stateful"], "unknown mode 'stateful'"),
+    ],
+)
+def test_bad_model_gait_input_is_one_line_and_exit_2(capsys, trained, argv, needle):
+    argv = [str(trained) if a == "RUN" else a for a in argv]
+    code, _, err = _run(capsys, "data", "generate", *COMMON, "--out", "/nonexistent/never-written", *argv)
+    assert code == 2 and needle in err and one_line(err), err
+
+
+def test_an_aggregate_adds_every_walk_to_the_base_s_training_split_and_keeps_its_val_and_test(walked, tmp_path):
+    blind, model = walked
+    out = aggregate(blind, model, tmp_path / "agg")
+    manifest = verify(out)
+    base, added = load_manifest(blind), load_manifest(model)
+    offset = 1 + max(max(s["episodes"]) for s in base["splits"].values())
+    train = load_split(out, "train")
+    assert len(train) == len(load_split(blind, "train")) + sum(len(load_split(model, s)) for s in SPLITS)
+    assert sorted(train["episode"].unique()) == sorted(
+        base["splits"]["train"]["episodes"] + [offset + e for e in range(3)]
+    )
+    added_walks = train[train["episode"] >= offset]
+    every_walk = pd.concat([load_split(model, s) for s in SPLITS]).sort_values(["episode", "t"])
+    assert np.array_equal(added_walks["torso_angle"].to_numpy(), every_walk["torso_angle"].to_numpy())
+    for split in ("val", "test"):
+        pd.testing.assert_frame_equal(load_split(out, split), load_split(blind, split))
+    assert manifest["aggregate"]["base"]["hash"] == base["hash"]
+    assert manifest["aggregate"]["added"]["gait"] == added["gait"]
+    assert manifest["config"] == base["config"] and len(manifest["walks"]) == 6
+    assert aggregate(blind, model, out) == out  # reused: the same two datasets
+    with pytest.raises(ConfigError, match="already holds a different dataset"):
+        aggregate(model, blind, out)
+
+
+def test_datasets_on_another_simulator_config_are_not_joined(tiny_dataset, walked):
+    _, model = walked
+    with pytest.raises(ConfigError, match="another simulator config"):
+        aggregate(tiny_dataset, model)  # ±5° ground, the model's walks ±12°
+
+
+def test_show_draws_a_model_walked_dataset_s_features_and_says_why_no_walker(capsys, walked, tmp_path):
+    _, model = walked
+    code, printed, err = _run(capsys, "data", "show", str(model), "--out", str(tmp_path / "fig"), "--gif-seconds", "1")
+    assert code == 0, err
+    assert [p.name for p in sorted((tmp_path / "fig").glob("*.png"))] == ["features.png"]
+    assert "no walker pictures: its walks were walked by a model's estimate" in err
+    assert json.loads((model / "manifest.json").read_text())["config"]["controller"] == "estimated"
+
+
+def test_generate_refuses_a_model_gait_for_a_gait_that_needs_none(trained):
+    config = make_config("quick", episodes=3, seconds=3.0)
+    with pytest.raises(ConfigError, match="a model walks the estimated gait only"):
+        generate(config, gait=ModelGait.of_run(trained, config.sim))
