@@ -6,12 +6,15 @@ training walks and every walk of ``added`` (its three splits), and whose ``val.p
 walks its predecessor was, so their offline numbers compare. The added walks are renumbered
 after the base's (walk ``k`` of ``added`` becomes ``k`` plus one more than the base's largest).
 
-The manifest is the base's, with its splits, walks, falls, content ``hash`` and checksums those of
-the new folder; ``config`` stays the base's (it made the val and test walks and the ground both
-share) and ``aggregate`` records what was joined: each dataset's key, content hash and gait. The
-two must share the simulator config (body, sensors, ground), or their samples would not mean the
-same; a different one is a ``ConfigError`` before anything is written. The folder's key is a hash of
-the two keys, so the same two datasets are aggregated once and reused from the cache after.
+The manifest is the base's, with its splits, walks, falls, content ``hash``, checksums and
+``code_version`` those of the new folder; ``config`` and ``seed`` stay the base's (they made the val
+and test walks and the ground both share) and ``aggregate`` records what was joined: each dataset's
+key, content hash, seed and gait. The two must share the simulator config (body, sensors, ground)
+and the layout (format, features, label columns), or their samples would not mean the same, and
+be walked on different seeds: on the same seed the added walks would walk the ground of the base's
+val and test walks. Either is a ``ConfigError`` before anything is written. The folder's key is a
+hash of both keys and content hashes and the code, so the same two datasets are aggregated once and
+reused from the cache after.
 """
 
 from __future__ import annotations
@@ -24,25 +27,45 @@ from pathlib import Path
 import numpy as np
 
 from . import cache, integrity, jsonio, outputs
+from .arguments import as_path
 from .atomic import atomic_folder
 from .dataset import MANIFEST, SPLITS, content_hash, load_split, reusable, verify
 from .errors import ConfigError
+from .version import code_version
+
+#: The manifest entries two datasets must share for their samples to mean the same.
+LAYOUT = ("format", "features", "labels", "label_columns", "meta")
 
 
 def aggregate_key(base: dict, added: dict) -> str:
     """The key of ``added``'s walks joined to ``base``'s training split (their manifests)."""
-    return hashlib.sha256(f"aggregate:{base['key']}:{added['key']}".encode()).hexdigest()[:16]
+    parts = ("aggregate", base["key"], base["hash"], added["key"], added["hash"], code_version())
+    return hashlib.sha256(":".join(parts).encode()).hexdigest()[:16]
+
+
+def check_joinable(base: Path, added: Path, base_manifest: dict, added_manifest: dict) -> None:
+    """``ConfigError`` unless ``added``'s walks can join ``base``'s (see the module's docstring)."""
+    if base_manifest["config"]["sim"] != added_manifest["config"]["sim"]:
+        raise ConfigError(f"{added} is walked on another simulator config than {base}; their samples cannot be joined")
+    differ = [k for k in LAYOUT if base_manifest.get(k) != added_manifest.get(k)]
+    if differ:
+        raise ConfigError(f"{added} has another {differ[0]} than {base}; their samples cannot be joined")
+    if base_manifest["seed"] == added_manifest["seed"]:
+        raise ConfigError(
+            f"{added} is walked on the seed of {base} ({base_manifest['seed']}): its walks would walk the ground "
+            "of the base's val and test walks; walk it on another seed"
+        )
 
 
 def aggregate(base: str | os.PathLike, added: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
     """Write (or reuse) ``added``'s walks joined to ``base``'s training split; return its folder
     (default ``<cache>/datasets/<aggregate key>``). Both are verified first."""
-    base, added = Path(base), Path(added)
+    base, added = as_path(base, "base"), as_path(added, "added")
+    out = as_path(out, "out") if out is not None else None
     base_manifest, added_manifest = verify(base), verify(added)
-    if base_manifest["config"]["sim"] != added_manifest["config"]["sim"]:
-        raise ConfigError(f"{added} is walked on another simulator config than {base}; their samples cannot be joined")
+    check_joinable(base, added, base_manifest, added_manifest)
     key = aggregate_key(base_manifest, added_manifest)
-    target = Path(out) if out is not None else cache.dataset_cache() / key
+    target = out if out is not None else cache.dataset_cache() / key
     if reusable(target, key):
         return target
     outputs.check_location(target, "--out" if out is not None else "the dataset cache")
@@ -74,7 +97,7 @@ def _concat(frames: list):
 
 def _manifest(base: dict, added: dict, key: str, frames: dict, offset: int) -> dict:
     """The joined folder's manifest (checksums added by the caller once its files are written)."""
-    rate = float(base["physics"]["rate_hz"]) if "physics" in base else 30.0
+    rate = float(base["config"]["sim"]["sensors"]["rate_hz"])
     walks = [dict(w) for w in base.get("walks", [])]
     walks += [{**w, "episode": int(w["episode"]) + offset, "split": "train"} for w in added.get("walks", [])]
     splits = {}
@@ -89,6 +112,7 @@ def _manifest(base: dict, added: dict, key: str, frames: dict, offset: int) -> d
     manifest = {k: v for k, v in base.items() if k not in ("files", "schema_hash", "gait")}
     manifest.update(
         key=key,
+        code_version=code_version(),
         hash=content_hash(frames),
         splits=splits,
         walks=walks,
@@ -103,4 +127,4 @@ def _manifest(base: dict, added: dict, key: str, frames: dict, offset: int) -> d
 
 def _provenance(manifest: dict) -> dict:
     gait = manifest.get("gait") or {"controller": manifest["config"].get("controller", "blind")}
-    return {"key": manifest["key"], "hash": manifest["hash"], "gait": gait}
+    return {"key": manifest["key"], "hash": manifest["hash"], "seed": manifest["seed"], "gait": gait}

@@ -66,14 +66,7 @@ def describe(folder: Path, kind: str) -> str:
         return document if isinstance(document, dict) else {}
 
     if kind == "datasets":
-        config = read("manifest.json").get("config")
-        if not isinstance(config, dict):
-            return "no manifest: partial or not a dataset"
-        from .config import PROFILES
-
-        shape = {"episodes": config.get("episodes"), "seconds": config.get("seconds")}
-        name = next((key for key, values in PROFILES.items() if values == shape), "custom")
-        return f"dataset, profile {name}, {shape['episodes']} walks of {shape['seconds']} s"
+        return _describe_dataset(read("manifest.json"))
     if kind == "walks":
         kept = len(list(folder.glob("walk-*.npz")))
         return f"partial generation: {kept} walk(s) kept (the same command resumes it)"
@@ -84,6 +77,25 @@ def describe(folder: Path, kind: str) -> str:
         suite_profile = read("suite.json").get("profile")
         return f"suite, profile {suite_profile}" if suite_profile else "no suite.json: not finished"
     return ""
+
+
+def _describe_dataset(manifest: dict) -> str:
+    """A dataset's profile and walks, the model that walked them and the walks an aggregate added."""
+    config = manifest.get("config")
+    if not isinstance(config, dict):
+        return "no manifest: partial or not a dataset"
+    from .config import PROFILES
+
+    shape = {"episodes": config.get("episodes"), "seconds": config.get("seconds")}
+    name = next((key for key, values in PROFILES.items() if values == shape), "custom")
+    text = f"dataset, profile {name}, {shape['episodes']} walks of {shape['seconds']} s"
+    gait = manifest.get("gait")
+    if isinstance(gait, dict):
+        text += f", walked by the estimate of its {gait.get('estimator')} run"
+    walks, aggregate = manifest.get("walks"), manifest.get("aggregate")
+    if isinstance(aggregate, dict) and isinstance(walks, list) and isinstance(shape["episodes"], int):
+        text += f", {len(walks) - shape['episodes']} more walks in its train split (an aggregate)"
+    return text
 
 
 def _written_by_walkbench(folder: Path, kind: str) -> bool:

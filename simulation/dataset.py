@@ -33,7 +33,7 @@ from .arguments import as_path
 from .atomic import atomic_folder
 from .belief import Gait
 from .config import PROFILES, DatasetConfig, SimConfig, from_dict
-from .errors import ConfigError, DatasetError, GenerationInterrupted, WalkbenchError
+from .errors import ConfigError, DatasetError, GenerationInterrupted, UnusableData, WalkbenchError
 from .parallel import connect as connect  # re-exported: the harness checks a dask address with it
 from .parallel import fan_out
 from .sensors import LABELS, META, feature_schema
@@ -251,7 +251,7 @@ def _simulate_all(
 
 
 def check_usable(config: DatasetConfig, results: list[dict], frames: dict) -> None:
-    """``ConfigError`` when the walks hold nothing to learn from: every walk fell, or a split is empty.
+    """``UnusableData`` when the walks hold nothing to learn from: every walk fell, or a split is empty.
 
     Written anyway, such a folder would train estimators on a few falling steps (or on nothing) and
     report numbers that mean nothing; the config (terrain too hard, walks too short) is what to change.
@@ -261,7 +261,7 @@ def check_usable(config: DatasetConfig, results: list[dict], frames: dict) -> No
     empty = [split for split in SPLITS if len(frames[split]) == 0]
     if fell == len(results) or samples == 0 or empty:
         terrain = config.sim.terrain
-        raise ConfigError(
+        raise UnusableData(
             f"no usable data: {fell} of {len(results)} walks fell ({samples} samples kept) with "
             f"slope-max {terrain.slope_max} deg, stiffness {terrain.stiffness[0]:g}-"
             f"{terrain.stiffness[1]:g} N/m, {config.seconds:g} s walks"

@@ -11,6 +11,11 @@ class ConfigError(WalkbenchError, ValueError):
     """A configuration value out of its range."""
 
 
+class UnusableData(ConfigError):
+    """Walks that hold nothing to learn from (every walk fell, or a split is empty): the config
+    (ground too hard, walks too short, a gait that cannot walk it) is what to change."""
+
+
 class DatasetError(WalkbenchError):
     """A dataset folder that is missing, incomplete or corrupt."""
 

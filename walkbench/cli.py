@@ -67,7 +67,7 @@ def _add_cache(sub) -> None:
 def _data_generate(args) -> int:
     import time
 
-    from walkbench.simulation.dataset import generate, make_config
+    from walkbench.simulation.dataset import generate, make_config, validate_parallel
     from walkbench.simulation.progress import say
 
     config = make_config(
@@ -79,14 +79,17 @@ def _data_generate(args) -> int:
         stiffness=args.stiffness,
         controller=args.controller,
     )
+    if args.controller != "estimated" and (args.run is not None or args.mode is not None):
+        raise ConfigError(f"--run and --mode go with --controller estimated, not {args.controller}")
+    if args.mode is not None and args.run is None:
+        raise ConfigError("--mode is the streaming mode of --run's model: give --run RUN")
+    jobs = args.jobs if args.jobs is not None else cpu_count()
+    validate_parallel(jobs, args.backend, args.address)  # before a model is loaded
     gait = None
-    if args.controller == "estimated" and args.run is not None:
+    if args.run is not None:
         from walkbench.harness.model_gait import ModelGait
 
         gait = ModelGait.of_run(args.run, config.sim, args.mode)
-    elif args.run is not None or args.mode is not None:
-        raise ConfigError(f"--run and --mode go with --controller estimated, not {args.controller}")
-    jobs = args.jobs if args.jobs is not None else cpu_count()
     start = time.perf_counter()
     folder = generate(
         config, args.out, jobs=jobs, backend=args.backend, address=args.address, progress=True, log=say, gait=gait

@@ -37,7 +37,7 @@ LOOP_TABLE = "closed_loop.parquet"
 #: Where a suite's (and a cell's) walks in the loop are kept.
 LOOPS_DIR = "loops"
 #: The harness files whose code walks the loop (their digest is part of each unit's key).
-LOOP_CODE = ("closed_loop.py", "beliefs.py", "walk.py", "loop_metrics.py", "online_model.py")
+LOOP_CODE = ("closed_loop.py", "beliefs.py", "walk.py", "loop_metrics.py", "online_model.py", "model_gait.py")
 
 
 def loop_code() -> str:

@@ -10,10 +10,12 @@
   ``dataset = "NAME"``, and NAME is that cell's ``training`` in the closed-loop table (the suite's own
   dataset is ``BLIND_GAIT``).
 - ``[datasets.NAME]`` with ``walked_by = "CELL"``: one round of DAgger. The finished cell's model
-  walks walks of the profile's size on its own training data's ground by its own estimate
-  (``model_gait.ModelGait``; on ``seed``, default ``DAGGER_SEED``, new ground), labelled by the
-  truth, and they join that training data's train split (``walkbench.simulation.aggregate``); its
-  cells' ``training`` is ``DAGGER``. Made after the cells of the other datasets finish.
+  walks as many walks as its own training data holds, of the same length on the same ground, by
+  its own estimate (``model_gait.ModelGait``, as late as ``[loop]``'s delay; on ``seed``, default
+  ``DAGGER_SEED``, new ground: not 0, the profiles' seed), labelled by the truth, and they join that
+  training data's train split (``walkbench.simulation.aggregate``); its cells' ``training`` is
+  ``DAGGER``, so no two of them may train the same estimator with the same hyperparameters. Made
+  after the cells of the other datasets finish.
 """
 
 from __future__ import annotations
@@ -139,8 +141,8 @@ def _dagger_round(where: str, name: str, values: dict) -> TrainingData:
     shaped = sorted(set(values) & {"controller", *TERRAIN_KEYS})
     if shaped:
         raise ConfigError(f"{where}.{shaped[0]}: a dataset walked_by a cell walks that cell's ground by its gait")
-    if not is_whole(seed) or not 0 <= seed <= MAX_SEED:
-        raise ConfigError(f"{where}.seed = {seed!r}: expected a whole number in [0, 2**32)")
+    if not is_whole(seed) or not 1 <= seed <= MAX_SEED:
+        raise ConfigError(f"{where}.seed = {seed!r}: expected a whole number in [1, 2**32) (0 is the profiles' ground)")
     return TrainingData(name, "estimated", walked_by=walker, seed=int(seed))
 
 

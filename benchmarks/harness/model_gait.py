@@ -7,11 +7,12 @@ keeps the truth as its labels. It is the sensor stream the loop produces under t
 which a DAgger round aggregates into the estimator's training data.
 
 ``ModelGait.of_run`` checks the run before any walk: a model that loads, a mode it streams in
-(default: ``stateful`` where it has one, one step a sample), features the simulator produces. Its
-``identity`` (the estimator, the mode and ``model_digest``, a sha256 of the model's files and of
-the scaling it reads samples with) is what the dataset's manifest records and its cache key
-includes; each walk checks the digest again when it loads the model, so a run folder changed
-while its walks are made stops them.
+(default: ``stateful`` where it has one, one step a sample), features the simulator produces, a
+``delay`` the loop allows (the belief that many seconds late, as the suite's ``[loop]`` walks it).
+Its ``identity`` (the estimator, the mode, the delay, ``model_digest``, a sha256 of the model's
+files and of the scaling it reads samples with, and the version of the code that walks the loop)
+is what the dataset's manifest records and its cache key includes; each walk checks the digest
+again when it loads the model, so a run folder changed while its walks are made stops them.
 """
 
 from __future__ import annotations
@@ -24,12 +25,14 @@ from pathlib import Path
 from typing import Any
 
 from walkbench.simulation.arguments import as_path
+from walkbench.simulation.belief import BeliefSource
 from walkbench.simulation.config import SimConfig
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.integrity import file_sha256
 
-from .beliefs import EstimatedBelief
+from .beliefs import check_controller, controller_belief
 from .estimator_params import resolve_estimator
+from .loop_runner import loop_code
 from .online_model import check_mode, load_streamer, simulator_features, stream_modes
 from .run_folder import read_document
 from .walk import LABEL_FIELDS, EstimateRecorder
@@ -55,11 +58,16 @@ class ModelGait:
     run_folder: str
     mode: str
     estimator: str
-    model: str
+    model: str  # model_digest
+    code: str  # loop_runner.loop_code(): the simulation and the harness files that walk the loop
+    delay: float = 0.0  # s the belief is late
 
     @classmethod
-    def of_run(cls, run_folder: str | os.PathLike, sim: SimConfig, mode: str | None = None) -> ModelGait:
+    def of_run(
+        cls, run_folder: str | os.PathLike, sim: SimConfig, mode: str | None = None, delay: float = 0.0
+    ) -> ModelGait:
         """The gait of a run's model on walks of ``sim``, checked (``ConfigError`` in one line)."""
+        check_controller("estimated", delay, has_run=True)
         folder = as_path(run_folder, "run")
         document = read_document(folder)
         estimator = resolve_estimator(document["estimator"]["name"])
@@ -67,16 +75,25 @@ class ModelGait:
             mode = "stateful" if "stateful" in stream_modes(estimator) else "exact"
         check_mode(estimator, mode)
         load_streamer(folder, mode, raw_features=simulator_features(sim))  # a model that loads, on these samples
-        return cls(str(folder.resolve()), mode, estimator.name, model_digest(folder))
+        return cls(str(folder.resolve()), mode, estimator.name, model_digest(folder), loop_code(), float(delay))
 
     def identity(self) -> dict[str, Any]:
-        return {"controller": "estimated", "estimator": self.estimator, "mode": self.mode, "model": self.model}
+        return {
+            "controller": "estimated",
+            "estimator": self.estimator,
+            "mode": self.mode,
+            "delay_s": self.delay,
+            "model": self.model,
+            "code": self.code,
+        }
 
-    def open(self, sim: SimConfig) -> tuple[EstimateRecorder, EstimatedBelief]:
+    def open(self, sim: SimConfig) -> tuple[EstimateRecorder, BeliefSource]:
         folder = Path(self.run_folder)
         if model_digest(folder) != self.model:
             raise ConfigError(f"{folder}: its model changed since its walks began; make the dataset again")
         streamer = load_streamer(folder, self.mode, raw_features=simulator_features(sim))
         streamer.reset()
         recorder = EstimateRecorder(streamer, LABEL_FIELDS["hip"], streamer.targets)
-        return recorder, EstimatedBelief(recorder)
+        belief = controller_belief("estimated", estimates=recorder, delay_s=self.delay, rate_hz=sim.sensors.rate_hz)
+        assert belief is not None  # an estimated controller always has a source
+        return recorder, belief

@@ -223,6 +223,16 @@ def _check_walkers(path: Path, cells: tuple[Cell, ...], datasets: dict[str, Trai
             raise ConfigError(f"{where}: no such cell{' (' + ', '.join(near) + '?)' if near else ''}")
         if walker.dataset and datasets[walker.dataset].walked_by:
             raise ConfigError(f"{where}: that cell trains on a DAgger round itself; one round walks by a first model")
+    # The closed-loop table tells a round's cells apart by their estimator and hyperparameters alone.
+    trained: dict[tuple, str] = {}
+    for cell in (c for c in cells if c.dataset and datasets[c.dataset].walked_by):
+        same = (cell.spec.estimator, tuple(sorted((k, repr(v)) for k, v in cell.spec.params.items())))
+        if same in trained:
+            raise ConfigError(
+                f"{path}: cells {trained[same]} and {cell.name} both train {cell.spec.estimator} on a DAgger round; "
+                "the closed loop could not tell them apart"
+            )
+        trained[same] = cell.name
 
 
 def _settings(path: Path, document: dict) -> dict:

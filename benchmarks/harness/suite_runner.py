@@ -19,7 +19,7 @@ from pathlib import Path
 
 from walkbench.simulation import cache, jsonio, outputs
 from walkbench.simulation.dataset import connect, is_whole, load_manifest, validate_parallel
-from walkbench.simulation.errors import ConfigError, WalkbenchError
+from walkbench.simulation.errors import ConfigError, UnusableData
 from walkbench.simulation.replace import new_file
 from walkbench.simulation.vocabulary import PROFILES, cpu_count
 
@@ -186,8 +186,7 @@ class _Cells:
 def _dagger_phase(suite, work: _Cells, records: dict[str, CellRecord], datasets: dict) -> int:
     """Each DAgger round's data, made once its walker has finished, then the round's cells (their
     records into ``records``); how many cells ran."""
-    jobs, _, _, progress = work.parallel
-    rounds, skipped = _dagger_rounds(suite, work.folder, records, datasets, jobs, progress, work.log)
+    rounds, skipped = _dagger_rounds(suite, work, records, datasets)
     later = [cell for cell in suite.cells if cell.dataset in rounds]
     done, todo = work.plan(later, {**datasets, **rounds})
     records.update(done)
@@ -228,9 +227,11 @@ def _check(
     # answer), and before the dataset is made or any cell runs. The marker goes in first so that an
     # interrupted suite's folder (cells only) is still recognised as walkbench's when it resumes.
     outputs.claim(folder, outputs.SUITE, what)  # every file in it walkbench's
-    # Terrain shifts and training datasets make walks of their own.
+    # Terrain shifts and training datasets make walks of their own (a DAgger round's in phase 2).
     if data is None or suite.datasets or any(shift.terrain for shift in suite.shifts):
         outputs.check_location(cache.dataset_cache(), "the dataset cache")
+    if any(training.walked_by for training in suite.datasets.values()):
+        outputs.check_location(cache.walks_cache(), "the walk cache")
     for training in suite.datasets.values():
         if not training.walked_by:  # a DAgger round walks its walker's training data's ground
             training.config(profile)  # a dataset no walk can be made of is refused now
@@ -256,11 +257,12 @@ def _training_datasets(suite, profile: str, dataset: Path, jobs: int, progress: 
 
 
 def _dagger_rounds(
-    suite, folder: Path, records: dict[str, CellRecord], datasets: dict, jobs: int, progress: bool, log
+    suite, work: _Cells, records: dict[str, CellRecord], datasets: dict
 ) -> tuple[dict[str, tuple[Path, str]], dict[str, CellRecord]]:
     """Each DAgger round's data (by its dataset name: folder and hash), walked by its walker
-    cell's model and joined to that cell's training data; and the records of the cells skipped
-    because their round's walker did not finish."""
+    cell's model (its belief as late as the suite's loop walks it) and joined to that cell's
+    training data; and the records of the cells skipped because their round's walker did not
+    finish or walked nothing to learn from."""
     from walkbench.simulation.aggregate import aggregate
     from walkbench.simulation.config import DatasetConfig, from_dict
     from walkbench.simulation.dataset import generate
@@ -268,6 +270,7 @@ def _dagger_rounds(
     from .loop_spec import dagger_config
     from .model_gait import ModelGait
 
+    jobs, _, _, progress = work.parallel
     cells = {cell.name: cell for cell in suite.cells}
     rounds, skipped = {}, {}
     for name, training in suite.datasets.items():
@@ -278,18 +281,26 @@ def _dagger_rounds(
         if walker is not None and walker.status == "ok":
             base = datasets[cells[training.walked_by].dataset][0]
             config = dagger_config(training, from_dict(DatasetConfig, load_manifest(base)["config"]))
-            log(f"DAgger round {name}: {config.episodes} walks by the model of cell {walker.name}")
+            work.log(f"DAgger round {name}: {config.episodes} walks by the model of cell {walker.name}")
+            gait = ModelGait.of_run(work.folder / "cells" / walker.key / "run", config.sim, delay=suite.loop.delay)
             try:
-                gait = ModelGait.of_run(folder / "cells" / walker.key / "run", config.sim)
                 joined = aggregate(base, generate(config, jobs=jobs, progress=progress, gait=gait))
                 rounds[name] = (joined, str(load_manifest(joined)["hash"]))
                 continue
-            except WalkbenchError as exc:  # walks no estimator can learn from: its cells are skipped
-                reason = f"its DAgger round's walks could not be made: {exc}"
-                log(f"  DAgger round {name}: {exc}")
+            except UnusableData as exc:  # every walk fell: the round's cells are skipped, with why
+                reason = f"its DAgger round's walks hold nothing to learn from: {exc}"
+                work.log(f"  DAgger round {name}: {exc}")
         for cell in (c for c in suite.cells if c.dataset == name):
-            skipped[cell.name] = CellRecord(cell.name, cell.spec.to_dict(), "", "skipped", reason)
+            skipped[cell.name] = _skipped(cell, work, name, reason)
     return rounds, skipped
+
+
+def _skipped(cell, work: _Cells, round_name: str, reason: str) -> CellRecord:
+    """The record of a cell whose DAgger round was not made: never run, keyed like a cell on data
+    that does not exist (no folder is written for it)."""
+    spec = cell.spec.replace(**{**work.settings, "data": ""})
+    key = cell_key(spec, f"no DAgger round {round_name}", code_version(), work.numerics)
+    return CellRecord(cell.name, spec.to_dict(), key, "skipped", reason)
 
 
 def _run_cells(todo: list, records: dict[str, CellRecord], parallel: tuple, log) -> int:

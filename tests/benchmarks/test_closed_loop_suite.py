@@ -98,6 +98,7 @@ def test_a_dagger_round_walks_by_its_walker_s_model_and_joins_its_training_data(
     assert joined["aggregate"]["added"]["gait"]["model"] == model_digest(walker_run)
     assert joined["config"]["sim"] == base["config"]["sim"]  # the walker's ground: ±12°
     assert joined["splits"]["test"] == base["splits"]["test"] and joined["splits"]["val"] == base["splits"]["val"]
+    assert joined["aggregate"]["added"]["seed"] == 1 != base["seed"]  # new ground, not the base's val and test
     added = len(load_split(Path(spec["dataset"]), "train")) - len(load_split(walker_data, "train"))
     assert added > 0 and added == sum(w["samples"] for w in joined["walks"][len(base["walks"]) :])
     assert any("1 more after a DAgger round" in line for line in logged)
@@ -116,6 +117,10 @@ def test_a_dagger_round_whose_walker_did_not_finish_skips_its_cells(tmp_path):
     assert cells["after"]["status"] == "skipped"
     assert cells["after"]["reason"] == "its DAgger round's walker, cell declined, did not finish"
     assert any("DAgger round: 0 cell(s), 0 cached, 0 to run; 1 skipped" in line for line in logged)
+    from walkbench.report.report import write_report
+
+    md, _ = write_report(folder)  # a suite with a skipped round still has its report
+    assert "| skipped: its DAgger round's walker, cell declined, did not finish |" in md.read_text()
 
 
 def test_a_rerun_reuses_the_walks_and_walks_again_a_unit_whose_table_is_gone(loop_suite):
@@ -151,6 +156,12 @@ def test_a_rerun_reuses_the_walks_and_walks_again_a_unit_whose_table_is_gone(loo
         ('[datasets.d]\nwalked_by = ""\n', "datasets.d.walked_by = '': expected the name of one of the suite's cells"),
         ('[datasets.d]\nwalked_by = "c"\nslope_max = 9.0\n[cells.c]\n', "datasets.d.slope_max: a dataset walked_by"),
         ('[datasets.d]\nwalked_by = "c"\nseed = -1\n[cells.c]\n', "datasets.d.seed = -1: expected a whole number"),
+        ('[datasets.d]\nwalked_by = "c"\nseed = 0\n[cells.c]\n', "datasets.d.seed = 0: expected a whole number in [1"),
+        (
+            '[datasets.d]\nwalked_by = "c"\n[datasets.e]\nwalked_by = "c"\n[cells.c]\n'
+            '[cells.f]\ndataset = "d"\n[cells.g]\ndataset = "e"\n',
+            "cells f and g both train mean on a DAgger round",
+        ),
         ("[datasets.d]\nseed = 3\n", "datasets.d.seed: a training dataset walks the profile's seed"),
         (
             '[datasets.d]\nwalked_by = "c"\n[datasets.e]\nwalked_by = "f"\n[cells.c]\n[cells.f]\ndataset = "d"\n',

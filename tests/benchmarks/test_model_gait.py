@@ -1,6 +1,7 @@
 """Datasets walked by a model's gait (``--controller estimated --run RUN``) and a DAgger round's
 aggregate: another dataset's walks added to a training split."""
 
+import dataclasses
 import json
 import shutil
 
@@ -11,6 +12,7 @@ import pytest
 from tests.helpers import bench as _run
 from tests.helpers import one_line
 from walkbench.cli import main
+from walkbench.harness.loop_runner import loop_code
 from walkbench.harness.model_gait import ModelGait, model_digest
 from walkbench.simulation.aggregate import aggregate
 from walkbench.simulation.config import SimConfig
@@ -29,23 +31,26 @@ def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
 
 @pytest.fixture(scope="module")
 def walked(tmp_path_factory, trained):
-    """The same three walks, blind and by the MLP's estimate."""
+    """The same three walks, blind and by the MLP's estimate; and three others by the estimate."""
     tmp = tmp_path_factory.mktemp("walked")
     assert main(["data", "generate", *COMMON, "--out", str(tmp / "blind")]) == 0
     by_model = ("--controller", "estimated", "--run", str(trained))
     assert main(["data", "generate", *COMMON, *by_model, "--out", str(tmp / "model")]) == 0
-    return tmp / "blind", tmp / "model"
+    assert main(["data", "generate", *COMMON, *by_model, "--seed", "1", "--out", str(tmp / "new_ground")]) == 0
+    return tmp / "blind", tmp / "model", tmp / "new_ground"
 
 
 def test_a_dataset_walked_by_a_model_records_the_model_and_differs_from_the_blind_walks(walked, trained):
-    blind, model = walked
+    blind, model, _ = walked
     manifest = load_manifest(model)
     assert manifest["config"]["controller"] == "estimated"
     assert manifest["gait"] == {
         "controller": "estimated",
         "estimator": "mlp",
         "mode": "exact",
+        "delay_s": 0.0,
         "model": model_digest(trained),
+        "code": loop_code(),
     }
     assert "gait" not in load_manifest(blind)
     a, b = load_split(blind, "train"), load_split(model, "train")
@@ -63,14 +68,16 @@ def test_the_model_is_part_of_the_dataset_s_key(trained, tmp_path):
     assert model_digest(other) != gait.model
     from walkbench.simulation.dataset import config_key
 
-    changed = ModelGait(str(other), gait.mode, gait.estimator, model_digest(other))
-    assert config_key(config, gait) != config_key(config, changed) != config_key(config)
+    changed = dataclasses.replace(gait, run_folder=str(other), model=model_digest(other))
+    late = dataclasses.replace(gait, delay=0.3)
+    keys = [config_key(config, g) for g in (gait, changed, late, None)]
+    assert len(set(keys)) == 4
 
 
 def test_a_model_changed_after_its_walks_began_stops_them(trained, tmp_path):
     sim = SimConfig()
     gait = ModelGait.of_run(trained, sim)
-    stale = ModelGait(gait.run_folder, gait.mode, gait.estimator, "0" * 64)
+    stale = dataclasses.replace(gait, model="0" * 64)
     with pytest.raises(ConfigError, match="its model changed since its walks began"):
         stale.open(sim)
 
@@ -80,6 +87,8 @@ def test_a_model_changed_after_its_walks_began_stops_them(trained, tmp_path):
     [
         (["--run", "RUN"], "--run and --mode go with --controller estimated, not blind"),
         (["--controller", "oracle", "--mode", "exact"], "--run and --mode go with --controller estimated"),
+        (["--controller", "estimated", "--mode", "exact"], "--mode is the streaming mode of --run's model"),
+        (["--controller", "estimated", "--run", "RUN", "--jobs", "0"], "jobs must be a positive whole number"),
         (["--controller", "estimated", "--run", "/nonexistent/run"], "is not a run folder"),
         (["--controller", "estimated", "--run", "RUN", "--mode", "stateful"], "unknown mode 'stateful'"),
     ],
@@ -91,7 +100,7 @@ def test_bad_model_gait_input_is_one_line_and_exit_2(capsys, trained, argv, need
 
 
 def test_an_aggregate_adds_every_walk_to_the_base_s_training_split_and_keeps_its_val_and_test(walked, tmp_path):
-    blind, model = walked
+    blind, _, model = walked
     out = aggregate(blind, model, tmp_path / "agg")
     manifest = verify(out)
     base, added = load_manifest(blind), load_manifest(model)
@@ -109,19 +118,32 @@ def test_an_aggregate_adds_every_walk_to_the_base_s_training_split_and_keeps_its
     assert manifest["aggregate"]["base"]["hash"] == base["hash"]
     assert manifest["aggregate"]["added"]["gait"] == added["gait"]
     assert manifest["config"] == base["config"] and len(manifest["walks"]) == 6
+    from walkbench.simulation.cache import describe
+
+    assert (
+        describe(out, "datasets")
+        == "dataset, profile custom, 3 walks of 3.0 s, 3 more walks in its train split (an aggregate)"
+    )
+    assert describe(model, "datasets").endswith(", walked by the estimate of its mlp run")
     assert aggregate(blind, model, out) == out  # reused: the same two datasets
     with pytest.raises(ConfigError, match="already holds a different dataset"):
         aggregate(model, blind, out)
 
 
-def test_datasets_on_another_simulator_config_are_not_joined(tiny_dataset, walked):
-    _, model = walked
+def test_datasets_that_cannot_be_joined_are_refused_before_anything_is_written(tiny_dataset, walked, tmp_path):
+    blind, same_ground, _ = walked
+    out = tmp_path / "never"
     with pytest.raises(ConfigError, match="another simulator config"):
-        aggregate(tiny_dataset, model)  # ±5° ground, the model's walks ±12°
+        aggregate(tiny_dataset, same_ground, out)  # ±5° ground, the model's walks ±12°
+    with pytest.raises(ConfigError, match="walked on the seed of .* the ground of the base's val and test walks"):
+        aggregate(blind, same_ground, out)
+    with pytest.raises(ConfigError, match="out must be a path"):
+        aggregate(blind, same_ground, 3)
+    assert not out.exists()
 
 
 def test_show_draws_a_model_walked_dataset_s_features_and_says_why_no_walker(capsys, walked, tmp_path):
-    _, model = walked
+    _, model, _ = walked
     code, printed, err = _run(capsys, "data", "show", str(model), "--out", str(tmp_path / "fig"), "--gif-seconds", "1")
     assert code == 0, err
     assert [p.name for p in sorted((tmp_path / "fig").glob("*.png"))] == ["features.png"]
