@@ -89,6 +89,17 @@ def tiny_run_flags():
     ]
 
 
+@pytest.fixture(scope="session")
+def tiny_mlp_run(tmp_path_factory, tiny_dataset, tiny_run_flags):
+    """An MLP run (its calibrated predictive sigma, both targets) on ``tiny_dataset``, made once;
+    tests that change a run work on a copy."""
+    from walkbench.cli import main
+
+    out = tmp_path_factory.mktemp("mlp") / "run"
+    assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
+    return out
+
+
 #: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model.
 NETWORK_SMALL = ("--width", "8", "--epochs", "1", "--param", "batches_per_epoch=4", "--param", "val_windows=64")
 SMALL = {"ekf": ("--param", "n_models=1"), "rocket": ("--param", "num_kernels=168", "--param", "max_train=500")}

@@ -23,10 +23,8 @@ COMMON = ("--profile", "quick", "--episodes", "3", "--seconds", "3", "--slope-ma
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
-    out = tmp_path_factory.mktemp("gait") / "run"
-    assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
-    return out
+def trained(tiny_mlp_run):
+    return tiny_mlp_run
 
 
 @pytest.fixture(scope="module")

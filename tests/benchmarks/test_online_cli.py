@@ -22,11 +22,8 @@ def _one_line_exit_2(code, err, needle):
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory, tiny_dataset, tiny_run_flags):
-    """An MLP run (its calibrated predictive sigma, both targets) on the tiny dataset."""
-    out = tmp_path_factory.mktemp("online") / "run"
-    assert main(["run", "--estimator", "mlp", *tiny_run_flags, "--data", str(tiny_dataset), "--out", str(out)]) == 0
-    return out
+def trained(tiny_mlp_run):
+    return tiny_mlp_run
 
 
 @pytest.fixture(scope="module")
