@@ -47,6 +47,13 @@ def _add_data(sub) -> None:
     gen.add_argument("--address", help="dask scheduler address (default: a LocalCluster)")
     gen.add_argument("--out", help="folder to write (default: the cache, keyed by the config)")
     gen.set_defaults(func=_data_generate)
+    join = data_sub.add_parser(
+        "aggregate", help="a dataset whose train split adds every walk of another (a DAgger round's data)"
+    )
+    join.add_argument("base", help="the dataset whose splits are kept (its val and test unchanged)")
+    join.add_argument("added", help="the dataset whose walks join the base's train split (walked on another seed)")
+    join.add_argument("--out", help="folder to write (default: the cache, keyed by the two datasets)")
+    join.set_defaults(func=_data_aggregate)
     show = data_sub.add_parser("show", help="draw features, labels and the walker (PNGs and a GIF)")
     show.add_argument("dir", help="a dataset folder")
     show.add_argument("--out", help="where to write the figures (default: DIR/figures)")
@@ -105,6 +112,17 @@ def _data_generate(args) -> int:
         f"  {splits}; falls {manifest['falls']['count']}; hash {manifest['hash'][:16]}; "
         f"{time.perf_counter() - start:.1f} s"
     )
+    return 0
+
+
+def _data_aggregate(args) -> int:
+    from walkbench.simulation.aggregate import aggregate
+    from walkbench.simulation.dataset import load_manifest
+
+    folder = aggregate(args.base, args.added, args.out)
+    splits = load_manifest(folder)["splits"]
+    print(f"dataset {folder}")
+    print("  " + ", ".join(f"{s} {v['samples']} samples / {len(v['episodes'])} walks" for s, v in splits.items()))
     return 0
 
 

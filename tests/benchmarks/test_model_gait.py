@@ -128,6 +128,28 @@ def test_an_aggregate_adds_every_walk_to_the_base_s_training_split_and_keeps_its
         aggregate(model, blind, out)
 
 
+def test_bench_data_aggregate_writes_the_joined_dataset_and_refuses_bad_input_in_one_line(capsys, walked, tmp_path):
+    blind, same_ground, model = walked
+    code, printed, err = _run(capsys, "data", "aggregate", str(blind), str(model), "--out", str(tmp_path / "joined"))
+    assert code == 0, err
+    assert printed.splitlines()[0] == f"dataset {tmp_path / 'joined'}"
+    train = len(load_manifest(blind)["splits"]["train"]["episodes"]) + 3
+    assert f"train {len(load_split(tmp_path / 'joined', 'train'))} samples / {train} walks" in printed
+    for argv, needle in [
+        ((str(blind), str(same_ground)), "walked on the seed of"),
+        ((str(blind), str(tmp_path / "nothing")), "is not a dataset folder"),
+    ]:
+        code, _, err = _run(capsys, "data", "aggregate", *argv, "--out", str(tmp_path / "never"))
+        assert code == 2 and needle in err and one_line(err), err
+    assert not (tmp_path / "never").exists()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("the user's")
+    code, _, err = _run(capsys, "data", "aggregate", str(blind), str(model), "--out", str(mine))
+    assert code == 2 and one_line(err) and [p.name for p in mine.iterdir()] == ["notes.txt"], err
+    assert (mine / "notes.txt").read_text() == "the user's"
+
+
 def test_datasets_that_cannot_be_joined_are_refused_before_anything_is_written(tiny_dataset, walked, tmp_path):
     blind, same_ground, _ = walked
     out = tmp_path / "never"
