@@ -21,6 +21,15 @@ def pytest_unconfigure(config):
         shutil.rmtree(_CACHE.pop(), ignore_errors=True)
 
 
+@pytest.fixture(autouse=True)
+def _short_connect_timeout(monkeypatch):
+    """A dask scheduler that does not answer is given up after 1 s, not the 5 s a real network gets:
+    the tests' dead addresses are on this machine, where a refusal is immediate."""
+    from walkbench.simulation import parallel
+
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", 1)
+
+
 @pytest.fixture(scope="session")
 def tiny_dataset():
     """A small dataset in the test cache, made once: 3 walks of 4 s."""

@@ -5,8 +5,9 @@
 - ``[loop]``: how each ground is walked, ``walks``, ``seconds``, ``seed``, ``delay``
   (``closed_loop.LoopPlan``); the ``quick`` profile walks at most ``QUICK_WALKS`` walks of at most
   ``QUICK_SECONDS`` s, as its datasets are smaller.
-- ``[datasets.NAME]``: a training dataset of the profile's size walked by another gait or ground
-  (``controller``, ``slope_max``, ``stiffness``, ``segment_length`` m); a cell trains on it with
+- ``[datasets.NAME]``: a training dataset of the profile's size (or ``episodes`` walks of
+  ``seconds`` s) walked by another gait or ground (``controller``, ``slope_max``, ``stiffness``,
+  ``segment_length`` m); a cell trains on it with
   ``dataset = "NAME"``, and NAME is that cell's ``training`` in the closed-loop table (the suite's own
   dataset is ``BLIND_GAIT``).
 - ``[datasets.NAME]`` with ``walked_by = "CELL"``: one round of DAgger. The finished cell's model
@@ -36,6 +37,8 @@ from .shift import table_value
 
 #: The keys of a ``[datasets.NAME]`` table that shape its ground.
 TERRAIN_KEYS = ("slope_max", "stiffness", "segment_length")
+#: The keys of a ``[datasets.NAME]`` table that size it (the profile's size where not given).
+SIZE_KEYS = ("episodes", "seconds")
 #: The training name of the cells that train on the suite's own dataset (the blind gait's walks).
 BLIND_GAIT = "blind_gait"
 #: The training name of the cells that train on a DAgger round's data (a ``walked_by`` dataset).
@@ -61,6 +64,8 @@ class TrainingData:
     segment_length: float | None = None
     walked_by: str = ""  # a DAgger round: the cell whose model walks it (see the module's docstring)
     seed: int = DAGGER_SEED  # a DAgger round's walks' seed
+    episodes: int | None = None  # walks (None: the profile's)
+    seconds: float | None = None  # s a walk (None: the profile's)
 
     @property
     def training(self) -> str:
@@ -74,6 +79,8 @@ class TrainingData:
             raise ConfigError(f"datasets.{self.name} is walked by cell {self.walked_by}: its ground is that cell's")
         return make_config(
             profile,
+            episodes=self.episodes,
+            seconds=self.seconds,
             slope_max=self.slope_max,
             stiffness=self.stiffness,
             controller=self.controller,
@@ -114,7 +121,7 @@ def parse_datasets(path: Path, table: Any) -> dict[str, TrainingData]:
     datasets = {}
     for name, values in _tables(path, table, "datasets").items():
         where = f"{path}: datasets.{name}"
-        _known(where, values, ("controller", *TERRAIN_KEYS, "walked_by", "seed"))
+        _known(where, values, ("controller", *TERRAIN_KEYS, *SIZE_KEYS, "walked_by", "seed"))
         if name in (BLIND_GAIT, DAGGER):
             raise ConfigError(f"{where}: {name} names the training of other cells; call this one otherwise")
         datasets[name] = _dagger_round(where, name, values) if "walked_by" in values else _training(where, name, values)
@@ -131,16 +138,23 @@ def _training(where: str, name: str, values: dict) -> TrainingData:
             "(a model's gait: walked_by = CELL)"
         )
     terrain = {k: table_value(where, k, values[k]) for k in TERRAIN_KEYS if k in values}
-    return TrainingData(name, controller, **terrain)
+    episodes, seconds = values.get("episodes"), values.get("seconds")
+    if episodes is not None and not is_whole(episodes):
+        raise ConfigError(f"{where}.episodes = {episodes!r:.40}: expected a whole number of walks")
+    if seconds is not None and not is_number(seconds):
+        raise ConfigError(f"{where}.seconds = {seconds!r:.40}: expected seconds a walk")
+    return TrainingData(name, controller, **terrain, episodes=episodes, seconds=seconds)
 
 
 def _dagger_round(where: str, name: str, values: dict) -> TrainingData:
     walker, seed = values["walked_by"], values.get("seed", DAGGER_SEED)
     if not isinstance(walker, str) or not walker:
         raise ConfigError(f"{where}.walked_by = {walker!r:.40}: expected the name of one of the suite's cells")
-    shaped = sorted(set(values) & {"controller", *TERRAIN_KEYS})
+    shaped = sorted(set(values) & {"controller", *TERRAIN_KEYS, *SIZE_KEYS})
     if shaped:
-        raise ConfigError(f"{where}.{shaped[0]}: a dataset walked_by a cell walks that cell's ground by its gait")
+        raise ConfigError(
+            f"{where}.{shaped[0]}: a dataset walked_by a cell walks that cell's ground by its gait, as many walks"
+        )
     if not is_whole(seed) or not 1 <= seed <= MAX_SEED:
         raise ConfigError(f"{where}.seed = {seed!r}: expected a whole number in [1, 2**32) (0 is the profiles' ground)")
     return TrainingData(name, "estimated", walked_by=walker, seed=int(seed))

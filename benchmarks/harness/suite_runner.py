@@ -232,9 +232,13 @@ def _check(
         outputs.check_location(cache.dataset_cache(), "the dataset cache")
     if any(training.walked_by for training in suite.datasets.values()):
         outputs.check_location(cache.walks_cache(), "the walk cache")
-    for training in suite.datasets.values():
-        if not training.walked_by:  # a DAgger round walks its walker's training data's ground
+    for name, training in suite.datasets.items():
+        if training.walked_by:
+            continue  # a DAgger round walks its walker's training data's ground
+        try:
             training.config(profile)  # a dataset no walk can be made of is refused now
+        except ConfigError as exc:
+            raise ConfigError(f"{suite.path}: datasets.{name}: {exc}") from None
     validate_suite(suite, profile, data)
     for shift in suite.shifts:
         if shift.terrain:

@@ -26,6 +26,8 @@ dataset = "adapted"
 [datasets.adapted]
 controller = "oracle"
 slope_max = 12.0
+episodes = 5
+seconds = 8.0
 [cells.mlp_dagger]
 estimator = "mlp"
 dataset = "round"
@@ -80,6 +82,7 @@ def test_a_cell_on_a_suite_dataset_trains_on_the_adapted_gait_s_walks(loop_suite
     spec = json.loads((folder / "cells" / keys["mlp_adapted"] / "run" / "metrics.json").read_text())["spec"]
     manifest = json.loads((Path(spec["dataset"]) / "manifest.json").read_text())
     assert manifest["config"]["controller"] == "oracle" and manifest["config"]["sim"]["terrain"]["slope_max"] == 12.0
+    assert (manifest["config"]["episodes"], manifest["config"]["seconds"]) == (5, 8.0)  # the table's size
 
 
 def test_a_dagger_round_walks_by_its_walker_s_model_and_joins_its_training_data(loop_suite):
@@ -163,6 +166,9 @@ def test_a_rerun_reuses_the_walks_and_walks_again_a_unit_whose_table_is_gone(loo
             "cells f and g both train mean on a DAgger round",
         ),
         ("[datasets.d]\nseed = 3\n", "datasets.d.seed: a training dataset walks the profile's seed"),
+        ('[datasets.d]\nepisodes = "many"\n', "datasets.d.episodes = 'many': expected a whole number of walks"),
+        ("[datasets.d]\nseconds = true\n", "datasets.d.seconds = True: expected seconds a walk"),
+        ('[datasets.d]\nwalked_by = "c"\nepisodes = 9\n[cells.c]\n', "datasets.d.episodes: a dataset walked_by"),
         (
             '[datasets.d]\nwalked_by = "c"\n[datasets.e]\nwalked_by = "f"\n[cells.c]\n[cells.f]\ndataset = "d"\n',
             "datasets.e.walked_by = 'f': that cell trains on a DAgger round itself",
@@ -176,6 +182,14 @@ def test_bad_closed_loop_tables_name_the_file_and_key(tmp_path, text, needle):
     with pytest.raises(ConfigError) as info:
         load(str(path))
     assert needle in str(info.value) and str(path) in str(info.value)
+
+
+def test_a_training_dataset_no_walk_can_be_made_of_is_refused_before_any_work(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('estimator = "mean"\n[cells.c]\ndataset = "d"\n[datasets.d]\nepisodes = 2\n')
+    with pytest.raises(ConfigError, match=r"s.toml: datasets.d: episodes must be at least 3"):
+        suite_runner.run_suite(str(path), profile="quick", out=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_shipped_closed_loop_suite_walks_every_streaming_estimator_on_four_grounds():

@@ -17,7 +17,7 @@ def ekf_data(tmp_path_factory):
     """12 walks of 20 s (9 train, 2 val, 1 test): small, but several segments of each kind."""
     from walkbench.simulation.dataset import generate, make_config
 
-    return generate(make_config("quick", episodes=12, seconds=20, seed=3), tmp_path_factory.mktemp("ekf"), jobs=1)
+    return generate(make_config("quick", episodes=12, seconds=20, seed=3), tmp_path_factory.mktemp("ekf"), jobs=2)
 
 
 @pytest.fixture(scope="module")
