@@ -1,5 +1,5 @@
 """Shared test set-up: a private cache folder, so tests never touch the user's cache, removed when
-the session ends (a test run leaves nothing behind in the temporary folder)."""
+the session ends (a test run leaves nothing behind in the temporary folder), and one OpenMP thread."""
 
 import os
 import shutil
@@ -11,6 +11,10 @@ _CACHE: list[str] = []  # the folder this session made
 
 
 def pytest_configure(config):
+    # One OpenMP thread for torch and numpy unless the caller sets another count: the tests' models are
+    # tiny, so a second thread buys nothing on a quiet machine, and on a loaded one two threads each
+    # fighting for a core made the networks' conformance tests half again as slow (measured on 2 cores).
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     folder = tempfile.mkdtemp(prefix="walkbench-test-cache-")
     _CACHE.append(folder)
     os.environ["WALKBENCH_CACHE"] = folder
@@ -109,9 +113,13 @@ def tiny_mlp_run(tmp_path_factory, tiny_dataset, tiny_run_flags):
     return out
 
 
-#: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model.
+#: Small settings for end-to-end runs: networks 8 wide for one short epoch, the EKF with one model
+#: calibrated on 200 windows.
 NETWORK_SMALL = ("--width", "8", "--epochs", "1", "--param", "batches_per_epoch=4", "--param", "val_windows=64")
-SMALL = {"ekf": ("--param", "n_models=1"), "rocket": ("--param", "num_kernels=168", "--param", "max_train=500")}
+SMALL = {
+    "ekf": ("--param", "n_models=1", "--param", "calibration_windows=200"),
+    "rocket": ("--param", "num_kernels=168", "--param", "max_train=500"),
+}
 
 
 @pytest.fixture(scope="session")

@@ -298,7 +298,24 @@ def decomposition(rows: list[CellRow], docs: dict[str, CellDocument], conditions
                 f"{near:.3f}, which accounts for {explained:.1%} of our error variance: the rest of "
                 "the near-boundary error is the estimator's, not the label timing's."
             )
+            out.append(_left(t, e, theirs, phys_ratio, gentle, explained))
     return out
+
+
+def _left(target: str, e, theirs: float, phys_ratio: float, gentle: float | None, explained: float) -> str:
+    """What the steps above leave of the gap, in physical units, stated as measured."""
+    line = f"{target}, what is left: ×{phys_ratio:.2f} in physical units"
+    if gentle is not None and gentle < e.std:
+        line += f", ×{phys_ratio * gentle / e.std:.2f} on the gentler ground"
+    elif gentle is not None:
+        line += f", not narrowed by the gentler ground (σ {gentle:.3f} there)"
+    if e.std_far < theirs:
+        return line + (
+            f"; far from a boundary our σ is already below the thesis's whole σ, so the rest lies near "
+            f"boundaries, where the label timing accounts for {explained:.1%} of our error variance: "
+            "no step measured here explains it."
+        )
+    return line + f"; far from a boundary our σ ({e.std_far:.3f}) is not below the thesis's {theirs:.3f} either."
 
 
 def stretch_plan(conditions: Conditions) -> tuple[int, int]:

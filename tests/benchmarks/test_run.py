@@ -18,7 +18,7 @@ from walkbench.estimators import registry
 def quick_data():
     from walkbench.simulation.dataset import generate, make_config
 
-    return generate(make_config("quick"), jobs=1)
+    return generate(make_config("quick"), jobs=2)
 
 
 #: Each built-in estimator twice: small settings on the tiny dataset, and (slow) the quick profile's own

@@ -218,6 +218,11 @@ def test_the_decomposition_reads_every_step_from_the_suite_s_files():
     assert "the network's σ, still normalised by its training σ, is 0.120 against 0.172" in slope[2]
     # The floor's share of our error variance: 0.25 * 0.02² / 0.172².
     assert f"accounts for {0.25 * 0.02**2 / 0.172**2:.1%} of our error variance" in slope[3]
+    physical = 0.413 / (0.084 * 2.88)  # ours and the thesis's σ in degrees
+    assert slope[4] == (
+        f"slope, what is left: ×{physical:.2f} in physical units, ×{physical * 0.12 / 0.172:.2f} on the gentler "
+        "ground; far from a boundary our σ (0.086) is not below the thesis's 0.084 either."
+    )
     assert thesis_gap.stretch_plan(thesis_gap.Conditions(frame, None, None)) == (2000, 100)
     oracle = thesis_gap.oracle_table(rows, thesis_gap.Conditions(None, refs, None))
     assert oracle[1][0][4:7] == ["0.0100", "–", "0.0200"]  # a null in references.json prints as a dash

@@ -2,6 +2,8 @@
 
 import json
 import os
+import shutil
+from pathlib import Path
 
 import pytest
 
@@ -12,9 +14,17 @@ from walkbench.simulation.dataset import generate, load_manifest, make_config, v
 from walkbench.simulation.errors import ConfigError, DatasetError
 
 
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    return generate(
+        make_config("quick", episodes=3, seconds=2.0, seed=5), tmp_path_factory.mktemp("made") / "d", jobs=1
+    )
+
+
 @pytest.fixture()
-def folder(tmp_path):
-    return generate(make_config("quick", episodes=3, seconds=2.0, seed=5), tmp_path / "d", jobs=1)
+def folder(generated, tmp_path):
+    """A test's own copy of one generated dataset, every file and marker as generate wrote them."""
+    return Path(shutil.copytree(generated, tmp_path / "d"))
 
 
 def _edit_manifest(folder, change):
