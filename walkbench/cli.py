@@ -104,15 +104,17 @@ def _data_generate(args) -> int:
     from walkbench.simulation.dataset import load_manifest
 
     manifest = load_manifest(folder)
-    splits = ", ".join(
-        f"{s} {v['samples']} samples / {len(v['episodes'])} walks" for s, v in manifest["splits"].items()
-    )
     print(f"dataset {folder}")
     print(
-        f"  {splits}; falls {manifest['falls']['count']}; hash {manifest['hash'][:16]}; "
+        f"  {_splits_line(manifest)}; falls {manifest['falls']['count']}; hash {manifest['hash'][:16]}; "
         f"{time.perf_counter() - start:.1f} s"
     )
     return 0
+
+
+def _splits_line(manifest: dict) -> str:
+    """A dataset's splits in one line: samples and walks of each."""
+    return ", ".join(f"{s} {v['samples']} samples / {len(v['episodes'])} walks" for s, v in manifest["splits"].items())
 
 
 def _data_aggregate(args) -> int:
@@ -120,9 +122,8 @@ def _data_aggregate(args) -> int:
     from walkbench.simulation.dataset import load_manifest
 
     folder = aggregate(args.base, args.added, args.out)
-    splits = load_manifest(folder)["splits"]
     print(f"dataset {folder}")
-    print("  " + ", ".join(f"{s} {v['samples']} samples / {len(v['episodes'])} walks" for s, v in splits.items()))
+    print(f"  {_splits_line(load_manifest(folder))}")
     return 0
 
 
