@@ -1,5 +1,6 @@
 """Shared test set-up: a private cache folder, so tests never touch the user's cache, removed when
-the session ends (a test run leaves nothing behind in the temporary folder), and one OpenMP thread."""
+the session ends (a test run leaves nothing behind in the temporary folder), and one OpenMP thread.
+Under pytest-xdist each worker process makes its own folder, so workers never share a cache."""
 
 import os
 import shutil
