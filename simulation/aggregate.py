@@ -19,17 +19,15 @@ reused from the cache after.
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
 
-from . import cache, integrity, jsonio, outputs
+from . import cache, outputs
 from .arguments import as_path
-from .atomic import atomic_folder
-from .dataset import MANIFEST, SPLITS, content_hash, load_split, reusable, verify
+from .dataset import SPLITS, content_hash, falls_entry, load_split, publish, reusable, split_entry, verify, write_files
 from .errors import ConfigError
 from .version import code_version
 
@@ -75,17 +73,7 @@ def aggregate(base: str | os.PathLike, added: str | os.PathLike, out: str | os.P
     joined["episode"] += offset
     frames["train"] = _concat([frames["train"], joined])  # in walk order: the added walks' numbers come after
     manifest = _manifest(base_manifest, added_manifest, key, frames, offset)
-    try:
-        with atomic_folder(target) as staging:
-            for split, frame in frames.items():
-                frame.to_parquet(staging / f"{split}.parquet", index=False)
-            manifest["files"] = {f"{s}.parquet": integrity.file_sha256(staging / f"{s}.parquet") for s in SPLITS}
-            manifest["schema_hash"] = integrity.schema_hash(manifest)
-            jsonio.write(staging / MANIFEST, manifest)  # last: a folder without one is never taken for a dataset
-            outputs.write_marker(staging, outputs.DATASET)
-    except OSError as exc:  # another process wrote the same folder first: reuse it
-        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not reusable(target, key):
-            raise
+    publish(target, key, lambda staging: write_files(staging, frames, manifest))
     return target
 
 
@@ -96,19 +84,12 @@ def _concat(frames: list):
 
 
 def _manifest(base: dict, added: dict, key: str, frames: dict, offset: int) -> dict:
-    """The joined folder's manifest (checksums added by the caller once its files are written)."""
+    """The joined folder's manifest (its checksums are added when its files are written)."""
     rate = float(base["config"]["sim"]["sensors"]["rate_hz"])
     walks = [dict(w) for w in base.get("walks", [])]
     walks += [{**w, "episode": int(w["episode"]) + offset, "split": "train"} for w in added.get("walks", [])]
-    splits = {}
-    for split in SPLITS:
-        episodes = np.unique(frames[split]["episode"].to_numpy()).tolist() if len(frames[split]) else []
-        splits[split] = {
-            "episodes": [int(e) for e in episodes],
-            "samples": int(len(frames[split])),
-            "seconds": round(len(frames[split]) / rate, 2),
-        }
-    fallen = [int(w["episode"]) for w in walks if w.get("fell")]
+    episodes = {s: np.unique(frames[s]["episode"].to_numpy()).tolist() if len(frames[s]) else [] for s in SPLITS}
+    splits = {s: split_entry([int(e) for e in episodes[s]], frames[s], rate) for s in SPLITS}
     manifest = {k: v for k, v in base.items() if k not in ("files", "schema_hash", "gait")}
     manifest.update(
         key=key,
@@ -116,7 +97,7 @@ def _manifest(base: dict, added: dict, key: str, frames: dict, offset: int) -> d
         hash=content_hash(frames),
         splits=splits,
         walks=walks,
-        falls={"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / max(1, len(walks)), 4)},
+        falls=falls_entry(walks),
         aggregate={
             "base": _provenance(base),
             "added": {**_provenance(added), "episode_offset": offset, "into": "train"},

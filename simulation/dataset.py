@@ -24,6 +24,7 @@ import hashlib
 import json
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -423,14 +424,43 @@ def reusable(target: Path, key: str) -> bool:
 def _publish(config: DatasetConfig, key: str, results: list[dict], target: Path, gait: Gait | None) -> bool:
     """Write the dataset beside ``target`` and rename it into place. True if another process got
     there first with the same dataset (which is then reused); ours is discarded."""
+    return publish(target, key, lambda staging: _write(config, key, results, staging, gait=gait))
+
+
+def publish(target: Path, key: str, write: Callable[[Path], None]) -> bool:
+    """Run ``write(staging)`` on a folder beside ``target`` and rename it into place. True if another
+    process got there first with the dataset of ``key`` (which is then reused); ours is discarded."""
     try:
         with atomic_folder(target) as staging:
-            _write(config, key, results, staging, gait=gait)
+            write(staging)
     except OSError as exc:
         if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not reusable(target, key):
             raise
         return True
     return False
+
+
+def write_files(folder: Path, frames: dict, manifest: dict) -> None:
+    """Write the splits' ``frames`` and then ``manifest`` (given their checksums and the schema
+    hash) into ``folder``, and mark it as walkbench's."""
+    for split, frame in frames.items():
+        frame.to_parquet(folder / f"{split}.parquet", index=False)
+    manifest["files"] = {f"{split}.parquet": integrity.file_sha256(folder / f"{split}.parquet") for split in frames}
+    manifest["schema_hash"] = integrity.schema_hash(manifest)
+    # The manifest is written last: a folder without one is never taken for a dataset.
+    jsonio.write(folder / MANIFEST, manifest)
+    outputs.write_marker(folder, outputs.DATASET)  # what walkbench wrote, for `bench cache clear`
+
+
+def split_entry(episodes: list[int], frame, rate_hz: float) -> dict:
+    """A split's manifest entry: its walks, samples and seconds."""
+    return {"episodes": episodes, "samples": int(len(frame)), "seconds": round(len(frame) / rate_hz, 2)}
+
+
+def falls_entry(walks: list[dict]) -> dict:
+    """The manifest's ``falls`` entry of its ``walks`` entries."""
+    fallen = [int(w["episode"]) for w in walks if w.get("fell")]
+    return {"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / max(1, len(walks)), 4)}
 
 
 def _worker_died(exc: BaseException) -> bool:
@@ -452,8 +482,6 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path, g
         start += sizes[split]
     frames = {split: _frame(results, assignment[split], schema) for split in SPLITS}
     check_usable(config, results, frames)
-    for split, frame in frames.items():
-        frame.to_parquet(folder / f"{split}.parquet", index=False)
     split_of = {e: s for s, ids in assignment.items() for e in ids}
     walks = [
         {
@@ -467,7 +495,6 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path, g
         }
         for r in results
     ]
-    fallen = [w["episode"] for w in walks if w["fell"]]
     manifest = {
         "format": FORMAT,
         "key": key,
@@ -479,24 +506,13 @@ def _write(config: DatasetConfig, key: str, results: list[dict], folder: Path, g
         "labels": list(LABELS),
         "label_columns": {source: label_columns(source) for source in LABEL_SOURCES},
         "meta": list(META),
-        "splits": {
-            s: {
-                "episodes": assignment[s],
-                "samples": int(len(frames[s])),
-                "seconds": round(len(frames[s]) / config.sim.sensors.rate_hz, 2),
-            }
-            for s in SPLITS
-        },
-        "falls": {"count": len(fallen), "episodes": fallen, "rate": round(len(fallen) / config.episodes, 4)},
+        "splits": {s: split_entry(assignment[s], frames[s], config.sim.sensors.rate_hz) for s in SPLITS},
+        "falls": falls_entry(walks),
         "walks": walks,
         "physics": physics(config),
         **({"gait": gait.identity()} if gait is not None else {}),
     }
-    manifest["files"] = {f"{split}.parquet": integrity.file_sha256(folder / f"{split}.parquet") for split in SPLITS}
-    manifest["schema_hash"] = integrity.schema_hash(manifest)
-    # The manifest is written last: a folder without one is never taken for a dataset.
-    jsonio.write(folder / MANIFEST, manifest)
-    outputs.write_marker(folder, outputs.DATASET)  # what walkbench wrote, for `bench cache clear`
+    write_files(folder, frames, manifest)
 
 
 def physics(config: DatasetConfig) -> dict:
