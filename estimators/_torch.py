@@ -132,6 +132,10 @@ def _loss(prediction: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return error.reshape(-1, error.shape[-1]).mean(dim=0).sum()
 
 
+#: What ``fit_module``'s history records of each epoch, besides its learning rate.
+_EPOCH = ("train_loss", "val_loss", "train_seconds", "val_seconds")
+
+
 def fit_module(
     module: nn.Module,
     train: WindowSet,
@@ -174,10 +178,8 @@ def fit_module(
         trained = time.perf_counter()
         val_loss = evaluate(module, val_x, val_y)
         updater.end_epoch(val_loss)
-        history["train_loss"].append(train_loss)
-        history["val_loss"].append(val_loss)
-        history["train_seconds"].append(trained - start)
-        history["val_seconds"].append(time.perf_counter() - trained)
+        for name, value in zip(_EPOCH, (train_loss, val_loss, trained - start, time.perf_counter() - trained)):
+            history[name].append(value)
         bar.set_postfix(val=f"{val_loss:.4f}")
         bar.update()
         if val_loss < best:

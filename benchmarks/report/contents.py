@@ -39,7 +39,6 @@ def document(
     conditions = conditions or thesis_gap.Conditions(None, None, None)
     # A quick profile is a smoke test of the pipeline: its numbers mean nothing beside the thesis's.
     smoke_test = suite_doc.get("profile") == "quick"
-    compared = ranking.findings(ranking.comparable(rows), {n: d.predictions for n, d in docs.items()})
     ranked = closed_loop.ranking(loop, rows, docs) if loop is not None else []
     return render.Document(
         title=f"Report: {suite_doc['suite']}",
@@ -49,42 +48,7 @@ def document(
         + _robustness_sections(shifted)
         + _sections(rows, docs, smoke_test)
         + _gap_sections(rows, conditions, smoke_test),
-        lists=[
-            (
-                "The closed loop (computed from the tables above)",
-                closed_loop.findings(loop, ranked) if loop is not None else [],
-            ),
-            ("Estimators compared (computed from the numbers above)", compared),
-            ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
-            (
-                "Robustness (computed from the matrix above)",
-                [
-                    *robustness.findings(shifted),
-                    *robustness.augmentation_findings(shifted, rows),
-                    *robustness.coverage_findings(shifted, rows),
-                ]
-                if shifted is not None
-                else [],
-            ),
-            (
-                "The thesis's conclusions on our data (computed from the numbers above)",
-                (
-                    []
-                    if smoke_test
-                    else [
-                        *thesis.findings(rows),
-                        *thesis.below_thesis_findings(rows),
-                        *thesis.unseen_findings(rows),
-                        *thesis.stance_findings(rows),
-                        *thesis_gap.long_segment_findings(rows, docs),
-                    ]
-                ),
-            ),
-            (
-                "The gap to the thesis's σ taken apart (computed from the tables above)",
-                [] if smoke_test else thesis_gap.decomposition(rows, docs, conditions),
-            ),
-        ],
+        lists=_lists(rows, docs, shifted, loop, ranked, conditions, smoke_test),
         closing=(
             [f"{len(suite_doc['stale_cells'])} cell folder(s) from another code version or spec are not included."]
             if suite_doc.get("stale_cells")
@@ -92,6 +56,55 @@ def document(
         ),
         figures=drawn,
     )
+
+
+def _lists(
+    rows: list[CellRow],
+    docs: dict[str, CellDocument],
+    shifted: robustness.Matrix | None,
+    loop: closed_loop.Loop | None,
+    ranked: list[closed_loop.Ranked],
+    conditions: thesis_gap.Conditions,
+    smoke_test: bool,
+) -> list[tuple[str, list[str]]]:
+    """The report's computed findings, each list under its heading."""
+    compared = ranking.findings(ranking.comparable(rows), {n: d.predictions for n, d in docs.items()})
+    return [
+        (
+            "The closed loop (computed from the tables above)",
+            closed_loop.findings(loop, ranked) if loop is not None else [],
+        ),
+        ("Estimators compared (computed from the numbers above)", compared),
+        ("How far to trust each σ (computed from the calibration table)", calibration.findings(rows)),
+        (
+            "Robustness (computed from the matrix above)",
+            [
+                *robustness.findings(shifted),
+                *robustness.augmentation_findings(shifted, rows),
+                *robustness.coverage_findings(shifted, rows),
+            ]
+            if shifted is not None
+            else [],
+        ),
+        (
+            "The thesis's conclusions on our data (computed from the numbers above)",
+            (
+                []
+                if smoke_test
+                else [
+                    *thesis.findings(rows),
+                    *thesis.below_thesis_findings(rows),
+                    *thesis.unseen_findings(rows),
+                    *thesis.stance_findings(rows),
+                    *thesis_gap.long_segment_findings(rows, docs),
+                ]
+            ),
+        ),
+        (
+            "The gap to the thesis's σ taken apart (computed from the tables above)",
+            [] if smoke_test else thesis_gap.decomposition(rows, docs, conditions),
+        ),
+    ]
 
 
 def _loop_sections(loop: closed_loop.Loop | None, ranked: list[closed_loop.Ranked]) -> list[render.Section]:
