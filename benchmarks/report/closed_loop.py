@@ -263,23 +263,49 @@ def findings(loop: Loop, ranked: list[Ranked]) -> list[str]:
                 f"{'at most' if half else 'more than'} half of blind's, {points:.0f} percentage points above the "
                 f"oracle ({'within' if points <= GOAL_POINTS else 'beyond'} {GOAL_POINTS:.0f})."
             )
-    out += _dagger_rounds(ranked)
+    out += _dagger_rounds(loop, ranked)
     out += _offline_predicts(ranked)
     return out
 
 
-def _dagger_rounds(ranked: list[Ranked]) -> list[str]:
-    """Each estimator trained on a DAgger round beside its other trainings: falls on every ground."""
+def _dagger_rounds(loop: Loop, ranked: list[Ranked]) -> list[str]:
+    """Each estimator trained on a DAgger round beside its other trainings: falls on every ground,
+    and walk by walk against the one that fell least (the falls the round prevented and added)."""
     out = []
     for r in (r for r in ranked if r.walker[2] == DAGGER):
-        others = [o for o in ranked if o.walker[1] == r.walker[1] and o.walker[2] != DAGGER]
+        others = sorted(
+            (o for o in ranked if o.walker[1] == r.walker[1] and o.walker[2] != DAGGER), key=lambda o: o.falls
+        )
         if others:
-            beside = ", ".join(f"{o.falls} ({o.walker[2]})" for o in sorted(others, key=lambda o: o.falls))
+            beside = ", ".join(f"{o.falls} ({o.walker[2]})" for o in others)
+            prevented, added = paired_falls(loop, others[0].walker, r.walker)
             out.append(
                 f"One DAgger round: {r.walker[1]} fell {r.falls} times on every ground together after it, "
-                f"against {beside}."
+                f"against {beside}; walk by walk against {others[0].walker[2]}, it prevented {prevented} falls "
+                f"and added {added} (two-sided sign test p = {sign_test(prevented, added):.2f})."
             )
     return out
+
+
+def paired_falls(loop: Loop, before: tuple[str, str, str], after: tuple[str, str, str]) -> tuple[int, int]:
+    """On the walks both walkers walked (the same ground, the same walk): those ``before`` fell on
+    and ``after`` did not (prevented), and the other way round (added)."""
+    keys = ["terrain", "walk"]
+    walks = loop.walks.assign(
+        walker=list(map(tuple, loop.walks[["controller", "estimator", "training"]].astype(str).to_numpy()))
+    )
+    fell = {w: walks[walks["walker"] == w].set_index(keys)["fell"].astype(bool) for w in (before, after)}
+    a, b = fell[before].align(fell[after], join="inner")
+    return int((a & ~b).sum()), int((~a & b).sum())
+
+
+def sign_test(prevented: int, added: int) -> float:
+    """The exact two-sided sign test of ``prevented`` against ``added`` discordant walks (1.0: none)."""
+    n = prevented + added
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(prevented, added) + 1)) / 2**n
+    return min(1.0, 2 * tail)
 
 
 def _offline_predicts(ranked: list[Ranked]) -> list[str]:
