@@ -283,11 +283,19 @@ def from_flags(values: Mapping[str, Any]) -> RunSpec:
     return RunSpec(**fields)
 
 
+#: Booleans as a suite file (TOML) and the parameter errors spell them, beside Python's True and False.
+#: ("none" stays a string: ``schedule=none`` names a schedule.)
+_WORDS = {"true": True, "false": False}
+
+
 def parse_param(text: str) -> tuple[str, object]:
-    """``KEY=VALUE`` with VALUE read as a Python literal where it is one (1e-3, 5, True, 'x')."""
+    """``KEY=VALUE`` with VALUE read as a Python literal where it is one (1e-3, 5, True, 'x'), and
+    ``true`` / ``false`` as a suite file and the parameter errors spell them."""
     key, sep, raw = text.partition("=")
     if not sep or not key:
         raise ConfigError(f"--param takes KEY=VALUE, got {text!r}")
+    if raw.strip().lower() in _WORDS:
+        return key.strip(), _WORDS[raw.strip().lower()]
     try:
         value = ast.literal_eval(raw)
     except (ValueError, SyntaxError):

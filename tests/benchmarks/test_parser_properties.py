@@ -33,6 +33,13 @@ def test_a_param_flag_parses_or_is_one_config_error(text):
         assert key == key.strip() and key
 
 
+def test_a_param_flag_reads_true_and_false_as_a_suite_file_spells_them():
+    assert parse_param("sigma_novelty=true") == ("sigma_novelty", True)
+    assert parse_param("sigma_novelty=False") == ("sigma_novelty", False)
+    assert parse_param("schedule=none") == ("schedule", "none")  # a schedule's name, not None
+    assert parse_param("lr=1e-3") == ("lr", 0.001) and parse_param("optimizer=adamw") == ("optimizer", "adamw")
+
+
 def _toml_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
