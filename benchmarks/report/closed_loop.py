@@ -290,13 +290,17 @@ def _dagger_rounds(loop: Loop, ranked: list[Ranked]) -> list[str]:
 def paired_falls(loop: Loop, before: tuple[str, str, str], after: tuple[str, str, str]) -> tuple[int, int]:
     """On the walks both walkers walked (the same ground, the same walk): those ``before`` fell on
     and ``after`` did not (prevented), and the other way round (added)."""
-    keys = ["terrain", "walk"]
-    walks = loop.walks.assign(
-        walker=list(map(tuple, loop.walks[["controller", "estimator", "training"]].astype(str).to_numpy()))
-    )
-    fell = {w: walks[walks["walker"] == w].set_index(keys)["fell"].astype(bool) for w in (before, after)}
-    a, b = fell[before].align(fell[after], join="inner")
+    a, b = _fell(loop, before).align(_fell(loop, after), join="inner")
     return int((a & ~b).sum()), int((~a & b).sum())
+
+
+def _fell(loop: Loop, walker: tuple[str, str, str]) -> pd.Series:
+    """Whether ``walker`` fell on each of its walks, by ground and walk."""
+    walks = loop.walks
+    mine = np.ones(len(walks), dtype=bool)
+    for column, value in zip(("controller", "estimator", "training"), walker):
+        mine &= walks[column].astype(str).to_numpy() == value
+    return walks[mine].set_index(["terrain", "walk"])["fell"].astype(bool)
 
 
 def sign_test(prevented: int, added: int) -> float:
