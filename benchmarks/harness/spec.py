@@ -294,8 +294,9 @@ def parse_param(text: str) -> tuple[str, object]:
     key, sep, raw = text.partition("=")
     if not sep or not key:
         raise ConfigError(f"--param takes KEY=VALUE, got {text!r}")
-    if raw.strip().lower() in _WORDS:
-        return key.strip(), _WORDS[raw.strip().lower()]
+    word = raw.strip().lower()
+    if word in _WORDS:
+        return key.strip(), _WORDS[word]
     try:
         value = ast.literal_eval(raw)
     except (ValueError, SyntaxError):
