@@ -144,7 +144,12 @@ def _verdicts(differences: list[dict[str, Any]]) -> list[str]:
 
 
 def _variant_findings(order: list[CellRow], predictions: dict[str, pd.DataFrame]) -> list[str]:
-    return _verdicts(variant_differences(order, predictions))
+    """The variants' sentences, less any pair the ranking's neighbours already compare (a tuned entry
+    ranked next to its own estimator would otherwise be said twice)."""
+    adjacent = {frozenset((a.entry, b.entry)) for a, b in zip(order, order[1:])}
+    return _verdicts(
+        [d for d in variant_differences(order, predictions) if frozenset((d["a"], d["b"])) not in adjacent]
+    )
 
 
 def window_table(table: Table) -> tuple[list[int], Table]:

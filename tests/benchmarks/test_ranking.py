@@ -133,6 +133,20 @@ def test_a_variant_is_compared_with_its_own_estimator_on_paired_windows():
     sentences = ranking.findings(ranking.comparable([tuned, lstm, gru]), predictions)
     assert any(s.startswith("lstm_tuned vs lstm on slope") and "lstm_tuned is better" in s for s in sentences)
     assert any(s.startswith("lstm_tuned vs lstm on compliance") and "not separable" in s for s in sentences)
+    # Ranked next to each other, the pair is the neighbours' comparison too: said once, not twice.
+    assert sum(s.startswith("lstm_tuned vs lstm on slope") for s in sentences) == 1
+    # Ranked apart (the GRU between them), the variant's own comparison is the only one made.
+    tuned, gru = (
+        replace(tuned, errors=_row("lstm", slope=0.05, compliance=0.05).errors),
+        replace(gru, errors=_row("gru", slope=0.08, compliance=0.08).errors),
+    )
+    table = ranking.comparable([lstm, tuned, gru])
+    assert [r.entry for r in ranking.ranked(table, 30)] == ["lstm_tuned", "gru", "lstm"]
+    apart = ranking.findings(table, predictions)
+    assert [s.split(":")[0] for s in apart if s.startswith("lstm_tuned vs lstm")] == [
+        "lstm_tuned vs lstm on slope",
+        "lstm_tuned vs lstm on compliance",
+    ]
 
 
 def test_the_thesis_s_sigma_is_beaten_only_on_both_targets():
