@@ -19,10 +19,14 @@ is told the estimate is good when it is worthless. This module adds an **input-n
    of separate sensors add variance, as independent errors do. ``v`` minimises the Gaussian negative
    log-likelihood of the model's errors on the validation windows as they are together with a copy in
    which each window has one fault: one sensor group dead (reading zero in its physical unit), or
-   noisy (``NOISE_RANGE`` of its training sigma), or drifted (gain and bias ``DRIFT``). A group whose
-   fault the model shrugs off gets ``v_g`` at or near 0. The faults follow the augmentation's rule: the right
-   foot's forces are never dead whole (one half at a time), so the robustness suite's dead right foot
-   stays a test of what was not shown.
+   noisy (``NOISE_RANGE`` of its training sigma), or drifted (gain and bias ``DRIFT``), and a copy in
+   which each window has two such faults, on two groups. A group whose fault the model shrugs off
+   gets ``v_g`` at or near 0. The second copy is there because a network trained with sensor
+   augmentation has seen each group's fault alone: its errors under one fault teach a widening too
+   narrow for a fault it was not trained on, and two faults at once, rare in training, stand in for
+   one. The faults follow the augmentation's rule: the right foot's forces are never dead whole
+   (one half at a time, never both in one window), so the robustness suite's dead right foot stays
+   a test of what was not shown.
 
 Everything is fitted on training windows (the summaries' scale) and validation windows (the
 thresholds and variances), never on test windows. Off by default (``sigma_novelty``): the sigma
@@ -244,10 +248,12 @@ def fit_novelty(train: WindowSet, val: WindowSet, predict: PredictWithSigma, *, 
     check = val.evenly_spaced(FIT_WINDOWS)
     clean = np.asarray(check.X, dtype=np.float32)
     threshold = np.quantile(scaled.distances(clean), 1.0 - UNTOUCHED / groups, axis=0)
-    faulty = one_fault_each(clean, train, columns, np.random.default_rng([seed, 0x5E]))
-    windows = np.concatenate([clean, faulty])
+    rng = np.random.default_rng([seed, 0x5E])
+    faulty = one_fault_each(clean, train, columns, rng)
+    doubly = two_faults_each(clean, train, columns, rng)
+    windows = np.concatenate([clean, faulty, doubly])
     mean, sigma = predict(windows)
-    error = np.asarray(mean, dtype=np.float64) - np.concatenate([check.y, check.y])
+    error = np.asarray(mean, dtype=np.float64) - np.concatenate([check.y, check.y, check.y])
     thresholded = dataclasses.replace(scaled, threshold=threshold)
     terms = thresholded.terms(windows)
     sigma = np.asarray(sigma, dtype=np.float64)
@@ -261,21 +267,51 @@ def one_fault_each(
     """A copy of ``windows`` ``(n, L, F)`` (z-scored as ``train``'s) with one fault each, on one sensor
     group of ``columns`` drawn at random: dead, noisy or drifted, each a third of the windows."""
     out = np.array(windows, dtype=np.float32, copy=True)
-    n, length, _ = out.shape
-    dead, offset = fault_values(train)
+    n = out.shape[0]
+    faults = _Faults(train, rng)
     kinds = [int(k) for k in np.asarray(rng.integers(0, 3, size=n))]
     groups = [int(g) for g in np.asarray(rng.integers(0, len(columns), size=n))]
     for i, (kind, group) in enumerate(zip(kinds, groups)):
-        g = columns[group]
+        faults.apply(out[i], columns[group], kind)
+    return out
+
+
+def two_faults_each(
+    windows: np.ndarray, train: WindowSet, columns: list[np.ndarray], rng: np.random.Generator
+) -> np.ndarray:
+    """A copy of ``windows`` with two faults each, as ``one_fault_each``'s, on two sensor groups drawn
+    at random, never the right foot's two halves together (``sensor_groups``' held-out pair)."""
+    out = np.array(windows, dtype=np.float32, copy=True)
+    n = out.shape[0]
+    faults = _Faults(train, rng)
+    _, held = sensor_groups(train.schema)
+    for i in range(n):
+        first = int(rng.integers(0, len(columns)))
+        barred = {first} | (set(held) if held is not None and first in held else set())
+        second = int(rng.choice([g for g in range(len(columns)) if g not in barred]))
+        for group in (first, second):
+            faults.apply(out[i], columns[group], int(rng.integers(0, 3)))
+    return out
+
+
+class _Faults:
+    """One fault of a kind on one window's sensor group: dead (0), noisy (1) or drifted (2)."""
+
+    def __init__(self, train: WindowSet, rng: np.random.Generator):
+        self.dead, self.offset = fault_values(train)
+        self.rng = rng
+
+    def apply(self, window: np.ndarray, g: np.ndarray, kind: int) -> None:
+        """Change ``window`` ``(L, F)`` in place on the columns ``g``."""
+        rng = self.rng
         if kind == 0:
-            out[i][:, g] = dead[g]
+            window[:, g] = self.dead[g]
         elif kind == 1:
-            out[i][:, g] += rng.normal(0.0, rng.uniform(*NOISE_RANGE), size=(length, len(g))).astype(np.float32)
+            window[:, g] += rng.normal(0.0, rng.uniform(*NOISE_RANGE), size=(len(window), len(g))).astype(np.float32)
         else:
             gain = (1.0 + rng.normal(0.0, DRIFT, size=len(g))).astype(np.float32)
             bias = rng.normal(0.0, DRIFT, size=len(g)).astype(np.float32)
-            out[i][:, g] = drifted(out[i][:, g], gain, bias, offset[g])
-    return out
+            window[:, g] = drifted(window[:, g], gain, bias, self.offset[g])
 
 
 def _fit_variance(squared: np.ndarray, base: np.ndarray, terms: np.ndarray) -> np.ndarray:

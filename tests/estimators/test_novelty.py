@@ -89,6 +89,25 @@ def test_each_faulty_window_has_one_sensor_group_changed_never_the_right_foot_wh
             assert np.isin(changed, columns[touched[0]]).all()
 
 
+def test_each_doubly_faulty_window_has_two_sensor_groups_changed_never_the_right_foot_whole():
+    train, val = make_data(5)
+    columns, halves = sensor_groups(train.schema)
+    assert halves is not None
+    X = np.asarray(val.X, dtype=np.float32)
+    rng = np.random.default_rng(2)
+    faulty = novelty.two_faults_each(X, train, columns, rng)
+    assert faulty.shape == X.shape and not np.shares_memory(faulty, X)
+    right = np.concatenate([columns[h] for h in halves])
+    counts = []
+    for before, after in zip(X, faulty):
+        changed = np.flatnonzero((before != after).any(axis=0))
+        counts.append(sum(np.isin(changed, c).any() for c in columns))
+        assert not np.isin(right, changed).all()
+    # At most two groups a window; fewer only where a fault left a group as it read (a dead sensor's
+    # columns that already read zero, a foot in the air): most windows show both.
+    assert max(counts) == 2 and np.mean(np.equal(counts, 2)) > 0.5
+
+
 def test_the_novelty_model_is_saved_and_loaded_and_a_damaged_one_refused(widened, tmp_path):
     model, _, val = widened
     folder = model.save(tmp_path / "model")
