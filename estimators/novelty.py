@@ -230,7 +230,7 @@ class NoveltyModel:
 def fit_novelty(train: WindowSet, val: WindowSet, predict: PredictWithSigma, *, seed: int = 0) -> NoveltyModel:
     """The novelty model of an estimator whose calibrated prediction is ``predict``: the summaries'
     scale from ``train``'s windows, the thresholds and variances from ``val``'s (see the module)."""
-    columns, _ = sensor_groups(train.schema)
+    columns, held = sensor_groups(train.schema)
     group_of = np.empty(train.n_features, dtype=np.int64)
     for g, found in enumerate(columns):
         group_of[found] = g
@@ -250,7 +250,7 @@ def fit_novelty(train: WindowSet, val: WindowSet, predict: PredictWithSigma, *, 
     threshold = np.quantile(scaled.distances(clean), 1.0 - UNTOUCHED / groups, axis=0)
     rng = np.random.default_rng([seed, 0x5E])
     faulty = one_fault_each(clean, train, columns, rng)
-    doubly = two_faults_each(clean, train, columns, rng)
+    doubly = two_faults_each(clean, train, columns, held, rng)
     windows = np.concatenate([clean, faulty, doubly])
     mean, sigma = predict(windows)
     error = np.asarray(mean, dtype=np.float64) - np.concatenate([check.y, check.y, check.y])
@@ -277,14 +277,18 @@ def one_fault_each(
 
 
 def two_faults_each(
-    windows: np.ndarray, train: WindowSet, columns: list[np.ndarray], rng: np.random.Generator
+    windows: np.ndarray,
+    train: WindowSet,
+    columns: list[np.ndarray],
+    held: tuple[int, int] | None,
+    rng: np.random.Generator,
 ) -> np.ndarray:
-    """A copy of ``windows`` with two faults each, as ``one_fault_each``'s, on two sensor groups drawn
-    at random, never the right foot's two halves together (``sensor_groups``' held-out pair)."""
+    """A copy of ``windows`` with two faults each, as ``one_fault_each``'s, on two sensor groups of
+    ``columns`` drawn at random, never both of ``held`` (the right foot's halves, as
+    ``sensor_groups`` gives them with ``columns``) together."""
     out = np.array(windows, dtype=np.float32, copy=True)
     n = out.shape[0]
     faults = _Faults(train, rng)
-    _, held = sensor_groups(train.schema)
     for i in range(n):
         first = int(rng.integers(0, len(columns)))
         barred = {first} | (set(held) if held is not None and first in held else set())

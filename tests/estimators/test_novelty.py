@@ -95,7 +95,7 @@ def test_each_doubly_faulty_window_has_two_sensor_groups_changed_never_the_right
     assert halves is not None
     X = np.asarray(val.X, dtype=np.float32)
     rng = np.random.default_rng(2)
-    faulty = novelty.two_faults_each(X, train, columns, rng)
+    faulty = novelty.two_faults_each(X, train, columns, halves, rng)
     assert faulty.shape == X.shape and not np.shares_memory(faulty, X)
     right = np.concatenate([columns[h] for h in halves])
     counts = []
