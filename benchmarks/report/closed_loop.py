@@ -69,6 +69,10 @@ class Loop:
     walks: pd.DataFrame
 
 
+#: The columns that name a walker, in the order of its tuple.
+WALKER_COLUMNS = ["controller", "estimator", "training"]
+
+
 def read(folder: str | Path) -> Loop | None:
     """The loop of a suite folder (None: it walked none)."""
     path = Path(folder) / LOOP_TABLE
@@ -79,14 +83,12 @@ def read(folder: str | Path) -> Loop | None:
         return None
     grounds = list(dict.fromkeys(walks["terrain"]))
     first = walks.drop_duplicates("terrain").set_index("terrain")
-    keys = walks[["controller", "estimator", "training"]].astype(str)
+    keys = walks[WALKER_COLUMNS].astype(str)
     walkers = list(dict.fromkeys(map(tuple, keys.to_numpy().tolist())))
     order = {"blind": 0, "oracle": 1, "estimated": 2}
     walkers.sort(key=lambda w: order.get(w[0], 3))
     stats = {}
-    for (controller, estimator, training, terrain), part in walks.groupby(
-        ["controller", "estimator", "training", "terrain"], sort=False
-    ):
+    for (controller, estimator, training, terrain), part in walks.groupby([*WALKER_COLUMNS, "terrain"], sort=False):
         stats[((controller, estimator, training), terrain)] = _stats(part)
     return Loop(
         grounds=grounds,
@@ -298,7 +300,7 @@ def _fell(loop: Loop, walker: tuple[str, str, str]) -> pd.Series:
     """Whether ``walker`` fell on each of its walks, by ground and walk."""
     walks = loop.walks
     mine = np.ones(len(walks), dtype=bool)
-    for column, value in zip(("controller", "estimator", "training"), walker):
+    for column, value in zip(WALKER_COLUMNS, walker):
         mine &= walks[column].astype(str).to_numpy() == value
     return walks[mine].set_index(["terrain", "walk"])["fell"].astype(bool)
 
