@@ -277,11 +277,13 @@ def test_a_signal_mid_generation_keeps_walks_and_leaves_no_worker(tmp_path, proc
     assert proc.returncode == code, err
     # bench's last line says what was kept. loky's resource tracker, a process of its own that
     # outlives the command by a moment, may warn after it about a leaked semaphore of the killed
-    # workers it could not unlink: those lines, and only those, may follow.
+    # workers it could not unlink: those warnings, and only those, may follow. A Python warning is
+    # a "file:line: Category: message" line and then the indented source line that raised it.
     lines = err.strip().splitlines()
     ours = max(i for i, line in enumerate(lines) if line.startswith("bench: "))
-    last = lines[ours]
-    assert all("resource_tracker" in line for line in lines[ours + 1 :]), err
+    last, after = lines[ours], lines[ours + 1 :]
+    assert not after or not after[0][:1].isspace(), err
+    assert all("resource_tracker" in line for line in after if not line[:1].isspace()), err
     assert "walks are kept" in last and "run the same command again to resume" in last
     assert "Traceback" not in err, err
     kept = int(re.search(rf"(\d+) of {episodes} walks are kept", last).group(1))
