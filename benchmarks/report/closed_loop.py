@@ -284,7 +284,7 @@ def _dagger_rounds(loop: Loop, ranked: list[Ranked]) -> list[str]:
             out.append(
                 f"One DAgger round: {r.walker[1]} fell {r.falls} times on every ground together after it, "
                 f"against {beside}; walk by walk against {others[0].walker[2]}, it prevented {prevented} falls "
-                f"and added {added} (two-sided sign test p = {sign_test(prevented, added):.2f})."
+                f"and added {added} (two-sided sign test p {p_value(sign_test(prevented, added))})."
             )
     return out
 
@@ -312,6 +312,14 @@ def sign_test(prevented: int, added: int) -> float:
         return 1.0
     tail = sum(math.comb(n, k) for k in range(min(prevented, added) + 1)) / 2**n
     return min(1.0, 2 * tail)
+
+
+def p_value(p: float) -> str:
+    """``p`` as a report says it: two decimals, one significant digit under 0.01 (a p of 0.004 is
+    not "0.00"), and a bound under 0.001."""
+    if p < 0.001:
+        return "< 0.001"
+    return f"= {p:.1g}" if p < 0.01 else f"= {p:.2f}"
 
 
 def _offline_predicts(ranked: list[Ranked]) -> list[str]:

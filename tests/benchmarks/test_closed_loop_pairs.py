@@ -8,7 +8,7 @@ import pytest
 
 from walkbench.harness.closed_loop import COLUMNS
 from walkbench.harness.loop_runner import LOOP_TABLE
-from walkbench.report.closed_loop import findings, paired_falls, ranking, read, sign_test
+from walkbench.report.closed_loop import findings, p_value, paired_falls, ranking, read, sign_test
 
 
 def _walks(walker: tuple[str, str, str], fell: list[bool], terrain: str = "g") -> list[dict]:
@@ -55,3 +55,10 @@ def test_the_report_says_what_the_round_prevented_and_added(loop):
         "One DAgger round: lstm fell 2 times on every ground together after it, against 3 (adapted_gait); "
         "walk by walk against adapted_gait, it prevented 2 falls and added 1 (two-sided sign test p = 1.00)."
     ) in text
+
+
+def test_a_small_p_keeps_a_significant_digit():
+    assert p_value(sign_test(16, 3)) == "= 0.004"  # 2 * (1 + 19 + 171 + 969) / 2^19 = 0.0044
+    assert p_value(sign_test(4, 1)) == "= 0.38"
+    assert p_value(1.0) == "= 1.00"
+    assert p_value(sign_test(20, 0)) == "< 0.001"
