@@ -4,7 +4,8 @@
   ``stiffness`` [lo, hi] N/m; the default ground's where not given): ``closed_loop.Ground``.
 - ``[loop]``: how each ground is walked, ``walks``, ``seconds``, ``seed``, ``delay``
   (``closed_loop.LoopPlan``); the ``quick`` profile walks at most ``QUICK_WALKS`` walks of at most
-  ``QUICK_SECONDS`` s, as its datasets are smaller.
+  ``QUICK_SECONDS`` s, as its datasets are smaller. Its seed is no training dataset's
+  (``check_loop_seed``): the loop is walked on ground no training walk saw.
 - ``[datasets.NAME]``: a training dataset of the profile's size (or ``episodes`` walks of
   ``seconds`` s) walked by another gait or ground (``controller``, ``slope_max``, ``stiffness``,
   ``segment_length`` m); a cell trains on it with
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from walkbench.simulation.config import TerrainConfig
+from walkbench.simulation.config import DatasetConfig, TerrainConfig
 from walkbench.simulation.dataset import MAX_SECONDS, MAX_SEED, MIN_SECONDS, is_number, is_whole, make_config
 from walkbench.simulation.errors import ConfigError
 from walkbench.simulation.vocabulary import DATASET_CONTROLLERS
@@ -176,6 +177,20 @@ def parse_loop(path: Path, table: Any) -> LoopPlan:
     if not is_number(delay) or not 0 <= delay <= MAX_DELAY_S:
         raise ConfigError(f"{where}.delay = {delay!r}: expected seconds in [0, {MAX_DELAY_S:g}]")
     return LoopPlan(walks=walks, seconds=float(seconds), seed=seed, delay=float(delay))
+
+
+def check_loop_seed(path: Path, plan: LoopPlan, datasets: dict[str, TrainingData]) -> None:
+    """The loop walks ground no training walk walked: its seed is neither the profiles' datasets'
+    (``DatasetConfig``'s) nor a DAgger round's (a walk's ground is drawn from its seed and index
+    alone, so another seed is other ground)."""
+    trained = {"the profiles' datasets": DatasetConfig().seed}
+    trained.update({f"datasets.{t.name}": t.seed for t in datasets.values() if t.walked_by})
+    for source, seed in trained.items():
+        if plan.seed == seed:
+            raise ConfigError(
+                f"{path}: loop.seed = {plan.seed}: {source} walk that seed; the loop must walk ground no "
+                "training walk did (another seed)"
+            )
 
 
 def plan_for(plan: LoopPlan, profile: str) -> LoopPlan:

@@ -27,7 +27,7 @@ from pathlib import Path
 from walkbench.simulation.errors import ConfigError
 
 from .closed_loop import Ground, LoopPlan
-from .loop_spec import TrainingData, parse_datasets, parse_grounds, parse_loop
+from .loop_spec import TrainingData, check_loop_seed, parse_datasets, parse_grounds, parse_loop
 from .shift import Shift, parse_shifts
 from .spec import RunSpec, suite_flags
 from .stretches import StretchPlan, parse_stretches
@@ -186,6 +186,8 @@ def load(name_or_file: str) -> Suite:
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: two cells share a name")
     _check_walkers(path, cells, datasets)
+    loop = parse_loop(path, document.get("loop", {}))
+    check_loop_seed(path, loop, datasets)
     return Suite(
         name=check_name(path, document.get("name", path.stem)),
         description=str(document.get("description", "")),
@@ -194,7 +196,7 @@ def load(name_or_file: str) -> Suite:
         shifts=parse_shifts(path, document.get("shifts", {})),
         settings=_settings(path, document),
         grounds=parse_grounds(path, document.get("grounds", {})),
-        loop=parse_loop(path, document.get("loop", {})),
+        loop=loop,
         datasets=datasets,
         stretches=parse_stretches(path, document.get("stretches")),
     )
