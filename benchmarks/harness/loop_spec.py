@@ -180,16 +180,16 @@ def parse_loop(path: Path, table: Any) -> LoopPlan:
 
 
 def check_loop_seed(path: Path, plan: LoopPlan, datasets: dict[str, TrainingData]) -> None:
-    """The loop walks ground no training walk walked: its seed is neither the profiles' datasets'
+    """The loop walks ground no training walk was on: its seed is neither the profiles' datasets'
     (``DatasetConfig``'s) nor a DAgger round's (a walk's ground is drawn from its seed and index
     alone, so another seed is other ground)."""
-    trained = {"the profiles' datasets": DatasetConfig().seed}
-    trained.update({f"datasets.{t.name}": t.seed for t in datasets.values() if t.walked_by})
+    trained = {"the profiles' datasets walk": DatasetConfig().seed}
+    trained.update({f"datasets.{t.name} walks": t.seed for t in datasets.values() if t.walked_by})
     for source, seed in trained.items():
         if plan.seed == seed:
             raise ConfigError(
-                f"{path}: loop.seed = {plan.seed}: {source} walk that seed; the loop must walk ground no "
-                "training walk did (another seed)"
+                f"{path}: loop.seed = {plan.seed}: {source} that seed; the loop must walk ground no "
+                "training walk was on (another seed)"
             )
 
 

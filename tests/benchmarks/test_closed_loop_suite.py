@@ -175,8 +175,11 @@ def test_a_rerun_reuses_the_walks_and_walks_again_a_unit_whose_table_is_gone(loo
         ),
         ('[cells.c]\ndataset = "nope"\n', "cells.c.dataset = 'nope': expected one of the suite's datasets"),
         ("[loop]\nseed = 0\n", "loop.seed = 0: the profiles' datasets walk that seed"),
-        ('[datasets.d]\nwalked_by = "c"\nseed = 7\n[cells.c]\n[loop]\nseed = 7\n', "loop.seed = 7: datasets.d walk"),
-        ('[datasets.d]\nwalked_by = "c"\n[cells.c]\n[loop]\nseed = 1\n', "loop.seed = 1: datasets.d walk that seed"),
+        (
+            '[datasets.d]\nwalked_by = "c"\nseed = 7\n[cells.c]\n[loop]\nseed = 7\n',
+            "loop.seed = 7: datasets.d walks that seed",
+        ),
+        ('[datasets.d]\nwalked_by = "c"\n[cells.c]\n[loop]\nseed = 1\n', "loop.seed = 1: datasets.d walks that seed"),
     ],
 )
 def test_bad_closed_loop_tables_name_the_file_and_key(tmp_path, text, needle):
