@@ -13,7 +13,7 @@ from walkbench.harness import metrics
 from walkbench.harness import online as online_metrics
 from walkbench.harness.timing import Conditions
 
-from . import calibration, closed_loop, ranking, render, robustness, tables, thesis, thesis_gap
+from . import augmentation, calibration, closed_loop, ranking, render, robustness, tables, thesis, thesis_gap
 from .aggregate import CellDocument, CellRow
 
 #: The first line of a quick-profile report: its numbers test the pipeline, they are not results.
@@ -80,7 +80,7 @@ def _lists(
             "Robustness (computed from the matrix above)",
             [
                 *robustness.findings(shifted),
-                *robustness.augmentation_findings(shifted, rows),
+                *augmentation.augmentation_findings(shifted, rows),
                 *robustness.coverage_findings(shifted, rows),
             ]
             if shifted is not None

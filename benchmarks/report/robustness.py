@@ -43,6 +43,19 @@ class Ratio:
 
 
 @dataclass(frozen=True)
+class WalkErrors:
+    """One entry's errors for one shift and target, summed per walk (``_moments``: count, sum, sum of
+    squares), under the shift and in distribution, with the walks' ids in the same order: what a
+    bootstrap over whole walks draws from, and what pairs two entries tested on the same walks."""
+
+    shifted: np.ndarray
+    base: np.ndarray
+    shifted_walks: np.ndarray
+    base_walks: np.ndarray
+    paired: bool  # a sensor shift: the same walks on both sides
+
+
+@dataclass(frozen=True)
 class Matrix:
     """Entries (rank order) x shifts (suite order) x targets; ``blind``: entries that read no sensor."""
 
@@ -53,6 +66,8 @@ class Matrix:
     #: (entry, shift, target) -> (coverage of the predictive 95 % interval, NLL), shift "" in distribution;
     #: only the entries with a predictive σ.
     calibration: dict[tuple[str, str, str], tuple[float, float]] = field(default_factory=dict)
+    #: (entry, shift, target) -> its errors by walk, for the ratios computed from whole walks.
+    walks: dict[tuple[str, str, str], WalkErrors] = field(default_factory=dict)
 
     def coverage(self, entry: str, shift: str, target: str) -> float:
         """The coverage of ``entry``'s 95 % interval under ``shift`` ("" in distribution); NaN: none."""
@@ -94,7 +109,7 @@ def ratio_interval(
     rng = np.random.default_rng(seed)
     draw_a = rng.integers(0, len(a), size=(N_RESAMPLES, len(a)))
     draw_b = draw_a if paired else rng.integers(0, len(b), size=(N_RESAMPLES, len(b)))
-    ratios = _std(a, draw_a) / _std(b, draw_b)
+    ratios = resampled_std(a, draw_a) / resampled_std(b, draw_b)
     lo, hi = np.quantile(ratios, [0.025, 0.975])
     return Ratio(ratio, float(lo), float(hi), **absolute)
 
@@ -104,7 +119,7 @@ MIN_WALKS = 5
 
 
 def _moments(error: np.ndarray, walks: np.ndarray | None) -> np.ndarray:
-    """Per walk (in order of first appearance): count, sum and sum of squares of its errors, (W, 3)."""
+    """Per walk (in the order of their sorted ids): count, sum and sum of squares of its errors, (W, 3)."""
     if walks is None:
         return np.stack([np.ones_like(error), error, error**2], axis=1)
     _, index = np.unique(np.asarray(walks), return_inverse=True)
@@ -113,11 +128,17 @@ def _moments(error: np.ndarray, walks: np.ndarray | None) -> np.ndarray:
     return out
 
 
-def _std(moments: np.ndarray, draws: np.ndarray) -> np.ndarray:
+def resampled_std(moments: np.ndarray, draws: np.ndarray) -> np.ndarray:
     """The σ of the errors of each resample of walks ``draws`` (R, W) from per-walk ``moments``."""
     total = moments[draws].sum(axis=1)  # (R, 3)
     mean = total[:, 1] / total[:, 0]
     return np.sqrt(np.maximum(total[:, 2] / total[:, 0] - mean**2, 0.0))
+
+
+def resampled_rmse(moments: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """The RMSE of the errors of each resample of walks ``draws`` (R, W) from per-walk ``moments``."""
+    total = moments[draws].sum(axis=1)
+    return np.sqrt(total[:, 2] / total[:, 0])
 
 
 def matrix(
@@ -137,7 +158,7 @@ def matrix(
     label = {r.cell: (str(r.entry) if names.count(str(r.entry)) == 1 else r.cell) for r in order}
     shifts = list(dict.fromkeys(zip(table["shift"], table["description"], table["terrain"])))
     tests = table[table["key"] != ""].drop_duplicates(["cell", "shift"]).set_index(["cell", "shift"])
-    ratios = {}
+    ratios, by_walk = {}, {}
     for row in order:
         base = docs[row.cell].predictions
         for name, _, terrain in shifts:
@@ -147,18 +168,24 @@ def matrix(
             frame = shifted_predictions(folder, str(found["cell_key"]), str(found["key"]))
             if frame is None:
                 continue
+            walks_shifted, walks_base = frame["episode"].to_numpy(), base["episode"].to_numpy()
             for target in row.errors:
-                ratios[(label[row.cell], name, target)] = ratio_interval(
-                    _errors(frame, target),
-                    _errors(base, target),
+                shifted, unshifted = _errors(frame, target), _errors(base, target)
+                key = (label[row.cell], name, target)
+                ratios[key] = ratio_interval(
+                    shifted, unshifted, paired=not terrain, walks_shifted=walks_shifted, walks_base=walks_base
+                )
+                by_walk[key] = WalkErrors(
+                    _moments(shifted, walks_shifted),
+                    _moments(unshifted, walks_base),
+                    np.unique(walks_shifted),
+                    np.unique(walks_base),
                     paired=not terrain,
-                    walks_shifted=frame["episode"].to_numpy(),
-                    walks_base=base["episode"].to_numpy(),
                 )
     blind = {label[r.cell] for r in order if "features" in _not_applicable(docs[r.cell])}
     calibration = _calibration(table, order, label)
     entries, described = [label[r.cell] for r in order], [(n, d, bool(t)) for n, d, t in shifts]
-    return Matrix(entries, described, ratios, blind, calibration)
+    return Matrix(entries, described, ratios, blind, calibration, by_walk)
 
 
 def _calibration(
@@ -284,33 +311,6 @@ def findings(m: Matrix) -> list[str]:
 
 #: The suffix of a cell that trains a network with sensor augmentation (``estimators.augment``).
 ROBUST = "_robust"
-
-
-def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
-    """For each entry with an augmented sibling (``lstm`` and ``lstm_robust``): its in-distribution σ
-    and its σ ratio under each sensor shift, plain against augmented, per target; and how far the
-    augmented σ covers under those shifts."""
-    by_entry = {str(r.entry): r for r in rows if r.ok}
-    out = []
-    for entry in m.entries:
-        robust = f"{entry}{ROBUST}"
-        if robust not in m.entries or entry not in by_entry or robust not in by_entry:
-            continue
-        plain_row, robust_row = by_entry[entry], by_entry[robust]
-        parts = []
-        for target in TARGETS:
-            if target not in plain_row.errors or target not in robust_row.errors:
-                continue
-            a, b = plain_row.errors[target].std, robust_row.errors[target].std
-            shifts = [
-                f"{name} ×{m.ratios[(entry, name, target)].ratio:.2f} → ×{m.ratios[(robust, name, target)].ratio:.2f}"
-                for name, _, terrain in m.shifts
-                if not terrain and (entry, name, target) in m.ratios and (robust, name, target) in m.ratios
-            ]
-            parts.append(f"{target} σ in distribution {a:.3f} → {b:.3f} ({b / a - 1:+.1%}); " + ", ".join(shifts))
-        if parts:
-            out.append(f"{robust} against {entry} (σ ratio to its own in-distribution σ): " + "; ".join(parts) + ".")
-    return out
 
 
 #: The suffix of a cell whose network's sigma widens by the input's novelty alone (``estimators.novelty``).

@@ -10,7 +10,7 @@ import pytest
 from walkbench.check import make_data
 from walkbench.harness import suite as suite_module
 from walkbench.harness.shift import Shift, apply_sensors, parse_shifts, terrain_config
-from walkbench.report import robustness
+from walkbench.report import augmentation, robustness
 from walkbench.simulation.dataset import make_config, split_sizes
 from walkbench.simulation.errors import ConfigError
 
@@ -299,10 +299,64 @@ def test_an_augmented_network_is_set_beside_its_plain_one_under_every_sensor_shi
                        errors={"slope": TargetErrors(mean=0.0, std=std)})  # fmt: skip
 
     rows = [row("trained[estimator=lstm]", 0.20), row("lstm_robust", 0.21, '{"aug_dropout": 0.05}')]
-    assert robustness.augmentation_findings(m, rows) == [
+    assert augmentation.augmentation_findings(m, rows) == [
         "lstm_robust against lstm (σ ratio to its own in-distribution σ): slope σ in distribution 0.200 → 0.210 "
-        "(+5.0%); dead ×4.00 → ×1.40."
+        "(+5.0%); dead ×4.00 → ×1.40.",
+        # Without the errors by walk there is no interval for the difference.
+        "lstm_robust against lstm on other ground (RMSE ratio, and the difference with its 95 % interval over "
+        "the same walks): slope soft ×2.00 → ×2.00.",
     ]
+
+
+def _walk_errors(rng, scale_shifted, bias=0.0, walks=12, per_walk=40):
+    ids = np.repeat(np.arange(walks), per_walk)
+    shifted = rng.standard_normal(ids.size) * scale_shifted + bias
+    base = rng.standard_normal(ids.size)
+    return robustness.WalkErrors(
+        robustness._moments(shifted, ids), robustness._moments(base, ids), np.arange(walks), np.arange(walks),
+        paired=False,
+    )  # fmt: skip
+
+
+def test_the_gap_between_a_plain_and_an_augmented_network_is_bootstrapped_over_the_walks_both_saw():
+    """The same errors for both: a difference of 0 inside its interval. The augmented network's
+    errors on the other ground twice as large: a difference whose interval lies above 0. Walks that
+    differ between the two, or too few of them: no gap at all."""
+    from walkbench.report.aggregate import CellRow, TargetErrors
+
+    rng = np.random.default_rng(5)
+    same = _walk_errors(rng, 2.0)
+    r = robustness.Ratio
+    shifts = [("soft", "stiffness 500–1000 N/m", True)]
+    m = robustness.Matrix(
+        entries=["lstm", "lstm_robust"], shifts=shifts, ratios={}, blind=set(),
+        walks={("lstm", "soft", "slope"): same, ("lstm_robust", "soft", "slope"): same},
+    )  # fmt: skip
+    gap = augmentation.ratio_gap(m, "lstm", "lstm_robust", "soft", "slope", rmse=True)
+    assert gap.difference == 0.0 and gap.lo <= 0.0 <= gap.hi
+    worse = dataclasses.replace(same, shifted=same.shifted * np.array([1.0, 2.0, 4.0]))  # errors ×2
+    m = dataclasses.replace(m, walks={("lstm", "soft", "slope"): same, ("lstm_robust", "soft", "slope"): worse})
+    gap = augmentation.ratio_gap(m, "lstm", "lstm_robust", "soft", "slope", rmse=True)
+    plain_ratio = np.sqrt(same.shifted[:, 2].sum() / same.base[:, 2].sum())
+    assert np.isclose(gap.difference, plain_ratio) and 0.0 < gap.lo < gap.difference < gap.hi
+    nan = float("nan")
+    ratios = {
+        ("lstm", "soft", "slope"): r(2.0, nan, nan, plain_ratio),
+        ("lstm_robust", "soft", "slope"): r(4.0, nan, nan, 2 * plain_ratio),
+    }
+    rows = [
+        CellRow(cell=c, status="ok", estimator="lstm", params=p, errors={"slope": TargetErrors(mean=0.0, std=1.0)})
+        for c, p in (("trained[estimator=lstm]", "{}"), ("lstm_robust", '{"aug_dropout": 0.05}'))
+    ]
+    found = augmentation.augmentation_findings(dataclasses.replace(m, ratios=ratios), rows)
+    assert found[-1].endswith(f"slope soft ×{plain_ratio:.2f} → ×{2 * plain_ratio:.2f} ({gap.difference:+.2f} "
+                              f"[{gap.lo:+.2f}, {gap.hi:+.2f}]).")  # fmt: skip
+    other = dataclasses.replace(worse, base_walks=worse.base_walks + 100)
+    m = dataclasses.replace(m, walks={("lstm", "soft", "slope"): same, ("lstm_robust", "soft", "slope"): other})
+    assert augmentation.ratio_gap(m, "lstm", "lstm_robust", "soft", "slope", rmse=True) is None
+    few = _walk_errors(rng, 2.0, walks=robustness.MIN_WALKS - 1)
+    m = dataclasses.replace(m, walks={("lstm", "soft", "slope"): few, ("lstm_robust", "soft", "slope"): few})
+    assert augmentation.ratio_gap(m, "lstm", "lstm_robust", "soft", "slope", rmse=True) is None
 
 
 def test_the_coverage_map_draws_only_the_entries_with_a_predictive_sigma(tmp_path):
