@@ -9,9 +9,11 @@ exactly the batches it drew before (the default: off, the thesis's protocol).
   on its own. A dead sensor reads zero in its physical unit (the z-scored value of 0 N, 0 m, 0 rad),
   for the whole window. The groups (``sensor_groups``): each body's state (distance, angle, angular
   velocity; the torso's with its velocities), the left foot's forces, and the heel and toe halves of
-  the right foot's forces. The right foot's forces are never dead all together: that is the
-  robustness suite's ``dead_force_sensor`` shift, kept out of training so that the test stays a test;
-  in a window where both its halves were drawn, one of them (at random) reads as it should.
+  the right foot's forces; and, drawn on its own with the same probability, every force sensor of
+  both feet at once (the board that reads them: the state alone is left). The right foot's forces
+  are never dead alone: that is the robustness suite's ``dead_force_sensor`` shift, kept out of
+  training so that the test stays a test; in a window where both its halves were drawn, one of them
+  (at random) reads as it should, and they die together only where the left foot's do too.
 - ``aug_noise``: Gaussian noise added to every feature at every step, as a fraction of the feature's
   training σ (the features are z-scored, so in z units as given).
 - ``aug_drift``: a gain and a bias a feature and window, gain 1 + N(0, drift) on the physical reading
@@ -33,7 +35,7 @@ CHECKS = {
     "aug_noise": (in_range(0.0, 2.0), "a fraction of each feature's σ in [0, 2]"),
     "aug_drift": (in_range(0.0, 1.0), "in [0, 1] (the gain's and bias's σ)"),
 }
-#: The force group the robustness suite kills, never dead whole in training.
+#: The force group the robustness suite kills, never dead alone in training.
 HELD_OUT_FOOT = "r"
 #: The first force feature of a foot's toe half (features 0-5 heel, 6-10 toe of the 11).
 TOE_START = 6
@@ -100,6 +102,7 @@ class Augmenter:
         # A stream of its own: the batches' draws are the same with augmentation on or off.
         self.rng = np.random.default_rng([seed, 0xA5])
         self.groups, self.held = sensor_groups(train.schema)
+        self.forces = np.asarray([i for i, f in enumerate(train.schema) if f["group"] == "forces"], dtype=np.int64)
         self.dead, self.offset = fault_values(train)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -121,8 +124,9 @@ class Augmenter:
                 both = dead[:, self.held[0]] & dead[:, self.held[1]]
                 keep = np.where(self.rng.random(n) < 0.5, self.held[0], self.held[1])
                 dead[np.flatnonzero(both), keep[both]] = False
-            for k, columns in enumerate(self.groups):
-                rows = np.flatnonzero(dead[:, k])
+            boards = self.rng.random(n) < o.dropout if len(self.forces) else np.zeros(n, dtype=bool)
+            for rows, columns in [*((dead[:, k], c) for k, c in enumerate(self.groups)), (boards, self.forces)]:
+                rows = np.flatnonzero(rows)
                 if len(rows):
                     x[np.ix_(rows, np.arange(x.shape[1]), columns)] = self.dead[columns]
         return x

@@ -24,9 +24,8 @@ is told the estimate is good when it is worthless. This module adds an **input-n
    gets ``v_g`` at or near 0. The second copy is there because a network trained with sensor
    augmentation has seen each group's fault alone: its errors under one fault teach a widening too
    narrow for a fault it was not trained on, and two faults at once, rare in training, stand in for
-   one. The faults follow the augmentation's rule: the right foot's forces are never dead whole
-   (one half at a time, never both in one window), so the robustness suite's dead right foot stays
-   a test of what was not shown.
+   one. The right foot's forces are never dead whole in either copy (one half at a time, never both
+   in one window), so the robustness suite's dead right foot stays a test of what was not shown.
 
 Everything is fitted on training windows (the summaries' scale) and validation windows (the
 thresholds and variances), never on test windows. Off by default (``sigma_novelty``): the sigma

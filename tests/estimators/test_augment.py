@@ -56,31 +56,34 @@ def test_augmentation_touches_training_batches_only(monkeypatch):
     assert calls == []  # validation, calibration and prediction read the windows as they are
 
 
-def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_dead_whole():
+def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_dead_alone():
     train, _ = make_data(5)
     groups, held = sensor_groups(train.schema)
     names = [f["name"] for f in train.schema]
     right = [i for i, n in enumerate(names) if n.startswith("r_foot_force")]
+    left = [i for i, n in enumerate(names) if n.startswith("l_foot_force")]
     assert held is not None
     heel, toe = (groups[k].tolist() for k in held)
     assert sorted(heel + toe) == right and len(heel) == augment.TOE_START
     assert any({names[i] for i in g} == {f"l_foot_force{k}" for k in range(11)} for g in groups)
-    x = train.X[np.arange(100)]
-    dead = Augmenter(Augmentation(dropout=1.0), train, seed=3)(x)  # every group drawn dead
+    x = train.X[np.arange(len(train.X))]
     zero = ((0.0 - train.feature_mean) / train.feature_std).astype(np.float32)
-    others = [i for i in range(len(names)) if i not in right]
-    assert np.array_equal(dead[:, :, others], np.broadcast_to(zero[others], dead[:, :, others].shape))
+    dead = Augmenter(Augmentation(dropout=1.0), train, seed=3)(x)  # every group, and every force at once
+    assert np.array_equal(dead, np.broadcast_to(zero, dead.shape))
 
-    # Every window keeps exactly one half of the right foot reading as it did, the other dead: seen
-    # in the windows where both halves carry load (a foot in the air reads 0 N, as a dead one does).
+    # A foot in the air reads 0 N, as a dead one does: judged in the windows where every half loads.
     def reads_zero(a, columns):
         return np.array([np.array_equal(a[w][:, columns], np.broadcast_to(zero[columns], a[w][:, columns].shape))
                          for w in range(len(a))])  # fmt: skip
 
-    loaded = ~reads_zero(x, heel) & ~reads_zero(x, toe)
-    heel_dead, toe_dead = reads_zero(dead, heel)[loaded], reads_zero(dead, toe)[loaded]
-    assert loaded.sum() >= 10 and (heel_dead ^ toe_dead).all()
-    assert 0 < heel_dead.sum() < loaded.sum()  # which half lives is drawn
+    loaded = ~reads_zero(x, heel) & ~reads_zero(x, toe) & ~reads_zero(x, left)
+    half = Augmenter(Augmentation(dropout=0.5), train, seed=3)(x)
+    heel_dead, toe_dead, left_dead = (reads_zero(half, c)[loaded] for c in (heel, toe, left))
+    right_dead = heel_dead & toe_dead
+    assert loaded.sum() >= 40 and right_dead.any()  # the forces die all together in some windows
+    assert (left_dead[right_dead]).all()  # the right foot's only ever with the left foot's
+    alone = heel_dead ^ toe_dead
+    assert 0 < (heel_dead & alone).sum() < alone.sum()  # which half lives is drawn
 
 
 def test_drift_is_a_gain_on_the_physical_reading_and_noise_a_fraction_of_sigma():
