@@ -5,7 +5,8 @@
 - ``ranking``: the estimators compared at a shared window (paired bootstrap over the same test windows).
 - ``tables``: the cells, ranking and window tables as (header, body) of strings; ``online``: a cell's
   online figures as the tables show them; ``calibration``: how far to trust each predictive σ;
-  ``robustness``: each estimator's σ under each shift over its in-distribution σ; ``closed_loop``:
+  ``robustness``: each estimator's σ under each shift over its in-distribution σ; ``augmentation``:
+  each augmented network beside its plain twin, with the interval of their difference; ``closed_loop``:
   falls, speed and the belief's error of each walker on each ground, and the estimators ranked by
   the falls they prevent.
 - ``thesis``: everything about the thesis: its published figures beside ours, Table 5.1 on our data,

@@ -92,7 +92,7 @@ def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
 
 
 def _ground(m: Matrix, entry: str, robust: str) -> list[str]:
-    """``slope steep ×2.43 → ×2.44 (+0.01 [-0.12, 0.14])`` per target and terrain shift both have."""
+    """``slope steep ×2.43 → ×2.44 (+0.01 [-0.12, +0.14])`` per target and terrain shift both have."""
     parts = []
     for target in TARGETS:
         said = []
