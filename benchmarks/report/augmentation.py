@@ -17,7 +17,7 @@ import numpy as np
 from walkbench.simulation.vocabulary import TARGETS
 
 from .aggregate import CellRow
-from .robustness import MIN_WALKS, N_RESAMPLES, ROBUST, Matrix, WalkErrors, resampled_rmse, resampled_std
+from .robustness import ROBUST, Matrix, WalkErrors, resampled_rmse, resampled_std, walk_draws
 
 
 @dataclass(frozen=True)
@@ -40,20 +40,17 @@ def ratio_gap(m: Matrix, plain: str, robust: str, shift: str, target: str, *, rm
     a, b = m.walks.get((plain, shift, target)), m.walks.get((robust, shift, target))
     if a is None or b is None or not _same_walks(a, b):
         return None
-    n_shifted, n_base = len(a.shifted_walks), len(a.base_walks)
-    if min(n_shifted, n_base) < MIN_WALKS or (a.paired and n_shifted != n_base):
+    draws = walk_draws(a, seed)
+    if draws is None:
         return None
-    rng = np.random.default_rng(seed)
-    draw_shifted = rng.integers(0, n_shifted, size=(N_RESAMPLES, n_shifted))
-    draw_base = draw_shifted if a.paired else rng.integers(0, n_base, size=(N_RESAMPLES, n_base))
     stat = resampled_rmse if rmse else resampled_std
-    whole = np.arange(n_shifted)[None, :], np.arange(n_base)[None, :]
+    whole = np.arange(len(a.shifted))[None, :], np.arange(len(a.base))[None, :]
 
     def ratio(e: WalkErrors, shifted: np.ndarray, base: np.ndarray) -> np.ndarray:
         return stat(e.shifted, shifted) / stat(e.base, base)
 
     difference = float((ratio(b, *whole) - ratio(a, *whole))[0])
-    resampled = ratio(b, draw_shifted, draw_base) - ratio(a, draw_shifted, draw_base)
+    resampled = ratio(b, *draws) - ratio(a, *draws)
     lo, hi = np.quantile(resampled, [0.025, 0.975])
     return Gap(difference, float(lo), float(hi))
 

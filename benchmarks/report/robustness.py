@@ -97,21 +97,58 @@ def ratio_interval(
     ``paired`` test the same walks are drawn for both sides, otherwise each side's walks on their
     own. ``walks_*``: each window's walk (None: every window a walk of its own). No interval with
     fewer than ``MIN_WALKS`` walks on a side."""
+    return _ratio(shifted, base, walk_errors(shifted, base, walks_shifted, walks_base, paired=paired), seed)
+
+
+def walk_errors(
+    shifted: np.ndarray,
+    base: np.ndarray,
+    walks_shifted: np.ndarray | None,
+    walks_base: np.ndarray | None,
+    *,
+    paired: bool,
+) -> WalkErrors:
+    """The errors ``shifted`` and ``base`` summed per walk (``walks_*``: each window's walk; None:
+    every window a walk of its own), with the walks' ids in the same order."""
+
+    def ids(error: np.ndarray, walks: np.ndarray | None) -> np.ndarray:
+        return np.arange(error.size) if walks is None else np.unique(np.asarray(walks))
+
+    return WalkErrors(
+        _moments(shifted, walks_shifted),
+        _moments(base, walks_base),
+        ids(shifted, walks_shifted),
+        ids(base, walks_base),
+        paired=paired,
+    )
+
+
+def _ratio(shifted: np.ndarray, base: np.ndarray, walks: WalkErrors, seed: int = 0) -> Ratio:
+    """``ratio_interval`` from the errors and their sums by walk."""
     if shifted.size < 2 or base.size < 2 or base.std() == 0:
         return Ratio(NAN, NAN, NAN, NAN)
     ratio = float(shifted.std() / base.std())
     rmse, base_rmse = float(np.sqrt(np.mean(shifted**2))), float(np.sqrt(np.mean(base**2)))
     absolute = {"rmse_ratio": rmse / base_rmse, "rmse": rmse, "base_rmse": base_rmse}
-    a = _moments(shifted, walks_shifted)
-    b = _moments(base, walks_base)
-    if min(len(a), len(b)) < MIN_WALKS or (paired and len(a) != len(b)):
+    draws = walk_draws(walks, seed)
+    if draws is None:
         return Ratio(ratio, NAN, NAN, **absolute)
-    rng = np.random.default_rng(seed)
-    draw_a = rng.integers(0, len(a), size=(N_RESAMPLES, len(a)))
-    draw_b = draw_a if paired else rng.integers(0, len(b), size=(N_RESAMPLES, len(b)))
-    ratios = resampled_std(a, draw_a) / resampled_std(b, draw_b)
+    ratios = resampled_std(walks.shifted, draws[0]) / resampled_std(walks.base, draws[1])
     lo, hi = np.quantile(ratios, [0.025, 0.975])
     return Ratio(ratio, float(lo), float(hi), **absolute)
+
+
+def walk_draws(walks: WalkErrors, seed: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
+    """``N_RESAMPLES`` resamples of the shifted side's walks and of the base side's (the same draw
+    for a paired test), (R, W) each; None with fewer than ``MIN_WALKS`` walks on a side, or a paired
+    test whose sides hold different numbers of walks."""
+    n_shifted, n_base = len(walks.shifted), len(walks.base)
+    if min(n_shifted, n_base) < MIN_WALKS or (walks.paired and n_shifted != n_base):
+        return None
+    rng = np.random.default_rng(seed)
+    draw_shifted = rng.integers(0, n_shifted, size=(N_RESAMPLES, n_shifted))
+    draw_base = draw_shifted if walks.paired else rng.integers(0, n_base, size=(N_RESAMPLES, n_base))
+    return draw_shifted, draw_base
 
 
 #: Fewest walks a side of a ratio needs for an interval.
@@ -172,16 +209,8 @@ def matrix(
             for target in row.errors:
                 shifted, unshifted = _errors(frame, target), _errors(base, target)
                 key = (label[row.cell], name, target)
-                ratios[key] = ratio_interval(
-                    shifted, unshifted, paired=not terrain, walks_shifted=walks_shifted, walks_base=walks_base
-                )
-                by_walk[key] = WalkErrors(
-                    _moments(shifted, walks_shifted),
-                    _moments(unshifted, walks_base),
-                    np.unique(walks_shifted),
-                    np.unique(walks_base),
-                    paired=not terrain,
-                )
+                by_walk[key] = walk_errors(shifted, unshifted, walks_shifted, walks_base, paired=not terrain)
+                ratios[key] = _ratio(shifted, unshifted, by_walk[key])
     blind = {label[r.cell] for r in order if "features" in _not_applicable(docs[r.cell])}
     calibration = _calibration(table, order, label)
     entries, described = [label[r.cell] for r in order], [(n, d, bool(t)) for n, d, t in shifts]
