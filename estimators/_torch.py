@@ -6,7 +6,8 @@ training walks, 530 batches an epoch, early stopping with a patience of 10 epoch
 validation loss, at most 40 epochs, and the weights with the lowest validation loss kept. The
 optimiser, a learning-rate schedule and gradient clipping are parameters
 (``walkbench.estimators.protocol``); their defaults are the thesis's. Training-time augmentation
-(``aug_dropout``, ``aug_noise``, ``aug_drift``: sensors that die, read noisy or drift) changes the
+(``aug_dropout``, ``aug_noise``, ``aug_drift``: sensors that die, read noisy or drift, and
+``aug_groups``: which sensors may die) changes the
 training batches only and is off by default (``walkbench.estimators.augment``).
 Recurrent nets train many-to-many (the loss over every step of the window) and are tested
 many-to-one (the last step). The validation loss is the MSE over every step of ``val_windows``
@@ -303,6 +304,7 @@ class TorchEstimator(PointEstimator):
         aug_dropout: float = 0.0,
         aug_noise: float = 0.0,
         aug_drift: float = 0.0,
+        aug_groups: str = "all",
         sigma_novelty: bool = False,
     ):
         self.width = width
@@ -324,6 +326,7 @@ class TorchEstimator(PointEstimator):
         self.aug_dropout = aug_dropout
         self.aug_noise = aug_noise
         self.aug_drift = aug_drift
+        self.aug_groups = aug_groups
         self.sigma_novelty = sigma_novelty  # widen sigma by the input's novelty (estimators/novelty.py)
 
     @property
@@ -340,7 +343,9 @@ class TorchEstimator(PointEstimator):
     @property
     def augmentation(self) -> Augmentation:
         """The training batches' augmentation these parameters describe (none by default)."""
-        return Augmentation(dropout=self.aug_dropout, noise=self.aug_noise, drift=self.aug_drift)
+        return Augmentation(
+            dropout=self.aug_dropout, noise=self.aug_noise, drift=self.aug_drift, groups=self.aug_groups
+        )
 
     def _build(self, window: int, n_features: int, n_targets: int) -> nn.Module:
         raise NotImplementedError

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import in_range
+from .params import in_range, one_of
 from .windows import WindowSet
 
 #: Where each augmentation option's value must lie, for ``param_checks``.
@@ -34,7 +34,10 @@ CHECKS = {
     "aug_dropout": (in_range(0.0, 1.0), "a probability in [0, 1]"),
     "aug_noise": (in_range(0.0, 2.0), "a fraction of each feature's σ in [0, 2]"),
     "aug_drift": (in_range(0.0, 1.0), "in [0, 1] (the gain's and bias's σ)"),
+    "aug_groups": (one_of("all", "forces", "state"), "all, forces or state (the sensors that may die)"),
 }
+#: The options whose nonzero value turns augmentation on (``aug_groups`` only says which sensors die).
+RATES = ("aug_dropout", "aug_noise", "aug_drift")
 #: The force group the robustness suite kills, never dead alone in training.
 HELD_OUT_FOOT = "r"
 #: The first force feature of a foot's toe half (features 0-5 heel, 6-10 toe of the 11).
@@ -48,6 +51,7 @@ class Augmentation:
     dropout: float = 0.0
     noise: float = 0.0
     drift: float = 0.0
+    groups: str = "all"
 
     @property
     def active(self) -> bool:
@@ -62,13 +66,15 @@ def sensor_group(name: str) -> str:
     return "torso" if name.startswith("torso") else name.rsplit("_", 1)[0]
 
 
-def sensor_groups(schema: list[dict]) -> tuple[list[np.ndarray], tuple[int, int] | None]:
+def sensor_groups(schema: list[dict], kind: str = "all") -> tuple[list[np.ndarray], tuple[int, int] | None]:
     """The feature columns of each sensor group that may read dead (``sensor_group``'s, the held-out
-    foot's forces split into heel and toe halves), and the indices (into that list) of those two
-    halves (None where the schema lacks one of them)."""
+    foot's forces split into heel and toe halves; of the features of schema group ``kind`` only,
+    unless ``all``), and the indices (into that list) of those two halves (None where it lacks one)."""
     held_out = f"{HELD_OUT_FOOT}_foot forces"
     groups: dict[str, list[int]] = {}
     for i, feature in enumerate(schema):
+        if kind != "all" and feature["group"] != kind:
+            continue
         name = str(feature["name"])
         key = sensor_group(name)
         if key == held_out:
@@ -101,8 +107,10 @@ class Augmenter:
         self.options = options
         # A stream of its own: the batches' draws are the same with augmentation on or off.
         self.rng = np.random.default_rng([seed, 0xA5])
-        self.groups, self.held = sensor_groups(train.schema)
-        self.forces = np.asarray([i for i, f in enumerate(train.schema) if f["group"] == "forces"], dtype=np.int64)
+        self.groups, self.held = sensor_groups(train.schema, options.groups)
+        board = options.groups in ("all", "forces")  # every force sensor at once: the board dies
+        forces = [i for i, f in enumerate(train.schema) if board and f["group"] == "forces"]
+        self.forces = np.asarray(forces, dtype=np.int64)
         self.dead, self.offset = fault_values(train)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:

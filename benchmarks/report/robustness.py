@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from walkbench.estimators.augment import CHECKS as AUGMENTATION_PARAMS
+from walkbench.estimators.augment import RATES as AUGMENTATION_RATES
 from walkbench.harness.shift_runner import SHIFTS_TABLE, shifted_predictions
 from walkbench.simulation.vocabulary import TARGETS
 
@@ -390,14 +391,16 @@ CHANGED = 0.02
 
 
 def _what_changed(params: str) -> str:
-    """`` (augmented training, σ widened by novelty)`` from a cell's parameters as sorted JSON ('' for none)."""
+    """`` (augmented training, dropout 0.0, σ widened by novelty)`` from a cell's parameters as sorted JSON
+    ('' for none): what augmentation and novelty do, then any other parameter the cell sets, as set."""
     try:
         values = json.loads(params or "{}")
     except ValueError:
         return ""
     said = []
-    if any(values.get(k) for k in AUGMENTATION_PARAMS):
+    if any(values.get(k) for k in AUGMENTATION_RATES):
         said.append("augmented training")
+    said += [f"{k} {v}" for k, v in sorted(values.items()) if k not in AUGMENTATION_PARAMS and k != "sigma_novelty"]
     if values.get("sigma_novelty"):
         said.append("σ widened by novelty")
     return f" ({', '.join(said)})" if said else ""

@@ -29,7 +29,7 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
     assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 14
     robust = {c.name: c.spec for c in suite.cells if c.name.endswith("_robust")}
     assert sorted(robust) == ["gru_robust", "lstm_robust", "mlp_robust", "tcn_robust"]
-    augmented = {"aug_dropout": 0.05, "aug_noise": 0.02, "aug_drift": 0.02, "sigma_novelty": True}
+    augmented = {"aug_dropout": 0.05, "aug_noise": 0.02, "aug_drift": 0.02, "dropout": 0.0, "sigma_novelty": True}
     assert all(s.params == augmented for s in robust.values())
     widened = next(c.spec for c in suite.cells if c.name == "lstm_novelty")
     assert widened.estimator == "lstm" and widened.params == {"sigma_novelty": True}
@@ -410,6 +410,8 @@ def test_the_coverage_findings_set_a_widened_sigma_beside_its_plain_one_and_name
     assert robustness._what_changed('{"aug_noise": 0.02, "sigma_novelty": true}') == (
         " (augmented training, σ widened by novelty)"
     )
+    assert robustness._what_changed('{"aug_groups": "forces"}') == ""  # which sensors, at no rate: none
+    assert robustness._what_changed('{"aug_noise": 0.02, "dropout": 0.0}') == " (augmented training, dropout 0.0)"
     assert robustness.coverage_findings(m)[1] == (
         "No estimator's interval covers 0.85 under every sensor shift; the closest is lstm_novelty (its lowest 0.80)."
     )

@@ -86,6 +86,30 @@ def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_d
     assert 0 < (heel_dead & alone).sum() < alone.sum()  # which half lives is drawn
 
 
+@pytest.mark.parametrize("kind, other", [("forces", "state"), ("state", "forces")])
+def test_aug_groups_kills_only_the_sensors_of_its_kind(kind, other):
+    train, _ = make_data(5)
+    x = train.X[np.arange(len(train.X))]
+    zero = ((0.0 - train.feature_mean) / train.feature_std).astype(np.float32)
+    mine = [i for i, f in enumerate(train.schema) if f["group"] == kind]
+    theirs = [i for i, f in enumerate(train.schema) if f["group"] == other]
+    dead = Augmenter(Augmentation(dropout=1.0, groups=kind), train, seed=3)(x)
+    assert np.array_equal(dead[..., mine], np.broadcast_to(zero[mine], dead[..., mine].shape))
+    assert np.array_equal(dead[..., theirs], x[..., theirs])  # the other kind reads as it did
+    if kind == "forces":  # the right foot is still never dead alone: the left foot dies with it
+        half = Augmenter(Augmentation(dropout=0.5, groups=kind), train, seed=3)(x)
+        right = [i for i, f in enumerate(train.schema) if f["name"].startswith("r_foot_force")]
+        left = [i for i, f in enumerate(train.schema) if f["name"].startswith("l_foot_force")]
+        # Judged where each half of the right foot and the left foot loads somewhere in the window.
+        heel, toe = right[: augment.TOE_START], right[augment.TOE_START :]
+        loaded = np.ones(len(x), dtype=bool)
+        for c in (heel, toe, left):
+            loaded &= (x[..., c] != zero[c]).any(axis=(1, 2))
+        right_whole = loaded & (half[..., right] == zero[right]).all(axis=(1, 2))
+        assert right_whole.any()
+        assert (half[right_whole][..., left] == zero[left]).all()
+
+
 def test_drift_is_a_gain_on_the_physical_reading_and_noise_a_fraction_of_sigma():
     train, _ = make_data(5)
     x = train.X[np.arange(100)]
@@ -101,7 +125,9 @@ def test_drift_is_a_gain_on_the_physical_reading_and_noise_a_fraction_of_sigma()
     assert 0.05 < np.std(gain) < 0.2 and abs(np.mean(gain) - 1.0) < 0.05
 
 
-@pytest.mark.parametrize("name, value", [("aug_dropout", 1.5), ("aug_noise", -0.1), ("aug_drift", "a lot")])
+@pytest.mark.parametrize(
+    "name, value", [("aug_dropout", 1.5), ("aug_noise", -0.1), ("aug_drift", "a lot"), ("aug_groups", "feet")]
+)
 def test_a_bad_augmentation_value_is_refused_before_any_work(name, value):
     with pytest.raises(InvalidParameter, match=name):
         MLP.validate_params({name: value})
