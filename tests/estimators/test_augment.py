@@ -56,12 +56,20 @@ def test_augmentation_touches_training_batches_only(monkeypatch):
     assert calls == []  # validation, calibration and prediction read the windows as they are
 
 
+def _reads_zero(a: np.ndarray, zero: np.ndarray, columns) -> np.ndarray:
+    """Per window of ``a``: whether every sample of ``columns`` reads ``zero`` (0 N, z-scored)."""
+    return (a[..., columns] == zero[columns]).all(axis=(1, 2))
+
+
+def _force_columns(schema: list[dict], foot: str) -> list[int]:
+    return [i for i, f in enumerate(schema) if f["name"].startswith(f"{foot}_foot_force")]
+
+
 def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_dead_alone():
     train, _ = make_data(5)
     groups, held = sensor_groups(train.schema)
     names = [f["name"] for f in train.schema]
-    right = [i for i, n in enumerate(names) if n.startswith("r_foot_force")]
-    left = [i for i, n in enumerate(names) if n.startswith("l_foot_force")]
+    right, left = _force_columns(train.schema, "r"), _force_columns(train.schema, "l")
     assert held is not None
     heel, toe = (groups[k].tolist() for k in held)
     assert sorted(heel + toe) == right and len(heel) == augment.TOE_START
@@ -72,13 +80,9 @@ def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_d
     assert np.array_equal(dead, np.broadcast_to(zero, dead.shape))
 
     # A foot in the air reads 0 N, as a dead one does: judged in the windows where every half loads.
-    def reads_zero(a, columns):
-        return np.array([np.array_equal(a[w][:, columns], np.broadcast_to(zero[columns], a[w][:, columns].shape))
-                         for w in range(len(a))])  # fmt: skip
-
-    loaded = ~reads_zero(x, heel) & ~reads_zero(x, toe) & ~reads_zero(x, left)
+    loaded = ~_reads_zero(x, zero, heel) & ~_reads_zero(x, zero, toe) & ~_reads_zero(x, zero, left)
     half = Augmenter(Augmentation(dropout=0.5), train, seed=3)(x)
-    heel_dead, toe_dead, left_dead = (reads_zero(half, c)[loaded] for c in (heel, toe, left))
+    heel_dead, toe_dead, left_dead = (_reads_zero(half, zero, c)[loaded] for c in (heel, toe, left))
     right_dead = heel_dead & toe_dead
     assert loaded.sum() >= 40 and right_dead.any()  # the forces die all together in some windows
     assert (left_dead[right_dead]).all()  # the right foot's only ever with the left foot's
@@ -98,16 +102,13 @@ def test_aug_groups_kills_only_the_sensors_of_its_kind(kind, other):
     assert np.array_equal(dead[..., theirs], x[..., theirs])  # the other kind reads as it did
     if kind == "forces":  # the right foot is still never dead alone: the left foot dies with it
         half = Augmenter(Augmentation(dropout=0.5, groups=kind), train, seed=3)(x)
-        right = [i for i, f in enumerate(train.schema) if f["name"].startswith("r_foot_force")]
-        left = [i for i, f in enumerate(train.schema) if f["name"].startswith("l_foot_force")]
+        right, left = _force_columns(train.schema, "r"), _force_columns(train.schema, "l")
         # Judged where each half of the right foot and the left foot loads somewhere in the window.
         heel, toe = right[: augment.TOE_START], right[augment.TOE_START :]
-        loaded = np.ones(len(x), dtype=bool)
-        for c in (heel, toe, left):
-            loaded &= (x[..., c] != zero[c]).any(axis=(1, 2))
-        right_whole = loaded & (half[..., right] == zero[right]).all(axis=(1, 2))
+        loaded = ~_reads_zero(x, zero, heel) & ~_reads_zero(x, zero, toe) & ~_reads_zero(x, zero, left)
+        right_whole = loaded & _reads_zero(half, zero, right)
         assert right_whole.any()
-        assert (half[right_whole][..., left] == zero[left]).all()
+        assert _reads_zero(half, zero, left)[right_whole].all()
 
 
 def test_drift_is_a_gain_on_the_physical_reading_and_noise_a_fraction_of_sigma():
