@@ -45,7 +45,10 @@ def pinned_env(base: dict | None = None) -> dict[str, str]:
     env["ATEN_CPU_CAPABILITY"] = "avx2"  # ATen's vectorised kernels (it takes the lower of this and the CPU's)
     env["ONEDNN_MAX_CPU_ISA"] = "AVX2"  # oneDNN, which runs torch's LSTM and matmul paths
     env["MKL_CBWR"] = "AVX2"  # MKL (torch's BLAS): its AVX2 path, with the same results on every AVX2 CPU
-    env["NPY_DISABLE_CPU_FEATURES"] = " ".join(numpy_avx512_targets())  # empty: nothing to disable
+    # numpy's AVX-512 targets, and any the caller disabled already: a process started with them off
+    # sees them as absent (``numpy_avx512_targets`` lists none), and the child must keep them off.
+    disabled = [*env.get("NPY_DISABLE_CPU_FEATURES", "").split(), *numpy_avx512_targets()]
+    env["NPY_DISABLE_CPU_FEATURES"] = " ".join(dict.fromkeys(disabled))  # empty: nothing to disable
     return env
 
 

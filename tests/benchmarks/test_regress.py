@@ -129,6 +129,17 @@ def degraded(tmp_path_factory):
     return folder
 
 
+def test_the_pins_keep_the_numpy_kernels_the_caller_switched_off(monkeypatch):
+    # A process started with numpy's AVX-512 kernels off sees them as absent; its child keeps them off.
+    monkeypatch.setattr(numerics, "numpy_avx512_targets", lambda: [])
+    env = numerics.pinned_env({"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL"})
+    assert env["NPY_DISABLE_CPU_FEATURES"] == "X86_V4 AVX512_ICL" and env["ATEN_CPU_CAPABILITY"] == "avx2"
+    monkeypatch.setattr(numerics, "numpy_avx512_targets", lambda: ["X86_V4", "AVX512_SPR"])
+    kept = numerics.pinned_env({"NPY_DISABLE_CPU_FEATURES": "X86_V4"})  # each name once
+    assert kept["NPY_DISABLE_CPU_FEATURES"] == "X86_V4 AVX512_SPR"
+    assert numerics.pinned_env({})["NPY_DISABLE_CPU_FEATURES"] == "X86_V4 AVX512_SPR"
+
+
 def test_a_degraded_estimator_fails_with_exit_1_and_the_table(capsys, degraded):
     argv = [
         "regress",
