@@ -2,14 +2,18 @@
 
 For a network trained both ways (``lstm`` and ``lstm_robust``), its in-distribution σ and its σ
 ratio under each sensor shift, plain against augmented; and on other ground, the RMSE ratio of the
-two with the 95 % interval of their difference. Both were tested on the same walks, so the
-difference is bootstrapped over those walks with the same draw for both networks (and, as for a
-ratio, each side of a terrain shift drawn on its own): a difference whose interval straddles 0 is
-one these walks cannot tell from none.
+two with the 95 % interval of their difference. An augmented cell is set beside the plain cell trained
+alike but for the augmentation (its twin: the same estimator, spec and other parameters), and beside
+the one its name says (``lstm`` for ``lstm_robust``) where that is another cell, with what else the
+augmented cell changes: only the twin's difference is the augmentation's alone. Both were tested on
+the same walks, so the difference is bootstrapped over those walks with the same draw for both
+networks (and, as for a ratio, each side of a terrain shift drawn on its own): a difference whose
+interval straddles 0 is one these walks cannot tell from none.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +21,21 @@ import numpy as np
 from walkbench.simulation.vocabulary import TARGETS
 
 from .aggregate import CellRow
-from .robustness import ROBUST, Matrix, WalkErrors, resampled_rmse, resampled_std, walk_draws
+from .robustness import (
+    AUGMENTATION_PARAMS,
+    AUGMENTATION_RATES,
+    ROBUST,
+    Matrix,
+    WalkErrors,
+    resampled_rmse,
+    resampled_std,
+    walk_draws,
+)
+
+#: Parameters that shape neither a network's estimates nor their errors (only its σ).
+SIGMA_ONLY = ("sigma_novelty",)
+#: The spec fields two cells must share for one to be the other's twin.
+SPEC = ("estimator", "window", "width", "features", "targets", "label_source", "dataset")
 
 
 @dataclass(frozen=True)
@@ -55,17 +73,69 @@ def ratio_gap(m: Matrix, plain: str, robust: str, shift: str, target: str, *, rm
     return Gap(difference, float(lo), float(hi))
 
 
+def _params(row: CellRow) -> dict:
+    try:
+        values = json.loads(row.params or "{}")
+    except ValueError:
+        return {}
+    return values if isinstance(values, dict) else {}
+
+
+def _augmented(values: dict) -> bool:
+    return any(values.get(k) for k in AUGMENTATION_RATES)
+
+
+def _others(values: dict) -> dict:
+    """The parameters other than augmentation's and the σ's."""
+    return {k: v for k, v in values.items() if k not in AUGMENTATION_PARAMS and k not in SIGMA_ONLY}
+
+
+def _stripped(values: dict) -> dict:
+    """The parameters other than augmentation's."""
+    return {k: v for k, v in values.items() if k not in AUGMENTATION_PARAMS}
+
+
+def pairs(rows: list[CellRow], entries: list[str]) -> list[tuple[str, str, str]]:
+    """Each augmented entry beside the plain ones it is compared with, as ``(plain, augmented, how)``:
+    its twin (a plain cell of the same spec whose parameters are its own but for augmentation's and
+    the σ's, the one with its σ where there are several; ``how`` is '') and
+    the entry its name says where that is another plain cell (``how`` names what else the augmented
+    cell sets, ``dropout 0.0``)."""
+    by_entry = {str(r.entry): r for r in rows if r.ok and str(r.entry) in entries}
+    plain = {e: r for e, r in by_entry.items() if not _augmented(_params(r))}
+    out = []
+    for entry in entries:
+        row = by_entry.get(entry)
+        if row is None or not _augmented(values := _params(row)):
+            continue
+        own = _others(values)
+        spec = tuple(getattr(row, f) for f in SPEC)
+        twins = [
+            e for e, r in plain.items() if tuple(getattr(r, f) for f in SPEC) == spec and _others(_params(r)) == own
+        ]
+        # Twins that differ in their σ alone have the same estimates: the one with the same σ, else the first.
+        twins.sort(key=lambda e: _stripped(_params(plain[e])) != _stripped(values))
+        out += [(e, entry, "") for e in twins[:1]]
+        named = entry.removesuffix(ROBUST) if entry.endswith(ROBUST) else None
+        if named in plain and named not in twins[:1]:
+            theirs = _others(_params(plain[named]))
+            changed = [f"{k} {v}" for k, v in sorted(own.items()) if theirs.get(k) != v]
+            changed += [f"{k} at its default" for k in sorted(theirs) if k not in own]
+            out.append((named, entry, ", ".join(changed)))
+    return out
+
+
 def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
-    """For each entry with an augmented sibling: per target, its in-distribution σ and its σ ratio
-    under each sensor shift, plain against augmented; then, per target, the RMSE ratio under each
-    terrain shift, plain against augmented, with the interval of the difference (``ratio_gap``)."""
+    """For each augmented entry and plain one it is compared with (``pairs``): per target, their
+    in-distribution σ and σ ratio under each sensor shift, plain against augmented; then, per target,
+    the RMSE ratio under each terrain shift, with the interval of the difference (``ratio_gap``)."""
     by_entry = {str(r.entry): r for r in rows if r.ok}
     out = []
-    for entry in m.entries:
-        robust = f"{entry}{ROBUST}"
-        if robust not in m.entries or entry not in by_entry or robust not in by_entry:
-            continue
+    for entry, robust, how in pairs(rows, m.entries):
         plain_row, robust_row = by_entry[entry], by_entry[robust]
+        pair = f"{robust} against {entry}, " + (
+            "trained alike but for the augmentation" if not how else f"{robust} also setting {how}"
+        )
         parts = []
         for target in TARGETS:
             if target not in plain_row.errors or target not in robust_row.errors:
@@ -78,11 +148,11 @@ def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
             ]
             parts.append(f"{target} σ in distribution {a:.3f} → {b:.3f} ({b / a - 1:+.1%}); " + ", ".join(shifts))
         if parts:
-            out.append(f"{robust} against {entry} (σ ratio to its own in-distribution σ): " + "; ".join(parts) + ".")
+            out.append(f"{pair} (σ ratio to its own in-distribution σ): " + "; ".join(parts) + ".")
         ground = _ground(m, entry, robust)
         if ground:
             out.append(
-                f"{robust} against {entry} on other ground (RMSE ratio, and the difference with its 95 % "
+                f"{pair}, on other ground (RMSE ratio, and the difference with its 95 % "
                 f"interval over the same walks): " + "; ".join(ground) + "."
             )
     return out

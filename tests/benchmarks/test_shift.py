@@ -1,6 +1,7 @@
 """Shifts: their declaration in a suite, what they do to test windows, and the robustness matrix."""
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -26,11 +27,24 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
     assert soft.stiffness == (500.0, 1000.0)
     assert [s.describe() for s in suite.shifts[2:4]] == ["state noise 2 %", "state noise 10 %"]
     assert suite.shifts[-1].dead == "r" and not suite.shifts[-1].terrain
-    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 14
+    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 18
     robust = {c.name: c.spec for c in suite.cells if c.name.endswith("_robust")}
     assert sorted(robust) == ["gru_robust", "lstm_robust", "mlp_robust", "tcn_robust"]
-    augmented = {"aug_dropout": 0.05, "aug_noise": 0.02, "aug_drift": 0.02, "dropout": 0.0, "sigma_novelty": True}
+    augmented = {"aug_dropout": 0.05, "dropout": 0.0, "sigma_novelty": True}
     assert all(s.params == augmented for s in robust.values())
+    # Each robust network has its twin trained alike but for the augmentation, and the thesis's network.
+    from walkbench.report.aggregate import CellRow
+
+    rows = [
+        CellRow(cell=c.name, status="ok", estimator=c.spec.estimator, window=c.spec.window,
+                features=c.spec.features, targets=c.spec.targets, params=json.dumps(c.spec.params, sort_keys=True))
+        for c in suite.cells
+    ]  # fmt: skip
+    found = augmentation.pairs(rows, [str(r.entry) for r in rows])
+    assert sorted(found) == sorted(
+        [(f"{n}_dropout0", f"{n}_robust", "") for n in ("lstm", "gru", "mlp", "tcn")]
+        + [(n, f"{n}_robust", "dropout 0.0") for n in ("lstm", "gru", "mlp", "tcn")]
+    )
     widened = next(c.spec for c in suite.cells if c.name == "lstm_novelty")
     assert widened.estimator == "lstm" and widened.params == {"sigma_novelty": True}
     tuned = [c for c in suite.cells if c.name.startswith("lstm_tuned")]
@@ -300,11 +314,54 @@ def test_an_augmented_network_is_set_beside_its_plain_one_under_every_sensor_shi
 
     rows = [row("trained[estimator=lstm]", 0.20), row("lstm_robust", 0.21, '{"aug_dropout": 0.05}')]
     assert augmentation.augmentation_findings(m, rows) == [
-        "lstm_robust against lstm (σ ratio to its own in-distribution σ): slope σ in distribution 0.200 → 0.210 "
-        "(+5.0%); dead ×4.00 → ×1.40.",
+        "lstm_robust against lstm, trained alike but for the augmentation (σ ratio to its own in-distribution "
+        "σ): slope σ in distribution 0.200 → 0.210 (+5.0%); dead ×4.00 → ×1.40.",
         # Without the errors by walk there is no interval for the difference.
-        "lstm_robust against lstm on other ground (RMSE ratio, and the difference with its 95 % interval over "
-        "the same walks): slope soft ×2.00 → ×2.00.",
+        "lstm_robust against lstm, trained alike but for the augmentation, on other ground (RMSE ratio, and the "
+        "difference with its 95 % interval over the same walks): slope soft ×2.00 → ×2.00.",
+    ]
+    # A robust cell that also drops the network's dropout, beside its name's plain cell only: said so.
+    rows[1] = row("lstm_robust", 0.21, '{"aug_dropout": 0.05, "dropout": 0.0}')
+    assert augmentation.augmentation_findings(m, rows)[0].startswith(
+        "lstm_robust against lstm, lstm_robust also setting dropout 0.0 (σ ratio"
+    )
+
+
+def test_an_augmented_network_is_paired_with_its_twin_trained_alike_and_with_the_plain_one_its_name_says():
+    """The twin: the same spec and parameters but for augmentation's and the σ's (of several, the one
+    with its σ). The cell its name says is set beside it too where that is another, with what differs."""
+    from walkbench.report.aggregate import CellRow
+
+    def row(cell, params="{}", estimator="lstm", window=30):
+        return CellRow(cell=cell, status="ok", estimator=estimator, window=window, params=params)
+
+    aug = '"aug_dropout": 0.05, "aug_noise": 0.02'
+    rows = [
+        row("trained[estimator=lstm]"),
+        row("lstm_w10", '{"dropout": 0.0}', window=10),  # another window: no twin
+        row("lstm_dropout0", '{"dropout": 0.0}'),
+        row("lstm_novelty", '{"sigma_novelty": true}'),
+        row("lstm_robust", f'{{{aug}, "dropout": 0.0, "sigma_novelty": true}}'),
+        row("gru_robust", f'{{{aug}, "dropout": 0.0}}', estimator="gru"),  # no plain GRU: no pair
+        row("lstm_aug", f'{{{aug}, "sigma_novelty": true}}'),
+        row("lstm_aug_plain_sigma", f"{{{aug}}}"),
+    ]
+    entries = [str(r.entry) for r in rows]
+    assert augmentation.pairs(rows, entries) == [
+        ("lstm_dropout0", "lstm_robust", ""),
+        ("lstm", "lstm_robust", "dropout 0.0"),
+        ("lstm_novelty", "lstm_aug", ""),  # the twin with the same σ, of lstm and lstm_novelty
+        ("lstm", "lstm_aug_plain_sigma", ""),
+    ]
+    assert augmentation.pairs(rows, [e for e in entries if e != "lstm_dropout0"])[:1] == [
+        ("lstm", "lstm_robust", "dropout 0.0")
+    ]
+    rows[2] = row("lstm_dropout0", '{"dropout": 0.0, "clip": 1.0}')  # differs in another parameter
+    named = augmentation.pairs(rows, entries)
+    assert named[0] == ("lstm", "lstm_robust", "dropout 0.0")
+    clipped = row("lstm", '{"clip": 1.0}')  # a cell named lstm that sets a parameter the robust one leaves
+    assert augmentation.pairs([clipped, rows[4]], ["lstm", "lstm_robust"]) == [
+        ("lstm", "lstm_robust", "dropout 0.0, clip at its default")
     ]
 
 
