@@ -98,9 +98,8 @@ def _stripped(values: dict) -> dict:
 def pairs(rows: list[CellRow], entries: list[str]) -> list[tuple[str, str, str]]:
     """Each augmented entry beside the plain ones it is compared with, as ``(plain, augmented, how)``:
     its twin (a plain cell of the same spec whose parameters are its own but for augmentation's and
-    the σ's, the one with its σ where there are several; ``how`` is '') and
-    the entry its name says where that is another plain cell (``how`` names what else the augmented
-    cell sets, ``dropout 0.0``)."""
+    the σ's, the one with its σ where there are several; ``how`` is ''), and the entry its name says
+    where that is another plain cell (``how`` names what else the augmented cell sets: ``dropout 0.0``)."""
     by_entry = {str(r.entry): r for r in rows if r.ok and str(r.entry) in entries}
     plain = {e: r for e, r in by_entry.items() if not _augmented(_params(r))}
     out = []
