@@ -5,11 +5,15 @@ yields the results as they finish (in no set order). ``jobs == 1`` with loky run
 after the other; loky runs ``jobs`` worker processes on this machine; dask runs a local cluster of
 ``jobs`` single-threaded worker processes, or uses the scheduler at ``address``.
 
-An abandoned map (an interrupt, an error, a consumer that stops early, ``close()``) stops its
-workers at once, so that none outlives the command: loky's workers are killed, dask's client and
-local cluster are closed. A command that is killed outright (SIGKILL) cannot stop anything, so each
-loky worker watches its parent and exits within ``WATCH_INTERVAL`` seconds of its death instead of
-finishing a walk nobody will read.
+A map stops its workers at once when it ends, finished or abandoned (an interrupt, an error, a
+consumer that stops early, ``close()``), so that none outlives the command: loky's workers are
+killed, dask's client and local cluster are closed. Killed, not asked to stop: an idle loky worker
+that dies (killed, out of memory) can die holding the lock of loky's task queue, and the polite
+shutdown loky would do at exit then waits forever for the other worker to read its stop message.
+
+A command that is killed outright (SIGKILL) cannot stop anything, so each loky worker watches its
+parent and exits within ``WATCH_INTERVAL`` seconds of its death instead of finishing a walk nobody
+will read.
 """
 
 from __future__ import annotations
@@ -68,9 +72,8 @@ def fan_out(
         raise ConfigError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
     try:
         yield from results
-    except BaseException:  # an interrupt, an error, or GeneratorExit when the caller stops early
+    finally:  # finished, or an interrupt, an error, or GeneratorExit when the caller stops early
         _stop(results, backend)
-        raise
 
 
 def _orphan_safe(parent: int, fn: Callable[..., Any], *args: Any) -> Any:
@@ -90,7 +93,8 @@ def _watch(parent: int) -> None:
 
 
 def _stop(results: Iterator[Any], backend: str) -> None:
-    """Stop the workers of an abandoned map at once, so that none outlives the command."""
+    """Stop the workers of a map that ended (finished or abandoned) at once, so that none outlives
+    the command and none is left for loky to wait on at exit."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # joblib warns that the generator was left early: that is the point
         close = getattr(results, "close", None)

@@ -24,6 +24,22 @@ def test_loky_workers_give_every_result_once():
     assert os.getpid() not in {r[1] for r in results}
 
 
+def test_a_finished_loky_map_leaves_no_worker_alive():
+    """Its workers are killed when it ends, not left idle for loky to stop politely at exit: an idle
+    worker that died holding the lock of loky's task queue made that stop wait forever."""
+    import time
+
+    results = list(fan_out(_square_and_pid, [(k,) for k in range(6)], jobs=2, backend="loky"))
+    workers = {r[1] for r in results}
+    assert workers and os.getpid() not in workers
+    deadline = time.monotonic() + 10
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers)
+    # The next map starts workers of its own.
+    assert sorted(r[0] for r in fan_out(_square_and_pid, [(k,) for k in range(3)], jobs=2)) == [0, 1, 4]
+
+
 def test_a_map_left_early_runs_nothing_more():
     calls = []
 
