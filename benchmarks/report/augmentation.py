@@ -13,7 +13,6 @@ interval straddles 0 is one these walks cannot tell from none.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,17 +22,17 @@ from walkbench.simulation.vocabulary import TARGETS
 from .aggregate import CellRow
 from .robustness import (
     AUGMENTATION_PARAMS,
-    AUGMENTATION_RATES,
     ROBUST,
     Matrix,
     WalkErrors,
+    augmented,
+    cell_params,
+    other_params,
     resampled_rmse,
     resampled_std,
     walk_draws,
 )
 
-#: Parameters that shape neither a network's estimates nor their errors (only its σ).
-SIGMA_ONLY = ("sigma_novelty",)
 #: The spec fields two cells must share for one to be the other's twin.
 SPEC = ("estimator", "window", "width", "features", "targets", "label_source", "dataset")
 
@@ -73,21 +72,8 @@ def ratio_gap(m: Matrix, plain: str, robust: str, shift: str, target: str, *, rm
     return Gap(difference, float(lo), float(hi))
 
 
-def _params(row: CellRow) -> dict:
-    try:
-        values = json.loads(row.params or "{}")
-    except ValueError:
-        return {}
-    return values if isinstance(values, dict) else {}
-
-
-def _augmented(values: dict) -> bool:
-    return any(values.get(k) for k in AUGMENTATION_RATES)
-
-
-def _others(values: dict) -> dict:
-    """The parameters other than augmentation's and the σ's."""
-    return {k: v for k, v in values.items() if k not in AUGMENTATION_PARAMS and k not in SIGMA_ONLY}
+def _spec(row: CellRow) -> tuple:
+    return tuple(getattr(row, f) for f in SPEC)
 
 
 def _stripped(values: dict) -> dict:
@@ -101,23 +87,20 @@ def pairs(rows: list[CellRow], entries: list[str]) -> list[tuple[str, str, str]]
     the σ's, the one with its σ where there are several; ``how`` is ''), and the entry its name says
     where that is another plain cell (``how`` names what else the augmented cell sets: ``dropout 0.0``)."""
     by_entry = {str(r.entry): r for r in rows if r.ok and str(r.entry) in entries}
-    plain = {e: r for e, r in by_entry.items() if not _augmented(_params(r))}
+    values = {e: cell_params(r.params) for e, r in by_entry.items()}
+    plain = [e for e in by_entry if not augmented(values[e])]
     out = []
     for entry in entries:
-        row = by_entry.get(entry)
-        if row is None or not _augmented(values := _params(row)):
+        if entry not in by_entry or not augmented(values[entry]):
             continue
-        own = _others(values)
-        spec = tuple(getattr(row, f) for f in SPEC)
-        twins = [
-            e for e, r in plain.items() if tuple(getattr(r, f) for f in SPEC) == spec and _others(_params(r)) == own
-        ]
+        own = other_params(values[entry])
+        twins = [e for e in plain if _spec(by_entry[e]) == _spec(by_entry[entry]) and other_params(values[e]) == own]
         # Twins that differ in their σ alone have the same estimates: the one with the same σ, else the first.
-        twins.sort(key=lambda e: _stripped(_params(plain[e])) != _stripped(values))
+        twins.sort(key=lambda e: _stripped(values[e]) != _stripped(values[entry]))
         out += [(e, entry, "") for e in twins[:1]]
         named = entry.removesuffix(ROBUST) if entry.endswith(ROBUST) else None
         if named in plain and named not in twins[:1]:
-            theirs = _others(_params(plain[named]))
+            theirs = other_params(values[named])
             changed = [f"{k} {v}" for k, v in sorted(own.items()) if theirs.get(k) != v]
             changed += [f"{k} at its default" for k in sorted(theirs) if k not in own]
             out.append((named, entry, ", ".join(changed)))

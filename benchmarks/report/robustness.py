@@ -390,17 +390,35 @@ def coverage_findings(m: Matrix, rows: Sequence[CellRow] = ()) -> list[str]:
 CHANGED = 0.02
 
 
-def _what_changed(params: str) -> str:
-    """`` (augmented training, dropout 0.0, σ widened by novelty)`` from a cell's parameters as sorted JSON
-    ('' for none): what augmentation and novelty do, then any other parameter the cell sets, as set."""
+#: Parameters that shape neither a network's estimates nor their errors (only its σ).
+SIGMA_ONLY = ("sigma_novelty",)
+
+
+def cell_params(params: str) -> dict:
+    """A cell's parameters from their sorted JSON (``CellRow.params``; {} where unreadable)."""
     try:
         values = json.loads(params or "{}")
     except ValueError:
-        return ""
-    said = []
-    if any(values.get(k) for k in AUGMENTATION_RATES):
-        said.append("augmented training")
-    said += [f"{k} {v}" for k, v in sorted(values.items()) if k not in AUGMENTATION_PARAMS and k != "sigma_novelty"]
+        return {}
+    return values if isinstance(values, dict) else {}
+
+
+def augmented(values: dict) -> bool:
+    """Whether a cell's parameters turn training-time augmentation on."""
+    return any(values.get(k) for k in AUGMENTATION_RATES)
+
+
+def other_params(values: dict) -> dict:
+    """A cell's parameters other than augmentation's and the σ's."""
+    return {k: v for k, v in values.items() if k not in AUGMENTATION_PARAMS and k not in SIGMA_ONLY}
+
+
+def _what_changed(params: str) -> str:
+    """`` (augmented training, dropout 0.0, σ widened by novelty)`` from a cell's parameters as sorted JSON
+    ('' for none): what augmentation and novelty do, then any other parameter the cell sets, as set."""
+    values = cell_params(params)
+    said = ["augmented training"] if augmented(values) else []
+    said += [f"{k} {v}" for k, v in sorted(other_params(values).items())]
     if values.get("sigma_novelty"):
         said.append("σ widened by novelty")
     return f" ({', '.join(said)})" if said else ""
