@@ -56,6 +56,11 @@ def test_augmentation_touches_training_batches_only(monkeypatch):
     assert calls == []  # validation, calibration and prediction read the windows as they are
 
 
+def _zero_reading(train) -> np.ndarray:
+    """What each feature reads, z-scored, where its sensor reads 0 in its physical unit."""
+    return ((0.0 - train.feature_mean) / train.feature_std).astype(np.float32)
+
+
 def _reads_zero(a: np.ndarray, zero: np.ndarray, columns) -> np.ndarray:
     """Per window of ``a``: whether every sample of ``columns`` reads ``zero`` (0 N, z-scored)."""
     return (a[..., columns] == zero[columns]).all(axis=(1, 2))
@@ -75,7 +80,7 @@ def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_d
     assert sorted(heel + toe) == right and len(heel) == augment.TOE_START
     assert any({names[i] for i in g} == {f"l_foot_force{k}" for k in range(11)} for g in groups)
     x = train.X[np.arange(len(train.X))]
-    zero = ((0.0 - train.feature_mean) / train.feature_std).astype(np.float32)
+    zero = _zero_reading(train)
     dead = Augmenter(Augmentation(dropout=1.0), train, seed=3)(x)  # every group, and every force at once
     assert np.array_equal(dead, np.broadcast_to(zero, dead.shape))
 
@@ -94,7 +99,7 @@ def test_a_dead_group_reads_zero_in_physical_units_and_the_right_foot_is_never_d
 def test_aug_groups_kills_only_the_sensors_of_its_kind(kind, other):
     train, _ = make_data(5)
     x = train.X[np.arange(len(train.X))]
-    zero = ((0.0 - train.feature_mean) / train.feature_std).astype(np.float32)
+    zero = _zero_reading(train)
     mine = [i for i, f in enumerate(train.schema) if f["group"] == kind]
     theirs = [i for i, f in enumerate(train.schema) if f["group"] == other]
     dead = Augmenter(Augmentation(dropout=1.0, groups=kind), train, seed=3)(x)
