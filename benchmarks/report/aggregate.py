@@ -63,6 +63,7 @@ class CellRow:
     label_source: str | None = None  # None: results made before runs had a label source (the hip's)
     params: str = "{}"  # the hyperparameters the cell sets, as sorted JSON
     dataset: str = ""  # the ``[datasets.NAME]`` the cell trained and was tested on ("": the suite's own)
+    seed: int | None = None  # its first trial's seed (None: no rows)
     val_trials: tuple[float, ...] = ()
     val_min: float = NAN
     val_mean: float = NAN
@@ -149,6 +150,7 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
             "targets": _str(first["targets"]),
             "label_source": _str(first["label"]) if "label" in part else None,
             "params": (_str(first["params"]) or "{}") if "params" in part else "{}",
+            "seed": _int(first["seed"]) if "seed" in part else None,
         }
     row = CellRow(
         cell=cell["name"],

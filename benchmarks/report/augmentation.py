@@ -33,8 +33,8 @@ from .robustness import (
     walk_draws,
 )
 
-#: The spec fields two cells must share for one to be the other's twin.
-SPEC = ("estimator", "window", "width", "features", "targets", "label_source", "dataset")
+#: The spec fields two cells must share for one to be the other's twin (the seed last).
+SPEC = ("estimator", "window", "width", "features", "targets", "label_source", "dataset", "seed")
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,19 @@ def ratio_gap(m: Matrix, plain: str, robust: str, shift: str, target: str, *, rm
     """``robust``'s σ ratio (the RMSE ratio where ``rmse``) under ``shift`` minus ``plain``'s, with
     the interval of a bootstrap over the walks both were tested on; None where either lacks its
     errors by walk, their walks differ, or a side has fewer than ``MIN_WALKS`` walks."""
+    found = _gap_draws(m, plain, robust, shift, target, rmse=rmse, seed=seed)
+    return None if found is None else _gap(*found)
+
+
+def _gap(difference: float, resampled: np.ndarray) -> Gap:
+    lo, hi = np.quantile(resampled, [0.025, 0.975])
+    return Gap(difference, float(lo), float(hi))
+
+
+def _gap_draws(
+    m: Matrix, plain: str, robust: str, shift: str, target: str, *, rmse: bool, seed: int = 0
+) -> tuple[float, np.ndarray] | None:
+    """``ratio_gap``'s difference and its value on each bootstrap draw of the walks."""
     a, b = m.walks.get((plain, shift, target)), m.walks.get((robust, shift, target))
     if a is None or b is None or not _same_walks(a, b):
         return None
@@ -66,10 +79,7 @@ def ratio_gap(m: Matrix, plain: str, robust: str, shift: str, target: str, *, rm
     def ratio(e: WalkErrors, shifted: np.ndarray, base: np.ndarray) -> np.ndarray:
         return stat(e.shifted, shifted) / stat(e.base, base)
 
-    difference = float((ratio(b, *whole) - ratio(a, *whole))[0])
-    resampled = ratio(b, *draws) - ratio(a, *draws)
-    lo, hi = np.quantile(resampled, [0.025, 0.975])
-    return Gap(difference, float(lo), float(hi))
+    return float((ratio(b, *whole) - ratio(a, *whole))[0]), ratio(b, *draws) - ratio(a, *draws)
 
 
 def _spec(row: CellRow) -> tuple:
@@ -154,6 +164,90 @@ def _ground(m: Matrix, entry: str, robust: str) -> list[str]:
             if gap is not None:
                 text += f" ({gap.difference:+.2f} [{gap.lo:+.2f}, {gap.hi:+.2f}])"
             said.append(text)
+        if said:
+            parts.append(f"{target} " + ", ".join(said))
+    return parts
+
+
+def seed_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
+    """Where an augmented network and its twin were each trained at several seeds (cells alike but for
+    the seed), the pairs side by side, at each seed and their mean: per target, the augmented network's
+    in-distribution σ growth over its twin and its σ ratio under each sensor shift; then the RMSE
+    ratio's difference from the twin under each terrain shift, whose interval (over the walks, drawn
+    alike for every seed) is that of the mean. One seed's pair can meet a bar the next one misses."""
+    by_entry = {str(r.entry): r for r in rows if r.ok}
+    groups: dict[tuple, list[tuple[int, str, str]]] = {}
+    for plain, robust, how in pairs(rows, m.entries):
+        seed = by_entry[robust].seed
+        if not how and seed is not None:
+            key = (_spec(by_entry[robust])[:-1], by_entry[robust].params, by_entry[plain].params)
+            groups.setdefault(key, []).append((seed, plain, robust))
+    out = []
+    for members in (sorted(g) for g in groups.values() if len(g) > 1):
+        parts = [
+            f"{target} " + ", ".join(said)
+            for target in TARGETS
+            if (said := _sensors_over_seeds(m, by_entry, members, target))
+        ]
+        ground = _ground_over_seeds(m, members)
+        if ground:
+            parts.append("on other ground, the RMSE ratio minus the twin's: " + "; ".join(ground))
+        if parts:
+            seeds = ", ".join(str(s) for s, _, _ in members)
+            cells = ", ".join(robust for _, _, robust in members)
+            out.append(
+                f"{members[0][2]} against {members[0][1]} at seeds {seeds} ({cells}, each beside its twin "
+                f"of that seed): " + "; ".join(parts) + "."
+            )
+    return out
+
+
+def _listed(values: list[float], form: str, interval: Gap | None = None, mark: str = "") -> str:
+    """``+2.7%, -1.1%, +6.1% (mean +2.6%)``, each number after ``mark`` (``×``), the interval after
+    the mean where there is one."""
+    mean = mark + format(float(np.mean(values)), form)
+    if interval is not None:
+        mean += f" [{interval.lo:+.2f}, {interval.hi:+.2f}]"
+    return ", ".join(mark + format(v, form) for v in values) + f" (mean {mean})"
+
+
+def _sensors_over_seeds(
+    m: Matrix, by_entry: dict[str, CellRow], members: list[tuple[int, str, str]], target: str
+) -> list[str]:
+    """The in-distribution σ growth over the twin and the σ ratio under each sensor shift, by seed."""
+    rows = [(by_entry[p], by_entry[r]) for _, p, r in members]
+    if any(target not in a.errors or target not in b.errors for a, b in rows):
+        return []
+    growth = [b.errors[target].std / a.errors[target].std - 1 for a, b in rows]
+    said = ["σ in distribution " + _listed(growth, "+.1%")]
+    for name, _, terrain in m.shifts:
+        found = [m.ratios.get((r, name, target)) for _, _, r in members]
+        if not terrain and all(f is not None for f in found):
+            said.append(f"{name} " + _listed([f.ratio for f in found if f is not None], ".2f", mark="×"))
+    return said
+
+
+def _ground_over_seeds(m: Matrix, members: list[tuple[int, str, str]]) -> list[str]:
+    """``slope steep +0.16, -0.05, +0.02 (mean +0.04 [-0.10, +0.18])`` per target and terrain shift:
+    the interval is the mean's over draws of the walks, where every pair has its walks and the same ones."""
+    parts = []
+    for target in TARGETS:
+        said = []
+        for name, _, terrain in m.shifts:
+            found = [(m.ratios.get((p, name, target)), m.ratios.get((r, name, target))) for _, p, r in members]
+            differences = [b.rmse_ratio - a.rmse_ratio for a, b in found if a is not None and b is not None]
+            if not terrain or len(differences) < len(members) or not np.isfinite(differences).all():
+                continue
+            draws = [_gap_draws(m, p, r, name, target, rmse=True) for _, p, r in members]
+            first = m.walks[(members[0][1], name, target)] if draws[0] is not None else None
+            resampled = [d[1] for d in draws if d is not None]
+            alike = (
+                first is not None
+                and len(resampled) == len(members)
+                and all(_same_walks(first, m.walks[(p, name, target)]) for _, p, _ in members)
+            )
+            interval = _gap(float(np.mean(differences)), np.mean(resampled, axis=0)) if alike else None
+            said.append(f"{name} " + _listed(differences, "+.2f", interval))
         if said:
             parts.append(f"{target} " + ", ".join(said))
     return parts

@@ -81,6 +81,7 @@ def _lists(
             [
                 *robustness.findings(shifted),
                 *augmentation.augmentation_findings(shifted, rows),
+                *augmentation.seed_findings(shifted, rows),
                 *robustness.coverage_findings(shifted, rows),
             ]
             if shifted is not None

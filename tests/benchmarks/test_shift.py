@@ -27,7 +27,7 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
     assert soft.stiffness == (500.0, 1000.0)
     assert [s.describe() for s in suite.shifts[2:4]] == ["state noise 2 %", "state noise 10 %"]
     assert suite.shifts[-1].dead == "r" and not suite.shifts[-1].terrain
-    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 18
+    assert {c.spec.trials for c in suite.cells} == {1} and len(suite.cells) == 22
     robust = {c.name: c.spec for c in suite.cells if c.name.endswith("_robust")}
     assert sorted(robust) == ["gru_robust", "lstm_robust", "mlp_robust", "tcn_robust"]
     augmented = {"aug_dropout": 0.05, "dropout": 0.0, "sigma_novelty": True}
@@ -37,14 +37,19 @@ def test_the_shipped_robustness_suite_declares_terrain_and_sensor_shifts():
 
     rows = [
         CellRow(cell=c.name, status="ok", estimator=c.spec.estimator, window=c.spec.window,
-                features=c.spec.features, targets=c.spec.targets, params=json.dumps(c.spec.params, sort_keys=True))
+                features=c.spec.features, targets=c.spec.targets, params=json.dumps(c.spec.params, sort_keys=True),
+                seed=c.spec.seed)
         for c in suite.cells
     ]  # fmt: skip
     found = augmentation.pairs(rows, [str(r.entry) for r in rows])
     assert sorted(found) == sorted(
         [(f"{n}_dropout0", f"{n}_robust", "") for n in ("lstm", "gru", "mlp", "tcn")]
         + [(n, f"{n}_robust", "dropout 0.0") for n in ("lstm", "gru", "mlp", "tcn")]
+        + [(f"gru_dropout0_seed{s}", f"gru_robust_seed{s}", "") for s in (1, 2)]
     )
+    seeds = {c.name: c.spec.seed for c in suite.cells if c.name.startswith("gru_")}
+    assert seeds == {"gru_robust": 0, "gru_dropout0": 0} | {f"gru_{k}_seed{s}": s for k in ("robust", "dropout0")
+                                                            for s in (1, 2)}  # fmt: skip
     widened = next(c.spec for c in suite.cells if c.name == "lstm_novelty")
     assert widened.estimator == "lstm" and widened.params == {"sigma_novelty": True}
     tuned = [c for c in suite.cells if c.name.startswith("lstm_tuned")]
@@ -414,6 +419,62 @@ def test_the_gap_between_a_plain_and_an_augmented_network_is_bootstrapped_over_t
     few = _walk_errors(rng, 2.0, walks=robustness.MIN_WALKS - 1)
     m = dataclasses.replace(m, walks={("lstm", "soft", "slope"): few, ("lstm_robust", "soft", "slope"): few})
     assert augmentation.ratio_gap(m, "lstm", "lstm_robust", "soft", "slope", rmse=True) is None
+
+
+def test_pairs_trained_at_several_seeds_are_set_side_by_side_with_their_mean():
+    """A twin is of the augmented network's seed. The pairs of each seed, listed by seed with their
+    mean; on other ground the mean's interval is over draws of the walks every pair saw, and there is
+    none where one pair saw other walks."""
+    from walkbench.report.aggregate import CellRow, TargetErrors
+
+    def row(cell, std, seed, params):
+        return CellRow(cell=cell, status="ok", estimator="gru", seed=seed, params=params,
+                       errors={"slope": TargetErrors(mean=0.0, std=std)})  # fmt: skip
+
+    plain, aug = '{"dropout": 0.0}', '{"aug_dropout": 0.05, "dropout": 0.0}'
+    rows = [
+        row("gru_robust_seed1", 0.19, 1, aug),
+        row("gru_dropout0", 0.10, 0, plain),
+        row("gru_robust", 0.11, 0, aug),
+        row("gru_dropout0_seed1", 0.20, 1, plain),
+    ]
+    entries = [str(r.entry) for r in rows]
+    assert augmentation.pairs(rows, entries) == [
+        ("gru_dropout0_seed1", "gru_robust_seed1", ""),
+        ("gru_dropout0", "gru_robust", ""),
+    ]
+    assert augmentation.pairs(rows[:3], entries[:3]) == [("gru_dropout0", "gru_robust", "")]  # no twin at seed 1
+    rng = np.random.default_rng(3)
+    same = _walk_errors(rng, 2.0)
+    worse = dataclasses.replace(same, shifted=same.shifted * np.array([1.0, 2.0, 4.0]))  # errors ×2
+    plain_ratio = float(np.sqrt(same.shifted[:, 2].sum() / same.base[:, 2].sum()))
+    r, nan = robustness.Ratio, float("nan")
+    ratios = {
+        ("gru_robust", "dead", "slope"): r(1.2, nan, nan, 1.2),
+        ("gru_robust_seed1", "dead", "slope"): r(1.6, nan, nan, 1.6),
+    }
+    walks = {}
+    for entry in entries:
+        robust = "robust" in entry
+        ratios[(entry, "soft", "slope")] = r(1.0, nan, nan, plain_ratio * (2 if robust else 1))
+        walks[(entry, "soft", "slope")] = worse if robust else same
+    m = robustness.Matrix(
+        entries=entries, shifts=[("dead", "dead r-foot force sensor", False), ("soft", "soft ground", True)],
+        ratios=ratios, blind=set(), walks=walks,
+    )  # fmt: skip
+    gap = augmentation.ratio_gap(m, "gru_dropout0", "gru_robust", "soft", "slope", rmse=True)
+    d = f"{plain_ratio:+.2f}"
+    assert augmentation.seed_findings(m, rows) == [
+        "gru_robust against gru_dropout0 at seeds 0, 1 (gru_robust, gru_robust_seed1, each beside its twin of "
+        "that seed): slope σ in distribution +10.0%, -5.0% (mean +2.5%), dead ×1.20, ×1.60 (mean ×1.40); on "
+        f"other ground, the RMSE ratio minus the twin's: slope soft {d}, {d} (mean {d} [{gap.lo:+.2f}, {gap.hi:+.2f}])."
+    ]
+    assert 0.0 < gap.lo < plain_ratio < gap.hi
+    elsewhere = dataclasses.replace(same, base_walks=same.base_walks + 100)
+    m.walks[("gru_dropout0_seed1", "soft", "slope")] = elsewhere
+    m.walks[("gru_robust_seed1", "soft", "slope")] = dataclasses.replace(worse, base_walks=elsewhere.base_walks)
+    assert augmentation.seed_findings(m, rows)[0].endswith(f"slope soft {d}, {d} (mean {d}).")
+    assert augmentation.seed_findings(m, rows[1:3]) == []  # one seed: nothing to set side by side
 
 
 def test_the_coverage_map_draws_only_the_entries_with_a_predictive_sigma(tmp_path):
