@@ -63,7 +63,7 @@ class CellRow:
     label_source: str | None = None  # None: results made before runs had a label source (the hip's)
     params: str = "{}"  # the hyperparameters the cell sets, as sorted JSON
     dataset: str = ""  # the ``[datasets.NAME]`` the cell trained and was tested on ("": the suite's own)
-    seed: int | None = None  # its first trial's seed (None: no rows)
+    seed: int | None = None  # its first trial's seed (None: no rows, or results made before they had it)
     val_trials: tuple[float, ...] = ()
     val_min: float = NAN
     val_mean: float = NAN

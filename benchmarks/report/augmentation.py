@@ -3,12 +3,13 @@
 For a network trained both ways (``lstm`` and ``lstm_robust``), its in-distribution σ and its σ
 ratio under each sensor shift, plain against augmented; and on other ground, the RMSE ratio of the
 two with the 95 % interval of their difference. An augmented cell is set beside the plain cell trained
-alike but for the augmentation (its twin: the same estimator, spec and other parameters), and beside
+alike but for the augmentation (its twin: the same estimator, spec, seed and other parameters), and beside
 the one its name says (``lstm`` for ``lstm_robust``) where that is another cell, with what else the
 augmented cell changes: only the twin's difference is the augmentation's alone. Both were tested on
 the same walks, so the difference is bootstrapped over those walks with the same draw for both
 networks (and, as for a ratio, each side of a terrain shift drawn on its own): a difference whose
-interval straddles 0 is one these walks cannot tell from none.
+interval straddles 0 is one these walks cannot tell from none. Where a pair was trained at several
+seeds, the seeds are also set side by side, with their mean.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def _stripped(values: dict) -> dict:
 
 def pairs(rows: list[CellRow], entries: list[str]) -> list[tuple[str, str, str]]:
     """Each augmented entry beside the plain ones it is compared with, as ``(plain, augmented, how)``:
-    its twin (a plain cell of the same spec whose parameters are its own but for augmentation's and
+    its twin (a plain cell of the same spec and seed whose parameters are its own but for augmentation's and
     the σ's, the one with its σ where there are several; ``how`` is ''), and the entry its name says
     where that is another plain cell (``how`` names what else the augmented cell sets: ``dropout 0.0``)."""
     by_entry = {str(r.entry): r for r in rows if r.ok and str(r.entry) in entries}
@@ -172,9 +173,10 @@ def _ground(m: Matrix, entry: str, robust: str) -> list[str]:
 def seed_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
     """Where an augmented network and its twin were each trained at several seeds (cells alike but for
     the seed), the pairs side by side, at each seed and their mean: per target, the augmented network's
-    in-distribution σ growth over its twin and its σ ratio under each sensor shift; then the RMSE
-    ratio's difference from the twin under each terrain shift, whose interval (over the walks, drawn
-    alike for every seed) is that of the mean. One seed's pair can meet a bar the next one misses."""
+    in-distribution σ growth over its twin, and the twin's and its σ ratio under each sensor shift;
+    then the RMSE ratio's difference from the twin under each terrain shift, whose interval (over the
+    walks, drawn alike for every seed) is that of the mean. One seed's pair can meet a bar the next one
+    misses. Pairs at the same seed (cells alike but for their names) are set side by side with none."""
     by_entry = {str(r.entry): r for r in rows if r.ok}
     groups: dict[tuple, list[tuple[int, str, str]]] = {}
     for plain, robust, how in pairs(rows, m.entries):
@@ -183,7 +185,7 @@ def seed_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
             key = (_spec(by_entry[robust])[:-1], by_entry[robust].params, by_entry[plain].params)
             groups.setdefault(key, []).append((seed, plain, robust))
     out = []
-    for members in (sorted(g) for g in groups.values() if len(g) > 1):
+    for members in (sorted(g) for g in groups.values() if len({s for s, _, _ in g}) == len(g) > 1):
         parts = [
             f"{target} " + ", ".join(said)
             for target in TARGETS
@@ -202,34 +204,41 @@ def seed_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
     return out
 
 
-def _listed(values: list[float], form: str, interval: Gap | None = None, mark: str = "") -> str:
-    """``+2.7%, -1.1%, +6.1% (mean +2.6%)``, each number after ``mark`` (``×``), the interval after
-    the mean where there is one."""
-    mean = mark + format(float(np.mean(values)), form)
+def _listed(values: list[float], form: str, interval: Gap | None = None) -> str:
+    """``+2.7%, -1.1%, +6.1% (mean +2.6%)``, the interval of the mean after it where there is one."""
+    mean = format(float(np.mean(values)), form)
     if interval is not None:
-        mean += f" [{interval.lo:+.2f}, {interval.hi:+.2f}]"
-    return ", ".join(mark + format(v, form) for v in values) + f" (mean {mean})"
+        mean += f", 95 % interval over these walks [{interval.lo:+.2f}, {interval.hi:+.2f}]"
+    return ", ".join(format(v, form) for v in values) + f" (mean {mean})"
 
 
 def _sensors_over_seeds(
     m: Matrix, by_entry: dict[str, CellRow], members: list[tuple[int, str, str]], target: str
 ) -> list[str]:
-    """The in-distribution σ growth over the twin and the σ ratio under each sensor shift, by seed."""
+    """The in-distribution σ growth over the twin, then under each sensor shift the twin's σ ratio
+    and the augmented network's (each to its own in-distribution σ), by seed."""
     rows = [(by_entry[p], by_entry[r]) for _, p, r in members]
     if any(target not in a.errors or target not in b.errors for a, b in rows):
         return []
     growth = [b.errors[target].std / a.errors[target].std - 1 for a, b in rows]
-    said = ["σ in distribution " + _listed(growth, "+.1%")]
+    said = ["σ in distribution over the twin's " + _listed(growth, "+.1%")]
     for name, _, terrain in m.shifts:
-        found = [m.ratios.get((r, name, target)) for _, _, r in members]
-        if not terrain and all(f is not None for f in found):
-            said.append(f"{name} " + _listed([f.ratio for f in found if f is not None], ".2f", mark="×"))
+        found = [(m.ratios.get((p, name, target)), m.ratios.get((r, name, target))) for _, p, r in members]
+        ratios = [(a.ratio, b.ratio) for a, b in found if a is not None and b is not None]
+        if terrain or len(ratios) < len(members) or not np.isfinite(ratios).all():
+            continue
+        twin, own = np.mean(ratios, axis=0)
+        each = ", ".join(f"×{a:.2f} → ×{b:.2f}" for a, b in ratios)
+        said.append(f"{name} {each} (mean ×{twin:.2f} → ×{own:.2f})")
+    if len(said) > 1:
+        said[1] = "σ ratio to its own in-distribution σ, twin → augmented: " + said[1]
     return said
 
 
 def _ground_over_seeds(m: Matrix, members: list[tuple[int, str, str]]) -> list[str]:
-    """``slope steep +0.16, -0.05, +0.02 (mean +0.04 [-0.10, +0.18])`` per target and terrain shift:
-    the interval is the mean's over draws of the walks, where every pair has its walks and the same ones."""
+    """``slope steep +0.16, -0.05, +0.02 (mean +0.04, 95 % interval over these walks [-0.10, +0.18])``
+    per target and terrain shift: the interval is the mean's over draws of the walks, where every pair
+    has its errors by walk and the same walks."""
     parts = []
     for target in TARGETS:
         said = []

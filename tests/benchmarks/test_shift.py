@@ -446,35 +446,50 @@ def test_pairs_trained_at_several_seeds_are_set_side_by_side_with_their_mean():
     assert augmentation.pairs(rows[:3], entries[:3]) == [("gru_dropout0", "gru_robust", "")]  # no twin at seed 1
     rng = np.random.default_rng(3)
     same = _walk_errors(rng, 2.0)
-    worse = dataclasses.replace(same, shifted=same.shifted * np.array([1.0, 2.0, 4.0]))  # errors ×2
-    plain_ratio = float(np.sqrt(same.shifted[:, 2].sum() / same.base[:, 2].sum()))
+    worse = {0: dataclasses.replace(same, shifted=same.shifted * np.array([1.0, 2.0, 4.0]))}  # errors ×2 at seed 0
+    worse[1] = dataclasses.replace(same, shifted=same.shifted * np.array([1.0, 3.0, 9.0]))  # ×3 at seed 1
     r, nan = robustness.Ratio, float("nan")
-    ratios = {
-        ("gru_robust", "dead", "slope"): r(1.2, nan, nan, 1.2),
-        ("gru_robust_seed1", "dead", "slope"): r(1.6, nan, nan, 1.6),
-    }
-    walks = {}
-    for entry in entries:
-        robust = "robust" in entry
-        ratios[(entry, "soft", "slope")] = r(1.0, nan, nan, plain_ratio * (2 if robust else 1))
-        walks[(entry, "soft", "slope")] = worse if robust else same
+    ratios, walks = {}, {}
+    for row_ in rows:
+        entry, robust = str(row_.entry), "robust" in str(row_.entry)
+        ratios[(entry, "dead", "slope")] = r(1.2 + 0.4 * row_.seed if robust else 4.0, nan, nan, nan)
+        walks[(entry, "soft", "slope")] = worse[row_.seed] if robust else same
+    for (entry, _, target), errors in walks.items():
+        ratios[(entry, "soft", target)] = r(
+            1.0, nan, nan, float(np.sqrt(errors.shifted[:, 2].sum() / errors.base[:, 2].sum()))
+        )
     m = robustness.Matrix(
         entries=entries, shifts=[("dead", "dead r-foot force sensor", False), ("soft", "soft ground", True)],
         ratios=ratios, blind=set(), walks=walks,
     )  # fmt: skip
-    gap = augmentation.ratio_gap(m, "gru_dropout0", "gru_robust", "soft", "slope", rmse=True)
-    d = f"{plain_ratio:+.2f}"
+    gaps = [augmentation.ratio_gap(m, f"gru_dropout0{s}", f"gru_robust{s}", "soft", "slope", rmse=True)
+            for s in ("", "_seed1")]  # fmt: skip
+    draws = [augmentation._gap_draws(m, f"gru_dropout0{s}", f"gru_robust{s}", "soft", "slope", rmse=True)
+             for s in ("", "_seed1")]  # fmt: skip
+    lo, hi = np.quantile((draws[0][1] + draws[1][1]) / 2, [0.025, 0.975])
+    d = [g.difference for g in gaps]
+    assert np.allclose(d, [ratios[("gru_dropout0", "soft", "slope")].rmse_ratio * k for k in (1, 2)])
+    assert all(not np.isclose(lo, g.lo) for g in gaps)  # the mean's interval, not either seed's
+    listed = f"{d[0]:+.2f}, {d[1]:+.2f} (mean {np.mean(d):+.2f}"
     assert augmentation.seed_findings(m, rows) == [
         "gru_robust against gru_dropout0 at seeds 0, 1 (gru_robust, gru_robust_seed1, each beside its twin of "
-        "that seed): slope σ in distribution +10.0%, -5.0% (mean +2.5%), dead ×1.20, ×1.60 (mean ×1.40); on "
-        f"other ground, the RMSE ratio minus the twin's: slope soft {d}, {d} (mean {d} [{gap.lo:+.2f}, {gap.hi:+.2f}])."
+        "that seed): slope σ in distribution over the twin's +10.0%, -5.0% (mean +2.5%), σ ratio to its own "
+        "in-distribution σ, twin → augmented: dead ×4.00 → ×1.20, ×4.00 → ×1.60 (mean ×4.00 → ×1.40); on "
+        f"other ground, the RMSE ratio minus the twin's: slope soft {listed}, 95 % interval over these walks "
+        f"[{lo:+.2f}, {hi:+.2f}])."
     ]
-    assert 0.0 < gap.lo < plain_ratio < gap.hi
     elsewhere = dataclasses.replace(same, base_walks=same.base_walks + 100)
     m.walks[("gru_dropout0_seed1", "soft", "slope")] = elsewhere
-    m.walks[("gru_robust_seed1", "soft", "slope")] = dataclasses.replace(worse, base_walks=elsewhere.base_walks)
-    assert augmentation.seed_findings(m, rows)[0].endswith(f"slope soft {d}, {d} (mean {d}).")
+    m.walks[("gru_robust_seed1", "soft", "slope")] = dataclasses.replace(worse[1], base_walks=elsewhere.base_walks)
+    assert augmentation.seed_findings(m, rows)[0].endswith(f"slope soft {listed}).")  # no interval: other walks
+    del m.ratios[("gru_robust_seed1", "dead", "slope")]
+    assert "dead" not in augmentation.seed_findings(m, rows)[0]  # a shift one seed lacks is left out
     assert augmentation.seed_findings(m, rows[1:3]) == []  # one seed: nothing to set side by side
+    again = dataclasses.replace(rows[0], cell="gru_robust_again", seed=0)  # a second pair at seed 0
+    twin = dataclasses.replace(rows[3], cell="gru_dropout0_again", seed=0)
+    both = [*rows[1:3], again, twin]
+    m.entries.extend(["gru_robust_again", "gru_dropout0_again"])
+    assert augmentation.seed_findings(m, both) == []  # seeds 0 and 0: none
 
 
 def test_the_coverage_map_draws_only_the_entries_with_a_predictive_sigma(tmp_path):
