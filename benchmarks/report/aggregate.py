@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from walkbench.harness import metrics, suite_files
+from walkbench.harness.spec import RunSpec
 from walkbench.simulation.vocabulary import TARGETS
 
 NAN = float("nan")
@@ -87,8 +88,10 @@ class CellRow:
     @property
     def entry(self) -> str | None:
         """What the ranking calls it: the estimator, or the cell's name where the cell sets
-        hyperparameters of its own (``lstm_tuned`` beside ``lstm``)."""
-        return self.cell if self.params not in ("", "{}") else self.estimator
+        hyperparameters of its own (``lstm_tuned`` beside ``lstm``) or another first seed than the
+        default (``lstm_seed1``)."""
+        own = self.params not in ("", "{}") or self.seed not in (None, RunSpec.seed)
+        return self.cell if own else self.estimator
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,7 @@ def cell_row(cell: dict[str, Any], part: pd.DataFrame) -> CellRow:
             "targets": _str(first["targets"]),
             "label_source": _str(first["label"]) if "label" in part else None,
             "params": (_str(first["params"]) or "{}") if "params" in part else "{}",
-            "seed": _int(first["seed"]) if "seed" in part else None,
+            "seed": _int(part["seed"].min()) if "seed" in part else None,  # trial k's rows hold seed + k
         }
     row = CellRow(
         cell=cell["name"],

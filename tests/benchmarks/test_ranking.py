@@ -115,6 +115,10 @@ def test_a_cell_with_its_own_hyperparameters_is_an_entry_of_its_own():
     table = ranking.comparable(rows)
     assert sorted(table) == ["gru", "lstm", "lstm_tuned"]
     assert [r.entry for r in ranking.ranked(table, 30)] == ["lstm_tuned", "lstm", "gru"]
+    # A cell that sets only another first seed is an entry of its own too; at the default seed it is not.
+    again = replace(_row("lstm", slope=0.06, compliance=0.06), cell="lstm_seed1", seed=1)
+    assert sorted(ranking.comparable([*rows, again])) == ["gru", "lstm", "lstm_seed1", "lstm_tuned"]
+    assert replace(again, seed=0).entry == replace(again, seed=None).entry == "lstm"
 
 
 def test_a_variant_is_compared_with_its_own_estimator_on_paired_windows():

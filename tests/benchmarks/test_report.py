@@ -122,7 +122,7 @@ def test_cell_rows_are_typed_and_a_cell_without_results_prints_its_status():
     rows = []
     for trial, (val, sigma) in enumerate([(0.3, 0.5), (0.2, 0.4)]):
         common = {"cell": "a", "estimator": "gru", "window": 7, "width": 64, "features": "all", "targets": "both"}
-        common |= {"trial": trial, "selected": trial == 1}
+        common |= {"trial": trial, "selected": trial == 1, "seed": 5 + trial}
         rows += [{**common, "target": None, "metric": "best_val_loss", "value": val}]
         rows += [{**common, "target": None, "metric": "n_params", "value": 1234.0}]
         rows += [{**common, "target": None, "metric": "train_seconds", "value": 2.0 + trial}]
@@ -145,6 +145,8 @@ def test_cell_rows_are_typed_and_a_cell_without_results_prints_its_status():
     assert set(a.errors) == set(TARGETS) and a.errors["slope"].std == 0.4 and a.errors["slope"].std_trials == (0.5, 0.4)
     assert np.isnan(a.errors["slope"].std_far)  # not in these results: printed as a dash
     assert not b.ok and b.estimator is None and b.errors == {}
+    # The cell's seed is its first trial's, whichever trial's rows come first; not the default: its own entry.
+    assert a.seed == cell_rows(pd.DataFrame(rows[::-1]), suite_doc)[0].seed == 5 and a.entry == "a"
     header, body = tables.cells_table([a, b])
     assert len(body[0]) == len(body[1]) == len(header)
     assert body[0][:3] == ["a", "gru", "7"] and body[0][header.index("slope σ (deg)")] == "4.000"
