@@ -92,12 +92,14 @@ def _stripped(values: dict) -> dict:
     return {k: v for k, v in values.items() if k not in AUGMENTATION_PARAMS}
 
 
-def pairs(rows: list[CellRow], entries: list[str]) -> list[tuple[str, str, str]]:
+def pairs(rows: list[CellRow], entries: list[str], labels: dict[str, str] | None = None) -> list[tuple[str, str, str]]:
     """Each augmented entry beside the plain ones it is compared with, as ``(plain, augmented, how)``:
     its twin (a plain cell of the same spec and seed whose parameters are its own but for augmentation's and
     the σ's, the one with its σ where there are several; ``how`` is ''), and the entry its name says
-    where that is another plain cell (``how`` names what else the augmented cell sets: ``dropout 0.0``)."""
-    by_entry = {str(r.entry): r for r in rows if r.ok and str(r.entry) in entries}
+    where that is another plain cell (``how`` names what else the augmented cell sets: ``dropout 0.0``).
+    ``labels``: a cell's name among ``entries`` where that is not its entry (``Matrix.labels``)."""
+    named = {(labels or {}).get(r.cell, str(r.entry)): r for r in rows if r.ok}
+    by_entry = {e: r for e, r in named.items() if e in entries}
     values = {e: cell_params(r.params) for e, r in by_entry.items()}
     plain = [e for e in by_entry if not augmented(values[e])]
     out = []
@@ -109,12 +111,12 @@ def pairs(rows: list[CellRow], entries: list[str]) -> list[tuple[str, str, str]]
         # Twins that differ in their σ alone have the same estimates: the one with the same σ, else the first.
         twins.sort(key=lambda e: _stripped(values[e]) != _stripped(values[entry]))
         out += [(e, entry, "") for e in twins[:1]]
-        named = entry.removesuffix(ROBUST) if entry.endswith(ROBUST) else None
-        if named in plain and named not in twins[:1]:
-            theirs = other_params(values[named])
+        name = entry.removesuffix(ROBUST) if entry.endswith(ROBUST) else None
+        if name in plain and name not in twins[:1]:
+            theirs = other_params(values[name])
             changed = [f"{k} {v}" for k, v in sorted(own.items()) if theirs.get(k) != v]
             changed += [f"{k} at its default" for k in sorted(theirs) if k not in own]
-            out.append((named, entry, ", ".join(changed)))
+            out.append((name, entry, ", ".join(changed)))
     return out
 
 
@@ -122,9 +124,9 @@ def augmentation_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
     """For each augmented entry and plain one it is compared with (``pairs``): per target, their
     in-distribution σ and σ ratio under each sensor shift, plain against augmented; then, per target,
     the RMSE ratio under each terrain shift, with the interval of the difference (``ratio_gap``)."""
-    by_entry = {str(r.entry): r for r in rows if r.ok}
+    by_entry = m.named(rows)
     out = []
-    for entry, robust, how in pairs(rows, m.entries):
+    for entry, robust, how in pairs(rows, m.entries, m.labels):
         plain_row, robust_row = by_entry[entry], by_entry[robust]
         pair = f"{robust} against {entry}, " + (
             "trained alike but for the augmentation" if not how else f"{robust} also setting {how}"
@@ -177,9 +179,9 @@ def seed_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
     then the RMSE ratio's difference from the twin under each terrain shift, whose interval (over the
     walks, drawn alike for every seed) is that of the mean. One seed's pair can meet a bar the next one
     misses. Pairs at the same seed (cells alike but for their names) are set side by side with none."""
-    by_entry = {str(r.entry): r for r in rows if r.ok}
+    by_entry = m.named(rows)
     groups: dict[tuple, list[tuple[int, str, str]]] = {}
-    for plain, robust, how in pairs(rows, m.entries):
+    for plain, robust, how in pairs(rows, m.entries, m.labels):
         seed = by_entry[robust].seed
         if not how and seed is not None:
             key = (_spec(by_entry[robust])[:-1], by_entry[robust].params, by_entry[plain].params)

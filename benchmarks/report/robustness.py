@@ -69,6 +69,13 @@ class Matrix:
     calibration: dict[tuple[str, str, str], tuple[float, float]] = field(default_factory=dict)
     #: (entry, shift, target) -> its errors by walk, for the ratios computed from whole walks.
     walks: dict[tuple[str, str, str], WalkErrors] = field(default_factory=dict)
+    #: cell -> its entry's name here, where that is not ``CellRow.entry`` (two cells share that).
+    labels: dict[str, str] = field(default_factory=dict)
+
+    def named(self, rows: Sequence[CellRow]) -> dict[str, CellRow]:
+        """The finished ``rows`` by the name their cells have here: the entry, or the cell's name
+        where two cells share that entry."""
+        return {self.labels.get(r.cell, str(r.entry)): r for r in rows if r.ok}
 
     def coverage(self, entry: str, shift: str, target: str) -> float:
         """The coverage of ``entry``'s 95 % interval under ``shift`` ("" in distribution); NaN: none."""
@@ -215,7 +222,8 @@ def matrix(
     blind = {label[r.cell] for r in order if "features" in _not_applicable(docs[r.cell])}
     calibration = _calibration(table, order, label)
     entries, described = [label[r.cell] for r in order], [(n, d, bool(t)) for n, d, t in shifts]
-    return Matrix(entries, described, ratios, blind, calibration, by_walk)
+    labels = {r.cell: label[r.cell] for r in order if label[r.cell] != str(r.entry)}
+    return Matrix(entries, described, ratios, blind, calibration, by_walk, labels)
 
 
 def _calibration(
@@ -357,7 +365,7 @@ def coverage_findings(m: Matrix, rows: Sequence[CellRow] = ()) -> list[str]:
     ``ENOUGH_COVERAGE`` under every sensor shift on every target, or the best one. A sensor shift is
     named only where the two differ by ``CHANGED`` or more."""
     sensor_shifts = [name for name, _, terrain in m.shifts if not terrain]
-    params = {str(r.entry): r.params for r in rows if r.ok}
+    params = {name: r.params for name, r in m.named(rows).items()}
     out = []
     for entry in m.entries:
         for sibling in (f"{entry}{NOVELTY}", f"{entry}{ROBUST}"):

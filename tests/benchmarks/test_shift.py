@@ -293,6 +293,7 @@ def test_two_cells_of_one_estimator_keep_their_own_rows_and_another_runs_cell_is
     pd.DataFrame(table).to_parquet(tmp_path / SHIFTS_TABLE, index=False)
     m = robustness.matrix(tmp_path, rows, docs, {"a": "k1", "b": "k2"})
     assert m.entries == ["a", "b"] and set(m.ratios) == {("a", "n", "slope"), ("b", "n", "slope")}
+    assert m.labels == {"a": "a", "b": "b"} and set(m.named(rows)) == {"a", "b"}  # both cells' rows, by their names
     assert all(1.2 < r.ratio < 1.8 for r in m.ratios.values())  # not the old cell's 9-fold errors
     assert robustness.matrix(tmp_path / "none", rows, docs, {}) is None  # no table: no matrix
 
@@ -368,6 +369,13 @@ def test_an_augmented_network_is_paired_with_its_twin_trained_alike_and_with_the
     assert augmentation.pairs([clipped, rows[4]], ["lstm", "lstm_robust"]) == [
         ("lstm", "lstm_robust", "dropout 0.0, clip at its default")
     ]
+    # Two plain cells that share the entry lstm (a grid of windows), named by their cells in the matrix:
+    # the twin is found by that name.
+    grid = [row("trained[window=30]"), row("trained[window=10]", window=10), row("lstm_robust", f"{{{aug}}}")]
+    labels = {"trained[window=30]": "trained[window=30]", "trained[window=10]": "trained[window=10]"}
+    entries = ["trained[window=30]", "trained[window=10]", "lstm_robust"]
+    assert augmentation.pairs(grid, entries, labels) == [("trained[window=30]", "lstm_robust", "")]
+    assert augmentation.pairs(grid, entries) == []  # by entry alone, neither plain cell is among the entries
 
 
 def _walk_errors(rng, scale_shifted, bias=0.0, walks=12, per_walk=40):
