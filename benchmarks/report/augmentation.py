@@ -27,6 +27,7 @@ from .robustness import (
     Matrix,
     WalkErrors,
     augmented,
+    by_name,
     cell_params,
     other_params,
     resampled_rmse,
@@ -34,8 +35,10 @@ from .robustness import (
     walk_draws,
 )
 
-#: The spec fields two cells must share for one to be the other's twin (the seed last).
-SPEC = ("estimator", "window", "width", "features", "targets", "label_source", "dataset", "seed")
+#: The spec fields of two cells alike but for their seed.
+ALIKE = ("estimator", "window", "width", "features", "targets", "label_source", "dataset")
+#: The spec fields two cells must share for one to be the other's twin.
+SPEC = (*ALIKE, "seed")
 
 
 @dataclass(frozen=True)
@@ -83,8 +86,8 @@ def _gap_draws(
     return float((ratio(b, *whole) - ratio(a, *whole))[0]), ratio(b, *draws) - ratio(a, *draws)
 
 
-def _spec(row: CellRow) -> tuple:
-    return tuple(getattr(row, f) for f in SPEC)
+def _spec(row: CellRow, fields: tuple[str, ...] = SPEC) -> tuple:
+    return tuple(getattr(row, f) for f in fields)
 
 
 def _stripped(values: dict) -> dict:
@@ -98,8 +101,7 @@ def pairs(rows: list[CellRow], entries: list[str], labels: dict[str, str] | None
     the σ's, the one with its σ where there are several; ``how`` is ''), and the entry its name says
     where that is another plain cell (``how`` names what else the augmented cell sets: ``dropout 0.0``).
     ``labels``: a cell's name among ``entries`` where that is not its entry (``Matrix.labels``)."""
-    named = {(labels or {}).get(r.cell, str(r.entry)): r for r in rows if r.ok}
-    by_entry = {e: r for e, r in named.items() if e in entries}
+    by_entry = {e: r for e, r in by_name(rows, labels or {}).items() if e in entries}
     values = {e: cell_params(r.params) for e, r in by_entry.items()}
     plain = [e for e in by_entry if not augmented(values[e])]
     out = []
@@ -184,7 +186,7 @@ def seed_findings(m: Matrix, rows: list[CellRow]) -> list[str]:
     for plain, robust, how in pairs(rows, m.entries, m.labels):
         seed = by_entry[robust].seed
         if not how and seed is not None:
-            key = (_spec(by_entry[robust])[:-1], by_entry[robust].params, by_entry[plain].params)
+            key = (_spec(by_entry[robust], ALIKE), by_entry[robust].params, by_entry[plain].params)
             groups.setdefault(key, []).append((seed, plain, robust))
     out = []
     for members in (sorted(g) for g in groups.values() if len({s for s, _, _ in g}) == len(g) > 1):
@@ -250,12 +252,10 @@ def _ground_over_seeds(m: Matrix, members: list[tuple[int, str, str]]) -> list[s
             if not terrain or len(differences) < len(members) or not np.isfinite(differences).all():
                 continue
             draws = [_gap_draws(m, p, r, name, target, rmse=True) for _, p, r in members]
-            first = m.walks[(members[0][1], name, target)] if draws[0] is not None else None
             resampled = [d[1] for d in draws if d is not None]
-            alike = (
-                first is not None
-                and len(resampled) == len(members)
-                and all(_same_walks(first, m.walks[(p, name, target)]) for _, p, _ in members)
+            # Every pair has its walks (each pair's own two alike); the pairs' walks alike too.
+            alike = len(resampled) == len(members) and all(
+                _same_walks(m.walks[(members[0][1], name, target)], m.walks[(p, name, target)]) for _, p, _ in members
             )
             interval = _gap(float(np.mean(differences)), np.mean(resampled, axis=0)) if alike else None
             said.append(f"{name} " + _listed(differences, "+.2f", interval))

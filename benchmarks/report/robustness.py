@@ -75,7 +75,7 @@ class Matrix:
     def named(self, rows: Sequence[CellRow]) -> dict[str, CellRow]:
         """The finished ``rows`` by the name their cells have here: the entry, or the cell's name
         where two cells share that entry."""
-        return {self.labels.get(r.cell, str(r.entry)): r for r in rows if r.ok}
+        return by_name(rows, self.labels)
 
     def coverage(self, entry: str, shift: str, target: str) -> float:
         """The coverage of ``entry``'s 95 % interval under ``shift`` ("" in distribution); NaN: none."""
@@ -85,6 +85,11 @@ class Matrix:
     def with_sigma(self) -> list[str]:
         """The entries with a predictive σ (a coverage in distribution), in rank order."""
         return [e for e in self.entries if any((e, "", t) in self.calibration for t in TARGETS)]
+
+
+def by_name(rows: Sequence[CellRow], labels: dict[str, str]) -> dict[str, CellRow]:
+    """The finished ``rows`` by their cells' names in ``labels`` (``Matrix.labels``), else by entry."""
+    return {labels.get(r.cell, str(r.entry)): r for r in rows if r.ok}
 
 
 def _errors(frame: pd.DataFrame, target: str) -> np.ndarray:
